@@ -1,0 +1,20 @@
+"""Exceptions raised for bad *input*.
+
+Hard instances never raise: an infeasible grasp or a solver failure is a result with a status
+(see :mod:`rexfs.result`). Bad input -- a malformed config, a missing file, NaN in the data -- raises
+:class:`InputError`, whose message names the file and the field so that the CLI can print one line
+and exit with status 2.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Invalid user input. ``source`` is the file (or object) and ``field`` the offending field."""
+
+    def __init__(self, message: str, *, source: str | None = None, field: str | None = None):
+        self.source = source
+        self.field = field
+        self.detail = message
+        where = ": ".join(x for x in (source, field) if x)
+        super().__init__(f"{where}: {message}" if where else message)

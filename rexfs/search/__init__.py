@@ -1,0 +1,103 @@
+"""Combinatorial searches over contact combinations (REFS eq. 5).
+
+``solve(problem, method)`` runs one of
+
+* ``paper``      -- steps 1-7 of REFS section III-C exactly as published (:mod:`.paper`);
+* ``exhaustive`` -- every combination, every vertex (:mod:`.exhaustive`, the test reference);
+* ``modified``   -- the Modified Relaxed Problem in place of both LPs and SOCPs (section IV-C): a
+  fast sub-optimal search whose value bounds its contacts' true rho from above;
+* ``auto``       -- the best available method (currently ``paper``).
+
+and returns a :class:`rexfs.result.SearchResult`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..problem import GraspProblem
+from ..result import SearchResult
+from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..subproblems import RelaxedLP
+from . import exhaustive, paper
+from .common import DEFAULT_TOL, break_ties, evaluate, within
+from .progress import Progress
+
+METHODS = {
+    "paper": paper.search,
+    "exhaustive": exhaustive.search,
+    "modified": paper.search_modified,
+}
+AUTO = "paper"
+
+
+def method_names() -> tuple:
+    return ("auto", *METHODS)
+
+
+def _dismiss_unresolved(problem, unresolved, best, tol, counters):
+    """A combination whose solver failed matters only if it might beat ``best``: bound it from below
+    by the Relaxed Problem at every vertex; keep only those the bound cannot dismiss."""
+    if not unresolved or not np.isfinite(best):
+        return list(unresolved)
+    lp = RelaxedLP(problem.data, problem.fingers)
+    left = []
+    for t in unresolved:
+        lb = 0.0
+        for w in problem.wrench_set.vertices:
+            s = lp.solve(np.asarray(t), w)
+            counters["lp"] = counters.get("lp", 0) + 1
+            if s.status == INFEASIBLE:
+                lb = np.inf
+                break
+            if s.status == OPTIMAL:
+                lb = max(lb, s.value)
+        if within(lb, best, tol):
+            left.append(t)
+    return left
+
+
+def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
+          criterion: str = "max") -> SearchResult:
+    """Global optimum of REFS eq. (5) over the candidates, by ``method``."""
+    name = AUTO if method == "auto" else method
+    if name not in METHODS:
+        raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")
+    if criterion not in ("max", "total"):
+        raise ValueError(f"unknown criterion {criterion!r} (max, total)")
+    t0 = time.perf_counter()
+    _ = problem.data.blocks, problem.data.generator_blocks("circumscribed")
+    t_setup = time.perf_counter() - t0
+    out = METHODS[name](problem, tol=tol, progress=Progress(name, progress), criterion=criterion)
+    counters = out["counters"]
+    timings = {"setup": t_setup, "search": out["search_time"]}
+    best = out["best"]
+    unresolved = _dismiss_unresolved(problem, out["unresolved"], best, tol, counters)
+    if not np.isfinite(best):
+        status = NUMERICAL_FAILURE if unresolved else INFEASIBLE
+        msg = ("solver failures on %d combinations; no feasible combination found" % len(unresolved)
+               if unresolved else "no combination of the candidates balances every vertex of W_R")
+        return SearchResult(status, name, None, (), None, counters, timings, [], msg, unresolved)
+    t1 = time.perf_counter()
+    ties = out["ties"]
+    chosen = break_ties(problem, ties, tol, counters) if criterion == "max" else sorted(ties)[0]
+    timings["tie_break"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    ev = evaluate(problem, chosen)
+    timings["final_evaluation"] = time.perf_counter() - t2
+    timings["total"] = time.perf_counter() - t0
+    counters["socp_final"] = ev.socp
+    extra = {"criterion": criterion}
+    if name == "modified":
+        extra["rho_is_upper_bound"] = True
+        extra["rho_socp"] = ev.rho  # the exact Subproblem 1 value of the returned contacts
+    status = OPTIMAL if not unresolved else NUMERICAL_FAILURE
+    msg = "" if not unresolved else (f"solver failed on {len(unresolved)} combination(s) that the relaxation "
+                                     "cannot dismiss; the result is the best found, not certified")
+    rho = best if name == "modified" else (ev.rho if ev.rho is not None else best)
+    if criterion == "total":
+        rho = best
+    return SearchResult(status, name, float(rho), tuple(chosen), ev, counters, timings, sorted(ties), msg,
+                        unresolved, extra)

@@ -1,0 +1,10 @@
+"""Solver statuses shared by every backend adapter.
+
+``OPTIMAL``: solved to the backend's full tolerances. ``INFEASIBLE``: the backend proved the
+problem infeasible (a certificate exists). ``NUMERICAL_FAILURE``: anything else (iteration limit,
+stalled progress, reduced accuracy) after the adapter's retries -- never counted as infeasible.
+"""
+
+OPTIMAL = "optimal"
+INFEASIBLE = "infeasible"
+NUMERICAL_FAILURE = "numerical_failure"

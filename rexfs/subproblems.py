@@ -1,0 +1,246 @@
+"""The REFS subproblems for one combination of contacts.
+
+* :class:`Subproblem2` -- eq. (8): ``min phi  s.t. ||f_i|| <= phi, sum_i G_i f_i = -w_vj,
+  f_i in F_i`` as a second-order cone program (exact cones, eq. 3), solved by clarabel from sparse
+  matrices built directly. ``criterion="total"`` replaces ``max_i ||f_i||`` by
+  ``sqrt(sum_i ||f_i||^2)`` (the tie-breaking criterion of section IV-A).
+* :func:`subproblem1` -- eq. (7): the max of Subproblem 2 over the vertices of W_R (the proof under
+  eq. 8), with its early exit: stop as soon as a vertex is infeasible or exceeds a given bound.
+* :class:`RelaxedLP` -- eq. (10): circumscribed L-sided pyramid and box-approximated norm
+  ``|e_k' f_i| <= phi`` (a lower bound of Subproblem 2); ``modified=True`` gives the Modified
+  Relaxed Problem of section IV-C: inscribed pyramid and ``|e_k' f_i| <= phi / sqrt(d)``.
+
+  The paper writes ``phi / sqrt(2)``; that box lies inside the ball ``|f| <= phi`` only for d = 2.
+  In 3D a cube of half-width ``phi / sqrt(2)`` reaches ``|f| = phi sqrt(3/2)``, so we use
+  ``phi / sqrt(d)`` (equal to the paper's in 2D): then every Modified Relaxed solution is feasible
+  for Subproblem 2 and its value is an upper bound of the exact one, as section IV-C intends.
+
+Dual convention: for Subproblem 2 at ``(N, w)`` we report ``y = -z_balance`` (clarabel's multiplier
+of the balance rows, negated). Weak duality then reads ``rho_{N,w} >= -w.y / sum_i sigma_i(y)``
+with equality at the optimum, where ``sigma_i(y) = max{(G_i' y).f : f in F_i, |f| <= 1}``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import clarabel
+
+from .grasp_map import ContactData
+from .solvers.clarabel_socp import ConicTemplate
+from .solvers.highs_lp import solve_lp
+from .solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+
+
+@dataclass
+class VertexSolution:
+    """Solution of one Subproblem 2 (or LP) at one vertex of W_R."""
+
+    status: str
+    value: float
+    variables: np.ndarray | None = None  # (m, k) local contact variables
+    dual: np.ndarray | None = None  # y (D,), see module docstring
+    raw_status: str = ""
+
+
+class Subproblem2:
+    """Reusable SOCP for Subproblem 2 with m contacts of one :class:`ContactData`.
+
+    Variables ``x = (phi, c_1, ..., c_m)`` with ``c_i`` the local contact variables
+    (:mod:`rexfs.contact`). Only the coefficients change from one combination to the next, so one
+    clarabel solver is built per (structure, criterion) and updated in place.
+    """
+
+    def __init__(self, data: ContactData, m: int, criterion: str = "max"):
+        if criterion not in ("max", "total"):
+            raise ValueError(criterion)
+        self.data, self.m, self.criterion = data, m, criterion
+        D, k, kf, d = data.D, data.k, data.kf, data.dim
+        kind = data.model.kind
+        entries = []  # (row, col, const, slot, src, a, b): src 'W' -> W[idx[slot], a, b]; 'mu' -> const*mu
+        cones = [clarabel.ZeroConeT(D)]
+        col = lambda i, j: 1 + i * k + j  # noqa: E731
+        for i in range(m):
+            for j in range(k):
+                for r in range(D):
+                    entries.append((r, col(i, j), 0.0, i, "W", r, j))
+        row = D
+        if criterion == "total":
+            entries.append((row, 0, -1.0, -1, "c", 0, 0))
+            for i in range(m):
+                for j in range(kf):
+                    entries.append((row + 1 + i * kf + j, col(i, j), -1.0, -1, "c", 0, 0))
+            cones.append(clarabel.SecondOrderConeT(1 + m * kf))
+            row += 1 + m * kf
+        for i in range(m):
+            if criterion == "max":
+                if kind == "frictionless":  # phi - c_n >= 0
+                    entries += [(row, 0, -1.0, -1, "c", 0, 0), (row, col(i, 0), 1.0, -1, "c", 0, 0)]
+                    cones.append(clarabel.NonnegativeConeT(1))
+                    row += 1
+                else:  # (phi, c_force) in SOC
+                    entries.append((row, 0, -1.0, -1, "c", 0, 0))
+                    for j in range(kf):
+                        entries.append((row + 1 + j, col(i, j), -1.0, -1, "c", 0, 0))
+                    cones.append(clarabel.SecondOrderConeT(1 + kf))
+                    row += 1 + kf
+            if kind == "frictionless":  # c_n >= 0
+                entries.append((row, col(i, 0), -1.0, -1, "c", 0, 0))
+                cones.append(clarabel.NonnegativeConeT(1))
+                row += 1
+            else:  # (mu c_n, c_t, [mu/mu_t tau]) in SOC
+                entries.append((row, col(i, 0), -1.0, i, "mu", 0, 0))
+                for j in range(1, d):
+                    entries.append((row + j, col(i, j), -1.0, -1, "c", 0, 0))
+                if kind == "soft":
+                    entries.append((row + d, col(i, d), -1.0 / data.model.torsional_mu, i, "mu", 0, 0))
+                cones.append(clarabel.SecondOrderConeT(k))
+                row += k
+        rows = np.array([e[0] for e in entries])
+        cols = np.array([e[1] for e in entries])
+        self._const = np.array([e[2] for e in entries])
+        src = np.array([e[4] for e in entries])
+        slot = np.array([e[3] for e in entries])
+        w_sel = src == "W"
+        self._w_pos = np.flatnonzero(w_sel)
+        self._w_slot = slot[w_sel]
+        self._w_a = np.array([e[5] for e in entries])[w_sel]
+        self._w_b = np.array([e[6] for e in entries])[w_sel]
+        mu_sel = src == "mu"
+        self._mu_pos = np.flatnonzero(mu_sel)
+        self._mu_slot = slot[mu_sel]
+        self._mu_coef = self._const[mu_sel]
+        q = np.zeros(1 + m * k)
+        q[0] = 1.0
+        self._b = np.zeros(row)
+        self._template = ConicTemplate(q, rows, cols, self._values(np.arange(m) % data.candidates.n),
+                                       (row, 1 + m * k), self._b, cones)
+        self._current = None
+
+    def _values(self, idx) -> np.ndarray:
+        vals = self._const.copy()
+        vals[self._w_pos] = self.data.blocks[idx[self._w_slot], self._w_a, self._w_b]
+        vals[self._mu_pos] = self._mu_coef * self.data.candidates.mu[idx[self._mu_slot]]
+        return vals
+
+    def solve(self, idx, w) -> VertexSolution:
+        """Solve at combination ``idx`` (m candidate indices) and vertex ``w`` (D,)."""
+        idx = np.asarray(idx)
+        key = tuple(idx.tolist())
+        A_values = None if key == self._current else self._values(idx)
+        self._current = key
+        self._b[: self.data.D] = -np.asarray(w, float)
+        sol = self._template.solve(A_values=A_values, b=self._b)
+        if sol.retried:
+            self._current = None
+        if sol.status != OPTIMAL:
+            return VertexSolution(sol.status, sol.value, raw_status=sol.raw_status)
+        c = sol.x[1:].reshape(self.m, self.data.k)
+        return VertexSolution(OPTIMAL, sol.value, c, -sol.z[: self.data.D], sol.raw_status)
+
+    def world_forces(self, idx, variables) -> np.ndarray:
+        """(m, d) forces on the object in the object frame from local variables (m, k)."""
+        F = self.data.force_map[np.asarray(idx)]
+        return np.einsum("mdk,mk->md", F, variables[:, : self.data.kf])
+
+
+@dataclass
+class Subproblem1Result:
+    """Subproblem 1 (eq. 7) for one combination: the max of Subproblem 2 over the vertices."""
+
+    status: str  # optimal | infeasible | numerical_failure | exceeded (early exit above the bound)
+    value: float
+    per_vertex: np.ndarray  # (l,) values, nan where not solved, inf where infeasible
+    worst: int = -1
+    solutions: dict = field(default_factory=dict)  # vertex -> VertexSolution (when kept)
+    solves: int = 0
+
+
+def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf, keep=False) -> Subproblem1Result:
+    """Max over vertices of Subproblem 2 (the proof under eq. 8).
+
+    Vertices are solved in ``order``; the loop stops early when one is infeasible (then Subproblem 1
+    has no solution), fails numerically, or exceeds ``bound`` (the combination cannot beat the
+    incumbent; status ``exceeded``)."""
+    l = len(vertices)
+    per = np.full(l, np.nan)
+    order = range(l) if order is None else order
+    best, worst, sols, solves = -np.inf, -1, {}, 0
+    for j in order:
+        s = sp2.solve(idx, vertices[j])
+        solves += 1
+        per[j] = s.value
+        if keep:
+            sols[j] = s
+        if s.status == INFEASIBLE:
+            return Subproblem1Result(INFEASIBLE, np.inf, per, j, sols, solves)
+        if s.status == NUMERICAL_FAILURE:
+            return Subproblem1Result(NUMERICAL_FAILURE, np.nan, per, j, sols, solves)
+        if s.value > best:
+            best, worst = s.value, j
+        if best > bound:
+            return Subproblem1Result("exceeded", best, per, worst, sols, solves)
+    return Subproblem1Result(OPTIMAL, best, per, worst, sols, solves)
+
+
+class RelaxedLP:
+    """The Relaxed Problem (eq. 10) or, with ``modified=True``, the Modified Relaxed Problem (IV-C).
+
+    Variables ``(phi, u_1, ..., u_m)``, ``u_i >= 0`` the magnitudes along the polyhedral cone's unit
+    edge vectors; the force is ``f_i = V_i u_i`` in the object frame and the norm is replaced by the
+    box ``|e_k' f_i| <= phi`` (relaxed) or ``<= phi / sqrt(d)`` (modified; see module docstring).
+    """
+
+    def __init__(self, data: ContactData, m: int, modified: bool = False):
+        self.data, self.m, self.modified = data, m, modified
+        self.Wg, self.Fg = data.generator_blocks("inscribed" if modified else "circumscribed")
+        self.L = self.Wg.shape[2]
+        self.box = 1 / np.sqrt(data.dim) if modified else 1.0
+        d, L = data.dim, self.L
+        nv = 1 + m * L
+        self.c = np.zeros(nv)
+        self.c[0] = 1.0
+        self.bounds = [(0, None)] * nv
+        self.b_ub = np.zeros(2 * d * m)
+        self._A_ub = np.zeros((2 * d * m, nv))
+        self._A_ub[:, 0] = -self.box
+        self._A_eq = np.zeros((data.D, nv))
+
+    def matrices(self, idx):
+        d, L = self.data.dim, self.L
+        A_ub, A_eq = self._A_ub.copy(), self._A_eq.copy()
+        for i, c in enumerate(idx):
+            cols = slice(1 + i * L, 1 + (i + 1) * L)
+            A_eq[:, cols] = self.Wg[c]
+            A_ub[2 * d * i: 2 * d * i + d, cols] = self.Fg[c]
+            A_ub[2 * d * i + d: 2 * d * (i + 1), cols] = -self.Fg[c]
+        return A_ub, A_eq
+
+    def solve(self, idx, w, matrices=None) -> VertexSolution:
+        A_ub, A_eq = matrices if matrices is not None else self.matrices(idx)
+        sol = solve_lp(self.c, A_ub, self.b_ub, A_eq, -np.asarray(w, float), self.bounds)
+        u = None if sol.x is None else sol.x[1:].reshape(self.m, self.L)
+        return VertexSolution(sol.status, sol.value, u, None, sol.message)
+
+    def world_forces(self, idx, u) -> np.ndarray:
+        return np.einsum("mdl,ml->md", self.Fg[np.asarray(idx)], u)
+
+
+def linearized_subproblem1(lp: RelaxedLP, idx, vertices, *, order=None, bound=np.inf) -> Subproblem1Result:
+    """Linearized Subproblem 1 (section IV-C): the max over vertices of the Modified Relaxed Problem."""
+    l = len(vertices)
+    per = np.full(l, np.nan)
+    mats = lp.matrices(idx)
+    best, worst, solves = -np.inf, -1, 0
+    for j in (range(l) if order is None else order):
+        s = lp.solve(idx, vertices[j], mats)
+        solves += 1
+        per[j] = s.value
+        if s.status in (INFEASIBLE, NUMERICAL_FAILURE):
+            return Subproblem1Result(s.status, np.inf if s.status == INFEASIBLE else np.nan, per, j, {}, solves)
+        if s.value > best:
+            best, worst = s.value, j
+        if best > bound:
+            return Subproblem1Result("exceeded", best, per, worst, {}, solves)
+    return Subproblem1Result(OPTIMAL, best, per, worst, {}, solves)

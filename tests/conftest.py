@@ -1,0 +1,43 @@
+import numpy as np
+import pytest
+
+from rexfs import Candidates, ContactModel, GraspProblem
+from rexfs import wrench_set as ws
+
+
+def random_convex_candidates(rng, n, dim, mu=0.4):
+    """Points on a random ellipse/ellipsoid with exact outward normals (a convex object)."""
+    axes = rng.uniform(0.7, 1.5, dim)
+    x = rng.normal(size=(n, dim))
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    p = x * axes
+    nrm = p / axes**2
+    return Candidates(p, nrm, mu if np.isscalar(mu) else mu)
+
+
+def random_wrench_set(rng, dim, l, scale=0.3, origin_inside=True):
+    D = 3 if dim == 2 else 6
+    v = rng.normal(size=(l, D)) * scale
+    if origin_inside:
+        v = np.vstack([v, -v])
+    return ws.from_vertices(v)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+def make_problem(rng, n, dim, m, l=4, mu=0.4, contact="point", torsional_mu=0.0, origin_inside=True):
+    c = random_convex_candidates(rng, n, dim, mu)
+    W = random_wrench_set(rng, dim, l, origin_inside=origin_inside)
+    return GraspProblem(c, W, m, ContactModel(contact, torsional_mu, edges=8))
+
+
+def balanced_wrench(p, idx, rng):
+    """A wrench the combination ``idx`` balances by pushing along its normals (feasible by construction)."""
+    from rexfs.grasp_map import grasp_matrices
+
+    Gn = np.einsum("mDd,md->mD", grasp_matrices(p.candidates.points[idx], p.wrench_set.origin),
+                   -p.candidates.normals[idx])
+    return -rng.uniform(0.1, 1.0, len(idx)) @ Gn
