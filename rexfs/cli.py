@@ -1,8 +1,9 @@
-"""Command line: ``rexfs run``, ``rexfs evaluate``.
+"""Command line: ``rexfs run``, ``rexfs evaluate``, ``rexfs verify``.
 
 Exit status: 0 when the run ends ``optimal`` or ``infeasible``; 2 on bad input (one line on stderr
 naming the file and the field; nothing is written); 3 when a solver failure leaves the result
-uncertified (``numerical_failure``; the result is still written).
+uncertified (``numerical_failure``; the result is still written). ``rexfs verify`` exits 1 when a
+certificate fails.
 """
 
 from __future__ import annotations
@@ -46,14 +47,19 @@ def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
     return None
 
 
-def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False) -> dict:
-    """Solve one config and write ``result.json`` (+ ``grasp.png``) into ``out_dir``."""
+def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
+               top: int | None = None) -> dict:
+    """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``."""
     from .search import solve
 
     problem = cfg.problem
     t0 = time.perf_counter()
-    res = solve(problem, method or cfg.method, tol=cfg.tol, progress=cfg.progress and not quiet,
-                criterion=cfg.criterion)
+    top = top or cfg.top
+    method = method or cfg.method
+    if top > 1 and method not in ("auto", "fast"):
+        raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
+    res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
+                criterion=cfg.criterion, top=top)
     doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job}
     doc.update(res.to_dict(problem.candidates))
     doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
@@ -69,8 +75,11 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             doc["plot_error"] = err
         else:
             doc["files"]["plot"] = "grasp.png"
+    if res.certificate is not None:
+        write_json_atomic(out_dir / "certificate.json", res.certificate)
+        doc["files"]["certificate"] = "certificate.json"
     doc["timings"]["wall"] = time.perf_counter() - t0
-    write_json_atomic(out_dir / "result.json", doc)
+    write_json_atomic(out_dir / "result.json", doc)  # last: a result never points at missing files
     return doc
 
 
@@ -97,7 +106,7 @@ def cmd_run(args) -> int:
     for cfg in cfgs:
         out = Path(args.out) if args.out and len(cfgs) == 1 else (
             Path(args.out) / cfg.name if args.out else Path("results") / cfg.name)
-        doc = run_search(cfg, out, method=args.method, quiet=args.quiet)
+        doc = run_search(cfg, out, method=args.method, quiet=args.quiet, top=args.top)
         if not args.quiet:
             rho = "-" if doc["rho"] is None else f"{doc['rho']:.6g}"
             print(f"{cfg.name}: {doc['status']} rho={rho} contacts={doc['contacts']} "
@@ -151,6 +160,22 @@ def cmd_evaluate(args) -> int:
     return 3 if ev.status == NUMERICAL_FAILURE else 0
 
 
+def cmd_verify(args) -> int:
+    from .verify import verify_dir
+
+    worst = 0
+    for d in args.dirs:
+        rep = verify_dir(d)
+        if rep.ok:
+            print(f"{d}: certificate verified ({rep.checked})")
+        else:
+            worst = 1
+            print(f"{d}: VERIFICATION FAILED", file=sys.stderr)
+            for p in rep.problems:
+                print(f"  - {p}", file=sys.stderr)
+    return worst
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rexfs", description="Globally optimal grasps for a required external force set.")
     p.add_argument("--version", action="version", version=f"rexfs {__version__}")
@@ -160,7 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="output folder (default results/<name>/)")
     r.add_argument("--method", help="override [search] method (auto, paper, exhaustive, modified)")
     r.add_argument("--quiet", action="store_true", help="no progress or summary lines")
+    r.add_argument("--top", type=int, help="the K best combinations, ranked and certified (method fast)")
     r.set_defaults(func=cmd_run)
+    v = sub.add_parser("verify", help="re-check the certificate in result folder(s) with independent code")
+    v.add_argument("dirs", nargs="+")
+    v.set_defaults(func=cmd_verify)
     e = sub.add_parser("evaluate", help="evaluate one given grasp of a config")
     e.add_argument("config")
     e.add_argument("--contacts", help="comma-separated 0-based candidate indices, e.g. 3,17,40")
@@ -173,6 +202,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "top", None) is not None and args.top < 1:
+            raise InputError(f"--top must be >= 1, got {args.top}", field="--top")
         if getattr(args, "method", None) is not None:
             from .search import method_names
             if args.method not in method_names():

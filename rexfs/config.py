@@ -28,7 +28,8 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
     cone_edges = 16             # L, sides of the LPs' polyhedral cones
 
     [search]
-    method = "auto"             # auto | paper | exhaustive | modified
+    method = "auto"             # auto (= fast) | fast | paper | exhaustive | modified
+    top = 1                     # the K best combinations (fast)
     tol = 1e-6                  # relative optimality / tie tolerance
     criterion = "max"           # max (eq. 5) | total (section IV-A)
     progress = true             # progress lines on stderr
@@ -63,7 +64,7 @@ TASK_KEYS = {
     "gravity": {"type", "weight", "com", "region", "size", "sides", "origin", "scale"},
 }
 GRASP_KEYS = {"fingers", "mu", "contact", "torsional_mu", "cone_edges"}
-SEARCH_KEYS = {"method", "tol", "criterion", "progress"}
+SEARCH_KEYS = {"method", "tol", "criterion", "progress", "top"}
 OUTPUT_KEYS = {"plot"}
 
 
@@ -75,6 +76,7 @@ class RunConfig:
     job: str
     problem: GraspProblem
     method: str = "auto"
+    top: int = 1
     tol: float = 1e-6
     criterion: str = "max"
     progress: bool = True
@@ -254,6 +256,9 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     tol = s.number("tol", 1e-6, positive=True)
     criterion = s.string("criterion", "max", ("max", "total"))
     progress = s.boolean("progress", True)
+    top_k = s.number("top", 1, integer=True, positive=True)
+    if top_k > 1 and method not in ("auto", "fast"):
+        raise s.err("top", f"top > 1 needs method fast or auto, not {method!r}")
     out = _Reader(top.table("output"), "output", source)
     out.allow(OUTPUT_KEYS)
     plot = out.boolean("plot", True)
@@ -261,7 +266,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
         problem = GraspProblem(candidates, W, fingers, contact, name, geometry)
     except InputError as e:
         raise InputError(e.detail, source=source, field=e.field) from None
-    return RunConfig(name, job, problem, method, tol, criterion, progress, plot, None, data)
+    return RunConfig(name, job, problem, method, top_k, tol, criterion, progress, plot, None, data)
 
 
 def load_config(path) -> RunConfig:

@@ -134,6 +134,8 @@ class Subproblem2:
         sol = self._template.solve(A_values=A_values, b=self._b)
         if sol.retried:
             self._current = None
+        if sol.status == INFEASIBLE:  # keep the Farkas ray: -w.y > 0 = sigma_i(y) for i in idx
+            return VertexSolution(sol.status, sol.value, None, -sol.z[: self.data.D], sol.raw_status)
         if sol.status != OPTIMAL:
             return VertexSolution(sol.status, sol.value, raw_status=sol.raw_status)
         c = sol.x[1:].reshape(self.m, self.data.k)

@@ -154,3 +154,37 @@ def test_relaxed_lp_sandwiches_socp(rng, dim):
             else:
                 assert b.status == INFEASIBLE
     assert seen > 0
+
+
+@pytest.mark.parametrize("dim,contact", [(2, "point"), (3, "point"), (3, "frictionless"), (3, "soft")])
+def test_support_values_match_brute_force(rng, dim, contact):
+    """sigma_i(y) = max g.f over cone and unit ball, checked by sampling the cone densely."""
+    from rexfs.support import support_values
+
+    p = make_problem(rng, 6, dim, 2, contact=contact, torsional_mu=0.05)
+    Y = rng.normal(size=(40, p.data.D))
+    sig = support_values(p.data, Y)
+    G = grasp_matrices(p.candidates.points, p.wrench_set.origin)
+    frames = local_frames(p.candidates.normals)
+    for i in range(6):
+        mu = p.candidates.mu[i]
+        # dense sample of the cone boundary and axis, |f| = 1 (the max of a linear map on cone ∩ ball
+        # is attained on the unit sphere or is 0)
+        if dim == 2:
+            a = np.linspace(-np.arctan(mu), np.arctan(mu), 2001)
+            loc = np.stack([np.cos(a), np.sin(a)], 1)
+        elif contact == "frictionless":
+            loc = np.array([[1.0, 0, 0]])
+        else:
+            t = np.linspace(0, np.arctan(mu), 300)
+            ph = np.linspace(0, 2 * np.pi, 600)
+            T, P = np.meshgrid(t, ph)
+            loc = np.stack([np.cos(T), np.sin(T) * np.cos(P), np.sin(T) * np.sin(P)], -1).reshape(-1, 3)
+        F = loc @ frames[i].T
+        g = Y @ G[i]  # (K, d)
+        brute = np.maximum((g @ F.T).max(axis=1), 0.0)
+        if contact == "soft":
+            assert (sig[i] >= brute - 1e-9).all()  # an upper bound
+        else:  # sampling can only under-estimate the max
+            assert (sig[i] >= brute - 1e-9).all()
+            assert np.allclose(sig[i], brute, rtol=1e-3, atol=1e-5)

@@ -6,7 +6,10 @@
 * ``exhaustive`` -- every combination, every vertex (:mod:`.exhaustive`, the test reference);
 * ``modified``   -- the Modified Relaxed Problem in place of both LPs and SOCPs (section IV-C): a
   fast sub-optimal search whose value bounds its contacts' true rho from above;
-* ``auto``       -- the best available method (currently ``paper``).
+* ``fast``       -- the certified search with dual support bounds over candidate-cluster tuples
+  (:mod:`.fast`): the same optimum as ``paper`` and ``exhaustive``, orders of magnitude sooner, with
+  a certificate (:mod:`rexfs.certificate`) and the ``top`` K combinations ranked;
+* ``auto``       -- the best available method (``fast``).
 
 and returns a :class:`rexfs.result.SearchResult`.
 """
@@ -21,16 +24,18 @@ from ..problem import GraspProblem
 from ..result import SearchResult
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import RelaxedLP
-from . import exhaustive, paper
+from . import exhaustive, fast, paper
 from .common import DEFAULT_TOL, break_ties, evaluate, within
 from .progress import Progress
+from ..certificate import build_certificate
 
 METHODS = {
     "paper": paper.search,
     "exhaustive": exhaustive.search,
     "modified": paper.search_modified,
+    "fast": fast.search,
 }
-AUTO = "paper"
+AUTO = "fast"
 
 
 def method_names() -> tuple:
@@ -60,17 +65,21 @@ def _dismiss_unresolved(problem, unresolved, best, tol, counters):
 
 
 def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
-          criterion: str = "max") -> SearchResult:
-    """Global optimum of REFS eq. (5) over the candidates, by ``method``."""
+          criterion: str = "max", top: int = 1) -> SearchResult:
+    """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
+    ``fast``) the ``top`` best combinations, ranked, each certified."""
     name = AUTO if method == "auto" else method
     if name not in METHODS:
         raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")
+    if top != 1 and name != "fast":
+        raise ValueError("top > 1 needs method 'fast' (or 'auto')")
     if criterion not in ("max", "total"):
         raise ValueError(f"unknown criterion {criterion!r} (max, total)")
     t0 = time.perf_counter()
     _ = problem.data.blocks, problem.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
-    out = METHODS[name](problem, tol=tol, progress=Progress(name, progress), criterion=criterion)
+    kwargs = {"top": top} if name == "fast" else {}
+    out = METHODS[name](problem, tol=tol, progress=Progress(name, progress), criterion=criterion, **kwargs)
     counters = out["counters"]
     timings = {"setup": t_setup, "search": out["search_time"]}
     best = out["best"]
@@ -79,7 +88,10 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
         status = NUMERICAL_FAILURE if unresolved else INFEASIBLE
         msg = ("solver failures on %d combinations; no feasible combination found" % len(unresolved)
                if unresolved else "no combination of the candidates balances every vertex of W_R")
-        return SearchResult(status, name, None, (), None, counters, timings, [], msg, unresolved)
+        res = SearchResult(status, name, None, (), None, counters, timings, [], msg, unresolved)
+        if name == "fast":
+            res.certificate = build_certificate(problem, res, out["engine"], tol, [])
+        return res
     t1 = time.perf_counter()
     ties = out["ties"]
     chosen = break_ties(problem, ties, tol, counters) if criterion == "max" else sorted(ties)[0]
@@ -99,5 +111,15 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     rho = best if name == "modified" else (ev.rho if ev.rho is not None else best)
     if criterion == "total":
         rho = best
-    return SearchResult(status, name, float(rho), tuple(chosen), ev, counters, timings, sorted(ties), msg,
-                        unresolved, extra)
+    evaluations = [ev]
+    if name == "fast":
+        ranked = [(best, tuple(chosen))] + [(v, c) for v, c in out["ranked"] if tuple(c) != tuple(chosen)]
+        ranked = ranked[:top]
+        if top > 1:
+            extra["top"] = [{"rank": i + 1, "rho": float(v), "contacts": list(c)} for i, (v, c) in enumerate(ranked)]
+            evaluations = [ev if tuple(c) == tuple(chosen) else evaluate(problem, c, total=False) for _, c in ranked]
+    res = SearchResult(status, name, float(rho), tuple(chosen), ev, counters, timings, sorted(ties), msg,
+                       unresolved, extra)
+    if name == "fast":
+        res.certificate = build_certificate(problem, res, out["engine"], tol, evaluations)
+    return res

@@ -1,0 +1,477 @@
+"""Certified global search with dual support bounds over a tree of candidate clusters.
+
+The bound (:mod:`rexfs.support`): for any dual vector y, every combination N satisfies
+``rho_N >= h(y) / S_N(y)`` with ``S_N(y) = sum_{i in N} sigma_i(y)``. A *pool* of duals -- a
+deterministic spread of directions, then the duals and infeasibility rays of every Subproblem 2 the
+search solves -- bounds every combination at the cost of additions.
+
+Combinations are grouped by a binary tree over the candidates (bisection in position and normal, so
+that a node's members have similar wrench maps). A *tuple* ``(A_1, ..., A_m)`` of tree nodes (nodes
+identical or disjoint, sorted by their position in tree order) stands for every combination with
+one contact in each ``A_f``; since ``sigma_i(y) <= max_{a in A} sigma_a(y)`` for ``i in A``,
+
+    rho_N >= max_k h(y_k) / sum_f max_{a in A_f} sigma_a(y_k)     for every N in the tuple,
+
+a bound that stays tight while the tuple's nodes are small -- unlike "a partial combination plus
+the best remaining candidates". The search starts from ``(root, ..., root)`` (all C(n, m)
+combinations), prunes tuples whose bound exceeds the incumbent, splits the largest node of each
+survivor, and solves Subproblem 1 exactly (clarabel) only at surviving single combinations -- best
+bound first, the vertex with the largest bound first, stopping once a vertex exceeds the incumbent.
+Every solved vertex adds its dual to the pool, which tightens all later bounds.
+
+The incumbent comes from the same search run on a coarse subset of representative candidates
+(recursively), refined by a local search in the clusters of the coarse optimum's contacts
+(coarse-to-fine, the REFS paper's suggestion).
+
+Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m).
+"""
+
+from __future__ import annotations
+
+import heapq
+import time
+from dataclasses import dataclass, field
+from math import comb
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..problem import GraspProblem
+from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..subproblems import Subproblem2
+from ..support import support_values
+from .progress import Progress
+
+BATCH = 2048  # tuples bounded at once
+SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
+RHO_CAP = 1e6  # forces above RHO_CAP * max|w_j| count as "no finite grasp" (rays are ~1e-9 accurate)
+
+
+# --------------------------------------------------------------------------------------------------
+# cluster tree
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateTree:
+    """Binary tree over candidates; node ``v`` holds ``order[lo[v]:hi[v]]`` (contiguous in tree order).
+
+    Children are created after their parent, so reversed node order is a valid bottom-up order."""
+
+    order: np.ndarray  # tree position -> candidate index
+    lo: np.ndarray
+    hi: np.ndarray
+    left: np.ndarray  # -1 for leaves
+    right: np.ndarray
+    depth: np.ndarray
+
+    @property
+    def size(self) -> np.ndarray:
+        return self.hi - self.lo
+
+    @property
+    def leaf_of(self) -> np.ndarray:
+        """candidate index -> its leaf node."""
+        out = np.empty(len(self.order), dtype=np.int64)
+        leaves = np.flatnonzero(self.left < 0)
+        out[self.order[self.lo[leaves]]] = leaves
+        return out
+
+    @staticmethod
+    def features(points: np.ndarray, normals: np.ndarray, normal_weight: float = 2.0) -> np.ndarray:
+        """Positions scaled to unit radius beside weighted normals: nearby members share a face."""
+        p = np.asarray(points, float)
+        scale = max(np.linalg.norm(p - p.mean(0), axis=1).max(), 1e-12)
+        return np.hstack([(p - p.mean(0)) / scale, normal_weight * np.asarray(normals, float)])
+
+    @classmethod
+    def build(cls, points: np.ndarray, normals: np.ndarray, normal_weight: float = 2.0) -> "CandidateTree":
+        """Median bisection along the widest feature (see :meth:`features`)."""
+        X = cls.features(points, normals, normal_weight)
+        n = len(X)
+        N = 2 * n - 1
+        order = np.arange(n)
+        lo, hi = np.zeros(N, np.int64), np.zeros(N, np.int64)
+        left, right = np.full(N, -1, np.int64), np.full(N, -1, np.int64)
+        depth = np.zeros(N, np.int64)
+        lo[0], hi[0] = 0, n
+        count, stack = 1, [0]
+        while stack:
+            v = stack.pop()
+            a, b = lo[v], hi[v]
+            if b - a <= 1:
+                continue
+            idx = order[a:b]
+            spread = X[idx].max(0) - X[idx].min(0)
+            dim = int(np.argmax(spread))
+            idx = idx[np.argsort(X[idx, dim], kind="stable")]
+            order[a:b] = idx
+            mid = a + (b - a) // 2
+            for child, (c0, c1) in ((count, (a, mid)), (count + 1, (mid, b))):
+                lo[child], hi[child], depth[child] = c0, c1, depth[v] + 1
+            left[v], right[v] = count, count + 1
+            stack += [count, count + 1]
+            count += 2
+        return cls(order, lo, hi, left, right, depth)
+
+    def representatives(self, target: int) -> tuple[np.ndarray, np.ndarray]:
+        """A cut of about ``target`` nodes (largest split first) and one medoid-like member each
+        (the member in the middle of the node's range)."""
+        heap = [(-int(self.size[0]), 0)]
+        while len(heap) < target:
+            s, v = heapq.heappop(heap)
+            if self.left[v] < 0:
+                heapq.heappush(heap, (s, v))
+                break
+            for c in (self.left[v], self.right[v]):
+                heapq.heappush(heap, (-int(self.size[c]), int(c)))
+        nodes = np.array(sorted(v for _, v in heap))
+        reps = self.order[(self.lo[nodes] + self.hi[nodes]) // 2]
+        return nodes, reps
+
+
+# --------------------------------------------------------------------------------------------------
+# dual pool
+
+
+class DualPool:
+    """Dual vectors (unit rows of Y, each with h(y) > 0) and their per-node support maxima."""
+
+    def __init__(self, problem: GraspProblem, tree: CandidateTree):
+        self.problem, self.tree = problem, tree
+        self.V = problem.wrench_set.vertices
+        D = problem.data.D
+        self.Y = np.zeros((0, D))
+        self.H = np.zeros((0, len(self.V)))  # -w_j . y
+        self.h = np.zeros(0)
+        self._cap = 256
+        self._node = np.zeros((len(tree.lo), self._cap))
+        self._levels = [np.flatnonzero((tree.depth == d) & (tree.left >= 0)) for d in range(tree.depth.max() + 1)]
+        self._leaf_of = tree.leaf_of
+        self._n32 = None
+
+    @property
+    def K(self) -> int:
+        return len(self.h)
+
+    @property
+    def node_max(self) -> np.ndarray:
+        return self._node[:, : self.K]
+
+    @property
+    def node_max32(self) -> np.ndarray:
+        """float32 copy of node_max, rounded up (sums of maxima only grow: the bound stays valid)."""
+        if self._n32 is None or self._n32.shape[1] != self.K:
+            K0 = 0 if self._n32 is None else self._n32.shape[1]
+            new = self._node[:, K0: self.K].astype(np.float32)
+            new = np.nextafter(new, np.float32(np.inf), dtype=np.float32)
+            self._n32 = new if self._n32 is None else np.hstack([self._n32, new])
+        return self._n32
+
+    def add(self, Y) -> int:
+        """Add duals (rows); drops those with h <= 0 and near-duplicates. Returns how many were added."""
+        Y = np.atleast_2d(np.asarray(Y, float))
+        Y = Y[np.isfinite(Y).all(1)]
+        nrm = np.linalg.norm(Y, axis=1)
+        Y = Y[nrm > 0] / nrm[nrm > 0, None]
+        H = -Y @ self.V.T
+        keep = H.max(1) > 1e-12
+        Y, H = Y[keep], H[keep]
+        if len(Y) and self.K:
+            dup = (Y @ self.Y.T).max(1) > 1 - 1e-12
+            Y, H = Y[~dup], H[~dup]
+        if len(Y) > 1:
+            _, first = np.unique(np.round(Y, 12), axis=0, return_index=True)
+            first = np.sort(first)
+            Y, H = Y[first], H[first]
+        k = len(Y)
+        if k == 0:
+            return 0
+        K0 = self.K
+        while K0 + k > self._cap:
+            self._cap *= 2
+            grown = np.zeros((len(self.tree.lo), self._cap))
+            grown[:, :K0] = self._node[:, :K0]
+            self._node = grown
+        sig = support_values(self.problem.data, Y)  # (n, k)
+        cols = slice(K0, K0 + k)
+        self._node[self._leaf_of, cols] = sig
+        for nodes in reversed(self._levels):
+            if len(nodes):
+                self._node[nodes, cols] = np.maximum(self._node[self.tree.left[nodes], cols],
+                                                     self._node[self.tree.right[nodes], cols])
+        self.Y = np.vstack([self.Y, Y])
+        self.H = np.vstack([self.H, H])
+        self.h = np.concatenate([self.h, H.max(1)])
+        return k
+
+    def combination_sums(self, combos: np.ndarray) -> np.ndarray:
+        """S_N(y_k) for candidate-index combinations (B, m) -> (B, K)."""
+        return self._node[self._leaf_of[combos], : self.K].sum(axis=1)
+
+    def vertex_bounds(self, combo) -> np.ndarray:
+        """Per-vertex lower bounds max_k (-w_j . y_k) / S_N(y_k) for one combination: (l,)."""
+        S = self.combination_sums(np.asarray(combo)[None, :])[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            R = np.where(S[:, None] > 0, self.H / S[:, None], np.where(self.H > 0, np.inf, -np.inf))
+        return R.max(axis=0) if self.K else np.zeros(len(self.V))
+
+
+def spread_directions(D: int, count: int, seed: int = 0) -> np.ndarray:
+    """A deterministic spread of unit vectors in R^D: the +-axes and a scrambled Halton-like set."""
+    eye = np.eye(D)
+    rng = np.random.default_rng(seed)
+    X = rng.normal(size=(count, D))
+    X /= np.linalg.norm(X, axis=1, keepdims=True)
+    return np.vstack([eye, -eye, X])
+
+
+# --------------------------------------------------------------------------------------------------
+# the search
+
+
+@dataclass
+class _State:
+    incumbent: float = np.inf  # the K-th best value when looking for the top K
+    best: list = field(default_factory=list)  # [(value, combo tuple)] sorted, at most top entries
+    solved: dict = field(default_factory=dict)  # combo tuple -> value (inf if infeasible / exceeded)
+    unresolved: list = field(default_factory=list)
+    solver_decided: list = field(default_factory=list)  # [{"contacts", "vertex", "value"}] see solve_exact
+    counters: dict = field(default_factory=lambda: {"socp": 0, "lp": 0, "subproblem1": 0, "tuples": 0,
+                                                    "tuples_pruned": 0, "leaves": 0, "leaves_pruned": 0})
+
+
+class FastSearch:
+    """One certified search (see module docstring). ``top`` keeps the K best combinations."""
+
+    def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
+                 criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None):
+        self.problem, self.tol, self.top = problem, tol, max(1, int(top))
+        self.progress = progress or Progress("fast", False)
+        self.sp2 = Subproblem2(problem.data, problem.fingers, criterion)
+        self.criterion = criterion
+        self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals)
+        self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
+        self.pool = DualPool(problem, self.tree)
+        self.pool.add(spread_directions(problem.data.D, pool_size))
+        self.pool.add(-problem.wrench_set.vertices)  # y = -w_j makes vertex j's height |w_j|
+        self.coarse = coarse
+        self.st = _State()
+        self.V = problem.wrench_set.vertices
+        self.rho_cap = RHO_CAP * max(float(np.linalg.norm(self.V, axis=1).max()), 1e-300)
+
+    # -- incumbent bookkeeping ------------------------------------------------------------------
+    def _threshold(self) -> float:
+        inc = self.st.incumbent
+        return inc + self.tol * max(abs(inc), 1e-12) if np.isfinite(inc) else np.inf
+
+    def _record(self, combo: tuple, value: float) -> None:
+        best = self.st.best
+        if any(c == combo for _, c in best):
+            return
+        best.append((value, combo))
+        best.sort()
+        # keep the top K plus everything tied with the K-th
+        if len(best) > self.top:
+            kth = best[self.top - 1][0]
+            limit = kth + self.tol * max(abs(kth), 1e-12)
+            del best[next((i for i, (v, _) in enumerate(best) if i >= self.top and v > limit), len(best)):]
+        if len(best) >= self.top:
+            self.st.incumbent = best[self.top - 1][0]
+
+    # -- exact evaluation -------------------------------------------------------------------------
+    def solve_exact(self, combo) -> float:
+        """Subproblem 1 with early exit above the incumbent; every solved vertex feeds the pool."""
+        key = tuple(int(c) for c in combo)
+        if key in self.st.solved:
+            return self.st.solved[key]
+        idx = np.asarray(key)
+        bounds = self.pool.vertex_bounds(idx)
+        order = np.argsort(-bounds, kind="stable")
+        thr = self._threshold()
+        c = self.st.counters
+        c["subproblem1"] += 1
+        duals, best, status = [], -np.inf, OPTIMAL
+        for j in order:
+            s = self.sp2.solve(idx, self.V[j])
+            c["socp"] += 1
+            if s.dual is not None:
+                duals.append(s.dual)
+            if s.status == INFEASIBLE:
+                best, status = np.inf, INFEASIBLE
+                break
+            if s.status == NUMERICAL_FAILURE:
+                status = NUMERICAL_FAILURE
+                break
+            best = max(best, s.value)
+            if best > thr:
+                status = "exceeded"
+                break
+        if duals:
+            self.pool.add(np.array(duals))
+        if status in (INFEASIBLE, "exceeded") and not self._pool_proves(idx, thr):
+            # decided by the solver, not by the support bound (an inexact ray, or the soft finger's
+            # upper-bound support): the verifier re-solves this vertex with its own SOCP
+            self.st.solver_decided.append({"contacts": list(key), "vertex": int(j),
+                                           "value": None if status == INFEASIBLE else float(best)})
+        if status == NUMERICAL_FAILURE:
+            self.st.unresolved.append(key)
+            self.st.solved[key] = np.nan
+            return np.nan
+        value = best if status == OPTIMAL else np.inf
+        self.st.solved[key] = value
+        if status == OPTIMAL:
+            self._record(key, best)
+        return value
+
+    def _pool_proves(self, idx, thr: float) -> bool:
+        S = self.pool.combination_sums(np.asarray(idx)[None, :])[0]
+        return bool((S * min(thr, self.rho_cap) * (1 + SAFETY) < self.pool.h).any())
+
+    # -- incumbent from a coarse subset ------------------------------------------------------------
+    def warm_start(self) -> None:
+        """Coarse-to-fine: solve on ~``coarse`` representatives (recursively), then improve locally."""
+        p, m = self.problem, self.problem.fingers
+        n = p.candidates.n
+        target = max(self.coarse, n // 4)
+        if n <= max(self.coarse, 2 * m + 2) or target >= n:
+            return
+        nodes, reps = self.tree.representatives(target)
+        sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
+        inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse)
+        inner.pool.add(self.pool.Y)
+        res = inner.run()
+        self.pool.add(inner.pool.Y)  # the coarse duals bound the fine problem too
+        self.st.counters["socp"] += inner.st.counters["socp"]
+        self.st.counters["warm_start_socp"] = inner.st.counters["socp"]
+        if not res:
+            return
+        combo = tuple(sorted(int(reps[i]) for i in res[0][1]))
+        self.solve_exact(combo)
+        self.local_search(combo)
+
+    def local_search(self, combo, neighbours: int = 12) -> tuple:
+        """First-improvement descent: move one contact at a time to one of its nearest candidates
+        (in the tree's feature space), until no move improves rho."""
+        X = self.tree_features
+        if not hasattr(self, "_knn"):
+            k = min(neighbours + 1, len(X))
+            self._knn = cKDTree(X).query(X, k=k)[1][:, 1:]
+        current, improved = tuple(combo), True
+        while improved and np.isfinite(self.st.solved.get(current, np.inf)):
+            improved = False
+            for f in range(len(current)):
+                for cand in self._knn[current[f]]:
+                    if cand in current:
+                        continue
+                    trial = tuple(sorted(current[:f] + (int(cand),) + current[f + 1:]))
+                    if self.solve_exact(trial) < self.st.solved[current] * (1 - 1e-9):
+                        current, improved = trial, True
+                        break
+        return current
+
+    # -- tuple bounding and splitting --------------------------------------------------------------
+    def _bound(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(alive mask, lower bound) for tuples T (B, m) of node ids.
+
+        Sums are taken in float32 over maxima rounded up, and the pruning test keeps a relative
+        safety margin of 1e-6 beyond ``tol``, so rounding never prunes a tuple it should keep."""
+        pool = self.pool
+        nm = pool.node_max32
+        S = nm[T[:, 0]].copy()
+        for f in range(1, T.shape[1]):
+            S += nm[T[:, f]]
+        h = pool.h
+        thr = min(self._threshold(), self.rho_cap)
+        t = (h / (thr * (1 + SAFETY))).astype(np.float32)
+        alive = ~(S < t).any(axis=1)
+        lb = np.zeros(len(T))
+        if alive.any():
+            Sa = S[alive]
+            with np.errstate(divide="ignore"):
+                lb[alive] = (h.astype(np.float32) / Sa).max(axis=1)
+        return alive, lb
+
+    def _split(self, T: np.ndarray) -> np.ndarray:
+        """Split the largest node of every tuple; returns the valid children (canonical order)."""
+        tree = self.tree
+        size = tree.size[T]
+        col = size.argmax(axis=1)
+        rows = np.arange(len(T))
+        node = T[rows, col]
+        same = T == node[:, None]
+        q = same.sum(axis=1)
+        L, R = tree.left[node], tree.right[node]
+        sL, sR = tree.size[L], tree.size[R]
+        rank = np.cumsum(same, axis=1) - 1  # 0..q-1 at the occurrences
+        out = []
+        for a in range(self.problem.fingers + 1):  # a occurrences go to L, q - a to R
+            ok = (a <= q) & (a <= sL) & (q - a <= sR)
+            if not ok.any():
+                continue
+            Tc = T[ok].copy()
+            sm, rk = same[ok], rank[ok]
+            repl = np.where(rk < a, L[ok][:, None], R[ok][:, None])
+            Tc[sm] = repl[sm]
+            out.append(Tc)
+        return np.vstack(out) if out else np.zeros((0, T.shape[1]), T.dtype)
+
+    def _leaf_combos(self, T: np.ndarray) -> np.ndarray:
+        return np.sort(self.tree.order[self.tree.lo[T]], axis=1)
+
+    # -- main loop ----------------------------------------------------------------------------------
+    def run(self) -> list:
+        """Returns the certified top-K list [(rho, combo)], best first (empty: infeasible)."""
+        self.warm_start()
+        if np.isfinite(self.st.incumbent):
+            self.st.counters["warm_start_incumbent"] = float(self.st.incumbent)
+        m = self.problem.fingers
+        tree = self.tree
+        stack = [np.zeros((1, m), np.int64)]
+        c = self.st.counters
+        while stack:
+            T = stack.pop()
+            if len(T) > BATCH:
+                stack += np.array_split(T, -(-len(T) // BATCH))[::-1]
+                continue
+            c["tuples"] += len(T)
+            alive, lb = self._bound(T)
+            c["tuples_pruned"] += int((~alive).sum())
+            T, lb = T[alive], lb[alive]
+            if len(T) == 0:
+                continue
+            leaf = (tree.left[T] < 0).all(axis=1)
+            if leaf.any():
+                combos, lbl = self._leaf_combos(T[leaf]), lb[leaf]
+                c["leaves"] += len(combos)
+                for i in np.argsort(lbl, kind="stable"):
+                    combo = combos[i]
+                    # a dual found since this batch was bounded may already prune it
+                    S = self.pool.combination_sums(combo[None, :])[0]
+                    thr = min(self._threshold(), self.rho_cap)
+                    if (S < self.pool.h / (thr * (1 + SAFETY))).any():
+                        c["leaves_pruned"] += 1
+                        continue
+                    self.solve_exact(combo)
+                T, lb = T[~leaf], lb[~leaf]
+            if len(T):
+                order = np.argsort(lb, kind="stable")  # lowest bounds first: chunked, they end on top
+                stack.append(self._split(T[order]))
+            self.progress(lambda: f"incumbent {self.st.incumbent:.6g}, pool {self.pool.K}, "
+                                  f"{c['tuples']} tuples, {c['subproblem1']} exact, stack {sum(map(len, stack))}")
+        c["pool"] = self.pool.K
+        return list(self.st.best)
+
+
+def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1) -> dict:
+    t0 = time.perf_counter()
+    fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
+    best = fs.run()
+    c = fs.st.counters
+    c["combinations"] = comb(problem.candidates.n, problem.fingers)
+    if not best:
+        return {"best": np.inf, "ties": [], "unresolved": fs.st.unresolved, "counters": c,
+                "search_time": time.perf_counter() - t0, "ranked": [], "engine": fs}
+    rho = best[0][0]
+    ties = [combo for v, combo in best if v <= rho + tol * max(abs(rho), 1e-12)]
+    return {"best": rho, "ties": ties, "unresolved": fs.st.unresolved, "counters": c,
+            "search_time": time.perf_counter() - t0, "ranked": best, "engine": fs}

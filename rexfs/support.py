@@ -1,0 +1,63 @@
+"""Support values sigma_i(y): the dual bound behind the fast certified search.
+
+For a dual vector ``y`` (in wrench space, R^3 in 2D / R^6 in 3D) and candidate i let
+``g_i(y) = G_i^T y`` (3D: ``y_f + y_m x (p_i - p_o)``; 2D: ``(y_fx - r_y y_m, y_fy + r_x y_m)``) and
+
+    sigma_i(y) = max { g_i . f : f in the friction cone of i, |f| <= 1 }.
+
+Summing ``g_i . f_i = -w . y`` over the contacts of a combination N that balances ``w`` gives, for
+every y, ``rho_{N,w} >= (-w . y) / S_N(y)`` with ``S_N(y) = sum_{i in N} sigma_i(y)``, and
+``rho_N >= h(y) / S_N(y)`` with ``h(y) = max_j (-w_j . y)``; when ``S_N(y) = 0 < h(y)`` no force
+balances the worst vertex (an infeasibility certificate). Strong duality makes the bound exact at
+Subproblem 2's dual (see :mod:`rexfs.subproblems` for the sign of ``y``).
+
+Closed forms (``g_n = g . n_in``, ``g_t = |g - g_n n_in|``):
+
+* Coulomb point contact: ``|g|`` if ``g_t <= mu g_n`` (g inside the cone), else
+  ``max(0, (g_n + mu g_t) / sqrt(1 + mu^2))`` (``|g| cos(angle - atan mu)``).
+* frictionless: ``max(0, g_n)``.
+* soft finger: ``sigma_point(g) + |n_in . y_m| mu_t`` -- an upper bound (the torsion term is at
+  most ``mu_t f_n <= mu_t``), so the bound stays valid, if not exact.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .grasp_map import ContactData
+
+
+def support_values(data: ContactData, Y: np.ndarray) -> np.ndarray:
+    """sigma (n, K) for every candidate of ``data`` and every row of ``Y`` (K, D)."""
+    Y = np.atleast_2d(np.asarray(Y, dtype=float))
+    c = data.candidates
+    r = c.points - data.origin
+    d = data.dim
+    if d == 2:
+        yf, ym = Y[:, :2], Y[:, 2]
+        gx = yf[None, :, 0] - r[:, 1, None] * ym[None, :]
+        gy = yf[None, :, 1] + r[:, 0, None] * ym[None, :]
+        g = np.stack([gx, gy], axis=2)  # (n, K, 2)
+    else:
+        yf, ym = Y[:, :3], Y[:, 3:]
+        g = yf[None, :, :] + np.cross(ym[None, :, :], r[:, None, :])  # y_m x r, (n, K, 3)
+    n_in = -c.normals
+    gn = np.einsum("nkd,nd->nk", g, n_in)
+    gsq = np.einsum("nkd,nkd->nk", g, g)
+    gnorm = np.sqrt(gsq)
+    kind = data.model.kind
+    if kind == "frictionless":
+        return np.maximum(gn, 0.0)
+    gt = np.sqrt(np.maximum(gsq - gn * gn, 0.0))
+    mu = c.mu[:, None]
+    sig = np.where(gt <= mu * gn, gnorm, np.maximum(0.0, (gn + mu * gt) / np.sqrt(1.0 + mu * mu)))
+    if kind == "soft":
+        sig = sig + np.abs(np.einsum("kd,nd->nk", ym, n_in)) * data.model.torsional_mu
+    return sig
+
+
+def wrench_heights(vertices: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """h(y) = max_j (-w_j . y) for every row of Y, and the maximizing vertex j."""
+    H = -np.asarray(Y, float) @ np.asarray(vertices, float).T  # (K, l)
+    j = H.argmax(axis=1)
+    return H[np.arange(len(H)), j], j

@@ -1,0 +1,202 @@
+"""The fast certified search: same optimum as the references, certificates that verify, tampering
+that does not."""
+
+import copy
+from math import comb
+import json
+
+import numpy as np
+import pytest
+
+from rexfs import ContactModel, GraspProblem, solve
+from rexfs import wrench_set as ws
+from rexfs.cli import main
+from rexfs.geometry import paper_case2, paper_prism
+from rexfs.search.fast import CandidateTree, FastSearch
+from rexfs.verify import verify
+
+from conftest import make_problem
+
+CASES = [(2, 14, 2), (2, 14, 3), (2, 13, 4), (3, 10, 2), (3, 11, 3), (3, 10, 4)]
+
+
+def _result_doc(problem, res):
+    return res.to_dict(problem.candidates) | {"problem": {"candidates_digest": problem.candidates.digest(),
+                                                          "wrench_set": problem.wrench_set.to_dict()}}
+
+
+@pytest.mark.parametrize("dim,n,m", CASES)
+@pytest.mark.parametrize("seed", range(4))
+def test_fast_equals_exhaustive_and_paper(dim, n, m, seed):
+    rng = np.random.default_rng(1000 + 100 * seed + 10 * dim + m)
+    p = make_problem(rng, n, dim, m, l=5, mu=rng.uniform(0.2, 0.8), origin_inside=not (dim == 3 and m == 2))
+    ex = solve(p, "exhaustive")
+    fa = solve(p, "fast")
+    assert fa.status == ex.status
+    if ex.status == "optimal":
+        assert fa.rho == pytest.approx(ex.rho, rel=1e-6)
+        assert fa.contacts == ex.contacts
+        assert fa.counters["socp"] < ex.counters["socp"] or p.combinations < 50
+        if seed == 0:
+            assert solve(p, "paper").contacts == fa.contacts
+    rep = verify(_result_doc(p, fa), fa.certificate)
+    assert rep.ok, rep.problems
+
+
+@pytest.mark.parametrize("contact", ["frictionless", "soft"])
+def test_fast_other_contact_models(rng, contact):
+    m = 4 if contact == "frictionless" else 3
+    p = make_problem(rng, 11, 3, m, l=4, mu=0.6, contact=contact, torsional_mu=0.05, origin_inside=False)
+    ex, fa = solve(p, "exhaustive"), solve(p, "fast")
+    assert fa.status == ex.status
+    if ex.status == "optimal":
+        assert fa.rho == pytest.approx(ex.rho, rel=1e-6) and fa.contacts == ex.contacts
+    assert verify(_result_doc(p, fa), fa.certificate).ok
+
+
+def test_top_k_matches_exhaustive_ranking(rng):
+    p = make_problem(rng, 12, 2, 3, l=4, mu=0.5)
+    res = solve(p, "fast", top=5)
+    # the exhaustive ranking: Subproblem 1 at every combination
+    from itertools import combinations
+
+    from rexfs import evaluate
+
+    vals = sorted(evaluate(p, c, total=False).rho or np.inf for c in combinations(range(12), 3))
+    got = [t["rho"] for t in res.extra["top"]]
+    assert len(got) == 5
+    assert np.allclose(sorted(got), vals[:5], rtol=1e-6)
+    assert res.extra["top"][0]["contacts"] == list(res.contacts)
+    assert verify(_result_doc(p, res), res.certificate).ok
+
+
+def test_infeasible_has_a_certificate():
+    obj, c = paper_prism(5, 2)
+    p = GraspProblem(c, ws.paper_box(obj.measure, obj.gamma), 2)  # 2 point contacts: no force closure
+    res = solve(p, "fast")
+    assert res.status == "infeasible" and res.rho is None
+    rep = verify(_result_doc(p, res), res.certificate)
+    assert rep.ok, rep.problems
+    assert rep.checked["duals"] > 0
+
+
+def test_paper_prism_full_sampling():
+    """The paper's own example, all 13.1 million combinations: rho = 0.688 at its three points."""
+    obj, c = paper_prism()
+    p = GraspProblem(c, ws.paper_box(obj.measure, obj.gamma), 3)
+    res = solve(p, "fast")
+    assert res.status == "optimal"
+    assert res.rho == pytest.approx(0.688, abs=1e-3)
+    want = np.array([[0.3590, -4 / 3, 0], [2 / 3, 2 / 3, 0], [-4 / 3, 0.3590, 0]])
+    got = c.points[list(res.contacts)]
+    assert all(np.abs(got - q).max(axis=1).min() < 1e-3 for q in want)
+    assert res.counters["combinations"] == comb(429, 3) == 13_067_054
+    assert res.counters["subproblem1"] < 2000  # exact solves are a tiny fraction
+    assert verify(_result_doc(p, res), res.certificate).ok
+
+
+@pytest.fixture(scope="module")
+def certified(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cert")
+    obj, c = paper_case2(0.5)
+    c = c.subset(np.arange(0, c.n, 3))
+    p = GraspProblem(c, ws.paper_planar(obj.measure, obj.gamma), 3)
+    res = solve(p, "fast")
+    doc = _result_doc(p, res)
+    return p, res, doc, out
+
+
+def _write(out, doc, cert):
+    (out / "result.json").write_text(json.dumps(doc))
+    (out / "certificate.json").write_text(json.dumps(cert))
+
+
+def test_verify_cli_accepts_and_rejects(certified, capsys):
+    p, res, doc, out = certified
+    _write(out, doc, res.certificate)
+    assert main(["verify", str(out)]) == 0
+    bad = copy.deepcopy(doc)
+    bad["rho"] *= 0.9
+    _write(out, bad, res.certificate)
+    assert main(["verify", str(out)]) == 1
+    assert "rho" in capsys.readouterr().err
+
+
+TAMPER = {
+    "lower rho in both": lambda d, c: (d.__setitem__("rho", d["rho"] * 0.95), c["claim"].__setitem__("rho", d["rho"]),
+                                       c["claim"]["top"][0].__setitem__("rho", d["rho"])),
+    "other contacts": lambda d, c: d.__setitem__("contacts", [0, 1, 2]),
+    "other contacts in both": lambda d, c: (d.__setitem__("contacts", [0, 1, 2]),
+                                            c["claim"].__setitem__("contacts", [0, 1, 2]),
+                                            c["claim"]["top"][0].__setitem__("contacts", [0, 1, 2]),
+                                            c["incumbents"][0].__setitem__("contacts", [0, 1, 2])),
+    "no duals": lambda d, c: c.__setitem__("duals", c["duals"][:3]),
+    "scaled forces": lambda d, c: c["incumbents"][0]["per_vertex"][0].__setitem__(
+        "forces", (0.5 * np.array(c["incumbents"][0]["per_vertex"][0]["forces"])).tolist()),
+    "moved candidate": lambda d, c: c["problem"]["points"][5].__setitem__(0, c["problem"]["points"][5][0] + 0.1),
+    "status": lambda d, c: (d.__setitem__("status", "infeasible"), c["claim"].__setitem__("status", "infeasible")),
+}
+
+
+@pytest.mark.parametrize("name", list(TAMPER))
+def test_tampered_certificates_fail(certified, name):
+    p, res, doc, out = certified
+    assert verify(doc, res.certificate).ok
+    d, c = copy.deepcopy(doc), copy.deepcopy(res.certificate)
+    TAMPER[name](d, c)
+    assert not verify(d, c).ok
+
+
+def test_removing_one_essential_dual_fails(certified):
+    """Some single dual vector of the pool is the only proof for some combination."""
+    p, res, doc, out = certified
+    cert = res.certificate
+    n = len(cert["duals"])
+    failed = 0
+    for k in range(n - 1, max(n - 60, -1), -1):  # the duals of the latest exact solves
+        c = copy.deepcopy(cert)
+        del c["duals"][k]
+        if not verify(doc, c, solve_socp=False).ok:
+            failed += 1
+    assert failed > 0
+
+
+def test_tree_nodes_partition_candidates(rng):
+    X = rng.normal(size=(37, 3))
+    nrm = rng.normal(size=(37, 3))
+    t = CandidateTree.build(X, nrm / np.linalg.norm(nrm, axis=1, keepdims=True))
+    assert sorted(t.order.tolist()) == list(range(37))
+    for v in np.flatnonzero(t.left >= 0):
+        assert t.lo[t.left[v]] == t.lo[v] and t.hi[t.right[v]] == t.hi[v] and t.hi[t.left[v]] == t.lo[t.right[v]]
+    assert (t.size[t.left < 0] == 1).all()
+
+
+def test_split_children_cover_parent_exactly(rng):
+    """Splitting a tuple of clusters partitions its combinations (counted by brute force)."""
+    from itertools import combinations
+
+    p = make_problem(rng, 9, 2, 3, l=3)
+    fs = FastSearch(p, tol=1e-6)
+    tree = fs.tree
+
+    def members(T):
+        sets = [set(tree.order[tree.lo[v]:tree.hi[v]].tolist()) for v in T]
+        out = set()
+        for c in combinations(range(9), 3):
+            # a combination is in the tuple when its contacts can be assigned one per slot
+            from itertools import permutations
+            if any(all(c[perm[f]] in sets[f] for f in range(3)) for perm in permutations(range(3))):
+                out.add(c)
+        return out
+
+    T = np.zeros((1, 3), np.int64)
+    total = set()
+    frontier = T
+    for _ in range(6):
+        leaf = (tree.left[frontier] < 0).all(axis=1)
+        frontier = np.vstack([frontier[leaf], fs._split(frontier[~leaf])])
+    leaves_and_inner = [members(t) for t in frontier]
+    for s in leaves_and_inner:
+        assert not (s & total)
+        total |= s
+    assert total == set(combinations(range(9), 3))
