@@ -200,3 +200,24 @@ def test_split_children_cover_parent_exactly(rng):
         assert not (s & total)
         total |= s
     assert total == set(combinations(range(9), 3))
+
+
+def test_root_tuple_counts_all_combinations(rng):
+    p = make_problem(rng, 23, 3, 4, l=3)
+    fs = FastSearch(p, tol=1e-6)
+    T = np.zeros((1, 4), np.int64)
+    assert fs.count_combinations(T) == pytest.approx(comb(23, 4))
+    for _ in range(5):
+        T = fs._split(T)
+        assert fs.count_combinations(T) == pytest.approx(comb(23, 4))
+
+
+def test_progress_lines_on_stderr(capsys):
+    obj, c = paper_prism(7, 3)
+    p = GraspProblem(c, ws.paper_box(obj.measure, obj.gamma), 3)
+    from rexfs.search.progress import Progress
+
+    fs = FastSearch(p, tol=1e-6, progress=Progress("fast", True, interval=0.0))
+    fs.run()
+    err = capsys.readouterr().err
+    assert "combinations left" in err and "incumbent" in err

@@ -415,6 +415,23 @@ class FastSearch:
             out.append(Tc)
         return np.vstack(out) if out else np.zeros((0, T.shape[1]), T.dtype)
 
+    def count_combinations(self, T: np.ndarray) -> float:
+        """How many combinations the tuples T stand for: prod over runs of equal nodes of C(size, run)."""
+        size = self.tree.size[T].astype(float)
+
+        def choose(s, r):
+            out = np.ones_like(s)
+            for i in range(int(r.max()) if len(r) else 0):
+                out = np.where(r > i, out * (s - i) / (i + 1), out)
+            return out
+
+        total, run = np.ones(len(T)), np.ones(len(T))
+        for f in range(1, T.shape[1]):
+            same = T[:, f] == T[:, f - 1]
+            total = np.where(same, total, total * choose(size[:, f - 1], run))
+            run = np.where(same, run + 1, 1)
+        return float((total * choose(size[:, -1], run)).sum())
+
     def _leaf_combos(self, T: np.ndarray) -> np.ndarray:
         return np.sort(self.tree.order[self.tree.lo[T]], axis=1)
 
@@ -456,8 +473,9 @@ class FastSearch:
             if len(T):
                 order = np.argsort(lb, kind="stable")  # lowest bounds first: chunked, they end on top
                 stack.append(self._split(T[order]))
-            self.progress(lambda: f"incumbent {self.st.incumbent:.6g}, pool {self.pool.K}, "
-                                  f"{c['tuples']} tuples, {c['subproblem1']} exact, stack {sum(map(len, stack))}")
+            self.progress(lambda: f"incumbent {self.st.incumbent:.6g}, "
+                                  f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
+                                  f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples")
         c["pool"] = self.pool.K
         return list(self.st.best)
 

@@ -1,0 +1,239 @@
+"""Benchmark of the certified search: ours (``fast``) against the faithful paper algorithm, the
+exhaustive search and the bare cost of certifying the optimum, measured side by side in one run.
+
+Instances: the REFS paper prism (section IV-B) on cell-centre samplings from n = 36 to the paper's
+n = 429, and a YCB mesh (mustard bottle, uniform samples, n = 250 ... 2000), for 2, 3 and 4 fingers.
+Every measurement runs in its own process (peak memory is that process's maximal RSS) under a time
+limit; ``paper`` and ``exhaustive`` run on increasing sizes until one exceeds ``--reference-limit``.
+Fast-search times are the median of ``--repeat`` runs.
+
+    python scripts/bench_search.py                 # full run (about an hour on 2 cores)
+    python scripts/bench_search.py --quick         # minutes: small sizes, short limits
+
+Writes ``results/bench_search.md``, ``results/bench_search.csv`` and ``results/bench_search.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import multiprocessing as mp
+import platform
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+MESH = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "ycb" / "mustard_bottle.obj"
+PRISM = [(4, 2), (5, 2), (6, 2), (6, 3), (7, 3), (10, 4), (11, 5), (11, 7), (13, 7)]
+PRISM_QUICK = [(4, 2), (5, 2), (7, 3), (13, 7)]
+
+
+def build(instance):
+    from rexfs import GraspProblem
+    from rexfs import wrench_set as ws
+
+    kind, size, fingers = instance
+    if kind == "prism":
+        from rexfs.geometry import paper_prism
+
+        obj, cands = paper_prism(*size)
+        W = ws.paper_box(obj.measure, obj.gamma)
+    else:
+        from rexfs.geometry import build_object, sample_candidates
+
+        obj = build_object({"type": "mesh", "file": str(MESH)}, base_dir=Path("."), source="bench")
+        cands = sample_candidates(obj, {"method": "uniform", "count": size, "seed": 0, "margin": 0.003}, 0.5,
+                                  source="bench")
+        W = ws.paper_box(obj.measure, obj.gamma, origin=obj.centroid)
+    return GraspProblem(cands, W, fingers, name=f"{kind}{size}")
+
+
+def _child(conn, instance, method):
+    from rexfs import solve
+
+    p = build(instance)
+    t = time.perf_counter()
+    r = solve(p, method)
+    wall = time.perf_counter() - t
+    out = {"status": r.status, "rho": r.rho, "contacts": list(r.contacts), "wall": wall,
+           "socp": r.counters.get("socp", 0), "lp": r.counters.get("lp", 0),
+           "exact": r.counters.get("subproblem1", 0), "tuples": r.counters.get("tuples", 0),
+           "pool": r.counters.get("pool", 0), "n": p.candidates.n, "combinations": p.combinations}
+    if r.rho is not None:
+        # the bare cost of certifying the optimum: its l SOCPs, (a) on our reusable clarabel
+        # template, (b) each built afresh (the per-call cost of a plain clarabel SOCP)
+        from rexfs.subproblems import Subproblem2, subproblem1
+
+        idx = np.array(r.contacts)
+        reuse, fresh = [], []
+        for _ in range(5):
+            sp2 = Subproblem2(p.data, p.fingers)
+            sp2.solve(idx, p.wrench_set.vertices[0])
+            t = time.perf_counter()
+            subproblem1(sp2, idx, p.wrench_set.vertices)
+            reuse.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            for w in p.wrench_set.vertices:
+                Subproblem2(p.data, p.fingers).solve(idx, w)
+            fresh.append(time.perf_counter() - t)
+        out["certify_reuse"] = statistics.median(reuse)
+        out["certify_fresh"] = statistics.median(fresh)
+    out["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    conn.send(out)
+
+
+def measure(instance, method, limit):
+    ctx = mp.get_context("fork")
+    a, b = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_child, args=(b, instance, method))
+    t = time.perf_counter()
+    proc.start()
+    proc.join(limit)
+    if proc.is_alive():
+        proc.kill()
+        proc.join()
+        return {"status": "timeout", "wall": time.perf_counter() - t}
+    if not a.poll():
+        return {"status": f"crashed ({proc.exitcode})", "wall": time.perf_counter() - t}
+    return a.recv()
+
+
+def log(msg):
+    print(msg, file=sys.stderr, flush=True)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--reference-limit", type=float, default=None, help="seconds per paper/exhaustive run")
+    ap.add_argument("--fast-limit", type=float, default=600.0)
+    ap.add_argument("--repeat", type=int, default=None)
+    ap.add_argument("--out", default="results")
+    args = ap.parse_args(argv)
+    ref_limit = args.reference_limit or (60.0 if args.quick else 600.0)
+    repeat = args.repeat or (1 if args.quick else 3)
+    prism = PRISM_QUICK if args.quick else PRISM
+    mesh3 = [1000] if args.quick else [1000, 2000]
+    mesh4 = [250, 500] if args.quick else [250, 500, 1000, 1500, 2000]
+    rows = []
+
+    def fast_row(instance):
+        runs = [measure(instance, "fast", args.fast_limit) for _ in range(repeat)]
+        ok = [r for r in runs if "rho" in r]
+        if not ok:
+            return runs[0]
+        best = dict(ok[0])
+        best["wall"] = statistics.median(r["wall"] for r in ok)
+        best["peak_mb"] = max(r["peak_mb"] for r in ok)
+        return best
+
+    for fingers in (2, 3, 4):
+        for size in prism:
+            inst = ("prism", size, fingers)
+            r = fast_row(inst)
+            rows.append({"object": "prism", "size": f"{size[0]}x{size[1]}", "fingers": fingers, "method": "fast", **r})
+            log(f"prism {size} m={fingers} fast: {r['status']} rho={r.get('rho')} {r['wall']:.2f}s")
+        for method in ("paper", "exhaustive"):
+            for size in prism:
+                inst = ("prism", size, fingers)
+                r = measure(inst, method, ref_limit)
+                rows.append({"object": "prism", "size": f"{size[0]}x{size[1]}", "fingers": fingers,
+                             "method": method, **r})
+                log(f"prism {size} m={fingers} {method}: {r['status']} {r['wall']:.1f}s")
+                if r["status"] == "timeout":
+                    break
+    for fingers, sizes, limit in ((3, mesh3, args.fast_limit), (4, mesh4, 120.0)):
+        for n in sizes:
+            r = fast_row(("mesh", n, fingers)) if fingers == 3 else measure(("mesh", n, fingers), "fast", limit)
+            rows.append({"object": "mustard_bottle", "size": str(n), "fingers": fingers, "method": "fast", **r})
+            log(f"mesh n={n} m={fingers} fast: {r['status']} {r['wall']:.1f}s")
+            if r["status"] == "timeout":
+                break
+    write(rows, Path(args.out), ref_limit, repeat, args.quick)
+    return 0
+
+
+def _fmt(x, nd=3):
+    if x is None or x == "":
+        return "-"
+    if isinstance(x, float):
+        return f"{x:.{nd}g}"
+    return str(x)
+
+
+def write(rows, out: Path, ref_limit, repeat, quick):
+    from rexfs.io import write_text_atomic
+    from rexfs.plotting import plot_scaling
+
+    keys = ["object", "size", "n", "fingers", "method", "status", "rho", "contacts", "wall", "socp", "lp", "exact",
+            "tuples", "pool", "combinations", "certify_reuse", "certify_fresh", "peak_mb"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    write_text_atomic(out / "bench_search.csv", buf.getvalue())
+    by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
+    md = ["# Certified search benchmark", "",
+          f"`python scripts/bench_search.py{' --quick' if quick else ''}` on {platform.machine()} "
+          f"({mp.cpu_count()} cores), {time.strftime('%Y-%m-%d')}. Fast times: median of {repeat}; references: one run "
+          f"each, limit {ref_limit:.0f} s. Certify = the optimum's own l SOCPs (reuse: on our updated clarabel "
+          "template; fresh: each SOCP built anew). Peak memory: the measuring process's maximal RSS.", "",
+          "| object | size | n | m | status | rho | fast (s) | exact solves | SOCPs | tuples | peak MB | paper (s) | "
+          "exhaustive (s) | paper / fast | exhaustive / fast | fast / certify (reuse) | fast / certify (fresh) |",
+          "|" + "---|" * 17]
+    for r in rows:
+        if r["method"] != "fast":
+            continue
+        key = (r["object"], r["size"], r["fingers"])
+        pa, ex = by.get(key + ("paper",)), by.get(key + ("exhaustive",))
+
+        def ref(x):
+            if x is None:
+                return "-", None
+            if x["status"] == "timeout":
+                return f"> {ref_limit:.0f}", None
+            return _fmt(x["wall"]), x["wall"]
+
+        pa_s, pa_t = ref(pa)
+        ex_s, ex_t = ref(ex)
+        wall = r.get("wall")
+        ok = "rho" in r
+        md.append("| " + " | ".join([
+            r["object"], r["size"], _fmt(r.get("n")), str(r["fingers"]), r["status"],
+            _fmt(r.get("rho"), 4), _fmt(wall), _fmt(r.get("exact")), _fmt(r.get("socp")), _fmt(r.get("tuples")),
+            _fmt(r.get("peak_mb")), pa_s, ex_s,
+            _fmt(pa_t / wall) if ok and pa_t else "-", _fmt(ex_t / wall) if ok and ex_t else "-",
+            _fmt(wall / r["certify_reuse"]) if ok and r.get("certify_reuse") else "-",
+            _fmt(wall / r["certify_fresh"]) if ok and r.get("certify_fresh") else "-"]) + " |")
+    # agreement of the optimum between methods
+    md += ["", "Agreement: every instance where `paper` or `exhaustive` finished gives the same status, rho and "
+           "contacts as `fast`:", ""]
+    for (obj, size, m, method), r in sorted(by.items()):
+        if method == "fast" or r["status"] == "timeout":
+            continue
+        f = by.get((obj, size, m, "fast"))
+        same = f is not None and f["status"] == r["status"] and (
+            r.get("rho") is None or (abs(f["rho"] - r["rho"]) <= 1e-6 * r["rho"] and f["contacts"] == r["contacts"]))
+        md.append(f"- {obj} {size}, {m} fingers, {method}: {'same' if same else 'DIFFERENT'} "
+                  f"({r['status']}, rho {_fmt(r.get('rho'), 6)})")
+    m4 = [r for r in rows if r["object"] == "mustard_bottle" and r["fingers"] == 4 and "rho" in r and r["wall"] <= 120]
+    if m4:
+        md += ["", f"Largest mesh n certified with 4 fingers within 2 minutes: **{max(r['n'] for r in m4)}**."]
+    write_text_atomic(out / "bench_search.md", "\n".join(md) + "\n")
+    pr = [r for r in rows if r["object"] == "prism" and "n" in r]
+    series = {}
+    for r in pr:
+        series.setdefault((r["method"], r["fingers"]), {})[r["n"]] = r["wall"]
+    ns = sorted({r["n"] for r in pr})
+    table = [{"n": n, **{f"{meth} m={m}": s.get(n) for (meth, m), s in series.items()}} for n in ns]
+    plot_scaling(out / "bench_search.png", table, x="n", ys={k: k for k in table[0] if k != "n"},
+                 title="Paper prism: wall time against candidates", logy=True, logx=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
