@@ -163,12 +163,14 @@ def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf, ke
     """Max over vertices of Subproblem 2 (the proof under eq. 8).
 
     Vertices are solved in ``order``; the loop stops early when one is infeasible (then Subproblem 1
-    has no solution), fails numerically, or exceeds ``bound`` (the combination cannot beat the
-    incumbent; status ``exceeded``)."""
+    has no solution) or exceeds ``bound`` (the combination cannot beat the incumbent; status
+    ``exceeded``). A vertex that fails numerically does not stop the loop -- another vertex may
+    still prove the combination infeasible or above the bound -- but leaves the result
+    ``numerical_failure`` otherwise."""
     l = len(vertices)
     per = np.full(l, np.nan)
     order = range(l) if order is None else order
-    best, worst, sols, solves = -np.inf, -1, {}, 0
+    best, worst, sols, solves, failed = -np.inf, -1, {}, 0, -1
     for j in order:
         s = sp2.solve(idx, vertices[j])
         solves += 1
@@ -178,11 +180,14 @@ def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf, ke
         if s.status == INFEASIBLE:
             return Subproblem1Result(INFEASIBLE, np.inf, per, j, sols, solves)
         if s.status == NUMERICAL_FAILURE:
-            return Subproblem1Result(NUMERICAL_FAILURE, np.nan, per, j, sols, solves)
+            failed = j
+            continue
         if s.value > best:
             best, worst = s.value, j
         if best > bound:
             return Subproblem1Result("exceeded", best, per, worst, sols, solves)
+    if failed >= 0:
+        return Subproblem1Result(NUMERICAL_FAILURE, np.nan, per, failed, sols, solves)
     return Subproblem1Result(OPTIMAL, best, per, worst, sols, solves)
 
 

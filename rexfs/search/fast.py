@@ -290,7 +290,7 @@ class FastSearch:
         thr = self._threshold()
         c = self.st.counters
         c["subproblem1"] += 1
-        duals, best, status = [], -np.inf, OPTIMAL
+        duals, best, status, failed = [], -np.inf, OPTIMAL, False
         for j in order:
             s = self.sp2.solve(idx, self.V[j])
             c["socp"] += 1
@@ -300,12 +300,14 @@ class FastSearch:
                 best, status = np.inf, INFEASIBLE
                 break
             if s.status == NUMERICAL_FAILURE:
-                status = NUMERICAL_FAILURE
-                break
+                failed = True  # another vertex may still decide the combination
+                continue
             best = max(best, s.value)
             if best > thr:
                 status = "exceeded"
                 break
+        if failed and status == OPTIMAL:
+            status = NUMERICAL_FAILURE
         if duals:
             self.pool.add(np.array(duals))
         if status in (INFEASIBLE, "exceeded") and not self._pool_proves(idx, thr):

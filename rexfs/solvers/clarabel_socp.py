@@ -5,8 +5,8 @@ z in K*``. :class:`ConicTemplate` builds the solver once (presolve off, explicit
 ``solver.update`` may change the values of ``A`` and ``b``) and re-solves it for each new right-hand
 side or new set of coefficients -- the setup is paid once per structure, not once per solve.
 
-Statuses: ``Solved`` -> optimal; ``PrimalInfeasible`` -> infeasible; anything else is retried once
-with a freshly built solver and stricter settings, then reported as ``numerical_failure``.
+Statuses: ``Solved`` -> optimal; ``PrimalInfeasible`` -> infeasible; anything else is retried with a
+freshly built solver, then with stricter settings, and only then reported as ``numerical_failure``.
 """
 
 from __future__ import annotations
@@ -99,12 +99,17 @@ class ConicTemplate:
         status = _translate(raw)
         retried = False
         if status is None:
-            # fresh solver, stricter settings; the persistent one is rebuilt next time
+            # a freshly built solver (an updated one can inherit a bad scaling), then stricter
+            # settings; the persistent solver is rebuilt on the next call
             retried = True
             self._solver = None
-            sol = self._build(default_settings(**_RETRY)).solve()
-            raw = str(sol.status)
-            status = _translate(raw) or NUMERICAL_FAILURE
+            for settings in (self.settings, default_settings(**_RETRY)):
+                sol = self._build(settings).solve()
+                raw = str(sol.status)
+                status = _translate(raw)
+                if status is not None:
+                    break
+            status = status or NUMERICAL_FAILURE
         x = np.asarray(sol.x)
         value = float(sol.obj_val) if status == OPTIMAL else (np.inf if status == INFEASIBLE else np.nan)
         return ConicSolution(status, value, x, np.asarray(sol.z), raw, int(sol.iterations), retried)
