@@ -1,14 +1,16 @@
-"""Command line: ``rexfs run``, ``rexfs evaluate``, ``rexfs verify``.
+"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``.
 
 Exit status: 0 when the run ends ``optimal`` or ``infeasible``; 2 on bad input (one line on stderr
 naming the file and the field; nothing is written); 3 when a solver failure leaves the result
 uncertified (``numerical_failure``; the result is still written). ``rexfs verify`` exits 1 when a
-certificate fails.
+certificate fails. Batches and sweeps exit 1 when some run failed (each failure is in index.csv
+and its folder's error.json).
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import sys
 import time
@@ -48,7 +50,7 @@ def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
 
 
 def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
-               top: int | None = None) -> dict:
+               top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> dict:
     """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``."""
     from .search import solve
 
@@ -59,8 +61,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     if top > 1 and method not in ("auto", "fast"):
         raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
-                criterion=cfg.criterion, top=top)
-    doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job}
+                criterion=cfg.criterion, top=top, deadline=deadline)
+    doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job, **(extra or {})}
     doc.update(res.to_dict(problem.candidates))
     doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
                       "contact_model": problem.contact.kind, "combinations": problem.combinations,
@@ -101,19 +103,82 @@ def _parse_points(text: str, dim: int) -> np.ndarray:
 
 
 def cmd_run(args) -> int:
-    cfgs = [load_config(p) for p in args.configs]  # validate everything before writing anything
-    worst = 0
-    for cfg in cfgs:
-        out = Path(args.out) if args.out and len(cfgs) == 1 else (
-            Path(args.out) / cfg.name if args.out else Path("results") / cfg.name)
-        doc = run_search(cfg, out, method=args.method, quiet=args.quiet, top=args.top)
-        if not args.quiet:
-            rho = "-" if doc["rho"] is None else f"{doc['rho']:.6g}"
-            print(f"{cfg.name}: {doc['status']} rho={rho} contacts={doc['contacts']} "
-                  f"({doc['timings']['wall']:.2f} s) -> {out / 'result.json'}")
-        if doc["status"] == NUMERICAL_FAILURE:
-            worst = 3
-    return worst
+    paths = [Path(p) for p in args.configs]
+    batch = len(paths) > 1 or any(p.is_dir() for p in paths) or _runner_options(args)
+    if not batch:
+        return _run_one(args, paths[0])
+    from .experiments import run_specs, specs_from_configs
+
+    specs = specs_from_configs(paths)
+    specs = [_override(s, args) for s in specs]
+    rows = run_specs(specs, Path(args.out) if args.out else Path("results") / "batch", **_runner_kwargs(args))
+    return _summarize(rows, args.quiet)
+
+
+def _run_one(args, path: Path) -> int:
+    cfg = load_config(path)  # validated before anything is written
+    out = Path(args.out) if args.out else Path("results") / cfg.name
+    doc = run_search(cfg, out, method=args.method, quiet=args.quiet, top=args.top)
+    if not args.quiet:
+        rho = "-" if doc["rho"] is None else f"{doc['rho']:.6g}"
+        print(f"{cfg.name}: {doc['status']} rho={rho} contacts={doc['contacts']} "
+              f"({doc['timings']['wall']:.2f} s) -> {out / 'result.json'}")
+    return 3 if doc["status"] == NUMERICAL_FAILURE else 0
+
+
+def _runner_options(args) -> bool:
+    return any(getattr(args, k, None) not in (None, False) for k in ("jobs", "dask", "dask_local", "timeout",
+                                                                       "retry_failed"))
+
+
+def _runner_kwargs(args) -> dict:
+    return {"jobs": args.jobs or -1, "dask": args.dask, "dask_local": args.dask_local, "timeout": args.timeout,
+            "retry_failed": args.retry_failed, "quiet": args.quiet}
+
+
+def _override(spec, args):
+    from dataclasses import replace
+
+    from .experiments import set_dotted
+
+    if args.method is None and args.top is None:
+        return spec
+    doc = copy.deepcopy(spec.document)
+    if args.method is not None:
+        set_dotted(doc, "search.method", args.method, source=spec.source)
+    if args.top is not None:
+        set_dotted(doc, "search.top", args.top, source=spec.source)
+    return replace(spec, document=doc)
+
+
+def _summarize(rows, quiet) -> int:
+    bad = [r for r in rows if r["status"] in ("error", "timeout", "numerical_failure")]
+    if not quiet:
+        print(f"{len(rows)} runs: {len(rows) - len(bad)} finished, {len(bad)} failed")
+        for r in bad:
+            print(f"  {r['folder']}: {r['status']}: {r.get('message', '')}")
+    return 1 if bad else 0
+
+
+def cmd_sweep(args) -> int:
+    from .experiments import expand_sweep, run_specs
+
+    name, specs = expand_sweep(args.sweep)
+    specs = [_override(s, args) for s in specs]
+    out = Path(args.out) if args.out else Path("results") / name
+    rows = run_specs(specs, out, **_runner_kwargs(args))
+    if not args.quiet:
+        print(f"index: {out / 'index.csv'}")
+    return _summarize(rows, args.quiet)
+
+
+def cmd_report(args) -> int:
+    from .report import write_report
+
+    paths = write_report(Path(args.dir), out=Path(args.out) if args.out else None)
+    for p in paths:
+        print(p)
+    return 0
 
 
 def cmd_evaluate(args) -> int:
@@ -180,13 +245,30 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rexfs", description="Globally optimal grasps for a required external force set.")
     p.add_argument("--version", action="version", version=f"rexfs {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
-    r = sub.add_parser("run", help="run TOML config(s) and write result.json + plots")
-    r.add_argument("configs", nargs="+", help="config file(s)")
-    r.add_argument("--out", help="output folder (default results/<name>/)")
-    r.add_argument("--method", help="override [search] method (auto, paper, exhaustive, modified)")
-    r.add_argument("--quiet", action="store_true", help="no progress or summary lines")
-    r.add_argument("--top", type=int, help="the K best combinations, ranked and certified (method fast)")
+    def runner_options(q):
+        q.add_argument("--method", help="override [search] method (auto, fast, paper, paper_sp2, exhaustive, modified)")
+        q.add_argument("--top", type=int, help="the K best combinations, ranked and certified (method fast)")
+        q.add_argument("--quiet", action="store_true", help="no progress or summary lines")
+        q.add_argument("--jobs", type=int, help="parallel runs on this machine (default: all cores)")
+        q.add_argument("--dask", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
+        q.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
+        q.add_argument("--timeout", type=float, help="time limit per run, seconds")
+        q.add_argument("--retry-failed", action="store_true", help="redo runs that failed before")
+
+    r = sub.add_parser("run", help="run TOML config(s) or folders of them; write result.json + plots")
+    r.add_argument("configs", nargs="+", help="config file(s) or folder(s)")
+    r.add_argument("--out", help="output folder (default results/<name>/; batches: one folder per config)")
+    runner_options(r)
     r.set_defaults(func=cmd_run)
+    w = sub.add_parser("sweep", help="run a parameter sweep (base config x grid); writes index.csv")
+    w.add_argument("sweep")
+    w.add_argument("--out", help="output folder (default results/<sweep name>/)")
+    runner_options(w)
+    w.set_defaults(func=cmd_sweep)
+    rp = sub.add_parser("report", help="tables (CSV, Markdown) and paper-style plots of every run below DIR")
+    rp.add_argument("dir")
+    rp.add_argument("--out", help="where to write (default: DIR)")
+    rp.set_defaults(func=cmd_report)
     v = sub.add_parser("verify", help="re-check the certificate in result folder(s) with independent code")
     v.add_argument("dirs", nargs="+")
     v.set_defaults(func=cmd_verify)
@@ -202,6 +284,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "jobs", None) is not None and args.jobs < 1 and args.jobs != -1:
+            raise InputError(f"--jobs must be >= 1, got {args.jobs}", field="--jobs")
+        if getattr(args, "timeout", None) is not None and not args.timeout > 0:
+            raise InputError(f"--timeout must be > 0, got {args.timeout}", field="--timeout")
         if getattr(args, "top", None) is not None and args.top < 1:
             raise InputError(f"--top must be >= 1, got {args.top}", field="--top")
         if getattr(args, "method", None) is not None:

@@ -128,5 +128,12 @@ def test_unreadable_mesh(tmp_path, capsys):
 
 
 def test_bundled_configs_load():
+    from rexfs.config import parse_config
+    from rexfs.experiments import expand_sweep
+
     for cfg in sorted((ROOT / "configs").rglob("*.toml")):
-        load_config(cfg)
+        if cfg.name.endswith(".sweep.toml"):
+            for spec in expand_sweep(cfg)[1]:
+                parse_config(spec.document, source=str(cfg), base_dir=cfg.parent)
+        else:
+            load_config(cfg)

@@ -35,8 +35,9 @@ CASE_CORNER_MARGIN = 0.1
 #: (along, across, n) for the paper's resolution study (its n: 105, 217, 285, 341, 429). The
 #: scheme yields 105 = (7, 3), 341 = (11, 7) and 429 = (13, 7) exactly; 217 and 285 are not
 #: reachable with roughly square side cells (4/along ≈ 2/across), we use the nearest such:
-#: (10, 4) -> 210 and (11, 5) -> 275.
-PAPER_PRISM_SAMPLING = ((7, 3), (10, 4), (11, 5), (11, 7), (13, 7))
+#: (9, 5) -> 207 and (11, 5) -> 275 (an odd number of rows keeps a row at mid-height, z = 0, where the
+#: paper's optimum lies; (10, 4) -> 210 would have none).
+PAPER_PRISM_SAMPLING = ((7, 3), (9, 5), (11, 5), (11, 7), (13, 7))
 
 
 def paper_prism_count(along: int, across: int) -> int:
@@ -45,7 +46,7 @@ def paper_prism_count(along: int, across: int) -> int:
 
 
 def paper_prism_sampling_counts() -> list[tuple[int, int, int]]:
-    """``[(along, across, n), ...]`` for the paper's study: (7,3,105), (10,4,210), (11,5,275),
+    """``[(along, across, n), ...]`` for the paper's study: (7,3,105), (9,5,207), (11,5,275),
     (11,7,341), (13,7,429)."""
     return [(a, c, paper_prism_count(a, c)) for a, c in PAPER_PRISM_SAMPLING]
 

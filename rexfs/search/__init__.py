@@ -3,6 +3,8 @@
 ``solve(problem, method)`` runs one of
 
 * ``paper``      -- steps 1-7 of REFS section III-C exactly as published (:mod:`.paper`);
+* ``paper_sp2``  -- the same steps with Subproblem 2 in place of the Relaxed Problem for elimination
+  (the paper's Fig. 15 experiment);
 * ``exhaustive`` -- every combination, every vertex (:mod:`.exhaustive`, the test reference);
 * ``modified``   -- the Modified Relaxed Problem in place of both LPs and SOCPs (section IV-C): a
   fast sub-optimal search whose value bounds its contacts' true rho from above;
@@ -33,6 +35,7 @@ METHODS = {
     "paper": paper.search,
     "exhaustive": exhaustive.search,
     "modified": paper.search_modified,
+    "paper_sp2": paper.search_sp2_elimination,
     "fast": fast.search,
 }
 AUTO = "fast"
@@ -65,7 +68,7 @@ def _dismiss_unresolved(problem, unresolved, best, tol, counters):
 
 
 def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
-          criterion: str = "max", top: int = 1) -> SearchResult:
+          criterion: str = "max", top: int = 1, deadline: float | None = None) -> SearchResult:
     """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
     ``fast``) the ``top`` best combinations, ranked, each certified."""
     name = AUTO if method == "auto" else method
@@ -79,7 +82,8 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     _ = problem.data.blocks, problem.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
     kwargs = {"top": top} if name == "fast" else {}
-    out = METHODS[name](problem, tol=tol, progress=Progress(name, progress), criterion=criterion, **kwargs)
+    out = METHODS[name](problem, tol=tol, progress=Progress(name, progress, deadline=deadline), criterion=criterion,
+                        **kwargs)
     counters = out["counters"]
     timings = {"setup": t_setup, "search": out["search_time"]}
     best = out["best"]

@@ -339,7 +339,8 @@ class FastSearch:
             return
         nodes, reps = self.tree.representatives(target)
         sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
-        inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse)
+        inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse,
+                           progress=Progress("fast", False, deadline=self.progress.deadline))
         inner.pool.add(self.pool.Y)
         res = inner.run()
         self.pool.add(inner.pool.Y)  # the coarse duals bound the fine problem too

@@ -136,6 +136,31 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
     return branch_and_bound(problem, exact, RelaxedLP(problem.data, problem.fingers), tol=tol, progress=progress)
 
 
+class _Subproblem2Bound:
+    """Subproblem 2 in the bounding role of step 4 (the paper's Fig. 15 experiment)."""
+
+    def __init__(self, sp2: Subproblem2):
+        self.sp2 = sp2
+
+    def solve(self, idx, w):
+        return self.sp2.solve(idx, w)
+
+
+def search_sp2_elimination(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
+    """Steps 1-7 with Subproblem 2 in place of the Relaxed Problem in step 4 (REFS Fig. 15):
+    elimination by exact SOCPs instead of LP bounds. Its ``lp`` counter then counts SOCPs too."""
+    sp2 = Subproblem2(problem.data, problem.fingers, criterion)
+    bound = _Subproblem2Bound(Subproblem2(problem.data, problem.fingers, criterion))
+    V = problem.wrench_set.vertices
+    exact = lambda idx, order, bound_: subproblem1(sp2, idx, V, order=order, bound=bound_)  # noqa: E731
+    out = branch_and_bound(problem, exact, bound, tol=tol, progress=progress)
+    c = out["counters"]
+    c["socp_elimination"] = c.pop("lp")  # step 4's solves were SOCPs
+    c["lp"] = 0
+    c["socp"] += c["socp_elimination"]
+    return out
+
+
 def search_modified(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
     """Section IV-C: the Modified Relaxed Problem in place of both Subproblem 2 and the Relaxed Problem.
     Returns the optimum of the Linearized Subproblem 1 -- an upper bound of the true rho of its contacts."""

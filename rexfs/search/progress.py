@@ -1,4 +1,8 @@
-"""Progress lines on stderr for long searches, at most one a second."""
+"""Progress lines on stderr for long searches, at most one a second, and the run's deadline.
+
+Every search calls its :class:`Progress` in its main loop; that is also where a per-run time
+limit (``deadline``, a ``time.monotonic()`` value) is enforced by raising :class:`SearchTimeout`.
+"""
 
 from __future__ import annotations
 
@@ -6,15 +10,23 @@ import sys
 import time
 
 
+class SearchTimeout(RuntimeError):
+    """The run passed its deadline (``--timeout``)."""
+
+
 class Progress:
-    def __init__(self, label: str, enabled: bool = True, interval: float = 1.0, stream=None):
+    def __init__(self, label: str, enabled: bool = True, interval: float = 1.0, stream=None,
+                 deadline: float | None = None):
         self.label, self.enabled, self.interval = label, enabled, interval
         self.stream = stream or sys.stderr
+        self.deadline = deadline
         self._last = time.perf_counter()
         self._start = self._last
         self._printed = False
 
     def __call__(self, message_fn) -> None:
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise SearchTimeout(f"{self.label} search passed its time limit")
         if not self.enabled:
             return
         now = time.perf_counter()

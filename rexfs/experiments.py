@@ -1,0 +1,335 @@
+"""Batch runs, parameter sweeps and the parallel experiment runner.
+
+A *run* is one resolved config document (every relative path made absolute) with a stable id: the
+first 12 hex digits of the SHA-256 of its canonical JSON. Its folder ``<name>-<id>`` holds
+``config.toml`` (the resolved config), ``result.json`` and the plots, or ``error.json`` (status,
+message, traceback) when it failed or timed out. Every file is written atomically.
+
+A *sweep* file names a base config and a grid::
+
+    base = "case.toml"              # relative to the sweep file
+    name = "table1"                 # optional; default: the sweep file's stem
+    [grid]                          # Cartesian product over dotted config fields
+    "grasp.mu" = [0.1, 0.3, 0.5]
+    "grasp.fingers" = [2, 3]
+    [[cases]]                       # optional explicit list; each case is combined with the grid
+    "object.type" = "paper_case1"
+
+Running a sweep again skips the runs whose ``result.json`` exists (same id = same resolved config),
+and redoes failed ones only with ``retry_failed``. Runs execute in parallel with joblib (processes)
+on one machine or through joblib's Dask backend on a ``dask.distributed`` cluster; a run's result
+does not depend on where it ran. ``index.csv`` (one row per run: the grid fields by dotted name,
+status, rho, wall time, folder) is rewritten after every finished run.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import itertools
+import json
+import sys
+import time
+import tomllib
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import InputError
+from .io import write_json_atomic, write_text_atomic
+
+SWEEP_KEYS = {"base", "name", "grid", "cases"}
+PATH_FIELDS = (("candidates", "file"), ("object", "file"))
+
+
+# --------------------------------------------------------------------------------------------------
+# run specifications
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its resolved config document, the values it varies, and its stable id."""
+
+    name: str
+    document: dict
+    fields: dict = field(default_factory=dict)
+    source: str = ""
+
+    @property
+    def run_id(self) -> str:
+        return run_id(self.document)
+
+    @property
+    def folder_name(self) -> str:
+        return f"{self.name}-{self.run_id}"
+
+
+def run_id(document: dict) -> str:
+    canon = json.dumps(document, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(canon.encode()).hexdigest()[:12]
+
+
+def _load_toml(path: Path, source: str | None = None) -> dict:
+    if not path.is_file():
+        raise InputError("file not found", source=source or str(path))
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"invalid TOML: {e}", source=str(path)) from None
+
+
+def resolve_paths(document: dict, base_dir: Path) -> dict:
+    """A copy of ``document`` whose file fields are absolute (so the run folder's config.toml stands alone)."""
+    doc = copy.deepcopy(document)
+    for section, key in PATH_FIELDS:
+        table = doc.get(section)
+        if isinstance(table, dict) and isinstance(table.get(key), str):
+            table[key] = str((base_dir / table[key]).resolve())
+    return doc
+
+
+def set_dotted(document: dict, dotted: str, value, *, source: str) -> None:
+    parts = dotted.split(".")
+    if not all(parts):
+        raise InputError(f"bad field name {dotted!r}", source=source, field=f"grid.{dotted}")
+    t = document
+    for p in parts[:-1]:
+        nxt = t.setdefault(p, {})
+        if not isinstance(nxt, dict):
+            raise InputError(f"{p!r} is not a table", source=source, field=f"grid.{dotted}")
+        t = nxt
+    t[parts[-1]] = value
+
+
+def specs_from_configs(paths) -> list[RunSpec]:
+    """Config files and folders (every ``*.toml`` below, sorted) -> run specs."""
+    files = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(p.rglob("*.toml"))
+            if not found:
+                raise InputError("no .toml configs in this folder", source=str(p))
+            files += found
+        else:
+            files.append(p)
+    specs = []
+    for f in files:
+        doc = resolve_paths(_load_toml(f), f.parent)
+        name = doc.get("name", f.stem)
+        specs.append(RunSpec(str(name), doc, {}, str(f)))
+    return specs
+
+
+def expand_sweep(path) -> tuple[str, list[RunSpec]]:
+    """A sweep file -> (sweep name, run specs in grid order)."""
+    path = Path(path)
+    src = str(path)
+    data = _load_toml(path)
+    unknown = set(data) - SWEEP_KEYS
+    if unknown:
+        raise InputError(f"unknown key(s) {', '.join(sorted(unknown))}", source=src, field=sorted(unknown)[0])
+    if not isinstance(data.get("base"), str):
+        raise InputError("required: the base config file", source=src, field="base")
+    base_path = path.parent / data["base"]
+    base = resolve_paths(_load_toml(base_path, source=f"{src}: base"), base_path.parent)
+    grid = data.get("grid", {})
+    if not isinstance(grid, dict):
+        raise InputError("must be a table of dotted field = [values]", source=src, field="grid")
+    for k, v in grid.items():
+        if not isinstance(v, list) or not v:
+            raise InputError("must be a non-empty list of values", source=src, field=f"grid.{k}")
+    cases = data.get("cases", [{}])
+    if not isinstance(cases, list) or not all(isinstance(c, dict) for c in cases):
+        raise InputError("must be an array of tables", source=src, field="cases")
+    name = str(data.get("name", path.stem))
+    keys = list(grid)
+    specs = []
+    for case in cases:
+        for values in itertools.product(*(grid[k] for k in keys)):
+            doc = copy.deepcopy(base)
+            fields = {}
+            for k, v in list(case.items()) + list(zip(keys, values)):
+                set_dotted(doc, k, v, source=src)
+                fields[k] = v
+            doc["name"] = name
+            specs.append(RunSpec(name, doc, fields, src))
+    return name, specs
+
+
+# --------------------------------------------------------------------------------------------------
+# executing one run (in a worker process)
+
+
+def _toml_text(doc: dict) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(doc)
+
+
+def execute(spec: RunSpec, out_dir: str, timeout: float | None = None) -> dict:
+    """Run one spec into ``out_dir/<folder>``; never raises for a failed run (writes error.json)."""
+    from .cli import run_search
+    from .config import parse_config
+    from .search.progress import SearchTimeout
+
+    folder = Path(out_dir) / spec.folder_name
+    folder.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(folder / "config.toml", _toml_text(spec.document))
+    t0 = time.perf_counter()
+    row = {"run_id": spec.run_id, "folder": spec.folder_name, **spec.fields}
+    try:
+        cfg = parse_config(spec.document, source=str(folder / "config.toml"), base_dir=folder, name_default=spec.name)
+        cfg = type(cfg)(**{**cfg.__dict__, "progress": False, "path": folder / "config.toml"})
+        doc = run_search(cfg, folder, quiet=True, deadline=None if timeout is None else time.monotonic() + timeout,
+                         extra={"run_id": spec.run_id, "fields": spec.fields})
+        err = folder / "error.json"
+        if err.exists():
+            err.unlink()
+        row.update(status=doc["status"], rho=doc["rho"], wall_s=time.perf_counter() - t0,
+                   contacts=" ".join(map(str, doc["contacts"])), message=doc.get("message", ""))
+    except SearchTimeout as e:
+        row.update(status="timeout", rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
+        write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": "timeout", "message": str(e)})
+    except Exception as e:  # a failed run never aborts the sweep
+        status = "error"
+        row.update(status=status, rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
+        write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": status, "message": str(e),
+                                                  "type": type(e).__name__, "traceback": traceback.format_exc()})
+    return row
+
+
+def _previous(spec: RunSpec, out: Path) -> dict | None:
+    """The row of a finished earlier run of the same spec (result.json), or of a failed one."""
+    folder = out / spec.folder_name
+    res, err = folder / "result.json", folder / "error.json"
+    row = {"run_id": spec.run_id, "folder": spec.folder_name, **spec.fields}
+    if res.exists():
+        try:
+            doc = json.loads(res.read_text())
+        except json.JSONDecodeError:
+            return None
+        if doc.get("run_id") == spec.run_id:
+            return row | {"status": doc["status"], "rho": doc["rho"], "wall_s": doc["timings"].get("wall"),
+                          "contacts": " ".join(map(str, doc["contacts"])), "message": doc.get("message", "")}
+    if err.exists():
+        try:
+            e = json.loads(err.read_text())
+        except json.JSONDecodeError:
+            return None
+        return row | {"status": e.get("status", "error"), "rho": None, "wall_s": None, "contacts": "",
+                      "message": e.get("message", ""), "_failed": True}
+    return None
+
+
+# --------------------------------------------------------------------------------------------------
+# the runner
+
+
+class ProgressBar:
+    """done / failed / running / ETA on stderr; one line per update when stderr is not a terminal."""
+
+    def __init__(self, total: int, jobs: int, quiet: bool = False, stream=None):
+        self.total, self.jobs, self.quiet = total, jobs, quiet
+        self.stream = stream or sys.stderr
+        self.done = self.failed = 0
+        self.t0 = time.perf_counter()
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def update(self, row: dict | None = None) -> None:
+        if row is not None:
+            self.done += 1
+            self.failed += row.get("status") in ("error", "timeout", "numerical_failure")
+        if self.quiet:
+            return
+        left = self.total - self.done
+        el = time.perf_counter() - self.t0
+        eta = el / self.done * left if self.done else float("nan")
+        running = min(self.jobs, left)
+        width = 24
+        fill = int(width * self.done / max(self.total, 1))
+        bar = "#" * fill + "." * (width - fill)
+        eta_s = "?" if eta != eta else time.strftime("%H:%M:%S", time.gmtime(eta))
+        line = (f"[{bar}] {self.done}/{self.total} done, {self.failed} failed, {running} running, ETA {eta_s}")
+        if self.tty:
+            print("\r" + line, end="" if left else "\n", file=self.stream, flush=True)
+        else:
+            print(line, file=self.stream, flush=True)
+
+
+INDEX_FIXED = ["run_id", "status", "rho", "wall_s", "contacts", "folder", "message"]
+
+
+def write_index(out: Path, rows: list[dict], grid_keys: list[str]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=["run_id", *grid_keys, *INDEX_FIXED[1:]], extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+    write_text_atomic(out / "index.csv", buf.getvalue())
+
+
+def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = None, dask_local: int | None = None,
+              timeout: float | None = None, retry_failed: bool = False, quiet: bool = False) -> list[dict]:
+    """Run every spec (skipping finished ones) and return one index row per spec, in spec order."""
+    import joblib
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    ids = [s.run_id for s in specs]
+    if len(set(ids)) != len(ids):
+        dup = next(i for i in ids if ids.count(i) > 1)
+        raise InputError(f"two runs resolve to the same config (id {dup})", source=specs[0].source, field="grid")
+    grid_keys = list(dict.fromkeys(k for s in specs for k in s.fields))
+    rows: dict[str, dict] = {}
+    todo = []
+    for s in specs:
+        prev = _previous(s, out)
+        if prev is not None and not (retry_failed and prev.pop("_failed", False)):
+            prev.pop("_failed", None)
+            rows[s.run_id] = prev
+        else:
+            todo.append(s)
+    n_jobs = joblib.cpu_count() if jobs in (-1, 0, None) else jobs
+    bar = ProgressBar(len(specs), n_jobs, quiet)
+    bar.done = len(rows)
+    bar.failed = sum(r["status"] in ("error", "timeout", "numerical_failure") for r in rows.values())
+    bar.update()
+
+    def record(row):
+        rows[row["run_id"]] = row
+        bar.update(row)
+        write_index(out, [rows[i] for i in ids if i in rows], grid_keys)
+
+    if todo:
+        tasks = (joblib.delayed(execute)(s, str(out), timeout) for s in todo)
+        if dask or dask_local:
+            from dask.distributed import Client, LocalCluster
+
+            cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True,
+                                   dashboard_address=None) if dask_local else None
+            client = Client(cluster if cluster is not None else dask)
+            try:
+                with joblib.parallel_config(backend="dask"):
+                    for row in joblib.Parallel(n_jobs=-1, return_as="generator_unordered")(tasks):
+                        record(row)
+            finally:
+                client.close()
+                if cluster is not None:
+                    cluster.close()
+        elif n_jobs == 1:
+            for s in todo:
+                record(execute(s, str(out), timeout))
+        else:
+            for row in joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks):
+                record(row)
+    write_index(out, [rows[i] for i in ids], grid_keys)
+    return [rows[i] for i in ids]
+
+
+def run_sweep(sweep, out=None, **kwargs) -> list[dict]:
+    """Expand a sweep file and run it (see :func:`run_specs` for the options)."""
+    name, specs = expand_sweep(sweep)
+    return run_specs(specs, Path(out) if out else Path("results") / name, **kwargs)

@@ -1,0 +1,154 @@
+"""The experiment runner: sweeps, batches, resumption, failures, timeouts, joblib and Dask."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from rexfs.cli import main
+from rexfs.experiments import expand_sweep, run_specs, run_sweep, specs_from_configs
+
+CASE = """
+name = "c1"
+[object]
+type = "paper_case1"
+[sampling]
+count = 40
+corner_margin = 0.1
+[task]
+type = "paper_planar"
+[grasp]
+fingers = 2
+mu = 0.3
+[search]
+method = "fast"
+"""
+
+SWEEP = """
+base = "case.toml"
+name = "t1"
+[grid]
+"grasp.mu" = [0.2, 0.4]
+"grasp.fingers" = [2, 3]
+"""
+
+
+def make_sweep(tmp_path, sweep=SWEEP, case=CASE):
+    (tmp_path / "case.toml").write_text(textwrap.dedent(case))
+    (tmp_path / "sweep.toml").write_text(textwrap.dedent(sweep))
+    return tmp_path / "sweep.toml"
+
+
+def summary(rows):
+    return {r["run_id"]: (r["status"], None if r["rho"] is None else round(float(r["rho"]), 9), r["contacts"])
+            for r in rows}
+
+
+def test_sweep_expands_grid_with_stable_ids(tmp_path):
+    sw = make_sweep(tmp_path)
+    name, specs = expand_sweep(sw)
+    assert name == "t1" and len(specs) == 4
+    assert [s.fields for s in specs][0] == {"grasp.mu": 0.2, "grasp.fingers": 2}
+    assert len({s.run_id for s in specs}) == 4
+    assert [s.run_id for s in expand_sweep(sw)[1]] == [s.run_id for s in specs]  # stable
+    assert Path(specs[0].document["object"].get("file", "/")).is_absolute()
+
+
+def test_sweep_writes_index_and_resumes(tmp_path):
+    sw = make_sweep(tmp_path)
+    out = tmp_path / "out"
+    rows = run_sweep(sw, out, jobs=2, quiet=True)
+    assert {r["status"] for r in rows} == {"optimal"}
+    index = (out / "index.csv").read_text().splitlines()
+    assert index[0].startswith("run_id,grasp.mu,grasp.fingers,status,rho,wall_s")
+    assert len(index) == 5
+    for r in rows:
+        folder = out / r["folder"]
+        assert (folder / "config.toml").exists() and (folder / "result.json").exists()
+        assert json.loads((folder / "result.json").read_text())["run_id"] == r["run_id"]
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("result.json")}
+    again = run_sweep(sw, out, jobs=2, quiet=True)
+    assert summary(again) == summary(rows)
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("result.json")} == stamps  # nothing redone
+
+
+def test_broken_run_does_not_stop_the_sweep(tmp_path, capsys):
+    sw = make_sweep(tmp_path, SWEEP.replace('"grasp.fingers" = [2, 3]', '"grasp.contact" = ["point", "bogus"]'))
+    out = tmp_path / "out"
+    assert main(["sweep", str(sw), "--out", str(out), "--jobs", "2", "--quiet"]) == 1
+    rows = list(__import__("csv").DictReader(open(out / "index.csv")))
+    status = {r["grasp.contact"]: r["status"] for r in rows}
+    assert status == {"point": "optimal", "bogus": "error"}
+    broken = next(r for r in rows if r["status"] == "error")
+    err = json.loads((out / broken["folder"] / "error.json").read_text())
+    assert "grasp.contact" in err["message"] and "Traceback" in err["traceback"]
+    # retried only when asked; still broken
+    assert len(run_sweep(sw, out, jobs=1, quiet=True, retry_failed=True)) == 4
+
+
+def test_timeout_is_reported(tmp_path):
+    case = CASE.replace('method = "fast"', 'method = "exhaustive"').replace("count = 40", "count = 56")
+    sw = make_sweep(tmp_path, SWEEP.replace('[0.2, 0.4]', '[0.3]').replace("[2, 3]", "[3]"), case)
+    rows = run_sweep(sw, tmp_path / "out", jobs=1, timeout=0.5, quiet=True)
+    assert rows[0]["status"] == "timeout"
+    assert json.loads((tmp_path / "out" / rows[0]["folder"] / "error.json").read_text())["status"] == "timeout"
+
+
+def test_killed_sweep_completes_on_rerun(tmp_path):
+    sw = make_sweep(tmp_path, SWEEP.replace("[0.2, 0.4]", "[0.15, 0.2, 0.3, 0.4, 0.5, 0.6]"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "rexfs", "sweep", str(sw), "--out", str(out), "--jobs", "1",
+                             "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.time()
+    while len(list(out.rglob("result.json"))) < 2 and time.time() - t0 < 120:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = {p: p.read_bytes() for p in out.rglob("result.json")}
+    assert 2 <= len(done_before) < 12
+    rows = run_sweep(sw, out, jobs=2, quiet=True)
+    assert len(rows) == 12 and {r["status"] for r in rows} == {"optimal"}
+    for p, content in done_before.items():
+        assert p.read_bytes() == content  # finished runs were not redone
+    for r in rows:
+        json.loads((out / r["folder"] / "result.json").read_text())  # every result is whole
+
+
+def test_dask_local_cluster_matches_joblib(tmp_path):
+    pytest.importorskip("dask.distributed")
+    sw = make_sweep(tmp_path)
+    a = run_sweep(sw, tmp_path / "joblib", jobs=2, quiet=True)
+    b = run_sweep(sw, tmp_path / "dask", dask_local=2, quiet=True)
+    assert summary(a) == summary(b)
+    for r in a:
+        ra = json.loads((tmp_path / "joblib" / r["folder"] / "result.json").read_text())
+        rb = json.loads((tmp_path / "dask" / r["folder"] / "result.json").read_text())
+        for key in ("status", "rho", "contacts", "rho_per_vertex", "worst_forces"):
+            assert ra[key] == rb[key]
+
+
+def test_batch_of_configs_and_folder(tmp_path):
+    (tmp_path / "cfgs").mkdir()
+    for mu in (0.3, 0.5):
+        (tmp_path / "cfgs" / f"c{mu}.toml").write_text(textwrap.dedent(CASE).replace("mu = 0.3", f"mu = {mu}")
+                                                      .replace('name = "c1"', f'name = "c{mu}"'))
+    assert len(specs_from_configs([tmp_path / "cfgs"])) == 2
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "cfgs"), "--out", str(out), "--quiet", "--jobs", "1"]) == 0
+    assert len(list(out.rglob("result.json"))) == 2 and (out / "index.csv").exists()
+
+
+def test_report_tables_and_plots(tmp_path, capsys):
+    sw = make_sweep(tmp_path)
+    out = tmp_path / "out"
+    run_sweep(sw, out, jobs=2, quiet=True)
+    assert main(["report", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert md.count("| optimal |") == 4
+    assert (out / "rho_vs_mu.png").read_bytes()[:4] == b"\x89PNG"
