@@ -61,7 +61,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     if top > 1 and method not in ("auto", "fast"):
         raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
-                criterion=cfg.criterion, top=top, deadline=deadline)
+                criterion=cfg.criterion, top=top, deadline=deadline,
+                jobs=cfg.jobs if method in ("auto", "fast") else 1)
     doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job, **(extra or {})}
     doc.update(res.to_dict(problem.candidates))
     doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,

@@ -30,6 +30,7 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
     [search]
     method = "auto"             # auto (= fast) | fast | paper | exhaustive | modified
     top = 1                     # the K best combinations (fast)
+    jobs = 1                    # worker processes inside one fast search
     tol = 1e-6                  # relative optimality / tie tolerance
     criterion = "max"           # max (eq. 5) | total (section IV-A)
     progress = true             # progress lines on stderr
@@ -64,7 +65,7 @@ TASK_KEYS = {
     "gravity": {"type", "weight", "com", "region", "size", "sides", "origin", "scale"},
 }
 GRASP_KEYS = {"fingers", "mu", "contact", "torsional_mu", "cone_edges"}
-SEARCH_KEYS = {"method", "tol", "criterion", "progress", "top"}
+SEARCH_KEYS = {"method", "tol", "criterion", "progress", "top", "jobs"}
 OUTPUT_KEYS = {"plot"}
 
 
@@ -78,6 +79,7 @@ class RunConfig:
     method: str = "auto"
     top: int = 1
     tol: float = 1e-6
+    jobs: int = 1
     criterion: str = "max"
     progress: bool = True
     plot: bool = True
@@ -257,6 +259,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     criterion = s.string("criterion", "max", ("max", "total"))
     progress = s.boolean("progress", True)
     top_k = s.number("top", 1, integer=True, positive=True)
+    search_jobs = s.number("jobs", 1, integer=True, positive=True)
     if top_k > 1 and method not in ("auto", "fast"):
         raise s.err("top", f"top > 1 needs method fast or auto, not {method!r}")
     out = _Reader(top.table("output"), "output", source)
@@ -266,7 +269,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
         problem = GraspProblem(candidates, W, fingers, contact, name, geometry)
     except InputError as e:
         raise InputError(e.detail, source=source, field=e.field) from None
-    return RunConfig(name, job, problem, method, top_k, tol, criterion, progress, plot, None, data)
+    return RunConfig(name, job, problem, method, top_k, tol, search_jobs, criterion, progress, plot, None, data)
 
 
 def load_config(path) -> RunConfig:

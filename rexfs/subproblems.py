@@ -130,7 +130,11 @@ class Subproblem2:
         key = tuple(idx.tolist())
         A_values = None if key == self._current else self._values(idx)
         self._current = key
-        self._b[: self.data.D] = -np.asarray(w, float)
+        w = np.asarray(w, float)
+        # rho is linear in w: solve for w / |w|_inf so that the solver's absolute tolerances are
+        # relative ones whatever the units (a YCB object's W_R in newtons is ~1e-5)
+        scale = float(np.abs(w).max()) or 1.0
+        self._b[: self.data.D] = -w / scale
         sol = self._template.solve(A_values=A_values, b=self._b)
         if sol.retried:
             self._current = None
@@ -138,8 +142,8 @@ class Subproblem2:
             return VertexSolution(sol.status, sol.value, None, -sol.z[: self.data.D], sol.raw_status)
         if sol.status != OPTIMAL:
             return VertexSolution(sol.status, sol.value, raw_status=sol.raw_status)
-        c = sol.x[1:].reshape(self.m, self.data.k)
-        return VertexSolution(OPTIMAL, sol.value, c, -sol.z[: self.data.D], sol.raw_status)
+        c = sol.x[1:].reshape(self.m, self.data.k) * scale
+        return VertexSolution(OPTIMAL, sol.value * scale, c, -sol.z[: self.data.D], sol.raw_status)
 
     def world_forces(self, idx, variables) -> np.ndarray:
         """(m, d) forces on the object in the object frame from local variables (m, k)."""
@@ -226,9 +230,11 @@ class RelaxedLP:
 
     def solve(self, idx, w, matrices=None) -> VertexSolution:
         A_ub, A_eq = matrices if matrices is not None else self.matrices(idx)
-        sol = solve_lp(self.c, A_ub, self.b_ub, A_eq, -np.asarray(w, float), self.bounds)
-        u = None if sol.x is None else sol.x[1:].reshape(self.m, self.L)
-        return VertexSolution(sol.status, sol.value, u, None, sol.message)
+        w = np.asarray(w, float)
+        scale = float(np.abs(w).max()) or 1.0  # as in Subproblem2.solve: tolerances become relative
+        sol = solve_lp(self.c, A_ub, self.b_ub, A_eq, -w / scale, self.bounds)
+        u = None if sol.x is None else sol.x[1:].reshape(self.m, self.L) * scale
+        return VertexSolution(sol.status, sol.value * scale, u, None, sol.message)
 
     def world_forces(self, idx, u) -> np.ndarray:
         return np.einsum("mdl,ml->md", self.Fg[np.asarray(idx)], u)

@@ -138,9 +138,10 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
     q[0] = 1
     st = clarabel.DefaultSettings()
     st.verbose = False
-    sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), np.concatenate(b),
-                                 cones, st).solve()
-    return str(sol.status), float(sol.obj_val)
+    scale = float(np.abs(w).max()) or 1.0  # the value is linear in w; unit scale for the tolerances
+    rhs = np.concatenate(b) / scale
+    sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), rhs, cones, st).solve()
+    return str(sol.status), float(sol.obj_val) * scale
 
 
 # ---- independent enumeration ----------------------------------------------------------------------

@@ -221,3 +221,26 @@ def test_progress_lines_on_stderr(capsys):
     fs.run()
     err = capsys.readouterr().err
     assert "combinations left" in err and "incumbent" in err
+
+
+def test_parallel_search_matches_sequential(monkeypatch):
+    from rexfs.search import fast
+
+    monkeypatch.setattr(fast, "PARALLEL_SPLIT", 64)  # deal the search out early, even on a small instance
+    obj, c = paper_prism(7, 3)
+    p = GraspProblem(c, ws.paper_box(obj.measure, obj.gamma), 4)
+    a, b = solve(p, "fast"), solve(p, "fast", jobs=2)
+    assert b.counters.get("jobs") == 2
+    assert b.rho == pytest.approx(a.rho, rel=1e-9) and b.contacts == a.contacts
+    assert verify(_result_doc(p, b), b.certificate, solve_socp=False).ok
+
+
+def test_badly_scaled_units_keep_full_accuracy(rng):
+    """W_R in tiny units (a 0.1 m object, forces ~1e-5 N): values stay accurate to 1e-7 relative."""
+    p = make_problem(rng, 10, 3, 3, l=4, mu=0.6)
+    q = GraspProblem(p.candidates.transformed(np.eye(3) * 0.05, np.zeros(3)), p.wrench_set.scaled(1e-5), 3, p.contact)
+    # geometry scaled by 0.05: forces scale with W_R, moments with length
+    a = solve(GraspProblem(p.candidates, p.wrench_set.scaled(1e-5), 3, p.contact), "fast")
+    b = solve(GraspProblem(p.candidates, p.wrench_set, 3, p.contact), "fast")
+    assert a.rho == pytest.approx(1e-5 * b.rho, rel=1e-7) and a.contacts == b.contacts
+    assert verify(_result_doc(q, solve(q, "fast")), solve(q, "fast").certificate).ok

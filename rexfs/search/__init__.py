@@ -68,9 +68,10 @@ def _dismiss_unresolved(problem, unresolved, best, tol, counters):
 
 
 def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
-          criterion: str = "max", top: int = 1, deadline: float | None = None) -> SearchResult:
+          criterion: str = "max", top: int = 1, deadline: float | None = None, jobs: int = 1) -> SearchResult:
     """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
-    ``fast``) the ``top`` best combinations, ranked, each certified."""
+    ``fast``) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads the fast
+    search over worker processes."""
     name = AUTO if method == "auto" else method
     if name not in METHODS:
         raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")
@@ -81,7 +82,7 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     t0 = time.perf_counter()
     _ = problem.data.blocks, problem.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
-    kwargs = {"top": top} if name == "fast" else {}
+    kwargs = {"top": top, "jobs": jobs} if name == "fast" else {}
     out = METHODS[name](problem, tol=tol, progress=Progress(name, progress, deadline=deadline), criterion=criterion,
                         **kwargs)
     counters = out["counters"]

@@ -43,6 +43,7 @@ from ..support import support_values
 from .progress import Progress
 
 BATCH = 2048  # tuples bounded at once
+PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to worker processes
 SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
 RHO_CAP = 1e6  # forces above RHO_CAP * max|w_j| count as "no finite grasp" (rays are ~1e-9 accurate)
 
@@ -152,6 +153,22 @@ class DualPool:
     @property
     def K(self) -> int:
         return len(self.h)
+
+    def __getstate__(self):  # ship the duals, not the derived per-node maxima
+        state = self.__dict__.copy()
+        state["_Y"] = self.Y
+        for k in ("_node", "_n32", "Y", "H", "h"):
+            state.pop(k, None)
+        return state
+
+    def __setstate__(self, state):
+        Y = state.pop("_Y")
+        self.__dict__.update(state)
+        D = self.problem.data.D
+        self.Y, self.H, self.h = np.zeros((0, D)), np.zeros((0, len(self.V))), np.zeros(0)
+        self._cap, self._n32 = 256, None
+        self._node = np.zeros((len(self.tree.lo), self._cap))
+        self.add(Y)
 
     @property
     def node_max(self) -> np.ndarray:
@@ -439,16 +456,32 @@ class FastSearch:
         return np.sort(self.tree.order[self.tree.lo[T]], axis=1)
 
     # -- main loop ----------------------------------------------------------------------------------
-    def run(self) -> list:
-        """Returns the certified top-K list [(rho, combo)], best first (empty: infeasible)."""
+    def run(self, jobs: int = 1) -> list:
+        """Returns the certified top-K list [(rho, combo)], best first (empty: infeasible).
+
+        With ``jobs`` > 1 the open tuples, once there are enough of them, are dealt to ``jobs``
+        worker processes (joblib), each with a copy of the pool and the incumbent; their pools,
+        incumbents and counters are merged (the certificate holds every dual any of them used)."""
         self.warm_start()
         if np.isfinite(self.st.incumbent):
             self.st.counters["warm_start_incumbent"] = float(self.st.incumbent)
-        m = self.problem.fingers
+        stack = [np.zeros((1, self.problem.fingers), np.int64)]
+        if jobs > 1:
+            self._dfs(stack, stop_at=PARALLEL_SPLIT * jobs)
+            if stack:
+                self._parallel(np.vstack(stack), jobs)
+        else:
+            self._dfs(stack)
+        self.st.counters["pool"] = self.pool.K
+        return list(self.st.best)
+
+    def _dfs(self, stack: list, stop_at: int | None = None) -> None:
+        """Depth-first over batches of tuples; returns early once the stack holds ``stop_at`` tuples."""
         tree = self.tree
-        stack = [np.zeros((1, m), np.int64)]
         c = self.st.counters
         while stack:
+            if stop_at is not None and sum(map(len, stack)) >= stop_at:
+                return
             T = stack.pop()
             if len(T) > BATCH:
                 stack += np.array_split(T, -(-len(T) // BATCH))[::-1]
@@ -479,14 +512,42 @@ class FastSearch:
             self.progress(lambda: f"incumbent {self.st.incumbent:.6g}, "
                                   f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
                                   f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples")
-        c["pool"] = self.pool.K
-        return list(self.st.best)
+
+    def _parallel(self, tuples: np.ndarray, jobs: int) -> None:
+        import joblib
+
+        parts = [tuples[i::jobs] for i in range(jobs)]  # interleaved: each part spans the whole order
+        self._base_counters = dict(self.st.counters)  # the workers start from these
+        outs = joblib.Parallel(n_jobs=jobs)(joblib.delayed(_run_part)(self, part) for part in parts)
+        for best, Y, counters, decided, unresolved, solved in outs:
+            self.pool.add(Y)
+            for value, combo in best:
+                self._record(combo, value)
+            for k, v in counters.items():
+                if isinstance(v, (int, float)) and k != "warm_start_incumbent":
+                    self.st.counters[k] = self.st.counters.get(k, 0) + v - self._base_counters.get(k, 0)
+            self.st.solver_decided += decided
+            self.st.unresolved += unresolved
+            self.st.solved.update(solved)
+        self.st.counters["jobs"] = jobs
 
 
-def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1) -> dict:
+
+def _run_part(engine: "FastSearch", tuples: np.ndarray):
+    """A worker's share of the open tuples (see :meth:`FastSearch.run`)."""
+    engine.st.solver_decided, engine.st.unresolved = [], []
+    before = set(engine.st.solved)
+    engine._dfs([tuples])
+    new = {k: v for k, v in engine.st.solved.items() if k not in before}
+    return (list(engine.st.best), engine.pool.Y, dict(engine.st.counters), engine.st.solver_decided,
+            engine.st.unresolved, new)
+
+
+def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
+           jobs: int = 1) -> dict:
     t0 = time.perf_counter()
     fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
-    best = fs.run()
+    best = fs.run(jobs)
     c = fs.st.counters
     c["combinations"] = comb(problem.candidates.n, problem.fingers)
     if not best:

@@ -24,6 +24,16 @@ class Progress:
         self._start = self._last
         self._printed = False
 
+    def __getstate__(self):  # a stream does not pickle; worker processes report nothing
+        state = self.__dict__.copy()
+        state["stream"] = None
+        state["enabled"] = False
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self.stream = sys.stderr
+
     def __call__(self, message_fn) -> None:
         if self.deadline is not None and time.monotonic() > self.deadline:
             raise SearchTimeout(f"{self.label} search passed its time limit")

@@ -78,6 +78,18 @@ class ConicTemplate:
         self._P = sp.csc_matrix((shape[1], shape[1]))
         self._solver = None
 
+    def __getstate__(self):  # clarabel objects do not pickle; rebuilt on the next solve
+        state = self.__dict__.copy()
+        state["_solver"] = None
+        state["settings"] = None
+        state["cones"] = [(type(c).__name__, c.dim) for c in self.cones]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self.settings = default_settings()
+        self.cones = [getattr(clarabel, name)(dim) for name, dim in self.cones]
+
     def _matrix(self, data):
         return sp.csc_matrix((data, self._indices, self._indptr), shape=self.shape)
 
