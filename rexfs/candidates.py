@@ -21,13 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .arrays import frozen as _frozen
 from .errors import InputError
-
-
-def _frozen(a, dtype=float) -> np.ndarray:
-    a = np.array(a, dtype=dtype, copy=True)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)

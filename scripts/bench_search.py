@@ -9,6 +9,7 @@ Fast-search times are the median of ``--repeat`` runs.
 
     python scripts/bench_search.py                 # full run (about an hour on 2 cores)
     python scripts/bench_search.py --quick         # minutes: small sizes, short limits
+    python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv   # redo one part
 
 Writes ``results/bench_search.md``, ``results/bench_search.csv`` and ``results/bench_search.png``.
 """
@@ -114,7 +115,10 @@ def main(argv=None) -> int:
     ap.add_argument("--fast-limit", type=float, default=600.0)
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--out", default="results")
+    ap.add_argument("--parts", default="prism,mesh", help="what to measure now: prism, mesh or both")
+    ap.add_argument("--reuse", help="an earlier bench_search.csv whose rows stand in for the parts not run now")
     args = ap.parse_args(argv)
+    parts = set(args.parts.split(","))
     ref_limit = args.reference_limit or (60.0 if args.quick else 600.0)
     repeat = args.repeat or (1 if args.quick else 3)
     prism = PRISM_QUICK if args.quick else PRISM
@@ -132,7 +136,9 @@ def main(argv=None) -> int:
         best["peak_mb"] = max(r["peak_mb"] for r in ok)
         return best
 
-    for fingers in (2, 3, 4):
+    if args.reuse:
+        rows += [r for r in read_rows(args.reuse) if ("prism" if r["object"] == "prism" else "mesh") not in parts]
+    for fingers in (2, 3, 4) if "prism" in parts else ():
         for size in prism:
             inst = ("prism", size, fingers)
             r = fast_row(inst)
@@ -147,7 +153,7 @@ def main(argv=None) -> int:
                 log(f"prism {size} m={fingers} {method}: {r['status']} {r['wall']:.1f}s")
                 if r["status"] == "timeout":
                     break
-    for fingers, sizes, limit in ((3, mesh3, args.fast_limit), (4, mesh4, 120.0)):
+    for fingers, sizes, limit in ((3, mesh3, args.fast_limit), (4, mesh4, 120.0)) if "mesh" in parts else ():
         for n in sizes:
             r = fast_row(("mesh", n, fingers)) if fingers == 3 else measure(("mesh", n, fingers), "fast", limit)
             rows.append({"object": "mustard_bottle", "size": str(n), "fingers": fingers, "method": "fast", **r})
@@ -156,6 +162,29 @@ def main(argv=None) -> int:
                 break
     write(rows, Path(args.out), ref_limit, repeat, args.quick)
     return 0
+
+
+def read_rows(path) -> list[dict]:
+    """Rows of an earlier bench_search.csv, with numbers and lists parsed back."""
+    import json
+
+    out = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            row = {}
+            for k, v in r.items():
+                if v == "":
+                    continue
+                if k == "contacts":
+                    row[k] = json.loads(v)
+                elif k in ("object", "size", "method", "status"):
+                    row[k] = v
+                else:
+                    f = float(v)
+                    row[k] = int(f) if k in ("n", "fingers", "socp", "lp", "exact", "tuples", "pool",
+                                             "combinations") else f
+            out.append(row)
+    return out
 
 
 def _fmt(x, nd=3):
