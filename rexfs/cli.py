@@ -117,6 +117,19 @@ def cmd_run(args) -> int:
 
 
 def _run_one(args, path: Path) -> int:
+    from .config import read_job
+
+    job, doc = read_job(path)
+    if job == "closure":
+        from .closure_job import parse_closure, run_closure
+
+        parse_closure(doc, str(path))  # validated before anything is written
+        out = Path(args.out) if args.out else Path("results") / str(doc.get("name", path.stem))
+        res = run_closure(doc, str(path), out, str(doc.get("name", path.stem)))
+        if not args.quiet:
+            print(f"{res['name']}: {res['status']} ({res['sdp_calls']} SDP calls, {res['time']:.2f} s) "
+                  f"-> {out / 'result.json'}")
+        return 3 if res["status"] == NUMERICAL_FAILURE else 0
     cfg = load_config(path)  # validated before anything is written
     out = Path(args.out) if args.out else Path("results") / cfg.name
     doc = run_search(cfg, out, method=args.method, quiet=args.quiet, top=args.top)

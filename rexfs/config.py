@@ -55,7 +55,8 @@ from .contact import MODELS, ContactModel
 from .errors import InputError
 from .problem import GraspProblem
 
-JOBS = ("search",)
+JOBS = ("search",)  # parse_config's job; "closure" configs go to rexfs.closure_job
+ALL_JOBS = ("search", "closure")
 SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output"}
 TASK_KEYS = {
     "vertices": {"type", "vertices", "origin", "scale"},
@@ -291,6 +292,24 @@ def load_config(path) -> RunConfig:
             raise InputError(e.detail, source=source, field=e.field) from None
         raise
     return RunConfig(**{**cfg.__dict__, "path": path})
+
+
+def read_job(path) -> tuple[str, dict]:
+    """(job, document) of a config file, with the file named in every error."""
+    path = Path(path)
+    source = str(path)
+    if not path.is_file():
+        raise InputError("config file not found", source=source)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"invalid TOML: {e}", source=source) from None
+    job = data.get("job", "search")
+    if job not in ALL_JOBS:
+        raise InputError(f"unknown job {job!r} (this version runs: {', '.join(ALL_JOBS)})", source=source,
+                         field="job")
+    return job, data
 
 
 def load_problem(path) -> GraspProblem:

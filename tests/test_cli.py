@@ -128,12 +128,15 @@ def test_unreadable_mesh(tmp_path, capsys):
 
 
 def test_bundled_configs_load():
-    from rexfs.config import parse_config
+    from rexfs.closure_job import parse_closure
+    from rexfs.config import parse_config, read_job
     from rexfs.experiments import expand_sweep
 
     for cfg in sorted((ROOT / "configs").rglob("*.toml")):
         if cfg.name.endswith(".sweep.toml"):
             for spec in expand_sweep(cfg)[1]:
                 parse_config(spec.document, source=str(cfg), base_dir=cfg.parent)
+        elif read_job(cfg)[0] == "closure":
+            parse_closure(read_job(cfg)[1], str(cfg))
         else:
             load_config(cfg)

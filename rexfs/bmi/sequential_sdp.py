@@ -1,0 +1,124 @@
+"""Sequential SDP for BMIs: Algorithm 1 of Dai-Majumdar-Tedrake with the randomization step (sec. 2.3).
+
+(a) Trace heuristic: minimize the sum of the block traces ``trace(X_{I_k I_k})`` (eq. 7), plus
+    ``objective_weight`` times the program's objective, subject to the lifted constraints (4)-(5).
+    If this SDP is infeasible, the BMI is infeasible; clarabel's Farkas ray is kept as the
+    certificate.
+(b) For ``k = 1, 2, ...`` minimize ``sum_k trace(X_k) - 2 x_prev' x`` (over the block variables; same
+    objective term) where ``x_prev`` is a sample of ``N(x, X - x x')`` of the previous solution
+    (randomization, sec. 2.3; a seeded :class:`numpy.random.Generator`) or the previous ``x`` itself.
+    ``t_k = trace(X) - 2 x_prev' x + x_prev' x_prev`` (Lemma 1) is ``>= trace(X) - x'x >= 0``, so
+    ``t_k < tol`` bounds the rank gap of every block. Stop as ``feasible`` when ``t_k < tol`` *and*
+    the original constraints hold to ``feas_tol`` at ``x`` (:meth:`Program.evaluate`, exact products).
+
+Strict inequalities (a force in the *interior* of a friction cone, ``G G' > 0``) are not handled here:
+the caller writes them with a margin of its choice (``g(x) >= margin``), which makes them closed.
+
+Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
+``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
+failed after its retry; ``iteration`` says where).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from ..solvers import clarabel_sdp
+from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from .program import LiftedProgram, Program
+
+__all__ = ["BMIResult", "solve_bmi", "FEASIBLE", "UNKNOWN"]
+
+FEASIBLE = "feasible"
+UNKNOWN = "unknown"
+
+
+@dataclass
+class BMIResult:
+    """``status`` in feasible / infeasible / unknown / numerical_failure; ``x`` the last point (None
+    when infeasible); ``t_history`` the Lemma-1 values ``t_k`` (k >= 1); ``iteration`` the last
+    iteration run (0 = trace heuristic); ``certificate`` clarabel's dual ray when infeasible;
+    ``violation`` the max violation of the original constraints at ``x``."""
+
+    status: str
+    x: np.ndarray | None
+    t_history: list
+    sdp_calls: int
+    time: float
+    message: str
+    iteration: int
+    certificate: np.ndarray | None = None
+    violation: float | None = None
+    extras: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {
+            "status": self.status,
+            "x": None if self.x is None else [float(v) for v in self.x],
+            "t_history": [float(t) for t in self.t_history],
+            "sdp_calls": int(self.sdp_calls),
+            "time": float(self.time),
+            "message": self.message,
+            "iteration": int(self.iteration),
+            "violation": None if self.violation is None else float(self.violation),
+            "has_certificate": self.certificate is not None,
+        }
+
+
+def _sample(rng, x, X):
+    """One draw of ``N(x, X - x x')`` (the covariance is clipped to PSD: solver round-off)."""
+    C = X - np.outer(x, x)
+    w, V = np.linalg.eigh((C + C.T) / 2)
+    return x + V @ (np.sqrt(np.clip(w, 0.0, None)) * rng.standard_normal(len(x)))
+
+
+def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int = 50, tol: float = 1e-6,
+              feas_tol: float = 1e-6, randomize: bool = True, seed: int = 0,
+              solver_settings: dict | None = None) -> BMIResult:
+    """Run Algorithm 1 on ``program`` (see the module docstring)."""
+    if max_iter < 0 or tol <= 0 or feas_tol <= 0:
+        raise InputError("max_iter must be >= 0 and tol, feas_tol > 0")
+    start = time.perf_counter()
+    lifted: LiftedProgram = program.lift()
+    rng = np.random.default_rng(seed)
+    base = lifted.trace_cost + float(objective_weight) * lifted.objective
+    calls = 0
+    history: list[float] = []
+
+    def done(status, x, it, message, cert=None):
+        viol = None if x is None else program.evaluate(x)
+        return BMIResult(status, x, history, calls, time.perf_counter() - start, message, it, cert, viol)
+
+    sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings)
+    calls += 1
+    if sol.status == INFEASIBLE:
+        return done(INFEASIBLE, None, 0, "SDP relaxation (trace heuristic) infeasible: the BMI is infeasible",
+                    cert=sol.z)
+    if sol.status != OPTIMAL:
+        return done(NUMERICAL_FAILURE, None, 0, f"SDP solver failed in the trace heuristic ({sol.raw_status})")
+    z = sol.x
+    if not lifted.blocks and program.evaluate(lifted.x_of(z)) <= feas_tol:
+        return done(FEASIBLE, lifted.x_of(z), 0, "no products: the relaxation is exact")
+
+    for it in range(1, max_iter + 1):
+        x_prev = np.zeros(lifted.n_z)
+        for I, idx in zip(lifted.blocks, lifted.block_X):
+            xI, XI = z[I], z[idx]
+            x_prev[I] = _sample(rng, xI, XI) if randomize else xI
+        q = base - 2.0 * x_prev
+        sol = clarabel_sdp.solve_conic(q, lifted.A, lifted.b, lifted.cones, settings=solver_settings)
+        calls += 1
+        if sol.status != OPTIMAL:
+            return done(NUMERICAL_FAILURE, lifted.x_of(z), it,
+                        f"SDP solver returned {sol.status} ({sol.raw_status}) at iteration {it}")
+        z = sol.x
+        t = float(lifted.trace_cost @ z - 2.0 * x_prev @ z + x_prev @ x_prev)
+        history.append(t)
+        x = lifted.x_of(z)
+        if t < tol and program.evaluate(x) <= feas_tol:
+            return done(FEASIBLE, x, it, f"t_k = {t:.2e} < {tol:g} and constraints hold at iteration {it}")
+    return done(UNKNOWN, lifted.x_of(z), max_iter, f"no certified point after {max_iter} iterations")

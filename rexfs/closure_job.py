@@ -1,0 +1,130 @@
+"""``job = "closure"``: force-closure synthesis from a TOML config (Dai-Majumdar-Tedrake section 3.1).
+
+    job = "closure"
+    name = "sphere3"
+    [closure]
+    shape = "sphere"          # sphere | ellipsoid | cylinder | polyhedron
+    radius = 1.0              # sphere, cylinder
+    height = 2.0              # cylinder (side surface, |z| <= height / 2)
+    semi_axes = [1.0, 0.8, 0.6]   # ellipsoid
+    vertices = [[...], ...]   # polyhedron (convex hull); shrink = 0.2 keeps contacts off edges
+    contacts = 3
+    mu = 0.5
+    cone = "nonlinear"        # nonlinear (eq. 10-11) | linearized (eq. 12-14, cone_edges edges)
+    cone_edges = 8
+    seed = 0
+    max_iter = 50
+    force_balance_cuts = false
+    restarts = 3              # new seeds after an `unknown` or `numerical_failure` (randomized SDP)
+
+Writes ``result.json`` (status, contact points, outward normals, mu, forces, SDP calls, time and
+the independent check) and ``closure.png``.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import __version__
+from .closure import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
+from .errors import InputError
+from .io import write_json_atomic
+
+KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",
+        "seed", "max_iter", "force_balance_cuts", "restarts"}
+SHAPE_KEYS = {"sphere": {"radius"}, "cylinder": {"radius", "height"}, "ellipsoid": {"semi_axes"},
+              "polyhedron": {"vertices", "shrink"}}
+
+
+def parse_closure(doc: dict, source: str):
+    """(shape, options) from a config document; InputError names the file and the field."""
+    from .config import _Reader
+
+    top = _Reader(doc, "", source)
+    top.allow({"name", "job", "closure", "output"})
+    r = _Reader(top.table("closure"), "closure", source)
+    r.allow(KEYS)
+    shape = r.string("shape", None, tuple(SHAPE_KEYS))
+    for k in r.t:
+        if k in {"radius", "height", "semi_axes", "vertices", "shrink"} and k not in SHAPE_KEYS[shape]:
+            raise r.err(k, f"not used by shape {shape!r}")
+    if shape == "sphere":
+        obj = Sphere(r.number("radius", 1.0, positive=True))
+    elif shape == "cylinder":
+        obj = Cylinder(r.number("radius", 1.0, positive=True), r.number("height", 2.0, positive=True))
+    elif shape == "ellipsoid":
+        axes = r.array("semi_axes", ndim=1, width=3, default=np.array([1.0, 0.8, 0.6]))
+        if (axes <= 0).any():
+            raise r.err("semi_axes", "must be positive")
+        obj = Ellipsoid(tuple(float(a) for a in axes))
+    else:
+        V = r.array("vertices", ndim=2, width=3)
+        shrink = r.number("shrink", 0.2, positive=True)
+        if shrink >= 1:
+            raise r.err("shrink", "must be < 1")
+        try:
+            obj = Polyhedron(V, shrink)
+        except Exception as e:  # qhull: degenerate vertex sets
+            raise r.err("vertices", f"not a 3D convex polyhedron: {e}") from None
+    opts = {"m": r.number("contacts", 3, integer=True, positive=True), "mu": r.number("mu", 0.5, nonneg=True),
+            "cone": r.string("cone", "nonlinear", ("nonlinear", "linearized")),
+            "n_edges": r.number("cone_edges", 8, integer=True, positive=True),
+            "seed": r.number("seed", 0, integer=True, nonneg=True),
+            "max_iter": r.number("max_iter", 50, integer=True, nonneg=True),
+            "force_balance_cuts": r.boolean("force_balance_cuts", False)}
+    if opts["n_edges"] < 3:
+        raise r.err("cone_edges", "must be >= 3")
+    opts["restarts"] = r.number("restarts", 3, integer=True, positive=True)
+    plot = _Reader(top.table("output"), "output", source)
+    plot.allow({"plot"})
+    return obj, opts, plot.boolean("plot", True)
+
+
+def _mesh(obj):
+    import trimesh
+
+    if isinstance(obj, Sphere):
+        return trimesh.creation.icosphere(subdivisions=3, radius=obj.radius)
+    if isinstance(obj, Cylinder):
+        return trimesh.creation.cylinder(radius=obj.radius, height=obj.height, sections=48)
+    if isinstance(obj, Ellipsoid):
+        m = trimesh.creation.icosphere(subdivisions=3)
+        m.apply_scale(1.0)
+        m.vertices = m.vertices * np.asarray(obj.axes)
+        return m
+    return trimesh.convex.convex_hull(obj.vertices)
+
+
+def run_closure(doc: dict, source: str, out_dir: Path, name: str) -> dict:
+    """Synthesize, write result.json and closure.png; returns the result document."""
+    from .candidates import Candidates
+    from .plotting import plot_grasp
+
+    obj, opts, plot = parse_closure(doc, source)
+    t0 = time.perf_counter()
+    restarts = opts.pop("restarts")
+    attempts = []
+    for k in range(restarts):  # the randomized rank penalty may stall or hit a solver failure: reseed
+        res = synthesize_closure(obj, **{**opts, "seed": opts["seed"] + k})
+        attempts.append({"seed": opts["seed"] + k, "status": res.status, "sdp_calls": res.sdp_calls,
+                         "message": res.message})
+        if res.status in ("feasible", "infeasible"):
+            break
+    out = {"rexfs_version": __version__, "name": name, "job": "closure", "shape": type(obj).__name__.lower(),
+           "contacts": opts["m"], **closure_to_result_dict(res), "attempts": attempts,
+           "config": {"path": source, "document": doc}, "timings": {"wall": time.perf_counter() - t0}}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if plot and res.contact_points is not None and res.contact_normals is not None:
+        try:
+            pts = np.asarray(res.contact_points, float)
+            cands = Candidates(pts, np.asarray(res.contact_normals, float), opts["mu"])
+            plot_grasp(out_dir / "closure.png", cands, list(range(len(pts))), mesh=_mesh(obj),
+                       forces=np.asarray(res.forces, float), title=f"{name}: {res.status}")
+            out["files"] = {"plot": "closure.png"}
+        except Exception as exc:  # a plot never loses a result
+            out["plot_error"] = str(exc)
+    write_json_atomic(out_dir / "result.json", out)
+    return out

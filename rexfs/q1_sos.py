@@ -1,0 +1,473 @@
+"""SOS lower bound of the Q1 metric and its maximization over contacts on a sphere (sec. 3.3 of
+Dai-Majumdar-Tedrake, eq. 22-28, Algorithm 2).
+
+Wrench set (eq. 22): ``W = conv{V_ij}``, ``V_ij = (e_ij, x_i x e_ij)`` with unit cone edges ``e_ij``
+(outward normals; forces push into the object, as in :mod:`rexfs.quality`). ``Q1 >= r`` iff (27)
+
+    ``V_ij' a + b >= 0 for all i, j  and  a' Q_w^{-1} a = 1   =>   b >= r``,
+
+whose S-procedure certificate (28a)-(28b) in the indeterminates ``y = (a, b)`` (7 of them) is
+
+    ``b - r - L1(y) (a' Q_w^{-1} a - 1) - sum_ij L2_ij(y) (V_ij' a + b) = Phi2(y)' H Phi2(y)``, ``H >= 0``,
+    ``L2_ij(y) = Phi1(y)' G_ij Phi1(y)``, ``G_ij >= 0``,
+
+with SOS quadratic multipliers ``L2_ij`` (Gram basis ``Phi1``), ``L1`` of degree 2 and ``Phi2`` the
+monomials of degree <= 2 (the identity has degree 4). Elimination of ``b`` (exact, not a
+relaxation): with these degrees the coefficients of ``b^4, b^3, b^2 a a`` force every ``b``-row of
+``H`` and ``G_ij`` to vanish, so the certificate is equivalent to one in ``a`` alone,
+
+    ``-r - L1(a) (a' Q_w^{-1} a - 1) - sum_ij L2_ij(a) V_ij' a = Phi2(a)' H Phi2(a)``, ``H >= 0`` (28 x 28),
+    ``sum_ij L2_ij(a) = 1 + lam (1 - a' Q_w^{-1} a)``, ``L2_ij = Phi1(a)' G_ij Phi1(a)``, ``G_ij >= 0`` (7 x 7),
+
+``Phi1 = (1, a)``: direction-dependent convex weights of the wrenches. Keeping ``b`` gives the same
+optimum but no strict interior (clarabel then fails); this form solves in ~0.15 s. The identity is
+imposed coefficient by coefficient (210 + 28 equations). Constant multipliers cannot certify any
+``r > 0`` (a single linear function of ``a`` is not ``>= r`` on the whole ellipsoid).
+
+* :func:`sos_q1_bound` -- fixed ``V`` (fixed contacts and linearized cones): one SDP (step 1 of
+  Algorithm 2), built directly as sparse clarabel data. Any ``r`` it returns is a lower bound of the
+  exact Q1 up to the solver's tolerance; :func:`exact_q1` (qhull H-representation, Appendix) is the
+  reference.
+* :func:`optimize_sphere_grasp` -- Algorithm 2 on a sphere: alternate step 1 with step 2, a BMI in the
+  contacts solved with :func:`rexfs.bmi.solve_bmi` (sequential SDP): ``L2_ij`` fixed, unknowns are the
+  contact points ``x_i``, the tangent frames ``(u_i, v_i)`` that orient the linearized cones (edges
+  ``e_ij = (-x_i / R + mu (cos t_j u_i + sin t_j v_i)) / sqrt(1 + mu^2)``, linear in them; the torques
+  ``x_i x e_ij`` are bilinear), ``L1``, ``H`` and ``r`` (maximized). The sphere/frame constraints
+  ``|x_i| = R``, ``|u_i| = |v_i| = 1``, ``u_i'v_i = u_i'x_i = v_i'x_i = 0`` are bilinear equalities. The
+  BMI's point is then snapped exactly onto the sphere/orthonormal frames and re-certified by step 1,
+  so every reported bound is an SOS certificate of the grasp actually reported.
+
+Not implemented: Algorithm 3 (binary search on ``r`` with ``L2`` and ``V`` searched jointly), the
+force-closure constraints of sec. 3.1 inside step 2 (not needed: ``r > 0`` implies closure), other
+shapes than the sphere, and quaternion-rotated cones (eq. 12-14; the free tangent frame plays that role).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from itertools import combinations_with_replacement
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.spatial import ConvexHull, QhullError
+
+from .bmi import Program, solve_bmi
+from .bmi.program import Expr
+from .errors import InputError
+from .solvers import clarabel_sdp
+from .solvers.clarabel_sdp import psd_triangle_index, svec_dim
+from .solvers.status import OPTIMAL
+
+__all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "cone_edges_from_frames", "sphere_wrenches",
+           "SphereGraspIteration", "SphereGraspResult", "optimize_sphere_grasp", "grasp_plane_angles",
+           "build_contact_bmi"]
+
+NY = 6  # indeterminates a_0..a_5 (b is eliminated exactly, see the module docstring)
+
+
+# ------------------------------------------------------------------------------- polynomial bookkeeping
+def _monos(deg):
+    out = []
+    for d in range(deg + 1):
+        for combo in combinations_with_replacement(range(NY), d):
+            e = [0] * NY
+            for k in combo:
+                e[k] += 1
+            out.append(tuple(e))
+    return out
+
+
+def _add(m1, m2):
+    return tuple(p + q for p, q in zip(m1, m2))
+
+
+def _unit(k):
+    e = [0] * NY
+    e[k] = 1
+    return tuple(e)
+
+
+_ONE = (0,) * NY
+
+
+@dataclass(frozen=True)
+class _Tables:
+    phi1: list      # (1, a): basis of the multipliers L2_j (7)
+    phi2: list      # monomials of degree <= 2 in a: basis of H and of L1 (28)
+    row: dict       # monomial of degree <= 4 -> equation row (210)
+    row2: dict      # monomial of degree <= 2 -> row of the partition-of-unity identity (28)
+    h_rows: np.ndarray
+    h_vals: np.ndarray
+    g_mult: np.ndarray
+    g_rows: np.ndarray   # (28, 6): row of Phi1_k Phi1_l a_t for svec entry (k, l)
+    g_rows2: np.ndarray  # (28,): row2 of Phi1_k Phi1_l
+
+
+@lru_cache(maxsize=None)
+def _tables() -> _Tables:
+    phi1, phi2 = _monos(1), _monos(2)
+    row = {m: k for k, m in enumerate(_monos(4))}
+    row2 = {m: k for k, m in enumerate(phi2)}
+    r2, c2, _ = psd_triangle_index(len(phi2))
+    h_rows = np.array([row[_add(phi2[a], phi2[b])] for a, b in zip(r2, c2)])
+    h_vals = np.where(r2 == c2, 1.0, np.sqrt(2.0))  # H_kl + H_lk = sqrt(2) * svec entry
+    r1, c1, _ = psd_triangle_index(len(phi1))
+    g_mult = np.where(r1 == c1, 1.0, np.sqrt(2.0))
+    g_rows = np.array([[row[_add(_add(phi1[a], phi1[b]), _unit(t))] for t in range(6)]
+                       for a, b in zip(r1, c1)])
+    g_rows2 = np.array([row2[_add(phi1[a], phi1[b])] for a, b in zip(r1, c1)])
+    return _Tables(phi1, phi2, row, row2, h_rows, h_vals, g_mult, g_rows, g_rows2)
+
+
+def _quad_rows(mono, Qinv, row):
+    """``(rows, vals)`` of ``y^mono * (a' Qinv a - 1)``."""
+    rows, vals = [row[mono]], [-1.0]
+    for s in range(6):
+        for t in range(6):
+            if Qinv[s, t] != 0:
+                rows.append(row[_add(mono, _add(_unit(s), _unit(t)))])
+                vals.append(Qinv[s, t])
+    return rows, vals
+
+
+def _weight(Q_w):
+    Q = np.eye(6) if Q_w is None else np.asarray(Q_w, float)
+    if Q.shape != (6, 6) or not np.allclose(Q, Q.T) or np.linalg.eigvalsh(Q)[0] <= 0:
+        raise InputError("Q_w must be a symmetric positive definite 6x6 matrix")
+    return Q
+
+
+def _fixed_rows(Qinv):
+    """The V-independent part of the equations, over ``z = (r, lam, l[28], h[406])``.
+
+    Block 1 (210 rows, monomials of degree <= 4): ``-r - L1 (a'Qinv a - 1) - [L2 terms] - Phi2'H Phi2 = 0``.
+    Block 2 (28 rows): ``sum_j L2_j + lam (a'Qinv a - 1) = 1``. Returns COO triplets and sizes.
+    """
+    T = _tables()
+    n_mono = len(T.row)
+    rows, cols, vals = [T.row[_ONE]], [0], [-1.0]
+    for k, mono in enumerate(T.phi2):  # -L1 (a'Qa - 1): column 2 + k
+        rr, vv = _quad_rows(mono, Qinv, T.row)
+        rows += rr
+        cols += [2 + k] * len(rr)
+        vals += [-v for v in vv]
+    i_h = 2 + len(T.phi2)
+    rows += list(T.h_rows)
+    cols += list(range(i_h, i_h + len(T.h_rows)))
+    vals += list(-T.h_vals)
+    rr, vv = _quad_rows(_ONE, Qinv, T.row2)  # lam (a'Qa - 1) in block 2
+    rows += [n_mono + x for x in rr]
+    cols += [1] * len(rr)
+    vals += vv
+    return rows, cols, vals, i_h + len(T.h_rows)
+
+
+# ------------------------------------------------------------------------------------ step 1: fixed V
+@dataclass
+class SOSBound:
+    """``r`` the certified lower bound (``nan`` when the SDP failed); ``G`` the 7x7 Gram matrices of
+    the multipliers ``L2_j`` (one per wrench row of ``V``); ``status`` the solver status;
+    ``residual`` the largest violation of the coefficient equations at the solution."""
+
+    r: float
+    status: str
+    G: np.ndarray | None
+    time: float
+    residual: float = float("nan")
+
+
+def sos_q1_bound(V, Q_w=None, *, settings: dict | None = None) -> SOSBound:
+    """Largest ``r`` with a (28a)-(28b) certificate for the wrenches ``V`` (``(n, 6)``), one SDP."""
+    start = time.perf_counter()
+    V = np.asarray(V, float)
+    if V.ndim != 2 or V.shape[1] != 6 or len(V) == 0 or not np.all(np.isfinite(V)):
+        raise InputError(f"V must be a finite (n, 6) array, got shape {V.shape}")
+    Q = _weight(Q_w)
+    T = _tables()
+    n_mono, n_eq2 = len(T.row), len(T.row2)
+    n1, n2 = svec_dim(len(T.phi1)), svec_dim(len(T.phi2))
+    nV = len(V)
+    rows, cols, vals, i_g = _fixed_rows(np.linalg.inv(Q))
+    rows, cols, vals = [np.asarray(rows)], [np.asarray(cols)], [np.asarray(vals, float)]
+    nz = i_g + nV * n1
+    for j in range(nV):  # -L2_j (V_j' a) in block 1, +L2_j in block 2
+        gcols = np.arange(n1) + i_g + j * n1
+        rows.append(T.g_rows.ravel())
+        cols.append(np.repeat(gcols, 6))
+        vals.append(-(T.g_mult[:, None] * V[j][None, :]).ravel())
+        rows.append(n_mono + T.g_rows2)
+        cols.append(gcols)
+        vals.append(T.g_mult)
+    rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+    m_eq = n_mono + n_eq2
+    Aeq = sp.csc_matrix((vals, (rows, cols)), shape=(m_eq, nz))
+    beq = np.zeros(m_eq)
+    beq[n_mono + T.row2[_ONE]] = 1.0
+    n_psd = n2 + nV * n1  # s = (svec H, svec G_1, ...) = z[2 + 28:]
+    psd = sp.hstack([sp.csc_matrix((n_psd, nz - n_psd)), -sp.identity(n_psd)]).tocsc()
+    A = sp.vstack([Aeq, psd]).tocsc()
+    b = np.concatenate([beq, np.zeros(n_psd)])
+    cones = [("zero", m_eq), ("psd", len(T.phi2))] + [("psd", len(T.phi1))] * nV
+    q = np.zeros(nz)
+    q[0] = -1.0
+    sol = clarabel_sdp.solve_conic(q, A, b, cones, settings=settings)
+    if sol.status != OPTIMAL:
+        return SOSBound(float("nan"), sol.status, None, time.perf_counter() - start)
+    z = sol.x
+    G = np.array([clarabel_sdp.smat(z[i_g + j * n1: i_g + (j + 1) * n1]) for j in range(nV)])
+    res = float(np.abs(Aeq @ z - beq).max())
+    return SOSBound(float(z[0]), sol.status, G, time.perf_counter() - start, res)
+
+
+def exact_q1(V, Q_w=None, tol: float = 1e-10) -> float:
+    """Exact Q1 of ``conv(V)`` (Appendix): ``min_k b_k / sqrt(a_k' Q_w^{-1} a_k)`` over qhull's facets;
+    0 when the origin is not strictly inside (same rule as :func:`rexfs.quality.q1_metric`)."""
+    V = np.asarray(V, float)
+    Q = _weight(Q_w)
+    scale = max(1.0, float(np.abs(V).max()))
+    if np.linalg.matrix_rank(V, tol=1e-9 * scale) < 6:
+        return 0.0
+    try:
+        hull = ConvexHull(V)
+    except QhullError:
+        return 0.0
+    a, b = hull.equations[:, :6], -hull.equations[:, 6]
+    if not np.all(b > tol * scale):
+        return 0.0
+    Qinv = np.linalg.inv(Q)
+    return float((b / np.sqrt(np.einsum("ki,ij,kj->k", a, Qinv, a))).min())
+
+
+# -------------------------------------------------------------------------- cones and wrenches on a sphere
+def _tangent_frame(c):
+    helper = np.array([1.0, 0.0, 0.0]) if abs(c[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(c, helper)
+    u /= np.linalg.norm(u)
+    return u, np.cross(c, u)
+
+
+def cone_edges_from_frames(normals, U, W, mu: float, n_edges: int) -> np.ndarray:
+    """``(m, n_edges, 3)`` unit edges ``(-c_i + mu (cos t_j u_i + sin t_j w_i)) / sqrt(1 + mu^2)``,
+    ``t_j = 2 pi j / n_edges``, for outward normals ``c_i`` and tangent frames ``(u_i, w_i)``."""
+    th = 2 * np.pi * np.arange(n_edges) / n_edges
+    C, U, W = (np.asarray(a, float) for a in (normals, U, W))
+    e = -C[:, None, :] + mu * (np.cos(th)[None, :, None] * U[:, None, :] + np.sin(th)[None, :, None] * W[:, None, :])
+    return e / np.sqrt(1.0 + mu * mu)
+
+
+def sphere_wrenches(points, U, W, mu: float, n_edges: int, radius: float = 1.0) -> np.ndarray:
+    """``(m * n_edges, 6)`` rows ``V_ij = (e_ij, x_i x e_ij)`` of eq. (22) for contacts on a sphere."""
+    P = np.asarray(points, float)
+    e = cone_edges_from_frames(P / radius, U, W, mu, n_edges)
+    tau = np.cross(P[:, None, :], e)
+    return np.concatenate([e, tau], axis=2).reshape(-1, 6)
+
+
+def _snap(points, U, W, radius):
+    """Nearest exact configuration: points on the sphere, ``(u, w)`` an orthonormal tangent frame."""
+    P = np.asarray(points, float)
+    C = P / np.linalg.norm(P, axis=1, keepdims=True)
+    Us, Ws = [], []
+    for c, u, w in zip(C, np.asarray(U, float), np.asarray(W, float)):
+        u = u - (u @ c) * c
+        if np.linalg.norm(u) < 1e-6:
+            u, _ = _tangent_frame(c)
+        u /= np.linalg.norm(u)
+        w2 = np.cross(c, u)
+        Us.append(u)
+        Ws.append(w2 if w2 @ w >= 0 else -w2)
+    return radius * C, np.array(Us), np.array(Ws)
+
+
+def grasp_plane_angles(points) -> np.ndarray:
+    """Pairwise angles (deg) between the contact directions projected on their best-fit plane through
+    the centre (normal: the least singular vector of the points)."""
+    P = np.asarray(points, float)
+    n = np.linalg.svd(P)[2][-1]
+    Pp = P - np.outer(P @ n, n)
+    Pp /= np.linalg.norm(Pp, axis=1, keepdims=True)
+    m = len(P)
+    return np.array([np.degrees(np.arccos(np.clip(Pp[i] @ Pp[j], -1, 1)))
+                     for i in range(m) for j in range(i + 1, m)])
+
+
+# ------------------------------------------------------------------------------ step 2: the BMI in V
+def _accumulate(lin, quad, expr: Expr, c: float):
+    for i, v in expr.lin.items():
+        lin[i] = lin.get(i, 0.0) + c * v
+    for k, v in expr.quad.items():
+        quad[k] = quad.get(k, 0.0) + c * v
+
+
+def build_contact_bmi(G, Q_w, m: int, mu: float, n_edges: int, radius: float = 1.0):
+    """Step 2 of Algorithm 2 as a :class:`~rexfs.bmi.Program`: the multipliers ``L2_ij`` (Gram
+    matrices ``G``, ``(m * n_edges, 7, 7)``) fixed; unknowns ``r`` (maximized), ``lam``, ``L1``, ``H``
+    (an LMI) and per contact ``(x_i, u_i, w_i)``. Returns ``(program, r, contact_vars)`` where
+    ``contact_vars[i]`` is the (3, 3) object array ``[x_i, u_i, w_i]``."""
+    T = _tables()
+    Qinv = np.linalg.inv(_weight(Q_w))
+    n_mono, n_eq2 = len(T.row), len(T.row2)
+    rows, cols, vals, i_g = _fixed_rows(Qinv)
+    prog = Program()
+    z = prog.new_vars(i_g, "z")  # r, lam, l[28], svec(H)[406], in _fixed_rows' column order
+    lins = [dict() for _ in range(n_mono + n_eq2)]
+    quads = [dict() for _ in range(n_mono + n_eq2)]
+    consts = np.zeros(n_mono + n_eq2)
+    consts[n_mono + T.row2[_ONE]] = -1.0
+    for rr, cc, vv in zip(rows, cols, vals):
+        lins[rr][cc] = lins[rr].get(cc, 0.0) + vv
+    # contacts
+    k = 1.0 / np.sqrt(1.0 + mu * mu)
+    th = 2 * np.pi * np.arange(n_edges) / n_edges
+    contact_vars = []
+    Vexpr = []
+    for i in range(m):
+        x, u, w = prog.new_vars(3, f"x{i}"), prog.new_vars(3, f"u{i}"), prog.new_vars(3, f"w{i}")
+        contact_vars.append(np.array([x, u, w], dtype=object))
+        prog.add_eq([x @ x - radius ** 2, u @ u - 1.0, w @ w - 1.0, u @ w, u @ x, w @ x])
+        for t in th:
+            e = (-x / radius + mu * (np.cos(t) * u + np.sin(t) * w)) * k
+            tau = [x[1] * e[2] - x[2] * e[1], x[2] * e[0] - x[0] * e[2], x[0] * e[1] - x[1] * e[0]]
+            Vexpr.append([*e, *tau])
+    G = np.asarray(G, float)
+    if G.shape != (m * n_edges, len(T.phi1), len(T.phi1)):
+        raise InputError(f"G must have shape {(m * n_edges, len(T.phi1), len(T.phi1))}, got {G.shape}")
+    r1, c1, _ = psd_triangle_index(len(T.phi1))
+    for j, Vj in enumerate(Vexpr):
+        gs = T.g_mult * G[j][r1, c1] * np.where(r1 == c1, 1.0, np.sqrt(2.0))  # coefficient of Phi1_k Phi1_l
+        for kl in range(len(gs)):
+            if gs[kl] == 0:
+                continue
+            for t in range(6):  # -L2_j V_jt a_t
+                rr = T.g_rows[kl, t]
+                _accumulate(lins[rr], quads[rr], Vj[t], -gs[kl])
+            consts[n_mono + T.g_rows2[kl]] += gs[kl]  # +L2_j in the partition of unity
+    prog.add_eq([Expr(consts[q], lins[q], quads[q]) for q in range(n_mono + n_eq2)])
+    # H >= 0 from its svec entries
+    n2 = len(T.phi2)
+    r2, c2, s2 = psd_triangle_index(n2)
+    Hm = np.empty((n2, n2), dtype=object)
+    i_h = 2 + n2
+    for idx, (a, b, s) in enumerate(zip(r2, c2, s2)):
+        Hm[a, b] = Hm[b, a] = z[i_h + idx] / s
+    prog.add_lmi(Hm)
+    prog.minimize(-z[0])
+    return prog, z[0], contact_vars
+
+
+# ------------------------------------------------------------------------------- Algorithm 2 on a sphere
+@dataclass
+class SphereGraspIteration:
+    """One accepted grasp: ``sos_bound`` (step-1 certificate of this exact grasp), ``exact_q1``,
+    ``bmi_status`` / ``bmi_calls`` of the step-2 BMI that produced it (``None`` for the start)."""
+
+    iteration: int
+    sos_bound: float
+    exact_q1: float
+    points: np.ndarray
+    angles: np.ndarray
+    bmi_status: str | None
+    bmi_calls: int
+    time: float
+
+    def to_dict(self) -> dict:
+        return {"iteration": self.iteration, "sos_bound": self.sos_bound, "exact_q1": self.exact_q1,
+                "points": self.points.tolist(), "angles_deg": self.angles.tolist(),
+                "bmi_status": self.bmi_status, "bmi_calls": self.bmi_calls, "time": self.time}
+
+
+@dataclass
+class SphereGraspResult:
+    points: np.ndarray
+    frames: tuple
+    history: list
+    sdp_calls: int
+    time: float
+    message: str
+    rejected: int = 0
+    extras: dict = field(default_factory=dict)
+
+    @property
+    def sos_bound(self) -> float:
+        return self.history[-1].sos_bound
+
+    @property
+    def exact_q1(self) -> float:
+        return self.history[-1].exact_q1
+
+
+def _values(x, vars3):
+    return np.array([[x[next(iter(e.lin))] for e in row] for row in vars3])
+
+
+def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: float = 1.0, Q_w=None,
+                          frames=None, max_outer: int = 20, bmi_iter: int = 8, objective_weight: float = 10.0,
+                          rel_tol: float = 1e-3, seed: int = 0, time_limit: float | None = None,
+                          callback=None) -> SphereGraspResult:
+    """Algorithm 2 (bilinear alternation) for ``m`` contacts on a sphere of ``radius``.
+
+    Start from ``points`` (projected onto the sphere) with tangent frames ``frames = (U, W)`` (default:
+    a fixed frame per normal) -- they should be a force-closure grasp (positive SOS bound). Each outer
+    iteration: step 1 (:func:`sos_q1_bound`) on the current grasp gives ``r`` and ``L2``; step 2
+    (:func:`build_contact_bmi` + :func:`rexfs.bmi.solve_bmi`, ``bmi_iter`` sequential-SDP iterations,
+    objective ``-objective_weight * r``) moves the contacts; the BMI's last point is snapped onto the
+    sphere / orthonormal frames and certified again by step 1. A move is accepted only when that
+    certified bound does not decrease (so the history is monotone); the loop stops after a rejected
+    move, when the bound improves by less than ``rel_tol`` (relative), after ``max_outer`` moves or
+    ``time_limit`` seconds.
+    """
+    start = time.perf_counter()
+    P = np.asarray(points, float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
+        raise InputError(f"points must be (m, 3) with m >= 2, got {P.shape}")
+    if not (mu > 0 and np.isfinite(mu)) or n_edges < 3:
+        raise InputError("need mu > 0 and n_edges >= 3")
+    m = len(P)
+    if frames is None:
+        C = P / np.linalg.norm(P, axis=1, keepdims=True)
+        U, W = map(np.array, zip(*(_tangent_frame(c) for c in C)))
+    else:
+        U, W = (np.asarray(f, float) for f in frames)
+    P, U, W = _snap(P, U, W, radius)
+    V = sphere_wrenches(P, U, W, mu, n_edges, radius)
+    cur = sos_q1_bound(V, Q_w)
+    calls = 1
+    if not np.isfinite(cur.r) or cur.r <= 0:
+        raise InputError(f"the start grasp has no positive SOS bound (r = {cur.r}, {cur.status})")
+    hist = [SphereGraspIteration(0, cur.r, exact_q1(V, Q_w), P, grasp_plane_angles(P), None, 0,
+                                 time.perf_counter() - start)]
+    if callback:
+        callback(hist[-1])
+    message, rejected = f"max_outer = {max_outer} moves", 0
+    for it in range(1, max_outer + 1):
+        if time_limit is not None and time.perf_counter() - start > time_limit:
+            message = f"time limit {time_limit} s"
+            break
+        prog, _, cvars = build_contact_bmi(cur.G, Q_w, m, mu, n_edges, radius)
+        bmi = solve_bmi(prog, objective_weight=objective_weight, max_iter=bmi_iter, tol=1e-4, feas_tol=1e-4,
+                        randomize=False, seed=seed + it)
+        calls += bmi.sdp_calls
+        if bmi.x is None:
+            message = f"step 2 returned no point ({bmi.status}: {bmi.message})"
+            break
+        Pn, Un, Wn = _snap(_values(bmi.x, [c[0] for c in cvars]), _values(bmi.x, [c[1] for c in cvars]),
+                           _values(bmi.x, [c[2] for c in cvars]), radius)
+        Vn = sphere_wrenches(Pn, Un, Wn, mu, n_edges, radius)
+        new = sos_q1_bound(Vn, Q_w)
+        calls += 1
+        if not np.isfinite(new.r) or new.r < cur.r:
+            rejected += 1
+            message = f"step 2 did not improve the certified bound at move {it} ({new.r:.6g} < {cur.r:.6g})"
+            break
+        gain = (new.r - cur.r) / cur.r
+        P, U, W, cur = Pn, Un, Wn, new
+        hist.append(SphereGraspIteration(it, new.r, exact_q1(Vn, Q_w), P, grasp_plane_angles(P), bmi.status,
+                                         bmi.sdp_calls, time.perf_counter() - start))
+        if callback:
+            callback(hist[-1])
+        if gain < rel_tol:
+            message = f"converged: relative gain {gain:.2e} < {rel_tol:g} at move {it}"
+            break
+    return SphereGraspResult(P, (U, W), hist, calls, time.perf_counter() - start, message, rejected)

@@ -1,0 +1,94 @@
+"""Grasp-quality optimization on a sphere (sec. 4.3 / Fig. 15-17 of Dai-Majumdar-Tedrake).
+
+Three contacts on the unit sphere (mu = 0.5, 4-edge linearized cones, Q_w = I) start at 0, 60 and 150
+degrees on the equator; Algorithm 2 (rexfs.q1_sos.optimize_sphere_grasp) spreads them. Writes
+results/q1_sphere.md and results/q1_sphere.png (SOS bound and exact Q1 per iteration).
+
+Usage: python scripts/q1_sphere.py [--max-outer N] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from rexfs.q1_sos import exact_q1, optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
+
+MU, N_EDGES = 0.5, 4
+START_DEG = (0.0, 60.0, 150.0)
+
+
+def equator(deg):
+    a = np.radians(deg)
+    return np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])
+
+
+def even_reference():
+    """The 120-degree arrangement on the equator with the default cone frames (one cone phase)."""
+    from rexfs.q1_sos import _tangent_frame  # noqa: PLC0415 (private helper, same package)
+    P = equator([0.0, 120.0, 240.0])
+    U, W = map(np.array, zip(*(_tangent_frame(p) for p in P)))
+    V = sphere_wrenches(P, U, W, MU, N_EDGES)
+    return sos_q1_bound(V).r, exact_q1(V)
+
+
+def write_png(path: Path, res, ref):
+    fig = Figure(figsize=(6.4, 4.0))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    it = [h.iteration for h in res.history]
+    ax.plot(it, [h.exact_q1 for h in res.history], "o-", label="exact Q1 (qhull)")
+    ax.plot(it, [h.sos_bound for h in res.history], "s--", ms=4, label="SOS lower bound (28a-b)")
+    ax.axhline(ref[1], color="gray", lw=0.8, ls=":", label="exact Q1, 120-degree grasp")
+    ax.set_xlabel("bilinear-alternation iteration")
+    ax.set_ylabel("Q1")
+    ax.set_title("3 contacts on a sphere (mu=0.5, 4-edge cones)")
+    ax.legend(loc="lower right")
+    fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
+    os.close(fd)
+    fig.savefig(tmp, dpi=110)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--max-outer", type=int, default=40)
+    ap.add_argument("--out", default="results")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    res = optimize_sphere_grasp(equator(START_DEG), MU, N_EDGES, max_outer=args.max_outer)
+    total = time.perf_counter() - t0
+    ref = even_reference()
+    lines = ["# Q1 optimization of a 3-contact grasp on a sphere (Algorithm 2)", "",
+             f"Unit sphere, mu = {MU}, {N_EDGES}-edge linearized cones, Q_w = I. Start: contacts at "
+             f"{', '.join(f'{d:g}' for d in START_DEG)} degrees on the equator.", "",
+             f"Total time: {total:.1f} s ({res.sdp_calls} SDP solves, clarabel). Stop: {res.message}.", "",
+             f"120-degree arrangement (equator, default cone frames): SOS bound {ref[0]:.5f}, exact Q1 {ref[1]:.5f}.",
+             "", "| iteration | SOS bound | exact Q1 | gap | pairwise angles in grasp plane (deg) | step-2 BMI | SDPs |",
+             "|---|---|---|---|---|---|---|"]
+    for h in res.history:
+        lines.append(f"| {h.iteration} | {h.sos_bound:.5f} | {h.exact_q1:.5f} | {h.exact_q1 - h.sos_bound:.2e} | "
+                     f"{', '.join(f'{a:.1f}' for a in h.angles)} | {h.bmi_status or '-'} | {h.bmi_calls} |")
+    last = res.history[-1]
+    lines += ["", f"Final: SOS bound {last.sos_bound:.5f}, exact Q1 {last.exact_q1:.5f} "
+              f"({100 * last.exact_q1 / ref[1]:.1f} % of the 120-degree grasp's), angles "
+              f"{', '.join(f'{a:.1f}' for a in last.angles)} deg.", ""]
+    (out / "q1_sphere.md").write_text("\n".join(lines))
+    write_png(out / "q1_sphere.png", res, ref)
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
