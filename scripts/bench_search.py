@@ -116,7 +116,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--out", default="results")
     ap.add_argument("--parts", default="prism,mesh", help="what to measure now: prism, mesh or both")
-    ap.add_argument("--reuse", help="an earlier bench_search.csv whose rows stand in for the parts not run now")
+    ap.add_argument("--reuse", action="append", default=[],
+                    help="earlier bench_search.csv file(s) whose rows stand in for the parts not run now")
     args = ap.parse_args(argv)
     parts = set(args.parts.split(","))
     ref_limit = args.reference_limit or (60.0 if args.quick else 600.0)
@@ -136,8 +137,8 @@ def main(argv=None) -> int:
         best["peak_mb"] = max(r["peak_mb"] for r in ok)
         return best
 
-    if args.reuse:
-        rows += [r for r in read_rows(args.reuse) if ("prism" if r["object"] == "prism" else "mesh") not in parts]
+    for path in args.reuse:
+        rows += [r for r in read_rows(path) if ("prism" if r["object"] == "prism" else "mesh") not in parts]
     for fingers in (2, 3, 4) if "prism" in parts else ():
         for size in prism:
             inst = ("prism", size, fingers)
