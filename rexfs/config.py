@@ -273,18 +273,24 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     return RunConfig(name, job, problem, method, top_k, tol, search_jobs, criterion, progress, plot, None, data)
 
 
+def read_toml(path) -> dict:
+    """A TOML file's document; a missing or malformed file is an InputError naming it."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputError("config file not found", source=str(path))
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"invalid TOML: {e}", source=str(path)) from None
+    except OSError as e:
+        raise InputError(f"cannot read: {e}", source=str(path)) from None
+
+
 def load_config(path) -> RunConfig:
     path = Path(path)
     source = str(path)
-    if not path.is_file():
-        raise InputError("config file not found", source=source)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"invalid TOML: {e}", source=source) from None
-    except OSError as e:
-        raise InputError(f"cannot read: {e}", source=source) from None
+    data = read_toml(path)
     try:
         cfg = parse_config(data, source=source, base_dir=path.parent, name_default=path.stem)
     except InputError as e:
@@ -296,18 +302,10 @@ def load_config(path) -> RunConfig:
 
 def read_job(path) -> tuple[str, dict]:
     """(job, document) of a config file, with the file named in every error."""
-    path = Path(path)
-    source = str(path)
-    if not path.is_file():
-        raise InputError("config file not found", source=source)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"invalid TOML: {e}", source=source) from None
+    data = read_toml(path)
     job = data.get("job", "search")
     if job not in ALL_JOBS:
-        raise InputError(f"unknown job {job!r} (this version runs: {', '.join(ALL_JOBS)})", source=source,
+        raise InputError(f"unknown job {job!r} (this version runs: {', '.join(ALL_JOBS)})", source=str(path),
                          field="job")
     return job, data
 

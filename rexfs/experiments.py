@@ -32,7 +32,6 @@ import itertools
 import json
 import sys
 import time
-import tomllib
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -72,13 +71,12 @@ def run_id(document: dict) -> str:
 
 
 def _load_toml(path: Path, source: str | None = None) -> dict:
-    if not path.is_file():
-        raise InputError("file not found", source=source or str(path))
+    from .config import read_toml
+
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"invalid TOML: {e}", source=str(path)) from None
+        return read_toml(path)
+    except InputError as e:
+        raise InputError(e.detail, source=source or str(path)) from None
 
 
 def resolve_paths(document: dict, base_dir: Path) -> dict:
