@@ -137,8 +137,12 @@ def main(argv=None) -> int:
         best["peak_mb"] = max(r["peak_mb"] for r in ok)
         return best
 
+    reused = {}  # a later --reuse file overrides an earlier one row by row
     for path in args.reuse:
-        rows += [r for r in read_rows(path) if ("prism" if r["object"] == "prism" else "mesh") not in parts]
+        for r in read_rows(path):
+            if ("prism" if r["object"] == "prism" else "mesh") not in parts:
+                reused[(r["object"], r["size"], r["fingers"], r["method"])] = r
+    rows += list(reused.values())
     for fingers in (2, 3, 4) if "prism" in parts else ():
         for size in prism:
             inst = ("prism", size, fingers)
@@ -256,6 +260,8 @@ def write(rows, out: Path, ref_limit, repeat, quick):
         md += ["", f"Largest mesh n certified with 4 fingers within 2 minutes: **{max(r['n'] for r in m4)}**."]
     write_text_atomic(out / "bench_search.md", "\n".join(md) + "\n")
     pr = [r for r in rows if r["object"] == "prism" and "n" in r]
+    if not pr:
+        return
     series = {}
     for r in pr:
         series.setdefault((r["method"], r["fingers"]), {})[r["n"]] = r["wall"]
