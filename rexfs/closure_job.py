@@ -30,7 +30,6 @@ import numpy as np
 
 from . import __version__
 from .closure import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
-from .errors import InputError
 from .io import write_json_atomic
 
 KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",

@@ -1,7 +1,7 @@
 """The experiment runner: sweeps, batches, resumption, failures, timeouts, joblib and Dask."""
 
+import csv
 import json
-import os
 import signal
 import subprocess
 import sys
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from rexfs.cli import main
-from rexfs.experiments import expand_sweep, run_specs, run_sweep, specs_from_configs
+from rexfs.experiments import expand_sweep, run_sweep, specs_from_configs
 
 CASE = """
 name = "c1"
@@ -82,7 +82,8 @@ def test_broken_run_does_not_stop_the_sweep(tmp_path, capsys):
     sw = make_sweep(tmp_path, SWEEP.replace('"grasp.fingers" = [2, 3]', '"grasp.contact" = ["point", "bogus"]'))
     out = tmp_path / "out"
     assert main(["sweep", str(sw), "--out", str(out), "--jobs", "2", "--quiet"]) == 1
-    rows = list(__import__("csv").DictReader(open(out / "index.csv")))
+    with open(out / "index.csv") as fh:
+        rows = list(csv.DictReader(fh))
     status = {r["grasp.contact"]: r["status"] for r in rows}
     assert status == {"point": "optimal", "bogus": "error"}
     broken = next(r for r in rows if r["status"] == "error")

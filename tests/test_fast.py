@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 
-from rexfs import ContactModel, GraspProblem, solve
+from rexfs import GraspProblem, solve
 from rexfs import wrench_set as ws
 from rexfs.cli import main
 from rexfs.geometry import paper_case2, paper_prism

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-import rexfs
 from rexfs import Candidates, ContactModel, GraspProblem, evaluate, solve
 from rexfs import wrench_set as ws
 from rexfs.geometry import paper_case1, paper_prism
