@@ -166,7 +166,9 @@ def _override(spec, args):
 
 
 def _summarize(rows, quiet) -> int:
-    bad = [r for r in rows if r["status"] in ("error", "timeout", "numerical_failure")]
+    from .experiments import FAILED
+
+    bad = [r for r in rows if r["status"] in FAILED]
     if not quiet:
         print(f"{len(rows)} runs: {len(rows) - len(bad)} finished, {len(bad)} failed")
         for r in bad:

@@ -97,7 +97,7 @@ def _mesh(obj):
     return trimesh.convex.convex_hull(obj.vertices)
 
 
-def run_closure(doc: dict, source: str, out_dir: Path, name: str) -> dict:
+def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None) -> dict:
     """Synthesize, write result.json and closure.png; returns the result document."""
     from .candidates import Candidates
     from .plotting import plot_grasp
@@ -112,8 +112,8 @@ def run_closure(doc: dict, source: str, out_dir: Path, name: str) -> dict:
                          "message": res.message})
         if res.status in ("feasible", "infeasible"):
             break
-    out = {"rexfs_version": __version__, "name": name, "job": "closure", "shape": type(obj).__name__.lower(),
-           "contacts": opts["m"], **closure_to_result_dict(res), "attempts": attempts,
+    out = {"rexfs_version": __version__, "name": name, "job": "closure", **(extra or {}),
+           "shape": type(obj).__name__.lower(), "n_contacts": opts["m"], **closure_to_result_dict(res), "attempts": attempts,
            "config": {"path": source, "document": doc}, "timings": {"wall": time.perf_counter() - t0}}
     out_dir.mkdir(parents=True, exist_ok=True)
     if plot and res.contact_points is not None and res.contact_normals is not None:

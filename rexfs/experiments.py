@@ -41,6 +41,7 @@ from .io import write_json_atomic, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "grid", "cases"}
 PATH_FIELDS = (("candidates", "file"), ("object", "file"))
+FAILED = ("error", "timeout", "numerical_failure", "unknown")  # statuses a sweep reports as failed
 
 
 # --------------------------------------------------------------------------------------------------
@@ -179,15 +180,23 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None) -> dict:
     t0 = time.perf_counter()
     row = {"run_id": spec.run_id, "folder": spec.folder_name, **spec.fields}
     try:
-        cfg = parse_config(spec.document, source=str(folder / "config.toml"), base_dir=folder, name_default=spec.name)
-        cfg = type(cfg)(**{**cfg.__dict__, "progress": False, "path": folder / "config.toml"})
-        doc = run_search(cfg, folder, quiet=True, deadline=None if timeout is None else time.monotonic() + timeout,
-                         extra={"run_id": spec.run_id, "fields": spec.fields})
+        if spec.document.get("job") == "closure":
+            from .closure_job import run_closure
+
+            doc = run_closure(spec.document, str(folder / "config.toml"), folder, spec.name,
+                              extra={"run_id": spec.run_id, "fields": spec.fields})
+        else:
+            cfg = parse_config(spec.document, source=str(folder / "config.toml"), base_dir=folder,
+                               name_default=spec.name)
+            cfg = type(cfg)(**{**cfg.__dict__, "progress": False, "path": folder / "config.toml"})
+            doc = run_search(cfg, folder, quiet=True,
+                             deadline=None if timeout is None else time.monotonic() + timeout,
+                             extra={"run_id": spec.run_id, "fields": spec.fields})
         err = folder / "error.json"
         if err.exists():
             err.unlink()
-        row.update(status=doc["status"], rho=doc["rho"], wall_s=time.perf_counter() - t0,
-                   contacts=" ".join(map(str, doc["contacts"])), message=doc.get("message", ""))
+        row.update(status=doc["status"], rho=doc.get("rho"), wall_s=time.perf_counter() - t0,
+                   contacts=" ".join(map(str, doc.get("contacts", []))), message=doc.get("message", ""))
     except SearchTimeout as e:
         row.update(status="timeout", rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
         write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": "timeout", "message": str(e)})
@@ -210,8 +219,8 @@ def _previous(spec: RunSpec, out: Path) -> dict | None:
         except json.JSONDecodeError:
             return None
         if doc.get("run_id") == spec.run_id:
-            return row | {"status": doc["status"], "rho": doc["rho"], "wall_s": doc["timings"].get("wall"),
-                          "contacts": " ".join(map(str, doc["contacts"])), "message": doc.get("message", "")}
+            return row | {"status": doc["status"], "rho": doc.get("rho"), "wall_s": doc.get("timings", {}).get("wall"),
+                          "contacts": " ".join(map(str, doc.get("contacts", []))), "message": doc.get("message", "")}
     if err.exists():
         try:
             e = json.loads(err.read_text())
@@ -239,7 +248,7 @@ class ProgressBar:
     def update(self, row: dict | None = None) -> None:
         if row is not None:
             self.done += 1
-            self.failed += row.get("status") in ("error", "timeout", "numerical_failure")
+            self.failed += row.get("status") in FAILED
         if self.quiet:
             return
         left = self.total - self.done
@@ -293,7 +302,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
     n_jobs = joblib.cpu_count() if jobs in (-1, 0, None) else jobs
     bar = ProgressBar(len(specs), n_jobs, quiet)
     bar.done = len(rows)
-    bar.failed = sum(r["status"] in ("error", "timeout", "numerical_failure") for r in rows.values())
+    bar.failed = sum(r["status"] in FAILED for r in rows.values())
     bar.update()
 
     def record(row):

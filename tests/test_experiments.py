@@ -153,3 +153,13 @@ def test_report_tables_and_plots(tmp_path, capsys):
     md = (out / "report.md").read_text()
     assert md.count("| optimal |") == 4
     assert (out / "rho_vs_mu.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sweep_over_closure_configs(tmp_path):
+    """Sweeps run force-closure jobs too, and resume them."""
+    (tmp_path / "sphere.toml").write_text('job = "closure"\nname = "sph"\n[closure]\nshape = "sphere"\ncontacts = 3\n')
+    (tmp_path / "sweep.toml").write_text('base = "sphere.toml"\n[grid]\n"closure.mu" = [0.4, 0.6]\n')
+    rows = run_sweep(tmp_path / "sweep.toml", tmp_path / "out", jobs=1, quiet=True)
+    assert [r["status"] for r in rows] == ["feasible", "feasible"]
+    again = run_sweep(tmp_path / "sweep.toml", tmp_path / "out", jobs=1, quiet=True)
+    assert [r["status"] for r in again] == ["feasible", "feasible"]
