@@ -78,6 +78,27 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             doc["plot_error"] = err
         else:
             doc["files"]["plot"] = "grasp.png"
+    if cfg.refine and res.evaluation is not None:
+        from dataclasses import replace as _replace
+
+        from .candidates import Candidates
+        from .polish import polish
+        from .search.common import evaluate
+
+        pr = polish(problem, res.contacts, **cfg.refine)
+        doc["refined"] = pr.to_dict()
+        if cfg.plot and pr.status == "improved":
+            c = problem.candidates
+            moved = Candidates(pr.points, c.normals[list(pr.contacts)], c.mu[list(pr.contacts)])
+            both = Candidates(np.vstack([c.points, pr.points]), np.vstack([c.normals, moved.normals]),
+                              np.concatenate([c.mu, moved.mu]))
+            ev = evaluate(_replace(problem, candidates=moved, fingers=len(pr.contacts)), range(len(pr.contacts)),
+                          total=False)
+            err = write_plot(out_dir / "refined.png", _replace(problem, candidates=both),
+                             range(c.n, c.n + len(pr.contacts)), ev.worst_forces, pr.rho,
+                             f"{cfg.name}: polished on the faces")
+            if not err:
+                doc["files"]["refined_plot"] = "refined.png"
     if res.certificate is not None:
         write_json_atomic(out_dir / "certificate.json", res.certificate)
         doc["files"]["certificate"] = "certificate.json"

@@ -37,6 +37,11 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
 
     [output]
     plot = true
+
+    [refine]                    # continuous polishing of the optimum on its faces (rexfs.polish)
+    enabled = false
+    max_steps = 30
+    time_limit = 60.0
 """
 
 from __future__ import annotations
@@ -57,7 +62,8 @@ from .problem import GraspProblem
 
 JOBS = ("search",)  # parse_config's job; "closure" configs go to rexfs.closure_job
 ALL_JOBS = ("search", "closure")
-SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output"}
+SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output", "refine"}
+REFINE_KEYS = {"enabled", "max_steps", "time_limit"}
 TASK_KEYS = {
     "vertices": {"type", "vertices", "origin", "scale"},
     "hull": {"type", "points", "origin", "scale"},
@@ -81,6 +87,7 @@ class RunConfig:
     top: int = 1
     tol: float = 1e-6
     jobs: int = 1
+    refine: dict = field(default_factory=dict)
     criterion: str = "max"
     progress: bool = True
     plot: bool = True
@@ -266,11 +273,20 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     out = _Reader(top.table("output"), "output", source)
     out.allow(OUTPUT_KEYS)
     plot = out.boolean("plot", True)
+    rf = _Reader(top.table("refine"), "refine", source)
+    rf.allow(REFINE_KEYS)
+    refine = {}
+    if rf.boolean("enabled", False):
+        if candidates.dim != 3 or contact.kind != "point":
+            raise rf.err("enabled", "polishing needs 3D candidates and point contacts")
+        refine = {"max_steps": rf.number("max_steps", 30, integer=True, positive=True),
+                  "time_limit": rf.number("time_limit", 60.0, positive=True)}
     try:
         problem = GraspProblem(candidates, W, fingers, contact, name, geometry)
     except InputError as e:
         raise InputError(e.detail, source=source, field=e.field) from None
-    return RunConfig(name, job, problem, method, top_k, tol, search_jobs, criterion, progress, plot, None, data)
+    return RunConfig(name, job, problem, method, top_k, tol, search_jobs, refine, criterion, progress, plot, None,
+                     data)
 
 
 def read_toml(path) -> dict:
