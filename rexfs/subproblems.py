@@ -22,7 +22,7 @@ with equality at the optimum, where ``sigma_i(y) = max{(G_i' y).f : f in F_i, |f
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import clarabel
@@ -159,11 +159,10 @@ class Subproblem1Result:
     value: float
     per_vertex: np.ndarray  # (l,) values, nan where not solved, inf where infeasible
     worst: int = -1
-    solutions: dict = field(default_factory=dict)  # vertex -> VertexSolution (when kept)
     solves: int = 0
 
 
-def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf, keep=False) -> Subproblem1Result:
+def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf) -> Subproblem1Result:
     """Max over vertices of Subproblem 2 (the proof under eq. 8).
 
     Vertices are solved in ``order``; the loop stops early when one is infeasible (then Subproblem 1
@@ -174,25 +173,23 @@ def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf, ke
     l = len(vertices)
     per = np.full(l, np.nan)
     order = range(l) if order is None else order
-    best, worst, sols, solves, failed = -np.inf, -1, {}, 0, -1
+    best, worst, solves, failed = -np.inf, -1, 0, -1
     for j in order:
         s = sp2.solve(idx, vertices[j])
         solves += 1
         per[j] = s.value
-        if keep:
-            sols[j] = s
         if s.status == INFEASIBLE:
-            return Subproblem1Result(INFEASIBLE, np.inf, per, j, sols, solves)
+            return Subproblem1Result(INFEASIBLE, np.inf, per, j, solves)
         if s.status == NUMERICAL_FAILURE:
             failed = j
             continue
         if s.value > best:
             best, worst = s.value, j
         if best > bound:
-            return Subproblem1Result("exceeded", best, per, worst, sols, solves)
+            return Subproblem1Result("exceeded", best, per, worst, solves)
     if failed >= 0:
-        return Subproblem1Result(NUMERICAL_FAILURE, np.nan, per, failed, sols, solves)
-    return Subproblem1Result(OPTIMAL, best, per, worst, sols, solves)
+        return Subproblem1Result(NUMERICAL_FAILURE, np.nan, per, failed, solves)
+    return Subproblem1Result(OPTIMAL, best, per, worst, solves)
 
 
 class RelaxedLP:
@@ -251,9 +248,9 @@ def linearized_subproblem1(lp: RelaxedLP, idx, vertices, *, order=None, bound=np
         solves += 1
         per[j] = s.value
         if s.status in (INFEASIBLE, NUMERICAL_FAILURE):
-            return Subproblem1Result(s.status, np.inf if s.status == INFEASIBLE else np.nan, per, j, {}, solves)
+            return Subproblem1Result(s.status, np.inf if s.status == INFEASIBLE else np.nan, per, j, solves)
         if s.value > best:
             best, worst = s.value, j
         if best > bound:
-            return Subproblem1Result("exceeded", best, per, worst, {}, solves)
-    return Subproblem1Result(OPTIMAL, best, per, worst, {}, solves)
+            return Subproblem1Result("exceeded", best, per, worst, solves)
+    return Subproblem1Result(OPTIMAL, best, per, worst, solves)

@@ -17,8 +17,13 @@ from ..subproblems import Subproblem2, subproblem1
 DEFAULT_TOL = 1e-6
 
 
+def margin(best: float, tol: float) -> float:
+    """The absolute tolerance ``tol * |best|`` (floored) within which values count as equal."""
+    return tol * max(abs(best), 1e-12)
+
+
 def within(value: float, best: float, tol: float) -> bool:
-    return value <= best + tol * max(abs(best), 1e-12)
+    return value <= best + margin(best, tol)
 
 
 def evaluate(problem: GraspProblem, contacts, *, sp2: Subproblem2 | None = None, total: bool = True,

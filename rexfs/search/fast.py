@@ -40,6 +40,7 @@ from ..problem import GraspProblem
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2
 from ..support import support_values
+from .common import margin, within
 from .progress import Progress
 
 BATCH = 2048  # tuples bounded at once
@@ -279,7 +280,7 @@ class FastSearch:
     # -- incumbent bookkeeping ------------------------------------------------------------------
     def _threshold(self) -> float:
         inc = self.st.incumbent
-        return inc + self.tol * max(abs(inc), 1e-12) if np.isfinite(inc) else np.inf
+        return inc + margin(inc, self.tol) if np.isfinite(inc) else np.inf
 
     def _record(self, combo: tuple, value: float) -> None:
         best = self.st.best
@@ -290,7 +291,7 @@ class FastSearch:
         # keep the top K plus everything tied with the K-th
         if len(best) > self.top:
             kth = best[self.top - 1][0]
-            limit = kth + self.tol * max(abs(kth), 1e-12)
+            limit = kth + margin(kth, self.tol)
             del best[next((i for i, (v, _) in enumerate(best) if i >= self.top and v > limit), len(best)):]
         if len(best) >= self.top:
             self.st.incumbent = best[self.top - 1][0]
@@ -554,6 +555,6 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
         return {"best": np.inf, "ties": [], "unresolved": fs.st.unresolved, "counters": c,
                 "search_time": time.perf_counter() - t0, "ranked": [], "engine": fs}
     rho = best[0][0]
-    ties = [combo for v, combo in best if v <= rho + tol * max(abs(rho), 1e-12)]
+    ties = [combo for v, combo in best if within(v, rho, tol)]
     return {"best": rho, "ties": ties, "unresolved": fs.st.unresolved, "counters": c,
             "search_time": time.perf_counter() - t0, "ranked": best, "engine": fs}

@@ -30,7 +30,7 @@ from ..problem import GraspProblem
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import RelaxedLP, Subproblem2, linearized_subproblem1, subproblem1
 from .combinations import all_combinations
-from .common import within
+from .common import margin, within
 from .progress import Progress
 
 
@@ -114,16 +114,16 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
             incumbent = min(incumbent, r.value)
             break
         # Step 7: stop when every bound left in the LIST is within tol of the incumbent
-        alive &= lower <= incumbent + tol * max(abs(incumbent), 1e-12)
+        alive &= lower <= incumbent + margin(incumbent, tol)
         left = alive & ~solved
-        if not left.any() or lower[left].min() >= incumbent - tol * max(abs(incumbent), 1e-12):
+        if not left.any() or lower[left].min() >= incumbent - margin(incumbent, tol):
             break
     # the combinations left within tol are solved exactly (ties)
     for k in np.flatnonzero(alive & ~solved):
         r = run_exact(k, range(l), incumbent * (1 + tol))
         if r is not None:
             incumbent = min(incumbent, r.value)
-    keep = alive & solved & (value <= incumbent + tol * max(abs(incumbent), 1e-12))
+    keep = alive & solved & (value <= incumbent + margin(incumbent, tol))
     ties = [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)]
     return {"best": incumbent, "ties": ties, "unresolved": unresolved, "counters": counters,
             "search_time": time.perf_counter() - t0}

@@ -22,7 +22,6 @@ class Progress:
         self.deadline = deadline
         self._last = time.perf_counter()
         self._start = self._last
-        self._printed = False
 
     def __getstate__(self):  # a stream does not pickle; worker processes report nothing
         state = self.__dict__.copy()
@@ -42,9 +41,4 @@ class Progress:
         now = time.perf_counter()
         if now - self._last >= self.interval:
             self._last = now
-            self._printed = True
             print(f"[{self.label} {now - self._start:7.1f}s] {message_fn()}", file=self.stream, flush=True)
-
-    def done(self, message: str) -> None:
-        if self.enabled and self._printed:
-            print(f"[{self.label} {time.perf_counter() - self._start:7.1f}s] {message}", file=self.stream, flush=True)
