@@ -37,8 +37,13 @@ imposed coefficient by coefficient (210 + 28 equations). Constant multipliers ca
   BMI's point is then snapped exactly onto the sphere/orthonormal frames and re-certified by step 1,
   so every reported bound is an SOS certificate of the grasp actually reported.
 
-Not implemented: Algorithm 3 (binary search on ``r`` with ``L2`` and ``V`` searched jointly), the
-force-closure constraints of sec. 3.1 inside step 2 (not needed: ``r > 0`` implies closure), other
+* :func:`joint_step` -- ``L2`` and the contacts moved together by one SDP on the linearized BMI
+  (trust region on rigid rotations of the contacts); our substitute for Algorithm 3, which searches
+  them jointly by bisection on ``r`` over full BMIs (products of 28 Gram entries with bilinear wrenches:
+  134 x 134 PSD blocks per contact after lifting). Alternation stalls short of the even grasp; the joint
+  steps reach it (``scripts/q1_sphere.py`` runs both).
+
+Not implemented: Algorithm 3's bisection itself, the force-closure constraints of sec. 3.1 inside step 2 (not needed: ``r > 0`` implies closure), other
 shapes than the sphere, and quaternion-rotated cones (eq. 12-14; the free tangent frame plays that role).
 """
 
@@ -60,7 +65,7 @@ from .solvers import clarabel_sdp
 from .solvers.clarabel_sdp import psd_triangle_index, svec_dim
 from .solvers.status import OPTIMAL
 
-__all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "cone_edges_from_frames", "sphere_wrenches",
+__all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
            "SphereGraspIteration", "SphereGraspResult", "optimize_sphere_grasp", "grasp_plane_angles",
            "build_contact_bmi"]
 
@@ -184,14 +189,25 @@ def sos_q1_bound(V, Q_w=None, *, settings: dict | None = None) -> SOSBound:
     V = np.asarray(V, float)
     if V.ndim != 2 or V.shape[1] != 6 or len(V) == 0 or not np.all(np.isfinite(V)):
         raise InputError(f"V must be a finite (n, 6) array, got shape {V.shape}")
-    Q = _weight(Q_w)
+    Aeq, beq, i_g = _certificate_rows(V, np.linalg.inv(_weight(Q_w)))
+    A, b, cones, q = _certificate_sdp(Aeq, beq, len(V))
+    sol = clarabel_sdp.solve_conic(q, A, b, cones, settings=settings)
+    if sol.status != OPTIMAL:
+        return SOSBound(float("nan"), sol.status, None, time.perf_counter() - start)
+    z = sol.x
+    G = _grams(z, i_g, len(V))
+    res = float(np.abs(Aeq @ z - beq).max())
+    return SOSBound(float(z[0]), sol.status, G, time.perf_counter() - start, res)
+
+
+def _certificate_rows(V, Qinv):
+    """Equality rows ``Aeq z = beq`` of (28a)-(28b) over ``z = (r, lam, l, svec H, svec G_1, ...)``."""
     T = _tables()
     n_mono, n_eq2 = len(T.row), len(T.row2)
-    n1, n2 = svec_dim(len(T.phi1)), svec_dim(len(T.phi2))
+    n1 = svec_dim(len(T.phi1))
     nV = len(V)
-    rows, cols, vals, i_g = _fixed_rows(np.linalg.inv(Q))
+    rows, cols, vals, i_g = _fixed_rows(Qinv)
     rows, cols, vals = [np.asarray(rows)], [np.asarray(cols)], [np.asarray(vals, float)]
-    nz = i_g + nV * n1
     for j in range(nV):  # -L2_j (V_j' a) in block 1, +L2_j in block 2
         gcols = np.arange(n1) + i_g + j * n1
         rows.append(T.g_rows.ravel())
@@ -202,23 +218,99 @@ def sos_q1_bound(V, Q_w=None, *, settings: dict | None = None) -> SOSBound:
         vals.append(T.g_mult)
     rows, cols, vals = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
     m_eq = n_mono + n_eq2
-    Aeq = sp.csc_matrix((vals, (rows, cols)), shape=(m_eq, nz))
+    Aeq = sp.csc_matrix((vals, (rows, cols)), shape=(m_eq, i_g + nV * n1))
     beq = np.zeros(m_eq)
     beq[n_mono + T.row2[_ONE]] = 1.0
-    n_psd = n2 + nV * n1  # s = (svec H, svec G_1, ...) = z[2 + 28:]
-    psd = sp.hstack([sp.csc_matrix((n_psd, nz - n_psd)), -sp.identity(n_psd)]).tocsc()
+    return Aeq, beq, i_g
+
+
+def _certificate_sdp(Aeq, beq, nV):
+    """Clarabel data ``(A, b, cones, q)`` maximizing ``r = z[0]``: the equalities, then ``H >= 0`` and
+    ``G_j >= 0`` on the trailing svec entries of ``z``."""
+    T = _tables()
+    n_psd = svec_dim(len(T.phi2)) + nV * svec_dim(len(T.phi1))  # s = (svec H, svec G_1, ...)
+    nz = Aeq.shape[1]
+    psd = sp.hstack([sp.csc_matrix((n_psd, nz - n_psd)), -sp.identity(n_psd)])
     A = sp.vstack([Aeq, psd]).tocsc()
     b = np.concatenate([beq, np.zeros(n_psd)])
-    cones = [("zero", m_eq), ("psd", len(T.phi2))] + [("psd", len(T.phi1))] * nV
+    cones = [("zero", Aeq.shape[0]), ("psd", len(T.phi2))] + [("psd", len(T.phi1))] * nV
     q = np.zeros(nz)
+    q[0] = -1.0
+    return A, b, cones, q
+
+
+def _grams(z, i_g, nV):
+    n1 = svec_dim(len(_tables().phi1))
+    return np.array([clarabel_sdp.smat(z[i_g + j * n1: i_g + (j + 1) * n1]) for j in range(nV)])
+
+
+def _rotation(w):
+    """Rodrigues: the rotation by the vector ``w`` (axis * angle)."""
+    th = float(np.linalg.norm(w))
+    if th < 1e-15:
+        return np.eye(3)
+    k = np.asarray(w, float) / th
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
+
+
+def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict | None = None):
+    """One linearized joint step in the multipliers and the contacts (our substitute for Algorithm 3).
+
+    Each contact ``i`` turns rigidly with its cone by a small rotation ``omega_i`` about the sphere's
+    centre; rotations preserve cross products, so ``V_ij(omega) = (R_i e_ij, R_i (x_i x e_ij))`` and to
+    first order ``dV_ij = (omega_i x e_ij, omega_i x tau_ij)``. The bilinear term ``L2_ij V_ij`` of
+    (28a) is linearized around the current ``(G0, V)`` as ``L2_ij V_ij + L2^0_ij dV_ij`` with *all*
+    multipliers ``L1, L2, H`` free (alternation keeps ``L2`` fixed, which stalls where the best
+    multipliers change with the contacts), ``|omega_i|_inf <= step``, ``r`` maximized: one SDP.
+    Returns ``(omega (m, 3), predicted r, status)``; the caller re-certifies the rotated grasp exactly
+    with :func:`sos_q1_bound`, so the linearization never enters a reported bound.
+    """
+    T = _tables()
+    Qinv = np.linalg.inv(_weight(Q_w))
+    V = np.asarray(V, float)
+    nV = len(V)
+    per = nV // n_contacts
+    Aeq, beq, _ = _certificate_rows(V, Qinv)
+    nz = Aeq.shape[1]
+    n1 = svec_dim(len(T.phi1))
+    rows, cols, vals = [], [], []
+    for j in range(nV):
+        i = j // per
+        e, tau = V[j, :3], V[j, 3:]
+        # dV_j = M_j omega_i with omega x v = -[v]x omega
+        M = np.vstack([-_skew(e), -_skew(tau)])  # (6, 3)
+        g0 = T.g_mult * clarabel_sdp.svec(G0[j])  # coefficients of Phi1_k Phi1_l in L2^0_j
+        for kl in range(n1):
+            if g0[kl] == 0:
+                continue
+            for t in range(6):
+                for c in range(3):
+                    if M[t, c] != 0:
+                        rows.append(T.g_rows[kl, t])
+                        cols.append(nz + 3 * i + c)
+                        vals.append(-g0[kl] * M[t, c])
+    dA = sp.csc_matrix((vals, (rows, cols)), shape=(Aeq.shape[0], nz + 3 * n_contacts))
+    Aeq2 = (sp.hstack([Aeq, sp.csc_matrix((Aeq.shape[0], 3 * n_contacts))]) + dA).tocsc()
+    n_w = 3 * n_contacts
+    # cones: zero (equalities), nonneg (box on omega), then the PSD blocks on svec(H), svec(G_j)
+    n_psd = svec_dim(len(T.phi2)) + nV * n1
+    ntot = nz + n_w
+    box = sp.hstack([sp.csc_matrix((n_w, nz)), sp.identity(n_w)])
+    psd = sp.hstack([sp.csc_matrix((n_psd, nz - n_psd)), -sp.identity(n_psd), sp.csc_matrix((n_psd, n_w))])
+    A = sp.vstack([Aeq2, box, -box, psd]).tocsc()
+    b = np.concatenate([beq, np.full(2 * n_w, step), np.zeros(n_psd)])
+    cones = [("zero", Aeq.shape[0]), ("nonneg", 2 * n_w), ("psd", len(T.phi2))] + [("psd", len(T.phi1))] * nV
+    q = np.zeros(ntot)
     q[0] = -1.0
     sol = clarabel_sdp.solve_conic(q, A, b, cones, settings=settings)
     if sol.status != OPTIMAL:
-        return SOSBound(float("nan"), sol.status, None, time.perf_counter() - start)
-    z = sol.x
-    G = np.array([clarabel_sdp.smat(z[i_g + j * n1: i_g + (j + 1) * n1]) for j in range(nV)])
-    res = float(np.abs(Aeq @ z - beq).max())
-    return SOSBound(float(z[0]), sol.status, G, time.perf_counter() - start, res)
+        return None, float("nan"), sol.status
+    return sol.x[nz:].reshape(n_contacts, 3), float(sol.x[0]), sol.status
+
+
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
 def exact_q1(V, Q_w=None, tol: float = 1e-10) -> float:
@@ -360,22 +452,24 @@ def build_contact_bmi(G, Q_w, m: int, mu: float, n_edges: int, radius: float = 1
 # ------------------------------------------------------------------------------- Algorithm 2 on a sphere
 @dataclass
 class SphereGraspIteration:
-    """One accepted grasp: ``sos_bound`` (step-1 certificate of this exact grasp), ``exact_q1``,
-    ``bmi_status`` / ``bmi_calls`` of the step-2 BMI that produced it (``None`` for the start)."""
+    """One accepted grasp: ``sos_bound`` (step-1 certificate of this exact grasp), ``exact_q1``; the
+    ``move`` that produced it (``"start"``, ``"alternation"`` or ``"joint"``), ``bmi_status`` (the
+    step-2 BMI's outcome, or the joint step's SDP status) and ``sdp_calls`` spent on the move."""
 
     iteration: int
     sos_bound: float
     exact_q1: float
     points: np.ndarray
     angles: np.ndarray
+    move: str
     bmi_status: str | None
-    bmi_calls: int
+    sdp_calls: int
     time: float
 
     def to_dict(self) -> dict:
         return {"iteration": self.iteration, "sos_bound": self.sos_bound, "exact_q1": self.exact_q1,
-                "points": self.points.tolist(), "angles_deg": self.angles.tolist(),
-                "bmi_status": self.bmi_status, "bmi_calls": self.bmi_calls, "time": self.time}
+                "points": self.points.tolist(), "angles_deg": self.angles.tolist(), "move": self.move,
+                "bmi_status": self.bmi_status, "sdp_calls": self.sdp_calls, "time": self.time}
 
 
 @dataclass
@@ -402,22 +496,37 @@ def _values(x, vars3):
     return np.array([[x[next(iter(e.lin))] for e in row] for row in vars3])
 
 
+METHODS = ("joint", "alternation")
+
+
 def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: float = 1.0, Q_w=None,
-                          frames=None, max_outer: int = 20, bmi_iter: int = 8, objective_weight: float = 10.0,
-                          rel_tol: float = 1e-3, seed: int = 0, time_limit: float | None = None,
+                          frames=None, method: str = "joint", max_outer: int = 60, bmi_iter: int = 8,
+                          objective_weight: float = 10.0, rel_tol: float = 1e-3, step: float = 0.1,
+                          min_step: float = 1e-4, seed: int = 0, time_limit: float | None = None,
                           callback=None) -> SphereGraspResult:
-    """Algorithm 2 (bilinear alternation) for ``m`` contacts on a sphere of ``radius``.
+    """Maximize the SOS lower bound of Q1 over ``m`` contacts on a sphere of ``radius``.
 
     Start from ``points`` (projected onto the sphere) with tangent frames ``frames = (U, W)`` (default:
-    a fixed frame per normal) -- they should be a force-closure grasp (positive SOS bound). Each outer
-    iteration: step 1 (:func:`sos_q1_bound`) on the current grasp gives ``r`` and ``L2``; step 2
-    (:func:`build_contact_bmi` + :func:`rexfs.bmi.solve_bmi`, ``bmi_iter`` sequential-SDP iterations,
-    objective ``-objective_weight * r``) moves the contacts; the BMI's last point is snapped onto the
-    sphere / orthonormal frames and certified again by step 1. A move is accepted only when that
-    certified bound does not decrease (so the history is monotone); the loop stops after a rejected
-    move, when the bound improves by less than ``rel_tol`` (relative), after ``max_outer`` moves or
-    ``time_limit`` seconds.
+    a fixed frame per normal) -- they should be a force-closure grasp (positive SOS bound).
+
+    ``method = "alternation"`` is Algorithm 2: step 1 (:func:`sos_q1_bound`) gives ``r`` and ``L2``;
+    step 2 (:func:`build_contact_bmi` + :func:`rexfs.bmi.solve_bmi`, ``bmi_iter`` sequential-SDP
+    iterations, objective ``-objective_weight * r``) moves the contacts with ``L2`` fixed; the BMI's
+    point is snapped onto the sphere / orthonormal frames. It stops after a rejected move or a relative
+    gain below ``rel_tol``. With ``L2`` fixed it stalls where the best multipliers change with the
+    contacts (measured: 113/128/119 degrees for the 0/60/150 start, see ``scripts/q1_sphere.py``).
+
+    ``method = "joint"`` (default) moves multipliers and contacts together, as Algorithm 3 does, but by
+    trust-region steps on the linearized BMI (:func:`joint_step`, one SDP) instead of a bisection over
+    full BMIs: each rotated grasp is re-certified exactly by step 1, accepted only if the bound rises;
+    the region doubles on good agreement (ratio > 0.75), halves on poor, quarters on rejection; it
+    stops when the region is below ``min_step`` radians.
+
+    Both: every reported bound is an SOS certificate of the exact grasp reported, the history is
+    monotone, and the loop also ends after ``max_outer`` accepted moves or ``time_limit`` seconds.
     """
+    if method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {method!r}")
     start = time.perf_counter()
     P = np.asarray(points, float)
     if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
@@ -436,38 +545,65 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
     calls = 1
     if not np.isfinite(cur.r) or cur.r <= 0:
         raise InputError(f"the start grasp has no positive SOS bound (r = {cur.r}, {cur.status})")
-    hist = [SphereGraspIteration(0, cur.r, exact_q1(V, Q_w), P, grasp_plane_angles(P), None, 0,
+    hist = [SphereGraspIteration(0, cur.r, exact_q1(V, Q_w), P, grasp_plane_angles(P), "start", None, 0,
                                  time.perf_counter() - start)]
     if callback:
         callback(hist[-1])
-    message, rejected = f"max_outer = {max_outer} moves", 0
-    for it in range(1, max_outer + 1):
+    message, rejected, it, tries = f"max_outer = {max_outer} moves", 0, 0, 0
+    while it < max_outer:
         if time_limit is not None and time.perf_counter() - start > time_limit:
             message = f"time limit {time_limit} s"
             break
-        prog, _, cvars = build_contact_bmi(cur.G, Q_w, m, mu, n_edges, radius)
-        bmi = solve_bmi(prog, objective_weight=objective_weight, max_iter=bmi_iter, tol=1e-4, feas_tol=1e-4,
-                        randomize=False, seed=seed + it)
-        calls += bmi.sdp_calls
-        if bmi.x is None:
-            message = f"step 2 returned no point ({bmi.status}: {bmi.message})"
-            break
-        Pn, Un, Wn = _snap(_values(bmi.x, [c[0] for c in cvars]), _values(bmi.x, [c[1] for c in cvars]),
-                           _values(bmi.x, [c[2] for c in cvars]), radius)
+        tries += 1
+        if method == "alternation":
+            prog, _, cvars = build_contact_bmi(cur.G, Q_w, m, mu, n_edges, radius)
+            bmi = solve_bmi(prog, objective_weight=objective_weight, max_iter=bmi_iter, tol=1e-4, feas_tol=1e-4,
+                            randomize=False, seed=seed + tries)
+            move_calls, move_status = bmi.sdp_calls + 1, bmi.status
+            if bmi.x is None:
+                message = f"step 2 returned no point ({bmi.status}: {bmi.message})"
+                break
+            Pn, Un, Wn = _snap(_values(bmi.x, [c[0] for c in cvars]), _values(bmi.x, [c[1] for c in cvars]),
+                               _values(bmi.x, [c[2] for c in cvars]), radius)
+        else:
+            omega, predicted, move_status = joint_step(V, cur.G, m, step, Q_w)
+            move_calls = 2
+            if omega is None:
+                message = f"joint step SDP failed ({move_status}) at move {it + 1}"
+                break
+            R = [_rotation(o) for o in omega]
+            Pn, Un, Wn = (np.einsum("kij,kj->ki", R, X) for X in (P, U, W))
         Vn = sphere_wrenches(Pn, Un, Wn, mu, n_edges, radius)
         new = sos_q1_bound(Vn, Q_w)
-        calls += 1
-        if not np.isfinite(new.r) or new.r < cur.r:
+        calls += move_calls
+        improved = np.isfinite(new.r) and new.r > cur.r
+        if method == "joint":
+            if not improved:
+                rejected += 1
+                step /= 4.0
+            else:
+                ratio = (new.r - cur.r) / max(predicted - cur.r, 1e-15)
+                step = min(2.0 * step, 0.5) if ratio > 0.75 else (step / 2.0 if ratio < 0.25 else step)
+            if step < min_step:
+                message = f"converged: trust region {step:.1e} rad < {min_step:g} after {it + int(improved)} moves"
+            if not improved:
+                if step < min_step:
+                    break
+                continue
+        elif not improved:
             rejected += 1
-            message = f"step 2 did not improve the certified bound at move {it} ({new.r:.6g} < {cur.r:.6g})"
+            message = f"step 2 did not improve the certified bound at move {it + 1} ({new.r:.6g} < {cur.r:.6g})"
             break
+        it += 1
         gain = (new.r - cur.r) / cur.r
-        P, U, W, cur = Pn, Un, Wn, new
-        hist.append(SphereGraspIteration(it, new.r, exact_q1(Vn, Q_w), P, grasp_plane_angles(P), bmi.status,
-                                         bmi.sdp_calls, time.perf_counter() - start))
+        P, U, W, V, cur = Pn, Un, Wn, Vn, new
+        hist.append(SphereGraspIteration(it, new.r, exact_q1(Vn, Q_w), P, grasp_plane_angles(P), method,
+                                         move_status, move_calls, time.perf_counter() - start))
         if callback:
             callback(hist[-1])
-        if gain < rel_tol:
+        if method == "alternation" and gain < rel_tol:
             message = f"converged: relative gain {gain:.2e} < {rel_tol:g} at move {it}"
+            break
+        if method == "joint" and step < min_step:
             break
     return SphereGraspResult(P, (U, W), hist, calls, time.perf_counter() - start, message, rejected)

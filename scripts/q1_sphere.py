@@ -1,7 +1,8 @@
 """Grasp-quality optimization on a sphere (sec. 4.3 / Fig. 15-17 of Dai-Majumdar-Tedrake).
 
 Three contacts on the unit sphere (mu = 0.5, 4-edge linearized cones, Q_w = I) start at 0, 60 and 150
-degrees on the equator; Algorithm 2 (rexfs.q1_sos.optimize_sphere_grasp) spreads them. Writes
+degrees on the equator; rexfs.q1_sos.optimize_sphere_grasp spreads them, once by joint trust-region
+steps (default) and once by Algorithm 2 (bilinear alternation), side by side. Writes
 results/q1_sphere.md and results/q1_sphere.png (SOS bound and exact Q1 per iteration).
 
 Usage: python scripts/q1_sphere.py [--max-outer N] [--out DIR]
@@ -40,18 +41,20 @@ def even_reference():
     return sos_q1_bound(V).r, exact_q1(V)
 
 
-def write_png(path: Path, res, ref):
+def write_png(path: Path, runs, ref):
     fig = Figure(figsize=(6.4, 4.0))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
-    it = [h.iteration for h in res.history]
-    ax.plot(it, [h.exact_q1 for h in res.history], "o-", label="exact Q1 (qhull)")
-    ax.plot(it, [h.sos_bound for h in res.history], "s--", ms=4, label="SOS lower bound (28a-b)")
+    for (name, res, _), color in zip(runs, ("C0", "C1")):
+        it = [h.iteration for h in res.history]
+        ax.plot(it, [h.exact_q1 for h in res.history], "o-", ms=4, color=color, label=f"{name}: exact Q1 (qhull)")
+        ax.plot(it, [h.sos_bound for h in res.history], "s--", ms=3, color=color, alpha=0.6,
+                label=f"{name}: SOS lower bound (28a-b)")
     ax.axhline(ref[1], color="gray", lw=0.8, ls=":", label="exact Q1, 120-degree grasp")
-    ax.set_xlabel("bilinear-alternation iteration")
+    ax.set_xlabel("accepted move")
     ax.set_ylabel("Q1")
     ax.set_title("3 contacts on a sphere (mu=0.5, 4-edge cones)")
-    ax.legend(loc="lower right")
+    ax.legend(loc="lower right", fontsize=7)
     fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
     os.close(fd)
     fig.savefig(tmp, dpi=110)
@@ -59,33 +62,55 @@ def write_png(path: Path, res, ref):
     os.replace(tmp, path)
 
 
+def table(res, ref):
+    lines = ["| move | SOS bound | exact Q1 | gap | pairwise angles in grasp plane (deg) | status | SDPs | t (s) |",
+             "|---|---|---|---|---|---|---|---|"]
+    for h in res.history:
+        lines.append(f"| {h.iteration} | {h.sos_bound:.5f} | {h.exact_q1:.5f} | {h.exact_q1 - h.sos_bound:.2e} | "
+                     f"{', '.join(f'{a:.1f}' for a in h.angles)} | {h.bmi_status or '-'} | {h.sdp_calls} | "
+                     f"{h.time:.1f} |")
+    last = res.history[-1]
+    lines += ["", f"Final: SOS bound {last.sos_bound:.5f}, exact Q1 {last.exact_q1:.5f} "
+              f"({100 * last.exact_q1 / ref[1]:.1f} % of the 120-degree grasp's), angles "
+              f"{', '.join(f'{a:.2f}' for a in last.angles)} deg; {res.sdp_calls} SDP solves, "
+              f"{res.rejected} rejected moves. Stop: {res.message}.", ""]
+    return lines
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--max-outer", type=int, default=40)
+    ap.add_argument("--max-outer", type=int, default=60)
     ap.add_argument("--out", default="results")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    res = optimize_sphere_grasp(equator(START_DEG), MU, N_EDGES, max_outer=args.max_outer)
-    total = time.perf_counter() - t0
+    runs = []
+    for name, method in (("joint steps", "joint"), ("Algorithm 2", "alternation")):
+        t0 = time.perf_counter()
+        res = optimize_sphere_grasp(equator(START_DEG), MU, N_EDGES, method=method, max_outer=args.max_outer,
+                                    rel_tol=1e-4)
+        runs.append((name, res, time.perf_counter() - t0))
     ref = even_reference()
-    lines = ["# Q1 optimization of a 3-contact grasp on a sphere (Algorithm 2)", "",
+    lines = ["# Q1 optimization of a 3-contact grasp on a sphere", "",
              f"Unit sphere, mu = {MU}, {N_EDGES}-edge linearized cones, Q_w = I. Start: contacts at "
-             f"{', '.join(f'{d:g}' for d in START_DEG)} degrees on the equator.", "",
-             f"Total time: {total:.1f} s ({res.sdp_calls} SDP solves, clarabel). Stop: {res.message}.", "",
+             f"{', '.join(f'{d:g}' for d in START_DEG)} degrees on the equator. Command: "
+             "`python scripts/q1_sphere.py` (clarabel, one core).", "",
              f"120-degree arrangement (equator, default cone frames): SOS bound {ref[0]:.5f}, exact Q1 {ref[1]:.5f}.",
-             "", "| iteration | SOS bound | exact Q1 | gap | pairwise angles in grasp plane (deg) | step-2 BMI | SDPs |",
-             "|---|---|---|---|---|---|---|"]
-    for h in res.history:
-        lines.append(f"| {h.iteration} | {h.sos_bound:.5f} | {h.exact_q1:.5f} | {h.exact_q1 - h.sos_bound:.2e} | "
-                     f"{', '.join(f'{a:.1f}' for a in h.angles)} | {h.bmi_status or '-'} | {h.bmi_calls} |")
-    last = res.history[-1]
-    lines += ["", f"Final: SOS bound {last.sos_bound:.5f}, exact Q1 {last.exact_q1:.5f} "
-              f"({100 * last.exact_q1 / ref[1]:.1f} % of the 120-degree grasp's), angles "
-              f"{', '.join(f'{a:.1f}' for a in last.angles)} deg.", ""]
+             "", "| method | time (s) | SDP solves | final SOS bound | final exact Q1 | final angles (deg) |",
+             "|---|---|---|---|---|---|"]
+    for name, res, total in runs:
+        lines.append(f"| {name} | {total:.1f} | {res.sdp_calls} | {res.sos_bound:.5f} | {res.exact_q1:.5f} | "
+                     f"{', '.join(f'{a:.1f}' for a in res.history[-1].angles)} |")
+    lines += ["", "The paper reports 172 s with MOSEK for its bilinear alternation (Fig. 15-17).",
+              "*Joint steps* (`method = \"joint\"`, default) move the SOS multipliers and the contacts together: "
+              "one SDP on the BMI linearized at the current grasp, contacts turned rigidly with their cones, "
+              "trust region on the rotation; each move is re-certified exactly by step 1 (the table's SOS "
+              "bound is always the certificate of the grasp shown). *Algorithm 2* keeps the multipliers fixed "
+              "in step 2 and stalls where the best multipliers change with the contacts.", ""]
+    for name, res, _ in runs:
+        lines += [f"## {name}", ""] + table(res, ref)
     (out / "q1_sphere.md").write_text("\n".join(lines))
-    write_png(out / "q1_sphere.png", res, ref)
+    write_png(out / "q1_sphere.png", runs, ref)
     print("\n".join(lines))
     return 0
 

@@ -66,15 +66,39 @@ def test_contact_bmi_raises_r_from_step1():
     assert res.x is not None and res.x[0] > s.r  # relaxation + rounding moves r up
 
 
-def test_sphere_three_contacts_spread_to_120_degrees():
-    p, _ = _equator([0, 60, 150])
-    res = optimize_sphere_grasp(p, 0.5, 4, max_outer=40)
-    h = res.history
-    sos = np.array([x.sos_bound for x in h])
-    ex = np.array([x.exact_q1 for x in h])
-    assert np.all(np.diff(sos) >= -1e-9)            # accepted moves never lower the certified bound
+def _check_history(res):
+    sos = np.array([x.sos_bound for x in res.history])
+    ex = np.array([x.exact_q1 for x in res.history])
+    assert np.all(np.diff(sos) > 0)                 # accepted moves raise the certified bound
     assert np.all(sos <= ex + 1e-6)                 # every bound is below the exact Q1 of its grasp
     assert np.allclose(np.linalg.norm(res.points, axis=1), 1.0)
-    assert sos[-1] > 5 * sos[0]
+    U, W = res.frames
+    assert np.allclose(np.einsum("ij,ij->i", U, res.points), 0, atol=1e-9)
+    assert np.allclose(np.cross(res.points, U), W, atol=1e-9)
+    return sos
+
+
+def test_sphere_three_contacts_spread_to_120_degrees():
+    """Joint steps reach the even grasp (its exact Q1 and SOS bound, computed independently)."""
+    p, _ = _equator([0, 60, 150])
+    res = optimize_sphere_grasp(p, 0.5, 4)
+    sos = _check_history(res)
     ang = grasp_plane_angles(res.points)
-    assert np.all(np.abs(ang - 120.0) < 10.0), ang
+    assert np.all(np.abs(ang - 120.0) < 0.5), ang
+    from rexfs.q1_sos import _tangent_frame
+    even, _ = _equator([0, 120, 240])
+    U, W = map(np.array, zip(*(_tangent_frame(c) for c in even)))
+    V = sphere_wrenches(even, U, W, 0.5, 4)
+    assert res.exact_q1 == pytest.approx(exact_q1(V), rel=1e-3)
+    assert sos[-1] == pytest.approx(sos_q1_bound(V).r, rel=1e-3)
+    assert "converged" in res.message
+
+
+def test_sphere_alternation_moves_up_monotonically():
+    """Algorithm 2 (a few moves): monotone, certified, moving toward the even grasp."""
+    p, _ = _equator([0, 60, 150])
+    res = optimize_sphere_grasp(p, 0.5, 4, method="alternation", max_outer=4)
+    sos = _check_history(res)
+    assert len(sos) == 5 and sos[-1] > 3 * sos[0]
+    with pytest.raises(InputError):
+        optimize_sphere_grasp(p, 0.5, 4, method="bisection")
