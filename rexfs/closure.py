@@ -47,8 +47,10 @@ strictly inside the solver's rotated cone (edges recomputed as ``R(z_i / |z_i|) 
 rotation about the normal is the solver's choice), the cone's axis equal to the recomputed normal,
 and Q1 > 0 computed from those edges.
 
-Limitation (measured): linearized cones on polyhedra are numerically fragile -- clarabel often
-stops at ``AlmostSolved`` (reported ``numerical_failure``) for most seeds; use nonlinear cones there.
+Linearized cones on polyhedra: the facet planes pinned by the vertex inequalities leave the lifted
+feasible set without a strict interior, and clarabel stops most SDPs at ``AlmostSolved``. Those
+iterates are used as proposals (``accept_inexact``, counted in ``inexact_sdp_calls``); the outcome
+still rests on the direct and independent checks. Some seeds stall (``unknown``): the jobs reseed.
 """
 
 from __future__ import annotations
@@ -424,11 +426,12 @@ def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, sol
 def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: float = 1e-2, n_edges: int = 8,
                        max_iter: int = 50, seed: int = 0, force_balance_cuts: bool = False,
                        tol: float = 1e-6, cone: str = "nonlinear",
-                       solver_settings: dict | None = None) -> ClosureResult:
+                       solver_settings: dict | None = None, accept_inexact: bool = True) -> ClosureResult:
     """Search ``m`` force-closure contacts on ``shape`` (``Sphere``, ``Cylinder``, ``Ellipsoid``,
     ``Polyhedron``). ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14, ``n_edges``
     edges; then Q1 in the check uses these edges). With nonlinear cones ``n_edges`` is only the
-    check's Q1 cone."""
+    check's Q1 cone. ``accept_inexact``: use clarabel ``AlmostSolved`` iterates as proposals (see
+    :func:`rexfs.bmi.solve_bmi`); outcomes still need the direct and the independent checks."""
     if not isinstance(shape, (Sphere, Cylinder, Ellipsoid, Polyhedron)):
         raise InputError(f"unsupported shape {type(shape).__name__}")
     if int(m) != m or m < 1:
@@ -444,7 +447,8 @@ def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: f
     prog, xs, fs, info = build_closure_program(shape, int(m), float(mu), margin=margin, eps=eps,
                                                force_balance_cuts=force_balance_cuts, cone=cone,
                                                n_edges=n_edges, return_info=True)
-    bmi = solve_bmi(prog, max_iter=max_iter, seed=seed, tol=tol, feas_tol=tol, solver_settings=solver_settings)
+    bmi = solve_bmi(prog, max_iter=max_iter, seed=seed, tol=tol, feas_tol=tol, solver_settings=solver_settings,
+                    accept_inexact=accept_inexact)
     elapsed = time.perf_counter() - start
     if bmi.x is None:
         return ClosureResult(bmi.status, None, None, None, float(mu), bmi.sdp_calls, elapsed, {}, bmi.message,
@@ -482,6 +486,7 @@ def closure_to_result_dict(result: ClosureResult) -> dict:
         "mu": float(result.mu),
         "forces": lst(result.forces),
         "sdp_calls": int(result.sdp_calls),
+        "inexact_sdp_calls": int(result.bmi.inexact_sdp_calls) if result.bmi is not None else 0,
         "time": float(result.time),
         "check": dict(result.check),
         "message": result.message,

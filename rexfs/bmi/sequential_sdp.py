@@ -14,6 +14,13 @@
 Strict inequalities (a force in the *interior* of a friction cone, ``G G' > 0``) are not handled here:
 the caller writes them with a margin of its choice (``g(x) >= margin``), which makes them closed.
 
+Inexact iterates (``accept_inexact``): clarabel's ``AlmostSolved`` (converged to its reduced
+tolerances only; typical when the lifted feasible set has no strict interior, e.g. facet planes
+pinned by vertex inequalities) is used as the next proposal instead of aborting, and counted in
+``inexact_sdp_calls``. It can never make an outcome: ``feasible`` still needs ``t_k < tol`` and the
+direct check of the original constraints, and an inexact trace heuristic proves nothing (only a
+``PrimalInfeasible`` one gives ``infeasible``). Any other failure ends ``numerical_failure``.
+
 Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
 ``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
 failed after its retry; ``iteration`` says where).
@@ -54,6 +61,7 @@ class BMIResult:
     certificate: np.ndarray | None = None
     violation: float | None = None
     extras: dict = field(default_factory=dict)
+    inexact_sdp_calls: int = 0
 
     def to_dict(self) -> dict:
         return {
@@ -66,6 +74,7 @@ class BMIResult:
             "iteration": int(self.iteration),
             "violation": None if self.violation is None else float(self.violation),
             "has_certificate": self.certificate is not None,
+            "inexact_sdp_calls": int(self.inexact_sdp_calls),
         }
 
 
@@ -78,7 +87,7 @@ def _sample(rng, x, X):
 
 def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int = 50, tol: float = 1e-6,
               feas_tol: float = 1e-6, randomize: bool = True, seed: int = 0,
-              solver_settings: dict | None = None) -> BMIResult:
+              solver_settings: dict | None = None, accept_inexact: bool = False) -> BMIResult:
     """Run Algorithm 1 on ``program`` (see the module docstring)."""
     if max_iter < 0 or tol <= 0 or feas_tol <= 0:
         raise InputError("max_iter must be >= 0 and tol, feas_tol > 0")
@@ -86,19 +95,32 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
     lifted: LiftedProgram = program.lift()
     rng = np.random.default_rng(seed)
     base = lifted.trace_cost + float(objective_weight) * lifted.objective
-    calls = 0
+    calls = inexact = 0
     history: list[float] = []
 
     def done(status, x, it, message, cert=None):
         viol = None if x is None else program.evaluate(x)
-        return BMIResult(status, x, history, calls, time.perf_counter() - start, message, it, cert, viol)
+        if inexact:
+            message += f" ({inexact} inexact SDP iterates used as proposals)"
+        return BMIResult(status, x, history, calls, time.perf_counter() - start, message, it, cert, viol,
+                         inexact_sdp_calls=inexact)
 
-    sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings)
+    def usable(sol):
+        nonlocal inexact
+        if sol.status == OPTIMAL:
+            return True
+        if accept_inexact and sol.raw_status == "AlmostSolved" and np.all(np.isfinite(sol.x)):
+            inexact += 1
+            return True
+        return False
+
+    sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
+                                   keep_almost=accept_inexact)
     calls += 1
     if sol.status == INFEASIBLE:
         return done(INFEASIBLE, None, 0, "SDP relaxation (trace heuristic) infeasible: the BMI is infeasible",
                     cert=sol.z)
-    if sol.status != OPTIMAL:
+    if not usable(sol):
         return done(NUMERICAL_FAILURE, None, 0, f"SDP solver failed in the trace heuristic ({sol.raw_status})")
     z = sol.x
     if not lifted.blocks and program.evaluate(lifted.x_of(z)) <= feas_tol:
@@ -110,9 +132,10 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
             xI, XI = z[I], z[idx]
             x_prev[I] = _sample(rng, xI, XI) if randomize else xI
         q = base - 2.0 * x_prev
-        sol = clarabel_sdp.solve_conic(q, lifted.A, lifted.b, lifted.cones, settings=solver_settings)
+        sol = clarabel_sdp.solve_conic(q, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
+                                       keep_almost=accept_inexact)
         calls += 1
-        if sol.status != OPTIMAL:
+        if not usable(sol):
             return done(NUMERICAL_FAILURE, lifted.x_of(z), it,
                         f"SDP solver returned {sol.status} ({sol.raw_status}) at iteration {it}")
         z = sol.x

@@ -119,11 +119,14 @@ def _translate(raw: str):
     return None
 
 
-def solve_conic(q, A, b, cones, *, P=None, settings: dict | None = None) -> SDPSolution:
+def solve_conic(q, A, b, cones, *, P=None, settings: dict | None = None,
+                keep_almost: bool = False) -> SDPSolution:
     """Solve ``min q'x s.t. A x + s = b, s in cones`` with clarabel.
 
     ``A`` is any scipy sparse matrix (or dense array) whose rows follow ``cones`` in order;
-    ``settings`` are clarabel ``DefaultSettings`` overrides.
+    ``settings`` are clarabel ``DefaultSettings`` overrides. An unsolved status is retried once on
+    a fresh solver with more iterations, except ``AlmostSolved`` when ``keep_almost`` (the caller
+    uses such iterates as proposals only; status stays ``numerical_failure``, ``raw_status`` tells).
     """
     q = np.asarray(q, float)
     b = np.asarray(b, float)
@@ -138,11 +141,12 @@ def solve_conic(q, A, b, cones, *, P=None, settings: dict | None = None) -> SDPS
     raw = str(sol.status)
     status = _translate(raw)
     retried = False
-    if status is None:
+    if status is None and not (keep_almost and raw == "AlmostSolved"):
         retried = True  # a fresh solver with more iterations, once
         sol = clarabel.DefaultSolver(P, q, A, b, K, _settings(**{**base, "max_iter": 500})).solve()
         raw = str(sol.status)
-        status = _translate(raw) or NUMERICAL_FAILURE
+        status = _translate(raw)
+    status = status or NUMERICAL_FAILURE
     value = float(sol.obj_val) if status == OPTIMAL else (np.inf if status == INFEASIBLE else np.nan)
     return SDPSolution(status, value, np.asarray(sol.x), np.asarray(sol.s), np.asarray(sol.z), raw,
                        int(sol.iterations), retried)

@@ -163,6 +163,30 @@ def test_solver_failure_inside_the_loop(monkeypatch):
     assert r.status == "numerical_failure" and r.iteration == 1 and r.sdp_calls == 2
 
 
+def test_inexact_iterates_are_proposals_only(monkeypatch):
+    """AlmostSolved iterates: numerical_failure by default; with accept_inexact they are used, counted,
+    and the outcome still needs the direct check; an inexact relaxation never proves infeasibility."""
+    real = clarabel_sdp.solve_conic
+
+    def almost(*args, **kwargs):
+        sol = real(*args, **kwargs)
+        sol.status, sol.raw_status = "numerical_failure", "AlmostSolved"
+        return sol
+
+    monkeypatch.setattr(clarabel_sdp, "solve_conic", almost)
+    p = Program()
+    x, y = p.new_vars(2)
+    p.add_eq(x * y - 1)
+    p.add_eq(x + y - 3)
+    assert solve_bmi(p).status == "numerical_failure"
+    r = solve_bmi(p, accept_inexact=True)
+    assert r.status == "feasible" and r.inexact_sdp_calls == r.sdp_calls and r.violation <= 1e-6
+    q = Program()
+    (u,) = q.new_vars(1)
+    q.add_eq(u * u + 1)  # infeasible, but the relaxation status is not trusted when inexact
+    assert solve_bmi(q, accept_inexact=True, max_iter=3).status != "infeasible"
+
+
 def test_max_iter_gives_unknown():
     p = Program()
     x, y = p.new_vars(2)

@@ -59,12 +59,22 @@ def test_30_facet_bipyramid_force_closure(m):
 
 
 def test_linearized_cube_four_contacts():
-    """Linearized cones on a polyhedron: clarabel often stops at AlmostSolved (numerical_failure) for
-    other seeds / 3 contacts; seed 0 with 4 contacts converges (a regression check, not a guarantee)."""
+    """Linearized cones on a polyhedron: most SDPs end at AlmostSolved; as proposals they still lead
+    to a point that passes every check (seed 0; measured 9 of 10 seeds for 3 and 4 contacts)."""
     P = Polyhedron(CUBE, 0.2)
     r = synthesize_closure(P, 4, 0.5, cone="linearized", n_edges=4, seed=0)
     _check_on_facets(P, r)
     assert r.check["linearized_cone_min_slack"] > 0 and r.check["cone_axis_error"] < 1e-4
+
+
+def test_linearized_cube_three_contacts_through_inexact_iterates():
+    """The configs' instance (cube of side 2, 3 contacts): 16 of its 21 SDPs end AlmostSolved."""
+    P = Polyhedron(2.0 * np.asarray(CUBE, float), 0.2)
+    r = synthesize_closure(P, 3, 0.5, cone="linearized", n_edges=4, seed=0)
+    _check_on_facets(P, r)
+    assert r.bmi.inexact_sdp_calls > 0  # this instance does exercise the inexact path
+    strict = synthesize_closure(P, 3, 0.5, cone="linearized", n_edges=4, seed=0, accept_inexact=False)
+    assert strict.status == "numerical_failure" and "AlmostSolved" in strict.message
 
 
 def test_check_rejects_point_on_an_edge_and_wrong_normal():
