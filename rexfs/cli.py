@@ -141,6 +141,10 @@ def _run_one(args, path: Path) -> int:
     from .config import read_job
 
     job, doc = read_job(path)
+    if job in ("reach", "grasp"):
+        from .robots.jobs import run_robot_job
+
+        return run_robot_job(job, doc, path, args)
     if job == "closure":
         from .closure_job import parse_closure, run_closure
 

@@ -61,7 +61,7 @@ from .errors import InputError
 from .problem import GraspProblem
 
 JOBS = ("search",)  # parse_config's job; "closure" configs go to rexfs.closure_job
-ALL_JOBS = ("search", "closure")
+ALL_JOBS = ("search", "closure", "reach", "grasp")
 SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output", "refine"}
 REFINE_KEYS = {"enabled", "max_steps", "time_limit"}
 TASK_KEYS = {

@@ -180,7 +180,12 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None) -> dict:
     t0 = time.perf_counter()
     row = {"run_id": spec.run_id, "folder": spec.folder_name, **spec.fields}
     try:
-        if spec.document.get("job") == "closure":
+        if spec.document.get("job") in ("reach", "grasp"):
+            from .robots.jobs import RUNNERS
+
+            doc = RUNNERS[spec.document["job"]](spec.document, str(folder / "config.toml"), folder, spec.name,
+                                                extra={"run_id": spec.run_id, "fields": spec.fields})
+        elif spec.document.get("job") == "closure":
             from .closure_job import run_closure
 
             doc = run_closure(spec.document, str(folder / "config.toml"), folder, spec.name,

@@ -87,12 +87,15 @@ def _sample(rng, x, X):
 
 def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int = 50, tol: float = 1e-6,
               feas_tol: float = 1e-6, randomize: bool = True, seed: int = 0,
-              solver_settings: dict | None = None, accept_inexact: bool = False) -> BMIResult:
-    """Run Algorithm 1 on ``program`` (see the module docstring)."""
+              solver_settings: dict | None = None, accept_inexact: bool = False,
+              lifted: LiftedProgram | None = None) -> BMIResult:
+    """Run Algorithm 1 on ``program`` (see the module docstring). ``lifted``: its lifting, when the
+    caller keeps one (e.g. only the right-hand side changed); default ``program.lift()``."""
     if max_iter < 0 or tol <= 0 or feas_tol <= 0:
         raise InputError("max_iter must be >= 0 and tol, feas_tol > 0")
     start = time.perf_counter()
-    lifted: LiftedProgram = program.lift()
+    if lifted is None:
+        lifted = program.lift()
     rng = np.random.default_rng(seed)
     base = lifted.trace_cost + float(objective_weight) * lifted.objective
     calls = inexact = 0

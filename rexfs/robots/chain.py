@@ -1,0 +1,221 @@
+"""Kinematic trees from URDF (revolute, continuous and fixed joints) and their forward kinematics.
+
+Conventions (URDF's): a joint's ``origin`` (``xyz``, ``rpy`` = fixed-axis roll-pitch-yaw, i.e.
+``R = Rz(yaw) Ry(pitch) Rx(roll)``) places the joint frame in the parent link's frame; the child link
+frame is the joint frame turned by ``theta`` about the joint ``axis`` (a unit vector in the joint
+frame). Poses are ``(R, p)`` with ``x_parent = R x_child + p``; world = the root link's frame. Lengths
+in metres, angles in radians. Quaternions are ``(w, x, y, z)`` with ``R(q)`` the usual rotation.
+
+Parsing is done by yourdfpy (a maintained URDF reader); the tree, limits and forward kinematics are
+ours, tested against hand-computed poses and against yourdfpy's own forward kinematics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Joint", "Chain", "load_urdf", "quat_mul", "quat_from_matrix", "matrix_from_quat", "axis_angle"]
+
+
+def quat_mul(a, b):
+    """Hamilton product ``a (x) b`` of quaternions ``(w, x, y, z)``; works on numbers and on objects."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], dtype=object if _is_obj(a, b) else float)
+
+
+def _is_obj(*arrs):
+    return any(np.asarray(a).dtype == object for a in arrs)
+
+
+def matrix_from_quat(q):
+    """``R(q)`` for a unit quaternion; entries are quadratic in ``q`` (also for expression arrays)."""
+    w, x, y, z = q
+    return np.array([[w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z]],
+                    dtype=object if _is_obj(q) else float)
+
+
+def quat_from_matrix(R) -> np.ndarray:
+    """Unit quaternion (``w >= 0``) of a rotation matrix (Shepperd's method)."""
+    R = np.asarray(R, float)
+    t = np.trace(R)
+    if t > 0:
+        s = 2.0 * np.sqrt(1.0 + t)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    else:
+        i = int(np.argmax(np.diag(R)))
+        j, k = (i + 1) % 3, (i + 2) % 3
+        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
+        v = np.zeros(3)
+        v[i] = 0.25 * s
+        v[j] = (R[j, i] + R[i, j]) / s
+        v[k] = (R[k, i] + R[i, k]) / s
+        q = [(R[k, j] - R[j, k]) / s, *v]
+    q = np.asarray(q, float)
+    q /= np.linalg.norm(q)
+    return -q if q[0] < 0 else q
+
+
+def axis_angle(axis, theta) -> np.ndarray:
+    """Rotation matrix of ``theta`` about the unit ``axis`` (Rodrigues)."""
+    a = np.asarray(axis, float)
+    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint: ``kind`` "revolute" or "fixed" (continuous joints become revolute on [-pi, pi]);
+    ``origin_R``, ``origin_p`` its origin in the parent link frame; ``axis`` unit, in the joint frame;
+    ``lower``, ``upper`` the limits (rad; 0 for fixed joints)."""
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+    origin_R: np.ndarray
+    origin_p: np.ndarray
+    axis: np.ndarray
+    lower: float
+    upper: float
+
+
+@dataclass(frozen=True)
+class Chain:
+    """A kinematic tree: ``joints`` in topological order (every parent before its children)."""
+
+    urdf: Path
+    name: str
+    root: str
+    joints: tuple
+    links: tuple
+
+    @property
+    def actuated(self) -> tuple:
+        return tuple(j.name for j in self.joints if j.kind == "revolute")
+
+    def joint(self, name: str) -> Joint:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise InputError(f"{self.urdf}: no joint named {name!r} (joints: {', '.join(j.name for j in self.joints)})")
+
+    def check_link(self, link: str, what: str = "link") -> str:
+        if link not in self.links:
+            raise InputError(f"{self.urdf}: unknown {what} {link!r} (links: {', '.join(self.links)})")
+        return link
+
+    def path_to(self, link: str) -> tuple:
+        """Joints from the root to ``link``, root first."""
+        self.check_link(link)
+        by_child = {j.child: j for j in self.joints}
+        out = []
+        while link != self.root:
+            j = by_child[link]
+            out.append(j)
+            link = j.parent
+        return tuple(reversed(out))
+
+    def subtree_joints(self, links) -> tuple:
+        """The joints needed to place every link in ``links`` (union of their root paths, in order)."""
+        need = {j.name for link in links for j in self.path_to(link)}
+        return tuple(j for j in self.joints if j.name in need)
+
+    def fk(self, angles) -> dict:
+        """World poses ``{link: (R, p)}`` for ``angles`` (a mapping joint name -> rad; missing
+        actuated joints are 0)."""
+        angles = dict(angles or {})
+        unknown = set(angles) - set(self.actuated)
+        if unknown:
+            raise InputError(f"{self.urdf}: unknown joint names {sorted(unknown)}")
+        poses = {self.root: (np.eye(3), np.zeros(3))}
+        for j in self.joints:
+            R0, p0 = poses[j.parent]
+            R = R0 @ j.origin_R
+            p = R0 @ j.origin_p + p0
+            if j.kind == "revolute":
+                R = R @ axis_angle(j.axis, float(angles.get(j.name, 0.0)))
+            poses[j.child] = (R, p)
+        return poses
+
+    def within_limits(self, angles, tol: float = 1e-9) -> bool:
+        return all(self.joint(n).lower - tol <= a <= self.joint(n).upper + tol for n, a in angles.items())
+
+
+def _rpy(r, p, y):
+    cr, sr, cp, sp_, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp_ * sr - sy * cr, cy * sp_ * cr + sy * sr],
+                     [sy * cp, sy * sp_ * sr + cy * cr, sy * sp_ * cr - cy * sr],
+                     [-sp_, cp * sr, cp * cr]])
+
+
+def load_urdf(path) -> Chain:
+    """Parse a URDF into a :class:`Chain`. Clear :class:`InputError` for a missing or malformed file,
+    unsupported joints (prismatic, floating, planar), missing limits, loops or several roots."""
+    import yourdfpy  # noqa: PLC0415 (heavy import, only for robot jobs)
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"URDF file not found: {path}")
+    try:
+        robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False,
+                                   build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # yourdfpy / lxml raise many types for bad XML
+        raise InputError(f"{path}: not a readable URDF ({type(exc).__name__}: {exc})") from None
+    model = robot.robot
+    if model is None or not model.links:
+        raise InputError(f"{path}: the URDF has no links")
+    links = tuple(link.name for link in model.links)
+    joints = {}
+    for j in model.joints:
+        T = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+        kind = j.type
+        if kind in ("prismatic", "floating", "planar"):
+            raise InputError(f"{path}: joint {j.name!r} is {kind}; only revolute, continuous and fixed joints")
+        if kind not in ("revolute", "continuous", "fixed"):
+            raise InputError(f"{path}: joint {j.name!r} has unknown type {kind!r}")
+        if j.parent not in links or j.child not in links:
+            raise InputError(f"{path}: joint {j.name!r} connects unknown links {j.parent!r} -> {j.child!r}")
+        axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
+        if kind != "fixed" and not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) > 1e-9):
+            raise InputError(f"{path}: joint {j.name!r} has a zero or non-finite axis")
+        lo, hi = 0.0, 0.0
+        if kind == "continuous":
+            kind, lo, hi = "revolute", -np.pi, np.pi
+        elif kind == "revolute":
+            if j.limit is None or j.limit.lower is None or j.limit.upper is None:
+                raise InputError(f"{path}: revolute joint {j.name!r} has no <limit lower upper>")
+            lo, hi = float(j.limit.lower), float(j.limit.upper)
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
+                raise InputError(f"{path}: joint {j.name!r} has limits [{lo}, {hi}]")
+            if hi - lo >= 4 * np.pi - 1e-9:
+                raise InputError(f"{path}: joint {j.name!r}: a range of 4 pi or more cannot be encoded by half angles")
+        if j.child in {x.child for x in joints.values()}:
+            raise InputError(f"{path}: link {j.child!r} has two parent joints")
+        joints[j.name] = Joint(j.name, kind, j.parent, j.child, T[:3, :3].copy(), T[:3, 3].copy(),
+                               axis / max(np.linalg.norm(axis), 1e-300), lo, hi)
+    children = {j.child for j in joints.values()}
+    roots = [link for link in links if link not in children]
+    if len(roots) != 1:
+        raise InputError(f"{path}: expected one root link, found {roots}")
+    order, seen, frontier = [], {roots[0]}, [roots[0]]
+    while frontier:
+        parent = frontier.pop(0)
+        for j in joints.values():
+            if j.parent == parent and j.child not in seen:
+                order.append(j)
+                seen.add(j.child)
+                frontier.append(j.child)
+    if len(order) != len(joints):
+        raise InputError(f"{path}: the joints do not form a tree from {roots[0]!r}")
+    return Chain(path, model.name or path.stem, roots[0], tuple(order), links)

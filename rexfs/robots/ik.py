@@ -1,0 +1,332 @@
+"""Inverse kinematics as BMIs in maximal coordinates (sec. 3.2 of Dai-Majumdar-Tedrake, eq. 18-21),
+solved by the sequential SDP of :mod:`rexfs.bmi` (Algorithm 1).
+
+Unknowns: per link (below the root, whose pose is the identity) a quaternion ``q`` and a position
+``p`` (world frame); per revolute joint ``(c, s) = (cos theta/2, sin theta/2)``. Constraints:
+
+* (18a) ``p_child = p_parent + R(q_parent) p_origin``; (18b) ``q_child = q_parent (x) q_origin (x)
+  (c + s a)`` for the joint axis ``a`` (the paper's ``z_theta = c + s k`` with the axis frame's z along
+  ``a``), ``q_child = q_parent (x) q_origin`` for fixed joints; (18c) ``q' q = 1`` for every link;
+* (19a) ``c^2 + s^2 = 1``; (19b) ``c``, ``s`` in the ranges of ``cos``, ``sin`` over ``theta/2 in
+  [lower/2, upper/2]``, plus the chord of that arc (a valid linear cut: the arc's convex hull is the
+  unit disc on the arc's side of the chord), which is what makes joint limits bite in the relaxation;
+* target: ``p_link = target`` (the palm centre);
+* (20)-(21) contacts: a finger face (polygon ``v_k`` on a link, outward normal ``n``) touching an
+  object point ``x`` whose outward normal is ``c``: ``v_k^w = p_j + R(q_j) v_k``, ``sum alpha_k v_k^w =
+  x``, ``sum alpha_k = 1``, ``alpha >= 0``, and ``R(q_j) n + c = 0``;
+* optional half-spaces ``h' p_link >= d`` (e.g. the palm centre above an object's top).
+
+The half angles make every quaternion sign unique (joint ranges below 4 pi), so the relaxation sees
+no double cover. Outcomes: ``reachable`` -- joint angles ``theta = 2 atan2(s, c)`` within the
+limits, verified by this module's forward kinematics (target to ``POS_TOL`` m, contact normals to
+``ROT_TOL`` rad, contact points on their faces to ``POS_TOL``); ``unreachable`` -- the SDP relaxation
+is infeasible, a proof; ``unknown`` -- neither; ``numerical_failure`` -- the SDP solver failed.
+"""
+
+from __future__ import annotations
+
+import copy
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..bmi import Program, solve_bmi
+from ..bmi.sequential_sdp import FEASIBLE
+from ..errors import InputError
+from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE
+from .chain import Chain, matrix_from_quat, quat_from_matrix, quat_mul
+
+__all__ = ["FingerFace", "Contact", "IKResult", "IKProblem", "REACHABLE", "UNREACHABLE", "UNKNOWN",
+           "POS_TOL", "ROT_TOL", "half_angle_box"]
+
+REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
+POS_TOL, ROT_TOL = 1e-4, 1e-3
+
+
+@dataclass(frozen=True)
+class FingerFace:
+    """A planar contact polygon on ``link``: ``vertices`` ``(k, 3)`` in the link frame (m), ``normal``
+    the unit outward normal of the face (pointing from the finger toward what it touches)."""
+
+    link: str
+    vertices: np.ndarray
+    normal: np.ndarray
+
+    def __post_init__(self):
+        V = np.asarray(self.vertices, float)
+        n = np.asarray(self.normal, float)
+        if V.ndim != 2 or V.shape[1] != 3 or len(V) < 3 or not np.all(np.isfinite(V)):
+            raise InputError(f"finger face on {self.link!r}: vertices must be a finite (k >= 3, 3) array")
+        if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) < 1e-9:
+            raise InputError(f"finger face on {self.link!r}: normal must be a non-zero 3-vector")
+        n = n / np.linalg.norm(n)
+        if np.abs((V - V.mean(0)) @ n).max() > 1e-9:
+            raise InputError(f"finger face on {self.link!r}: vertices are not in the plane normal to the normal")
+        object.__setattr__(self, "vertices", V)
+        object.__setattr__(self, "normal", n)
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Face ``face`` touches object point ``point`` (world, m) whose outward unit normal is ``normal``."""
+
+    face: FingerFace
+    point: np.ndarray
+    normal: np.ndarray
+
+
+def half_angle_box(lower: float, upper: float):
+    """Ranges of ``cos(t)``, ``sin(t)`` for ``t in [lower/2, upper/2]`` and the chord cut
+    ``(g, h)``: ``g' (c, s) >= h`` on the arc."""
+    a, b = lower / 2.0, upper / 2.0
+    ts = [a, b] + [k * np.pi / 2 for k in range(-4, 5) if a < k * np.pi / 2 < b]
+    cs, ss = np.cos(ts), np.sin(ts)
+    mid = (a + b) / 2.0
+    g = np.array([np.cos(mid), np.sin(mid)])  # the chord's normal, toward the arc's middle
+    h = float(np.cos((b - a) / 2.0))          # distance of the chord from the centre (signed)
+    return (float(cs.min()), float(cs.max())), (float(ss.min()), float(ss.max())), (g, h)
+
+
+@dataclass
+class IKResult:
+    """``outcome`` (reachable / unreachable / unknown / numerical_failure); ``joint_angles`` by joint
+    name (rad; only for reachable); ``position_error`` (m) and ``normal_error`` (rad) of the verified
+    pose; ``sdp_calls``, ``time`` (s), ``t_history`` (Lemma 1), ``message``."""
+
+    outcome: str
+    joint_angles: dict | None
+    sdp_calls: int
+    time: float
+    message: str
+    t_history: list = field(default_factory=list)
+    position_error: float | None = None
+    normal_error: float | None = None
+    inexact_sdp_calls: int = 0
+    base_pose: tuple | None = None   # (R, p) of a floating base link, for reachable answers
+
+    def to_dict(self) -> dict:
+        return {"outcome": self.outcome,
+                "joint_angles": None if self.joint_angles is None else {k: float(v) for k, v in
+                                                                          self.joint_angles.items()},
+                "sdp_calls": int(self.sdp_calls), "time": float(self.time), "message": self.message,
+                "t_history": [float(t) for t in self.t_history],
+                "position_error": self.position_error, "normal_error": self.normal_error,
+                "inexact_sdp_calls": int(self.inexact_sdp_calls)}
+
+
+class IKProblem:
+    """The BMI of eq. (18)-(21) for ``chain``, built and lifted once; :meth:`solve` changes only the
+    target (the right-hand side), so a reachability map costs one build.
+
+    ``target_link``: the link whose frame origin must reach the target (``None``: no target).
+    ``contacts``: :class:`Contact` list (fixed object points and normals). ``halfspaces``: pairs
+    ``(h, d)`` meaning ``h' p >= d`` for the target link's origin (or, without a target, the floating
+    base's). ``orientation``: also ``R(q_target_link) = rotation`` (given to :meth:`solve`).
+    ``base_link``: a link below the root whose pose becomes free (quaternion + position): the hand
+    alone with a floating palm. Only the joints on the root paths of the links
+    involved are unknowns; the others are reported as 0.
+    """
+
+    def __init__(self, chain: Chain, target_link: str | None = None, contacts=(), halfspaces=(), *,
+                 orientation: bool = False, base_link: str | None = None):
+        self.chain = chain
+        self.target_link = None if target_link is None else chain.check_link(target_link, "target link")
+        self.contacts = tuple(contacts)
+        for c in self.contacts:
+            chain.check_link(c.face.link, "finger-face link")
+        links = ([self.target_link] if self.target_link else []) + [c.face.link for c in self.contacts]
+        if not links:
+            raise InputError("IK needs a target link or at least one contact")
+        self.base_link = chain.root if base_link is None else chain.check_link(base_link, "base link")
+        self.floating = self.base_link != chain.root
+        above = {j.name for j in chain.path_to(self.base_link)}
+        self.joints = tuple(j for j in chain.subtree_joints(links) if j.name not in above)
+        for link in links:
+            if link != self.base_link and self.base_link not in {j.parent for j in chain.path_to(link)}:
+                raise InputError(f"{chain.urdf}: link {link!r} is not below the base link {self.base_link!r}")
+        prog = Program()
+        if self.floating:  # a free pose for the base link: unit quaternion and position
+            qb, pb = prog.new_vars(4, f"q[{self.base_link}]"), prog.new_vars(3, f"p[{self.base_link}]")
+            prog.add_eq(qb @ qb - 1.0)
+        else:
+            qb, pb = np.array([1.0, 0.0, 0.0, 0.0], dtype=object), np.zeros(3, dtype=object)
+        pose = {self.base_link: (qb, pb)}
+        self.half = {}
+        for j in self.joints:
+            qp, pp = pose[j.parent]
+            q_o = quat_from_matrix(j.origin_R)
+            m = quat_mul(qp, q_o)  # linear in q_parent
+            q = prog.new_vars(4, f"q[{j.child}]")
+            p = prog.new_vars(3, f"p[{j.child}]")
+            Rp = matrix_from_quat(qp)
+            prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
+            if j.kind == "revolute":
+                cs = prog.new_vars(2, f"cs[{j.name}]")
+                self.half[j.name] = cs
+                qa = quat_mul(m, np.array([0.0, *j.axis], dtype=object))
+                prog.add_eq(q - np.array([mi * cs[0] + ai * cs[1] for mi, ai in zip(m, qa)], dtype=object))  # (18b)
+                prog.add_eq(cs @ cs - 1.0)  # (19a)
+                (clo, chi), (slo, shi), (g, h) = half_angle_box(j.lower, j.upper)
+                prog.add_ineq([cs[0] - clo, chi - cs[0], cs[1] - slo, shi - cs[1]])  # (19b)
+                prog.add_ineq(g[0] * cs[0] + g[1] * cs[1] - h)  # chord of the arc
+            else:
+                prog.add_eq(q - m)
+            prog.add_eq(q @ q - 1.0)  # (18c)
+            pose[j.child] = (q, p)
+        self.pose = pose
+        for c in self.contacts:  # (20)-(21)
+            q, p = pose[c.face.link]
+            R = matrix_from_quat(q)
+            V = c.face.vertices
+            alpha = prog.new_vars(len(V), f"alpha[{c.face.link}]")
+            vw = [prog.new_vars(3, f"v[{c.face.link}]") for _ in V]
+            for vk, vl in zip(vw, V):
+                prog.add_eq(vk - p - R @ vl)  # (20a)
+            prog.add_eq(np.array([sum(a * vk[d] for a, vk in zip(alpha, vw)) - float(c.point[d]) for d in range(3)],
+                                 dtype=object))  # (20b)
+            prog.add_eq(sum(alpha) - 1.0)
+            prog.add_ineq(list(alpha))
+            prog.add_eq(R @ c.face.normal + np.asarray(c.normal, float))  # (21)
+        if self.floating and self.target_link is None:
+            for h, d in halfspaces:  # on the floating base's origin
+                prog.add_ineq(np.asarray(h, float) @ pb - float(d))
+            halfspaces = ()
+        if self.target_link is not None:
+            _, p = pose[self.target_link]
+            for h, d in halfspaces:
+                prog.add_ineq(np.asarray(h, float) @ p - float(d))
+            self._target_rows = list(range(len(prog.equalities), len(prog.equalities) + 3))
+            prog.add_eq(p - np.zeros(3))  # placeholder target, replaced per solve
+            self._rot_rows = []
+            if orientation:  # R(q_link) = R_target: sign-free, unlike q_link = +-q_target
+                self._rot_rows = list(range(len(prog.equalities), len(prog.equalities) + 9))
+                prog.add_eq(matrix_from_quat(pose[self.target_link][0]).ravel())
+        elif halfspaces or orientation:
+            raise InputError("half-spaces and orientations constrain the target link; give target_link")
+        self.orientation = bool(orientation)
+        self.program = prog
+        self.lifted = prog.lift()
+
+    def _for_target(self, target, rotation=None):
+        prog, lifted = self.program, self.lifted
+        if self.target_link is None:
+            return prog, lifted
+        t = np.asarray(target, float)
+        if t.shape != (3,) or not np.all(np.isfinite(t)):
+            raise InputError(f"target must be a finite 3-vector (m), got {target!r}")
+        prog = copy.copy(prog)
+        prog.equalities = list(prog.equalities)
+        q, p = self.pose[self.target_link]
+        b = lifted.b.copy()
+        for k, row in enumerate(self._target_rows):
+            prog.equalities[row] = p[k] - t[k]
+            b[row] = -t[k]
+        if self.orientation:
+            Rt = np.asarray(rotation, float)
+            if Rt.shape != (3, 3) or not np.allclose(Rt @ Rt.T, np.eye(3), atol=1e-9) or np.linalg.det(Rt) < 0:
+                raise InputError("rotation must be a 3x3 rotation matrix")
+            Rq = matrix_from_quat(q).ravel()
+            for k, row in enumerate(self._rot_rows):
+                prog.equalities[row] = Rq[k] - Rt.ravel()[k]
+                b[row] = -Rt.ravel()[k]
+        return prog, replace(lifted, b=b)
+
+    def angles_of(self, x) -> dict:
+        """Joint angles (rad) from a solution vector: ``theta = 2 atan2(s, c)``; others 0."""
+        out = dict.fromkeys(self.chain.actuated, 0.0)
+        for name, cs in self.half.items():
+            c, s = cs[0].value(x), cs[1].value(x)
+            out[name] = 2.0 * float(np.arctan2(s, c))
+        return out
+
+    def base_pose(self, x):
+        """``(R, p)`` of the base link in a solution (identity for the root)."""
+        q, p = self.pose[self.base_link]
+        qv = np.array([e.value(x) if hasattr(e, "value") else float(e) for e in q])
+        pv = np.array([e.value(x) if hasattr(e, "value") else float(e) for e in p])
+        return matrix_from_quat(qv / np.linalg.norm(qv)), pv
+
+    def verify(self, angles, target=None, rotation=None, base=None) -> tuple[bool, float, float, str]:
+        """Forward kinematics check of ``angles``: ``(ok, position_error, normal_error, why)``;
+        ``base = (R, p)`` places a floating base link (poses relative to it are mapped to world)."""
+        if not self.chain.within_limits(angles, tol=1e-7):
+            return False, np.inf, np.inf, "joint limits violated"
+        poses = self.chain.fk(angles)
+        if self.floating:
+            Rb, pb = base
+            R0, p0 = poses[self.base_link]
+            Rm = Rb @ R0.T  # world_new = Rm (world_fk - p0) + pb
+            poses = {k: (Rm @ R, Rm @ (p - p0) + pb) for k, (R, p) in poses.items()}
+        perr = nerr = 0.0
+        if self.target_link is not None:
+            perr = float(np.linalg.norm(poses[self.target_link][1] - np.asarray(target, float)))
+            if self.orientation:
+                Rl = poses[self.target_link][0]
+                nerr = float(np.arccos(np.clip((np.trace(Rl.T @ np.asarray(rotation, float)) - 1) / 2, -1, 1)))
+        for c in self.contacts:
+            R, p = poses[c.face.link]
+            n = R @ c.face.normal
+            nerr = max(nerr, float(np.arccos(np.clip(-n @ np.asarray(c.normal, float), -1, 1))))
+            perr = max(perr, _distance_to_polygon(np.asarray(c.point, float), (R @ c.face.vertices.T).T + p))
+        ok = perr <= POS_TOL and nerr <= ROT_TOL
+        return ok, perr, nerr, "" if ok else f"forward kinematics off by {perr:.2e} m / {nerr:.2e} rad"
+
+    def solve(self, target=None, rotation=None, *, max_iter: int = 15, restarts: int = 4, seed: int = 0,
+              tol: float = 1e-6) -> IKResult:
+        """Algorithm 1 with the randomization step, ``max_iter`` iterations per attempt and up to
+        ``restarts`` attempts (seeds ``seed, seed + 1, ...``): the randomized rank penalty either
+        converges within ~10-20 SDPs or stalls, so short attempts beat one long one. The trace
+        heuristic is the same SDP in every attempt; its infeasibility ends the search at once."""
+        start = time.perf_counter()
+        prog, lifted = self._for_target(target, rotation)
+        calls = inexact = 0
+        for k in range(max(1, int(restarts))):
+            bmi = solve_bmi(prog, lifted=lifted, max_iter=max_iter, seed=seed + k, tol=tol, feas_tol=tol,
+                            accept_inexact=True)
+            calls += bmi.sdp_calls
+            inexact += bmi.inexact_sdp_calls
+            if bmi.status != "unknown":
+                break
+        common = dict(sdp_calls=calls, t_history=list(bmi.t_history), inexact_sdp_calls=inexact)
+        if bmi.status == INFEASIBLE:
+            return IKResult(UNREACHABLE, None, time=time.perf_counter() - start,
+                            message="SDP relaxation infeasible: no joint angles reach the target (proof)", **common)
+        if bmi.status == NUMERICAL_FAILURE:
+            return IKResult(NUMERICAL_FAILURE, None, time=time.perf_counter() - start, message=bmi.message, **common)
+        if bmi.status != FEASIBLE:
+            return IKResult(UNKNOWN, None, time=time.perf_counter() - start, message=bmi.message, **common)
+        angles = self.angles_of(bmi.x)
+        base = self.base_pose(bmi.x) if self.floating else None
+        ok, perr, nerr, why = self.verify(angles, target, rotation, base)
+        if not ok:
+            return IKResult(UNKNOWN, None, time=time.perf_counter() - start,
+                            message=f"BMI converged but {why}", position_error=perr, normal_error=nerr, **common)
+        res = IKResult(REACHABLE, angles, time=time.perf_counter() - start, message=bmi.message,
+                       position_error=perr, normal_error=nerr, **common)
+        res.base_pose = base
+        return res
+
+
+def _distance_to_polygon(x, V) -> float:
+    """Distance from ``x`` to the convex planar polygon with vertices ``V`` (ordered or not)."""
+    c = V.mean(0)
+    n = np.cross(V[1] - V[0], V[2] - V[0])
+    n /= np.linalg.norm(n)
+    # order the vertices around the centre
+    u = V[0] - c
+    u /= np.linalg.norm(u)
+    w = np.cross(n, u)
+    order = np.argsort(np.arctan2((V - c) @ w, (V - c) @ u))
+    W = V[order]
+    y = x - ((x - c) @ n) * n  # projection onto the plane
+    inside = all(np.cross(W[(k + 1) % len(W)] - W[k], y - W[k]) @ n >= -1e-12 for k in range(len(W)))
+    d_plane = abs((x - c) @ n)
+    if inside:
+        return float(d_plane)
+    best = np.inf
+    for k in range(len(W)):
+        a, b = W[k], W[(k + 1) % len(W)]
+        t = np.clip((x - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(x - (a + t * (b - a)))))
+    return best

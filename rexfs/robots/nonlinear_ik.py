@@ -1,0 +1,33 @@
+"""Nonlinear IK by bounded least squares (scipy's trust-region reflective), from random starts: the
+gradient-based peer of the BMI formulation in the reachability cross-check. It can find angles, never
+prove that none exist."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .chain import Chain
+
+__all__ = ["nonlinear_ik"]
+
+
+def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int = 0, tol: float = 1e-4):
+    """``(angles or None, starts used)``: joint angles on the root path of ``link`` (within limits)
+    putting its origin on ``target`` to ``tol`` m, from up to ``starts`` uniform random starts."""
+    joints = chain.path_to(link)
+    names = [j.name for j in joints if j.kind == "revolute"]
+    lo = np.array([chain.joint(n).lower for n in names])
+    hi = np.array([chain.joint(n).upper for n in names])
+    t = np.asarray(target, float)
+    rng = np.random.default_rng(seed)
+
+    def residual(a):
+        return chain.fk(dict(zip(names, a)))[link][1] - t
+
+    for k in range(starts):
+        a0 = rng.uniform(lo, hi)
+        sol = least_squares(residual, a0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
+        if np.linalg.norm(residual(sol.x)) <= tol:
+            return dict(zip(names, map(float, sol.x))), k + 1
+    return None, starts

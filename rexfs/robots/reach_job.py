@@ -1,0 +1,154 @@
+"""``job = "reach"``: palm-centre reachability of a robot (sec. 3.2 / 4.2 of Dai-Majumdar-Tedrake).
+
+    job = "reach"
+    name = "irb140_map"
+    [robot]
+    urdf = "arm.urdf"          # relative to this file; default: the built-in IRB140 + hand
+    palm_link = "palm"         # the link whose frame origin is the palm centre
+    [reach]
+    target = [0.5, 0.0, 0.4]   # one target (m, URDF base frame), or
+    targets = [[...], ...]     # a list, or
+    box_lower = [0.2, -0.3, 0.1]   # uniform samples in a box
+    box_upper = [0.8, 0.3, 0.7]
+    samples = 10000
+    sample_seed = 0
+    part = 0                   # this run answers samples part, part + parts, ... (sweeps split maps)
+    parts = 1
+    max_iter = 15              # sequential-SDP iterations per attempt
+    restarts = 4               # attempts (new randomization seeds) after an `unknown`
+    nonlinear_starts = 0       # > 0: also run scipy least-squares IK from this many random starts
+
+Writes ``result.json``: ``answers`` (each: ``target``, ``outcome``, ``joint_angles`` by URDF joint
+name, ``urdf``, ``palm_link``, SDP calls, time, FK errors, and the nonlinear result when asked),
+``counts``, ``mean_time``; and ``reach.png`` (the posture for up to 3 targets, else the map).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from ..io import write_json_atomic
+
+KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "sample_seed", "part", "parts", "max_iter",
+        "restarts", "nonlinear_starts", "seed"}
+
+
+def parse_robot(doc: dict, source: str, r_top):
+    """(chain, palm_link, urdf path) from the ``[robot]`` table."""
+    from ..config import _Reader
+    from ..errors import InputError
+    from .chain import load_urdf
+    from .models import BUILTIN_URDF, PALM_LINK
+
+    r = _Reader(r_top.table("robot"), "robot", source)
+    r.allow({"urdf", "palm_link"})
+    urdf = r.t.get("urdf")
+    if urdf is None:
+        path = BUILTIN_URDF
+    else:
+        if not isinstance(urdf, str):
+            raise r.err("urdf", f"must be a path string, got {urdf!r}")
+        path = Path(urdf)
+        if not path.is_absolute():
+            path = Path(source).parent / path
+    try:
+        chain = load_urdf(path)
+    except InputError as e:
+        raise InputError(e.detail, source=source, field="robot.urdf") from None
+    palm = r.string("palm_link", PALM_LINK)
+    if palm not in chain.links:
+        raise r.err("palm_link", f"no link {palm!r} in {path} (links: {', '.join(chain.links)})")
+    return chain, palm, path
+
+
+def parse_reach(doc: dict, source: str):
+    from ..config import _Reader
+
+    top = _Reader(doc, "", source)
+    top.allow({"name", "job", "robot", "reach", "output"})
+    chain, palm, path = parse_robot(doc, source, top)
+    r = _Reader(top.table("reach"), "reach", source)
+    r.allow(KEYS)
+    given = [k for k in ("target", "targets", "box_lower") if k in r.t]
+    if len(given) != 1:
+        raise r.err("target", "give exactly one of target, targets, or box_lower/box_upper + samples")
+    if "target" in r.t:
+        T = r.array("target", ndim=1, width=3)[None, :]
+    elif "targets" in r.t:
+        T = r.array("targets", ndim=2, width=3)
+    else:
+        lo, hi = r.array("box_lower", ndim=1, width=3), r.array("box_upper", ndim=1, width=3)
+        if not np.all(hi > lo):
+            raise r.err("box_upper", "must exceed box_lower in every coordinate")
+        n = r.number("samples", 1000, integer=True, positive=True)
+        rng = np.random.default_rng(r.number("sample_seed", 0, integer=True, nonneg=True))
+        T = rng.uniform(lo, hi, size=(n, 3))
+    parts = r.number("parts", 1, integer=True, positive=True)
+    part = r.number("part", 0, integer=True, nonneg=True)
+    if part >= parts:
+        raise r.err("part", f"must be < parts = {parts}")
+    idx = np.arange(len(T))[part::parts]
+    opts = {"max_iter": r.number("max_iter", 15, integer=True, positive=True),
+            "restarts": r.number("restarts", 4, integer=True, positive=True),
+            "seed": r.number("seed", 0, integer=True, nonneg=True)}
+    nl = r.number("nonlinear_starts", 0, integer=True, nonneg=True)
+    out = _Reader(top.table("output"), "output", source)
+    out.allow({"plot"})
+    return chain, palm, path, T[idx], idx, opts, nl, out.boolean("plot", True)
+
+
+def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None) -> dict:
+    from .ik import IKProblem
+    from .models import display_path
+    from .nonlinear_ik import nonlinear_ik
+
+    chain, palm, path, T, idx, opts, nl, plot = parse_reach(doc, source)
+    t0 = time.perf_counter()
+    prob = IKProblem(chain, palm)
+    urdf = display_path(path)
+    answers = []
+    for k, (i, t) in enumerate(zip(idx, T)):
+        res = prob.solve(t, **opts)
+        a = {"index": int(i), "target": [float(v) for v in t], "urdf": urdf, "palm_link": palm, **res.to_dict()}
+        if nl:
+            t1 = time.perf_counter()
+            ang, used = nonlinear_ik(chain, palm, t, starts=nl, seed=int(i))
+            a["nonlinear"] = {"reached": ang is not None, "starts": used, "time": time.perf_counter() - t1,
+                              "joint_angles": ang}
+        answers.append(a)
+        if progress:
+            progress(k + 1, len(T))
+    counts = {o: sum(a["outcome"] == o for a in answers) for o in ("reachable", "unreachable", "unknown",
+                                                                   "numerical_failure")}
+    times = [a["time"] for a in answers]
+    failed = counts["numerical_failure"] > 0
+    doc_out = {"rexfs_version": __version__, "name": name, "job": "reach", **(extra or {}),
+               "status": "numerical_failure" if failed else "done", "urdf": urdf, "palm_link": palm,
+               "n_targets": len(answers), "counts": counts,
+               "mean_time": float(np.mean(times)) if times else None,
+               "median_time": float(np.median(times)) if times else None,
+               "message": ", ".join(f"{v} {k}" for k, v in counts.items() if v),
+               "answers": answers, "config": {"path": source, "document": doc},
+               "timings": {"wall": time.perf_counter() - t0}}
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if plot and answers:
+        try:
+            from .plot import plot_posture, plot_reach_map
+
+            if len(answers) <= 3:
+                postures = [(a["joint_angles"], f"target {j}", c) for j, (a, c) in
+                            enumerate(zip(answers, ("0.2", "tab:purple", "tab:brown"))) if a["joint_angles"]]
+                plot_posture(out_dir / "reach.png", chain, postures, targets=T,
+                             title=f"{name}: " + ", ".join(a["outcome"] for a in answers))
+            else:
+                plot_reach_map(out_dir / "reach.png", T, [a["outcome"] for a in answers],
+                               [a["sdp_calls"] for a in answers], title=f"{name}: {doc_out['message']}")
+            doc_out["files"] = {"plot": "reach.png"}
+        except Exception as exc:  # a plot never loses a result
+            doc_out["plot_error"] = str(exc)
+    write_json_atomic(out_dir / "result.json", doc_out)
+    return doc_out
