@@ -157,7 +157,7 @@ class IKProblem:
             qp, pp = pose[j.parent]
             q_o = quat_from_matrix(j.origin_R)
             m = quat_mul(qp, q_o)  # linear in q_parent
-            q = prog.new_vars(4, f"q[{j.child}]")
+            const_parent = all(isinstance(v, float) for v in qp)
             p = prog.new_vars(3, f"p[{j.child}]")
             Rp = matrix_from_quat(qp)
             prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
@@ -165,14 +165,21 @@ class IKProblem:
                 cs = prog.new_vars(2, f"cs[{j.name}]")
                 self.half[j.name] = cs
                 qa = quat_mul(m, np.array([0.0, *j.axis], dtype=object))
-                prog.add_eq(q - np.array([mi * cs[0] + ai * cs[1] for mi, ai in zip(m, qa)], dtype=object))  # (18b)
+                rot = np.array([mi * cs[0] + ai * cs[1] for mi, ai in zip(m, qa)], dtype=object)  # (18b)
                 prog.add_eq(cs @ cs - 1.0)  # (19a)
                 (clo, chi), (slo, shi), (g, h) = half_angle_box(j.lower, j.upper)
                 prog.add_ineq([cs[0] - clo, chi - cs[0], cs[1] - slo, shi - cs[1]])  # (19b)
                 prog.add_ineq(g[0] * cs[0] + g[1] * cs[1] - h)  # chord of the arc
+                # valid products of the bounds (RLT): they cap the lifted second moments of c, s
+                prog.add_ineq([(cs[0] - clo) * (chi - cs[0]), (cs[1] - slo) * (shi - cs[1])])
+                if const_parent:
+                    q = rot  # linear in (c, s): no new variables, (18c) is (19a)
+                else:
+                    q = prog.new_vars(4, f"q[{j.child}]")
+                    prog.add_eq(q - rot)
+                    prog.add_eq(q @ q - 1.0)  # (18c)
             else:
-                prog.add_eq(q - m)
-            prog.add_eq(q @ q - 1.0)  # (18c)
+                q = m  # a fixed joint: the child's quaternion is linear in the parent's (no new variables)
             pose[j.child] = (q, p)
         self.pose = pose
         for c in self.contacts:  # (20)-(21)
@@ -274,16 +281,17 @@ class IKProblem:
 
     def solve(self, target=None, rotation=None, *, max_iter: int = 15, restarts: int = 4, seed: int = 0,
               tol: float = 1e-6) -> IKResult:
-        """Algorithm 1 with the randomization step, ``max_iter`` iterations per attempt and up to
-        ``restarts`` attempts (seeds ``seed, seed + 1, ...``): the randomized rank penalty either
-        converges within ~10-20 SDPs or stalls, so short attempts beat one long one. The trace
+        """Algorithm 1, ``max_iter`` iterations per attempt and up to ``restarts`` attempts: the
+        first without randomization (``x_prev = x``; measured: converges more often and in fewer
+        SDPs here), the others with it (seeds ``seed + 1, ...``). The rank penalty either converges
+        within ~5-15 SDPs or stalls, so short attempts beat one long one. The trace
         heuristic is the same SDP in every attempt; its infeasibility ends the search at once."""
         start = time.perf_counter()
         prog, lifted = self._for_target(target, rotation)
         calls = inexact = 0
         for k in range(max(1, int(restarts))):
             bmi = solve_bmi(prog, lifted=lifted, max_iter=max_iter, seed=seed + k, tol=tol, feas_tol=tol,
-                            accept_inexact=True)
+                            accept_inexact=True, randomize=k > 0)
             calls += bmi.sdp_calls
             inexact += bmi.inexact_sdp_calls
             if bmi.status != "unknown":

@@ -125,9 +125,8 @@ def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
     counts = {o: sum(a["outcome"] == o for a in answers) for o in ("reachable", "unreachable", "unknown",
                                                                    "numerical_failure")}
     times = [a["time"] for a in answers]
-    failed = counts["numerical_failure"] > 0
     doc_out = {"rexfs_version": __version__, "name": name, "job": "reach", **(extra or {}),
-               "status": "numerical_failure" if failed else "done", "urdf": urdf, "palm_link": palm,
+               "status": "done", "urdf": urdf, "palm_link": palm,  # per-answer outcomes carry failures
                "n_targets": len(answers), "counts": counts,
                "mean_time": float(np.mean(times)) if times else None,
                "median_time": float(np.median(times)) if times else None,
