@@ -167,6 +167,12 @@ def load_urdf(path) -> Chain:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"URDF file not found: {path}")
+    import xml.etree.ElementTree as ET  # noqa: PLC0415
+
+    try:  # strict XML first: yourdfpy (lxml) silently "recovers" truncated files
+        ET.parse(path)
+    except ET.ParseError as exc:
+        raise InputError(f"{path}: not a readable URDF (malformed XML: {exc})") from None
     try:
         robot = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False,
                                    build_collision_scene_graph=False, load_collision_meshes=False)

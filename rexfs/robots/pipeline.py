@@ -206,7 +206,8 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
                 mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
             plot_posture(out_dir / "posture.png", chain, [(chosen["joint_angles"], f"rank {chosen['rank']}", "0.2")],
                          faces=faces, mesh=mesh, contacts=np.array(chosen["contact_points"]),
-                         title=f"{name}: rho = {chosen['rho']:.4g}")
+                         title=f"{name}: rho = {chosen['rho']:.4g}",
+                         zoom=(np.mean(chosen["contact_points"], axis=0), 0.12))
             out["files"] = {"plot": "posture.png"}
         except Exception as exc:  # a plot never loses a result
             out["plot_error"] = str(exc)

@@ -41,9 +41,10 @@ def _equal_axes(ax, pts):
 
 
 def plot_posture(path, chain, postures, *, faces=(), mesh=None, contacts=None, targets=None, title=None,
-                 views=((25, -60), (10, 30))):
+                 views=((25, -60), (10, 30)), zoom=None):
     """``postures``: list of ``(angles, label, color)``; ``mesh`` a trimesh in world coordinates;
-    ``contacts`` ``(k, 3)`` object points; ``targets`` ``(k, 3)`` palm targets. Two views side by side."""
+    ``contacts`` ``(k, 3)`` object points; ``targets`` ``(k, 3)`` palm targets. Two views side by side;
+    ``zoom = (centre, half_size)`` makes the second a close-up of that cube."""
     fig = _new_figure((11, 5.2), dpi=100)
     for v, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), v + 1, projection="3d")
@@ -63,7 +64,11 @@ def plot_posture(path, chain, postures, *, faces=(), mesh=None, contacts=None, t
             t = np.asarray(targets, float)
             ax.scatter(t[:, 0], t[:, 1], t[:, 2], s=30, marker="x", color="k", label="palm target")
             pts.append(t)
-        _equal_axes(ax, np.vstack(pts))
+        if zoom is not None and v == len(views) - 1:
+            c, r = np.asarray(zoom[0], float), float(zoom[1])
+            _equal_axes(ax, np.vstack([c - r, c + r]))
+        else:
+            _equal_axes(ax, np.vstack(pts))
         ax.view_init(elev=elev, azim=azim)
         if v == 0:
             ax.legend(loc="upper left", fontsize=7)

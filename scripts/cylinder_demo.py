@@ -1,0 +1,92 @@
+"""The paper's cylinder demonstration (Dai-Majumdar-Tedrake Fig. 21-22) on the built-in IRB140 + hand.
+
+An initial grasp at the tip of the cylinder (three contacts 120 degrees apart, 1.5 cm below the top)
+against the pipeline's grasp (`configs/robot/cylinder_grasp.toml`: certified top-10 search on the
+side, then arm-and-hand reachability, best first). Both grasps: rho by the exact SOCPs, joint angles
+from the BMIs, verified by forward kinematics. Writes results/cylinder_grasp.md, .png and .json.
+
+Usage: python scripts/cylinder_demo.py
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from rexfs.candidates import Candidates
+from rexfs.io import write_json_atomic, write_text_atomic
+from rexfs.robots.pipeline import check_reachable, parse_grasp, run_grasp
+from rexfs.robots.plot import plot_posture
+from rexfs.search.common import evaluate
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "robot" / "cylinder_grasp.toml"
+
+
+def main() -> int:
+    import tomllib
+
+    doc = tomllib.loads(CONFIG.read_text())
+    out = ROOT / "results"
+    t0 = time.perf_counter()
+    res = run_grasp(doc, str(CONFIG), out / "cylinder_grasp_run", "cylinder_grasp")
+    t_pipe = time.perf_counter() - t0
+    cfg, problem, chain, palm, path, pos, R_o, K, hs, attempts, faces, opts = parse_grasp(doc, str(CONFIG))
+    geo = problem.geometry
+    # the initial grasp at the tip: 120 degrees apart, 1.5 cm below the top, facing the robot
+    z = geo.height / 2 - 0.015
+    ang = np.radians([180.0, 300.0, 60.0])
+    n_loc = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(3)])
+    p_loc = np.column_stack([geo.radius * n_loc[:, :2], np.full(3, z)])
+    tip = replace(problem, candidates=Candidates(p_loc, n_loc, problem.candidates.mu[:3]))
+    rho_tip = float(evaluate(tip, range(3), total=False).rho)
+    t1 = time.perf_counter()
+    tip_ans, tip_tries = check_reachable(chain, palm, faces, p_loc @ R_o.T + pos, n_loc @ R_o.T, hs, attempts, **opts)
+    t_tip = time.perf_counter() - t1
+    ch = res["chosen"]
+    mesh = geo.to_trimesh()
+    mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
+    postures = []
+    if tip_ans:
+        postures.append((tip_ans["joint_angles"], f"initial (tip): rho = {rho_tip:.3f}", "tab:purple"))
+    if ch:
+        postures.append((ch["joint_angles"], f"optimized: rho = {ch['rho']:.3f}", "0.15"))
+    contacts = np.vstack([p_loc @ R_o.T + pos] + ([np.array(ch["contact_points"])] if ch else []))
+    plot_posture(out / "cylinder_grasp.png", chain, postures, faces=faces, mesh=mesh, contacts=contacts,
+                 title="IRB140 + 3-finger hand grasping a cylinder: tip grasp vs. optimized grasp",
+                 zoom=(pos + [0, 0, 0.04], 0.13))
+    rows = [("initial grasp at the tip", rho_tip, p_loc[:, 2] + pos[2], tip_ans, t_tip)]
+    if ch:
+        rows.append((f"pipeline (rank {ch['rank']} of the certified top {K})", ch["rho"],
+                     np.array(ch["contact_points"])[:, 2], ch, t_pipe))
+    lines = ["# The cylinder grasp (Fig. 21-22 analog)", "",
+             f"Cylinder r = {geo.radius} m, h = {geo.height} m standing at {pos.tolist()} (base frame); 3 point "
+             f"contacts, mu = {problem.candidates.mu[0]}; W_R: gravity of 0.3 kg plus 1 N horizontal pushes at the "
+             f"centre. {problem.candidates.n} side candidates. Command: `python scripts/cylinder_demo.py`.", "",
+             "| grasp | rho (N) | contact heights (m) | reachable | time (s) |", "|---|---|---|---|---|"]
+    for name, rho, zs, ans, t in rows:
+        lines.append(f"| {name} | {rho:.4f} | {', '.join(f'{v:.3f}' for v in zs)} | "
+                     f"{'yes' if ans else 'no'} | {t:.1f} |")
+    lines += ["", f"rho improves by {100 * (1 - ch['rho'] / rho_tip):.1f} % from the tip grasp to the optimized one "
+              "(the paper reports its Q1 rising over the alternation, Fig. 23; here the certified optimum over "
+              "the sampled side)." if ch else "", "",
+              "Joint angles (rad) of the optimized grasp, by URDF joint name:", ""]
+    if ch:
+        lines += [", ".join(f"`{k}` {v:.4f}" for k, v in ch["joint_angles"].items()), "",
+                  f"Rejected before it: {len(res['rejected'])} combinations.", ""]
+    lines += ["![posture](cylinder_grasp.png)", ""]
+    write_text_atomic(out / "cylinder_grasp.md", "\n".join(lines))
+    write_json_atomic(out / "cylinder_grasp.json", {"tip": {"rho": rho_tip, "points": (p_loc @ R_o.T + pos).tolist(),
+                                                            "answer": tip_ans, "tries": tip_tries},
+                                                    "optimized": ch, "pipeline_time": t_pipe})
+    print("\n".join(lines))
+    return 0 if ch else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,115 @@
+"""IK as BMIs (eq. 18-21): reachable answers verified by independent FK, proofs of unreachability
+that a nonlinear solver never contradicts, joint limits, finger contacts, bad input."""
+
+import numpy as np
+import pytest
+from test_chain import etree_fk, write_2r
+
+from rexfs.errors import InputError
+from rexfs.robots.chain import load_urdf
+from rexfs.robots.ik import Contact, IKProblem, half_angle_box
+from rexfs.robots.models import BUILTIN_URDF, builtin_faces, builtin_robot
+from rexfs.robots.nonlinear_ik import nonlinear_ik
+
+
+@pytest.fixture(scope="module")
+def arm():
+    c = builtin_robot()
+    return c, IKProblem(c, "palm")
+
+
+def test_half_angle_box_and_chord():
+    (clo, chi), (slo, shi), (g, h) = half_angle_box(-np.pi / 2, np.pi)
+    t = np.linspace(-np.pi / 4, np.pi / 2, 50)
+    assert np.all((np.cos(t) >= clo - 1e-12) & (np.cos(t) <= chi + 1e-12))
+    assert np.all((np.sin(t) >= slo - 1e-12) & (np.sin(t) <= shi + 1e-12))
+    assert np.all(g[0] * np.cos(t) + g[1] * np.sin(t) >= h - 1e-12)  # the arc is on the chord's side
+    assert g[0] * np.cos(np.pi) + g[1] * np.sin(np.pi) < h           # the opposite point is cut off
+
+
+def test_reachable_targets_verified_by_independent_fk(arm):
+    c, P = arm
+    rng = np.random.default_rng(7)
+    found = 0
+    for _ in range(8):
+        a = {n: rng.uniform(0.8 * c.joint(n).lower, 0.8 * c.joint(n).upper) for n in c.actuated[:6]}
+        target = c.fk(a)["palm"][1]  # reachable by construction
+        r = P.solve(target)
+        assert r.outcome in ("reachable", "unknown")
+        if r.outcome == "reachable":
+            found += 1
+            assert set(r.joint_angles) == set(c.actuated)
+            assert c.within_limits(r.joint_angles)
+            _, t = etree_fk(BUILTIN_URDF, r.joint_angles, "palm")
+            assert np.linalg.norm(t - target) <= 1e-4
+    assert found >= 6
+
+
+def test_far_targets_are_proved_unreachable_quickly(arm):
+    c, P = arm
+    for target in ([1.2, 0.0, 0.4], [0.0, -1.0, 0.5], [0.3, 0.3, 1.6]):
+        r = P.solve(target)
+        assert r.outcome == "unreachable" and r.sdp_calls == 1 and r.time < 1.0
+        assert nonlinear_ik(c, "palm", target, starts=3)[0] is None
+
+
+def test_shoulder_circle_is_tight(arm):
+    """Just beyond the maximal reach along x (0.845 m from the shoulder) is proved unreachable; a bit
+    inside is reachable (the first joint's quaternion is an expression, not a free variable)."""
+    c, P = arm
+    shoulder = np.array([0.07, 0.0, 0.352])
+    assert P.solve(shoulder + [0.86, 0, 0]).outcome == "unreachable"
+    assert P.solve(shoulder + [0.80, 0, 0]).outcome == "reachable"
+
+
+def test_joint_limits_bite(tmp_path):
+    """2R arm, j1 in [0, 0.5]: a target at angle -1 rad is out of limits (the relaxation proves it);
+    the same target with j1 in [-1.5, 0.5] is reachable."""
+    target = [2 * np.cos(-1.0), 2 * np.sin(-1.0), 0.0]
+    tight = load_urdf(write_2r(tmp_path, lo=0.0, hi=0.5))
+    r = IKProblem(tight, "tip").solve(target)
+    assert r.outcome == "unreachable"
+    assert nonlinear_ik(tight, "tip", target, starts=5)[0] is None
+    wide = load_urdf(write_2r(tmp_path, lo=-1.5, hi=0.5))
+    r = IKProblem(wide, "tip").solve(target)
+    assert r.outcome == "reachable" and abs(r.joint_angles["j1"] + 1.0) < 1e-4
+
+
+def test_hand_contacts_floating_palm_then_arm():
+    """Eq. (20)-(21): finger faces on given points with opposed normals; the palm pose found by the
+    hand BMI is then reached by the arm (orientation too), and the full chain touches the points."""
+    c = builtin_robot()
+    faces = builtin_faces()
+    angles = dict.fromkeys(c.actuated, 0.0)
+    angles.update(joint_1=0.1, joint_2=0.4, joint_3=-0.3, joint_4=0.2, joint_5=1.0, joint_6=0.3,
+                  finger_a_j1=0.3, finger_a_j2=0.2, finger_b_j1=0.1, finger_b_j2=0.5, finger_c_spread=0.2,
+                  finger_c_j1=0.4, finger_c_j2=0.1)
+    poses = c.fk(angles)
+    contacts = []
+    for f in faces:
+        R, p = poses[f.link]
+        contacts.append(Contact(f, p + R @ f.vertices.mean(0), -(R @ f.normal)))
+    from rexfs.robots.pipeline import check_reachable
+
+    ans, tries = check_reachable(c, "palm", faces, np.array([k.point for k in contacts]),
+                                 np.array([k.normal for k in contacts]), attempts=4)
+    assert ans is not None, tries
+    full = c.fk(ans["joint_angles"])
+    for k, i in enumerate(ans["assignment"]):
+        R, p = full[faces[i].link]
+        n = R @ faces[i].normal
+        assert np.arccos(np.clip(-n @ contacts[k].normal, -1, 1)) <= 1e-3
+        V = (R @ faces[i].vertices.T).T + p
+        assert abs((contacts[k].point - V[0]) @ n) <= 1e-4  # on the face's plane
+
+
+def test_bad_ik_inputs(arm):
+    c, P = arm
+    with pytest.raises(InputError):
+        IKProblem(c, "hand")
+    with pytest.raises(InputError):
+        IKProblem(c, None)
+    with pytest.raises(InputError):
+        P.solve([0.5, 0.1])
+    with pytest.raises(InputError):
+        P.solve([np.nan, 0, 0])
