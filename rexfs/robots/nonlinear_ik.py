@@ -16,18 +16,27 @@ def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int 
     """``(angles or None, starts used)``: joint angles on the root path of ``link`` (within limits)
     putting its origin on ``target`` to ``tol`` m, from up to ``starts`` uniform random starts."""
     joints = chain.path_to(link)
+    chain = Chain(chain.urdf, chain.name, chain.root, joints, (chain.root, *(j.child for j in joints)))  # path only
     names = [j.name for j in joints if j.kind == "revolute"]
     lo = np.array([chain.joint(n).lower for n in names])
     hi = np.array([chain.joint(n).upper for n in names])
     t = np.asarray(target, float)
     rng = np.random.default_rng(seed)
 
+    revolute = [j for j in joints if j.kind == "revolute"]
+
     def residual(a):
         return chain.fk(dict(zip(names, a)))[link][1] - t
 
+    def jacobian(a):  # column i: axis_i x (p_link - o_i), all in world (the axis is fixed by its own turn)
+        poses = chain.fk(dict(zip(names, a)))
+        p = poses[link][1]
+        return np.column_stack([np.cross(poses[j.child][0] @ j.axis, p - poses[j.child][1]) for j in revolute])
+
     for k in range(starts):
         a0 = rng.uniform(lo, hi)
-        sol = least_squares(residual, a0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=200)
+        sol = least_squares(residual, a0, jac=jacobian, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12,
+                            max_nfev=50)
         if np.linalg.norm(residual(sol.x)) <= tol:
             return dict(zip(names, map(float, sol.x))), k + 1
     return None, starts
