@@ -57,6 +57,17 @@ def main(argv=None) -> int:
     nl = np.array([a.get("nonlinear", {}).get("reached", False) for a in answers])
     nl_t = np.array([a.get("nonlinear", {}).get("time", np.nan) for a in answers])
     n = len(answers)
+    import yourdfpy  # an independent URDF reader: every reachable answer's palm by its own FK
+
+    from rexfs.robots.models import BUILTIN_URDF
+
+    u = yourdfpy.URDF.load(str(BUILTIN_URDF), load_meshes=False)
+    fk_err = []
+    for a in answers:
+        if a["outcome"] == "reachable":
+            u.update_cfg(np.array([a["joint_angles"][k] for k in u.actuated_joint_names]))
+            fk_err.append(float(np.linalg.norm(u.get_transform(a["palm_link"], u.base_link)[:3, 3] - a["target"])))
+    fk_err = np.array(fk_err) if fk_err else np.zeros(1)
     frac = {k: float(np.mean(out == k)) for k in ("reachable", "unreachable", "unknown", "numerical_failure")}
     ok_calls = calls[out == "reachable"]
     within5 = float(np.mean(ok_calls <= 5)) if len(ok_calls) else float("nan")
@@ -64,6 +75,7 @@ def main(argv=None) -> int:
         "samples": n, "runs": len(rows), "failed_runs": len(bad), "fractions": frac,
         "reachable_within_5_sdp": within5, "median_sdp_reachable": float(np.median(ok_calls)) if len(ok_calls) else None,
         "mean_time": float(times.mean()), "median_time": float(np.median(times)),
+        "yourdfpy_fk_max_error": float(fk_err.max()), "yourdfpy_fk_verified": int((fk_err <= 1e-4).sum()),
         "mean_time_by_outcome": {k: float(times[out == k].mean()) for k in frac if (out == k).any()},
         "nonlinear": {"starts": 5, "reached_reachable": int((nl & (out == "reachable")).sum()),
                       "reached_unknown": int((nl & (out == "unknown")).sum()), "unknown": int((out == "unknown").sum()),
@@ -89,7 +101,9 @@ def main(argv=None) -> int:
               "the paper: 0.25 s with MOSEK on an Intel i7.",
               f"Reachable answers within 5 SDP calls: {100 * within5:.1f} % (the paper: 81.36 %); median "
               f"{summary['median_sdp_reachable']:.0f} calls (the trace heuristic counts as one).", "",
-              "## Nonlinear cross-check (scipy least squares, 5 random starts, same targets)", "",
+              f"Every reachable answer re-checked by yourdfpy's forward kinematics: {summary['yourdfpy_fk_verified']} "
+              f"of {int((out == 'reachable').sum())} within 1e-4 m (max error {summary['yourdfpy_fk_max_error']:.1e} m).",
+              "", "## Nonlinear cross-check (scipy least squares, 5 random starts, same targets)", "",
               f"* reached {s['reached_reachable']} of the {int((out == 'reachable').sum())} targets we found reachable "
               f"(missed {s['missed_reachable']});",
               f"* reached {s['reached_unknown']} of the {s['unknown']} targets we left `unknown`;",

@@ -11,7 +11,7 @@ reachability with an arm and a hand -> the best grasp the robot can make.
     object_position = [0.5, 0.0, 0.08]    # object frame origin in the robot base frame (m)
     object_rpy = [0.0, 0.0, 0.0]          # object frame orientation (deg, URDF roll-pitch-yaw)
     candidate_labels = [0]                # keep only these faces (e.g. the cylinder's side)
-    top = 10                              # combinations checked, best first
+    top = 10                              # combinations checked, best first (default: search.top, else 10)
     palm_halfspaces = [[0, 0, 1, 0.2]]    # h' p_palm >= d (world): e.g. the palm above the object
     hand_attempts = 3                     # palm poses tried per finger assignment
     finger_links = ["finger_a_distal", ...]   # default: the built-in hand's faces
@@ -66,7 +66,8 @@ def parse_grasp(doc: dict, source: str):
     labels = r.t.get("candidate_labels")
     if labels is not None and (not isinstance(labels, list) or not all(isinstance(v, int) for v in labels)):
         raise r.err("candidate_labels", "must be a list of integer face labels")
-    K = r.number("top", 10, integer=True, positive=True)
+    search_top = (doc.get("search") or {}).get("top")
+    K = r.number("top", cfg.top if search_top is not None else 10, integer=True, positive=True)
     hs = r.array("palm_halfspaces", ndim=2, width=4, default=np.zeros((0, 4)))
     attempts = r.number("hand_attempts", 3, integer=True, positive=True)
     links = r.t.get("finger_links")
@@ -144,6 +145,21 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
     return None, tries
 
 
+def _reason(tries, n_faces: int) -> str:
+    """Why a combination was rejected, from its tries (proofs named as such)."""
+    n_perm = len(list(itertools.permutations(range(n_faces))))
+    hand_proofs = sum(t.get("hand") == "unreachable" for t in tries)
+    if hand_proofs == n_perm:
+        return f"unreachable (proof): the hand relaxation is infeasible for all {n_perm} finger assignments"
+    poses = [t for t in tries if t.get("hand") == "reachable"]
+    if poses and all(t.get("arm") == "unreachable" for t in poses):
+        return (f"the arm provably cannot reach any of the {len(poses)} palm poses the hand BMI found "
+                "(other palm poses untested)")
+    if any(t.get("arm") == "numerical_failure" or t.get("hand") == "numerical_failure" for t in tries):
+        return "solver failure (numerical_failure) in a reachability BMI"
+    return "no verified posture found (unknown)"
+
+
 def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None) -> dict:
     from ..polish import polish
     from ..search import solve
@@ -174,10 +190,7 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
                 "contact_points": world_p.tolist(), "contact_normals": world_n.tolist(), "polished": polished,
                 "tries": tries}
         if ans is None:
-            proofs = sum(t.get("hand") == "unreachable" for t in tries)
-            item["reason"] = (f"unreachable: the hand relaxation is infeasible for all {proofs} assignments"
-                              if proofs == len(list(itertools.permutations(range(len(faces))))) else
-                              "no verified posture found (unknown)")
+            item["reason"] = _reason(tries, len(faces))
             rejected.append(item)
             continue
         chosen = {**item, **ans, "outcome": REACHABLE, "target": ans["palm_position"],

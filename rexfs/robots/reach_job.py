@@ -10,7 +10,7 @@
     targets = [[...], ...]     # a list, or
     box_lower = [0.2, -0.3, 0.1]   # uniform samples in a box
     box_upper = [0.8, 0.3, 0.7]
-    samples = 10000
+    samples = 10000            # or grid = [nx, ny, nz]: a regular grid over the box
     sample_seed = 0
     part = 0                   # this run answers samples part, part + parts, ... (sweeps split maps)
     parts = 1
@@ -33,7 +33,7 @@ import numpy as np
 from .. import __version__
 from ..io import write_json_atomic
 
-KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "sample_seed", "part", "parts", "max_iter",
+KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "grid", "sample_seed", "part", "parts", "max_iter",
         "restarts", "nonlinear_starts", "seed"}
 
 
@@ -84,9 +84,18 @@ def parse_reach(doc: dict, source: str):
         lo, hi = r.array("box_lower", ndim=1, width=3), r.array("box_upper", ndim=1, width=3)
         if not np.all(hi > lo):
             raise r.err("box_upper", "must exceed box_lower in every coordinate")
-        n = r.number("samples", 1000, integer=True, positive=True)
-        rng = np.random.default_rng(r.number("sample_seed", 0, integer=True, nonneg=True))
-        T = rng.uniform(lo, hi, size=(n, 3))
+        if "grid" in r.t:
+            if "samples" in r.t:
+                raise r.err("grid", "give samples or grid, not both")
+            g = r.array("grid", ndim=1, width=3)
+            if not np.all((g >= 1) & (g == np.round(g))):
+                raise r.err("grid", "must be three positive integers")
+            axes = [np.linspace(a, b, int(k)) if k > 1 else np.array([(a + b) / 2]) for a, b, k in zip(lo, hi, g)]
+            T = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        else:
+            n = r.number("samples", 1000, integer=True, positive=True)
+            rng = np.random.default_rng(r.number("sample_seed", 0, integer=True, nonneg=True))
+            T = rng.uniform(lo, hi, size=(n, 3))
     parts = r.number("parts", 1, integer=True, positive=True)
     part = r.number("part", 0, integer=True, nonneg=True)
     if part >= parts:

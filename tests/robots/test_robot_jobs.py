@@ -114,3 +114,28 @@ def test_cylinder_pipeline_end_to_end(tmp_path):
         assert abs(local[0] + 0.008) <= 1e-4 and -0.01 - 1e-4 <= local[1] <= 0.01 + 1e-4
         assert 0.015 - 1e-4 <= local[2] <= 0.048 + 1e-4
     assert (tmp_path / "posture.png").exists()
+
+
+def test_reach_grid_option(tmp_path):
+    cfg = tmp_path / "g.toml"
+    cfg.write_text('job = "reach"\n[reach]\nbox_lower = [0.4, -0.2, 0.3]\nbox_upper = [1.3, 0.2, 0.5]\n'
+                   'grid = [2, 2, 1]\n[output]\nplot = false\n')
+    assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert doc["n_targets"] == 4 and [a["target"][0] for a in doc["answers"]] == [0.4, 0.4, 1.3, 1.3]
+    assert [a["outcome"] for a in doc["answers"]][2:] == ["unreachable", "unreachable"]
+
+
+def test_pipeline_rejects_with_reasons(tmp_path):
+    """The cylinder out of the arm's reach: every combination rejected, each with its reason."""
+    text = (ROOT / "configs/robot/cylinder_grasp.toml").read_text()
+    text = text.replace("object_position = [0.55, 0.0, 0.08]", "object_position = [1.6, 0.0, 0.08]")
+    text = text.replace("top = 10 ", "top = 2 ").replace("hand_attempts = 3", "hand_attempts = 1")
+    cfg = tmp_path / "far.toml"
+    cfg.write_text(text)
+    assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert doc["status"] == "none_reachable" and doc["chosen"] is None and len(doc["rejected"]) == 2
+    for r in doc["rejected"]:
+        assert r["reason"].startswith(("the arm provably cannot reach", "no verified posture")), r["reason"]
+        assert len(r["tries"]) == 6  # every finger assignment tried
