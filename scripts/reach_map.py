@@ -57,6 +57,18 @@ def main(argv=None) -> int:
     nl = np.array([a.get("nonlinear", {}).get("reached", False) for a in answers])
     nl_t = np.array([a.get("nonlinear", {}).get("time", np.nan) for a in answers])
     n = len(answers)
+    # a least-squares "reach" is within 1e-4 m; for a proved-unreachable target that is a contradiction
+    # only if its best residual is ~0: polish each such solution to its minimal residual
+    from rexfs.robots.models import builtin_robot
+    from rexfs.robots.nonlinear_ik import min_residual
+
+    chain = builtin_robot()
+    tol_cases = []
+    for a in answers:
+        nlr = a.get("nonlinear", {})
+        if a["outcome"] == "unreachable" and nlr.get("reached"):
+            tol_cases.append({"index": a["index"], "target": a["target"],
+                              "min_residual": min_residual(chain, a["palm_link"], a["target"], nlr["joint_angles"])})
     import yourdfpy  # an independent URDF reader: every reachable answer's palm by its own FK
 
     from rexfs.robots.models import BUILTIN_URDF
@@ -80,6 +92,8 @@ def main(argv=None) -> int:
         "nonlinear": {"starts": 5, "reached_reachable": int((nl & (out == "reachable")).sum()),
                       "reached_unknown": int((nl & (out == "unknown")).sum()), "unknown": int((out == "unknown").sum()),
                       "reached_unreachable": int((nl & (out == "unreachable")).sum()),
+                      "reached_unreachable_cases": tol_cases,
+                      "contradictions": int(sum(c["min_residual"] <= 1e-9 for c in tol_cases)),
                       "missed_reachable": int((~nl & (out == "reachable")).sum()),
                       "mean_time": float(np.nanmean(nl_t))},
     }
@@ -107,12 +121,15 @@ def main(argv=None) -> int:
               f"* reached {s['reached_reachable']} of the {int((out == 'reachable').sum())} targets we found reachable "
               f"(missed {s['missed_reachable']});",
               f"* reached {s['reached_unknown']} of the {s['unknown']} targets we left `unknown`;",
-              f"* reached {s['reached_unreachable']} of the {int((out == 'unreachable').sum())} targets we proved "
-              "unreachable (must be 0);",
+              f"* reached within its 1e-4 m tolerance {s['reached_unreachable']} of the {int((out == 'unreachable').sum())} "
+              "targets we proved unreachable; polished to their minimal residual, these lie "
+              + (", ".join(f"{c['min_residual']:.1e}" for c in tol_cases) or "-")
+              + f" m beyond the reachable set (exactly unreachable, the proof stands): {s['contradictions']} "
+              "contradictions (minimal residual <= 1e-9 m; must be 0);",
               f"* mean time {s['mean_time']:.3f} s per target.", "", "![map](reach_map.png)", ""]
     write_text_atomic(outdir / "reach_map.md", "\n".join(lines))
     print("\n".join(lines))
-    return 0 if s["reached_unreachable"] == 0 and not bad else 1
+    return 0 if s["contradictions"] == 0 and not bad else 1
 
 
 if __name__ == "__main__":

@@ -19,7 +19,9 @@ tolerances only; typical when the lifted feasible set has no strict interior, e.
 pinned by vertex inequalities) is used as the next proposal instead of aborting, and counted in
 ``inexact_sdp_calls``. It can never make an outcome: ``feasible`` still needs ``t_k < tol`` and the
 direct check of the original constraints, and an inexact trace heuristic proves nothing (only a
-``PrimalInfeasible`` one gives ``infeasible``). Any other failure ends ``numerical_failure``.
+``PrimalInfeasible`` one gives ``infeasible``, or an ``AlmostPrimalInfeasible`` one whose ray passes
+our own Farkas check with a caller-given bound on the variables). Any other failure ends
+``numerical_failure``.
 
 Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
 ``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
@@ -88,9 +90,12 @@ def _sample(rng, x, X):
 def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int = 50, tol: float = 1e-6,
               feas_tol: float = 1e-6, randomize: bool = True, seed: int = 0,
               solver_settings: dict | None = None, accept_inexact: bool = False,
-              lifted: LiftedProgram | None = None) -> BMIResult:
+              lifted: LiftedProgram | None = None, x_bound: float | None = None) -> BMIResult:
     """Run Algorithm 1 on ``program`` (see the module docstring). ``lifted``: its lifting, when the
-    caller keeps one (e.g. only the right-hand side changed); default ``program.lift()``."""
+    caller keeps one (e.g. only the right-hand side changed); default ``program.lift()``.
+    ``x_bound``: a bound on ``|z|_inf`` over the *relaxation's* feasible set, if the caller knows one;
+    with it an ``AlmostPrimalInfeasible`` trace heuristic is checked by
+    :func:`rexfs.solvers.clarabel_sdp.infeasibility_proof` and, if the check passes, is a proof."""
     if max_iter < 0 or tol <= 0 or feas_tol <= 0:
         raise InputError("max_iter must be >= 0 and tol, feas_tol > 0")
     start = time.perf_counter()
@@ -123,6 +128,12 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
     if sol.status == INFEASIBLE:
         return done(INFEASIBLE, None, 0, "SDP relaxation (trace heuristic) infeasible: the BMI is infeasible",
                     cert=sol.z)
+    if sol.raw_status == "AlmostPrimalInfeasible" and x_bound is not None:
+        margin = clarabel_sdp.infeasibility_proof(lifted.A, lifted.b, lifted.cones, sol.z, x_bound)
+        if margin is not None:
+            return done(INFEASIBLE, None, 0, "SDP relaxation infeasible: clarabel's reduced-accuracy Farkas ray "
+                        f"checked here (margin {margin:.1e} for |z|_inf <= {x_bound:g}): the BMI is infeasible",
+                        cert=sol.z)
     if not usable(sol):
         return done(NUMERICAL_FAILURE, None, 0, f"SDP solver failed in the trace heuristic ({sol.raw_status})")
     z = sol.x

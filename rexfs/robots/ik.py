@@ -214,6 +214,13 @@ class IKProblem:
         self.orientation = bool(orientation)
         self.program = prog
         self.lifted = prog.lift()
+        # a bound on every relaxed variable, for checking reduced-accuracy Farkas rays: quaternions,
+        # half angles and their lifted products lie in [-1, 1] (unit-trace blocks); positions within
+        # the summed link offsets of the root (|R(Q) v| <= |v| for a relaxed rotation). Only for a
+        # fixed root without contacts (their alpha-vertex products have no such bound).
+        self.x_bound = None
+        if not self.floating and not self.contacts:
+            self.x_bound = max(1.0, float(sum(np.linalg.norm(j.origin_p) for j in self.joints))) * (1 + 1e-9)
 
     def _for_target(self, target, rotation=None):
         prog, lifted = self.program, self.lifted
@@ -291,7 +298,7 @@ class IKProblem:
         calls = inexact = 0
         for k in range(max(1, int(restarts))):
             bmi = solve_bmi(prog, lifted=lifted, max_iter=max_iter, seed=seed + k, tol=tol, feas_tol=tol,
-                            accept_inexact=True, randomize=k > 0)
+                            accept_inexact=True, randomize=k > 0, x_bound=self.x_bound)
             calls += bmi.sdp_calls
             inexact += bmi.inexact_sdp_calls
             if bmi.status != "unknown":
@@ -299,7 +306,7 @@ class IKProblem:
         common = dict(sdp_calls=calls, t_history=list(bmi.t_history), inexact_sdp_calls=inexact)
         if bmi.status == INFEASIBLE:
             return IKResult(UNREACHABLE, None, time=time.perf_counter() - start,
-                            message="SDP relaxation infeasible: no joint angles reach the target (proof)", **common)
+                            message=f"no joint angles reach the target (proof). {bmi.message}", **common)
         if bmi.status == NUMERICAL_FAILURE:
             return IKResult(NUMERICAL_FAILURE, None, time=time.perf_counter() - start, message=bmi.message, **common)
         if bmi.status != FEASIBLE:

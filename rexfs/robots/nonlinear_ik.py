@@ -9,7 +9,7 @@ from scipy.optimize import least_squares
 
 from .chain import Chain
 
-__all__ = ["nonlinear_ik"]
+__all__ = ["nonlinear_ik", "min_residual"]
 
 
 def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int = 0, tol: float = 1e-4):
@@ -40,3 +40,17 @@ def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int 
         if np.linalg.norm(residual(sol.x)) <= tol:
             return dict(zip(names, map(float, sol.x))), k + 1
     return None, starts
+
+
+def min_residual(chain: Chain, link: str, target, angles) -> float:
+    """Polish ``angles`` (a mapping) by least squares to the smallest distance of ``link`` from
+    ``target`` (m) within the limits: how far beyond the reachable set a target lies."""
+    joints = chain.path_to(link)
+    names = [j.name for j in joints if j.kind == "revolute"]
+    lo = np.array([chain.joint(n).lower for n in names])
+    hi = np.array([chain.joint(n).upper for n in names])
+    t = np.asarray(target, float)
+    x0 = np.clip([angles[n] for n in names], lo, hi)
+    sol = least_squares(lambda a: chain.fk(dict(zip(names, a)))[link][1] - t, x0, bounds=(lo, hi),
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    return float(np.linalg.norm(sol.fun))

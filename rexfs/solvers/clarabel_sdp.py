@@ -10,8 +10,9 @@ PSD vectorization (clarabel's ``PSDTriangleConeT(n)``): the upper triangle, colu
 so that ``svec(A)'svec(B) = trace(A B)``.
 
 Statuses: ``Solved`` -> optimal; ``PrimalInfeasible`` -> infeasible (the dual ray ``z`` is kept: it
-is the Farkas certificate ``A'z = 0, b'z < 0, z in K*``); anything else is retried once with a fresh
-solver and ``max_iter = 500``, then reported as ``numerical_failure``.
+is the Farkas certificate ``A'z = 0, b'z < 0, z in K*``); anything else is retried with fresh
+solvers (:data:`RETRIES`: equilibration off, then ``max_iter = 500``), then reported as
+``numerical_failure``.
 """
 
 from __future__ import annotations
@@ -25,9 +26,13 @@ import scipy.sparse as sp
 
 from .status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
-__all__ = ["SDPSolution", "solve_conic", "svec", "smat", "psd_triangle_index", "svec_dim", "cone_dim"]
+__all__ = ["SDPSolution", "solve_conic", "svec", "smat", "psd_triangle_index", "svec_dim", "cone_dim", "project_dual",
+           "infeasibility_proof"]
 
 _SQRT2 = np.sqrt(2.0)
+# measured on the reachability map: most NumericalError / InsufficientProgress stops of the IK
+# relaxations near the workspace boundary end PrimalInfeasible once equilibration is off
+RETRIES = ({"equilibrate_enable": False, "max_iter": 500}, {"max_iter": 500})
 _CONE_TYPES = {"zero": "ZeroConeT", "nonneg": "NonnegativeConeT", "soc": "SecondOrderConeT",
                "psd": "PSDTriangleConeT"}
 
@@ -141,12 +146,53 @@ def solve_conic(q, A, b, cones, *, P=None, settings: dict | None = None,
     raw = str(sol.status)
     status = _translate(raw)
     retried = False
-    if status is None and not (keep_almost and raw == "AlmostSolved"):
-        retried = True  # a fresh solver with more iterations, once
-        sol = clarabel.DefaultSolver(P, q, A, b, K, _settings(**{**base, "max_iter": 500})).solve()
+    for retry in RETRIES:  # fresh solvers: without equilibration, then with more iterations
+        if status is not None or (keep_almost and raw == "AlmostSolved"):
+            break
+        retried = True
+        sol = clarabel.DefaultSolver(P, q, A, b, K, _settings(**{**base, **retry})).solve()
         raw = str(sol.status)
         status = _translate(raw)
     status = status or NUMERICAL_FAILURE
     value = float(sol.obj_val) if status == OPTIMAL else (np.inf if status == INFEASIBLE else np.nan)
     return SDPSolution(status, value, np.asarray(sol.x), np.asarray(sol.s), np.asarray(sol.z), raw,
                        int(sol.iterations), retried)
+
+
+def project_dual(y, cones) -> np.ndarray:
+    """Euclidean projection of ``y`` onto the dual cone ``K*`` (zero -> free, nonneg, SOC and PSD
+    are self-dual; PSD in the scaled vectorization, where the projection clips eigenvalues)."""
+    y = np.asarray(y, float).copy()
+    k = 0
+    for kind, d in cones:
+        n = cone_dim((kind, d))
+        seg = y[k:k + n]
+        if kind == "nonneg":
+            y[k:k + n] = np.maximum(seg, 0.0)
+        elif kind == "soc":
+            t, v = seg[0], seg[1:]
+            nv = np.linalg.norm(v)
+            if nv > t:
+                y[k:k + n] = 0.0 if nv <= -t else np.concatenate([[(t + nv) / 2], (t + nv) / (2 * nv) * v])
+        elif kind == "psd":
+            w, U = np.linalg.eigh(smat(seg))
+            y[k:k + n] = svec((U * np.maximum(w, 0.0)) @ U.T)
+        k += n
+    return y
+
+
+def infeasibility_proof(A, b, cones, y, x_bound: float) -> float | None:
+    """Check a Farkas ray ``y`` of ``A x + s = b, s in K`` ourselves: after projecting ``y`` onto
+    ``K*``, any feasible ``x`` with ``|x|_inf <= x_bound`` gives ``b'y = y'A x + y's >= -|A'y|_1 x_bound``;
+    so ``b'y < -|A'y|_1 x_bound`` proves that no such ``x`` exists. Returns the margin
+    ``-b'y - |A'y|_1 x_bound`` (normalized by ``|y|_1``) when positive, else ``None``. This turns a
+    ray that clarabel could only certify to reduced accuracy (``AlmostPrimalInfeasible``) into a
+    proof when the margin is clear, with ``x_bound`` a bound the caller knows for its variables."""
+    yp = project_dual(y, cones)
+    scale = float(np.abs(yp).sum())
+    if not np.isfinite(scale) or scale == 0.0:
+        return None
+    yp = yp / scale
+    r = np.abs(sp.csc_matrix(A).T @ yp).sum()
+    margin = -(np.asarray(b, float) @ yp) - r * float(x_bound)
+    return float(margin) if margin > 1e-9 else None

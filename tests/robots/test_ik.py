@@ -113,3 +113,33 @@ def test_bad_ik_inputs(arm):
         P.solve([0.5, 0.1])
     with pytest.raises(InputError):
         P.solve([np.nan, 0, 0])
+
+
+def test_reduced_accuracy_farkas_ray_checked_independently():
+    """infeasibility_proof: a valid ray passes, a perturbed or wrong-sign one does not."""
+    import scipy.sparse as sp
+
+    from rexfs.solvers.clarabel_sdp import infeasibility_proof
+
+    # x >= 1 and x <= 0 (|x| <= 2): rows -x + s1 = -1, x + s2 = 0, s in R+^2; ray y = (1, 1)
+    A = sp.csc_matrix(np.array([[-1.0], [1.0]]))
+    b = np.array([-1.0, 0.0])
+    cones = [("nonneg", 2)]
+    assert infeasibility_proof(A, b, cones, np.array([1.0, 1.0]), 2.0) is not None
+    assert infeasibility_proof(A, b, cones, np.array([1.0, 0.5]), 2.0) is None      # A'y != 0 eats the margin
+    assert infeasibility_proof(A, b, cones, np.array([-1.0, -1.0]), 2.0) is None    # projected to 0
+
+
+def test_boundary_targets_end_with_an_answer(arm):
+    """Targets beyond the reach in every direction end as proofs. (On the first 10,000-sample map,
+    2.8 % ended numerical_failure: clarabel stopped at AlmostPrimalInfeasible / NumericalError; the
+    retry without equilibration and our own Farkas-ray check turned all of them into answers.)"""
+    c, P = arm
+    shoulder = np.array([0.07, 0.0, 0.352])
+    rng = np.random.default_rng(11)
+    for _ in range(10):  # beyond 0.845 m from the shoulder circle, in a vertical plane through the z axis
+        el, az = rng.uniform(-0.6, 0.6), rng.uniform(-np.pi, np.pi)
+        t = shoulder + (0.86 + 0.2 * rng.random()) * np.array([np.cos(el), 0.0, np.sin(el)])
+        t = np.array([t[0] * np.cos(az), t[0] * np.sin(az), t[2]])
+        r = P.solve(t)
+        assert r.outcome == "unreachable", r.message
