@@ -132,11 +132,19 @@ def test_bundled_configs_load():
     from rexfs.config import parse_config, read_job
     from rexfs.experiments import expand_sweep
 
+    from rexfs.robots.jobs import PARSERS
+
     for cfg in sorted((ROOT / "configs").rglob("*.toml")):
         if cfg.name.endswith(".sweep.toml"):
             for spec in expand_sweep(cfg)[1]:
-                parse_config(spec.document, source=str(cfg), base_dir=cfg.parent)
+                job = spec.document.get("job", "search")
+                if job in PARSERS:
+                    PARSERS[job](spec.document, str(cfg.parent / "base.toml"))
+                else:
+                    parse_config(spec.document, source=str(cfg), base_dir=cfg.parent)
         elif read_job(cfg)[0] == "closure":
             parse_closure(read_job(cfg)[1], str(cfg))
+        elif read_job(cfg)[0] in PARSERS:
+            PARSERS[read_job(cfg)[0]](read_job(cfg)[1], str(cfg))
         else:
             load_config(cfg)

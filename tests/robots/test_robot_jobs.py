@@ -130,7 +130,7 @@ def test_pipeline_rejects_with_reasons(tmp_path):
     """The cylinder out of the arm's reach: every combination rejected, each with its reason."""
     text = (ROOT / "configs/robot/cylinder_grasp.toml").read_text()
     text = text.replace("object_position = [0.55, 0.0, 0.08]", "object_position = [1.6, 0.0, 0.08]")
-    text = text.replace("top = 10 ", "top = 2 ").replace("hand_attempts = 3", "hand_attempts = 1")
+    text = text.replace("top = 10 ", "top = 2 ").replace("hand_attempts = 3", "hand_attempts = 1\nrestarts = 1")
     cfg = tmp_path / "far.toml"
     cfg.write_text(text)
     assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
