@@ -40,6 +40,7 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
 
     [refine]                    # continuous polishing of the optimum on its faces (rexfs.polish)
     enabled = false
+    method = "scp"              # scp (trust-region SOCPs, fast) | bmi (Algorithm 1 rounds, rexfs.polish_bmi)
     max_steps = 30
     time_limit = 60.0
 """
@@ -63,7 +64,7 @@ from .problem import GraspProblem
 JOBS = ("search",)  # parse_config's job; "closure" configs go to rexfs.closure_job
 ALL_JOBS = ("search", "closure", "reach", "grasp")
 SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output", "refine"}
-REFINE_KEYS = {"enabled", "max_steps", "time_limit"}
+REFINE_KEYS = {"enabled", "max_steps", "time_limit", "method"}
 TASK_KEYS = {
     "vertices": {"type", "vertices", "origin", "scale"},
     "hull": {"type", "points", "origin", "scale"},
@@ -280,7 +281,8 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
         if candidates.dim != 3 or contact.kind != "point":
             raise rf.err("enabled", "polishing needs 3D candidates and point contacts")
         refine = {"max_steps": rf.number("max_steps", 30, integer=True, positive=True),
-                  "time_limit": rf.number("time_limit", 60.0, positive=True)}
+                  "time_limit": rf.number("time_limit", 60.0, positive=True),
+                  "method": rf.string("method", "scp", ("scp", "bmi"))}
     try:
         problem = GraspProblem(candidates, W, fingers, contact, name, geometry)
     except InputError as e:

@@ -13,9 +13,9 @@ the *exact* rho at the new points (Subproblem 1, every vertex) decreases, and th
 or shrinks accordingly (sequential convex programming). The returned rho is that exact value, never
 worse than the discrete one.
 
-This is not yet the BMI-engine formulation the roadmap asks for: a sequential-SDP version with
-bisection on phi was tried and did not reach certified improvements in reasonable time (its rank
-penalty stalled); see the project notes.
+``method = "bmi"`` (:mod:`rexfs.polish_bmi`) solves each round with the BMI engine instead
+(Algorithm 1 on the bilinear balance over an active set of vertices): the same optimum on the paper
+prism, about 30x slower (``scripts/polish_prism.py`` runs both).
 
 Only planar faces move (all candidates sharing the contact's label have its normal); a contact on a
 curved surface stays where it is.
@@ -51,13 +51,14 @@ class PolishResult:
     history: list = field(default_factory=list)  # exact rho after each accepted step
     time: float = 0.0
     message: str = ""
+    method: str = "sequential convex programming (trust region), exact SOCP re-evaluation"
 
     def to_dict(self) -> dict:
         return {"status": self.status, "rho_discrete": float(self.rho_discrete), "rho": float(self.rho),
                 "contacts": [int(c) for c in self.contacts], "contact_points": self.points.tolist(),
                 "contact_normals": self.normals.tolist(), "moved": self.moved.tolist(), "steps": int(self.steps),
                 "socp": int(self.socp), "history": [float(h) for h in self.history], "time": float(self.time),
-                "method": "sequential convex programming (trust region), exact SOCP re-evaluation",
+                "method": self.method,
                 "message": self.message}
 
 
@@ -151,8 +152,15 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
 
 
 def polish(problem: GraspProblem, contacts, *, max_steps: int = 30, delta: float | None = None,
-           time_limit: float = 60.0) -> PolishResult:
-    """Polish a discrete 3D point-contact grasp (see the module docstring)."""
+           time_limit: float = 60.0, method: str = "scp") -> PolishResult:
+    """Polish a discrete 3D point-contact grasp (see the module docstring); ``method = "bmi"`` runs
+    :func:`rexfs.polish_bmi.polish_bmi` (the BMI engine, ``max_steps`` rounds) instead."""
+    if method == "bmi":
+        from .polish_bmi import polish_bmi  # noqa: PLC0415 (it imports this module)
+
+        return polish_bmi(problem, contacts, rounds=max_steps, delta=delta, time_limit=time_limit)
+    if method != "scp":
+        raise ValueError(f"method must be scp or bmi, got {method!r}")
     t0 = time.perf_counter()
     if problem.dim != 3 or problem.contact.kind != "point":
         raise ValueError("polishing is implemented for 3D point contacts with Coulomb friction")

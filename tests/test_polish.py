@@ -41,6 +41,22 @@ def test_coarse_sampling_polishes_to_the_fine_optimum():
     assert np.allclose(out[(7, 3)].points, out[(13, 7)].points, atol=1e-3)
 
 
+def test_bmi_engine_polish_descends_toward_the_same_optimum():
+    """method = "bmi" (Algorithm 1 rounds): a few rounds already lower rho well below the discrete
+    value, toward the SCP optimum 0.66529; the returned rho is exact at the returned points."""
+    p = _prism((7, 3))
+    r = solve(p, "fast")
+    pb = polish(p, r.contacts, method="bmi", max_steps=6)
+    assert pb.status == "improved" and pb.rho < r.rho - 0.015 and pb.rho > 0.6652
+    assert "BMI engine" in pb.to_dict()["method"]
+    c = p.candidates
+    idx = list(pb.contacts)
+    moved = Candidates(pb.points, c.normals[idx], c.mu[idx])
+    assert evaluate(GraspProblem(moved, p.wrench_set, 3), [0, 1, 2]).rho == pytest.approx(pb.rho, rel=1e-9)
+    with pytest.raises(ValueError):
+        polish(p, r.contacts, method="newton")
+
+
 def test_polish_never_worse_on_a_box():
     obj, c = paper_prism(4, 2)
     p = GraspProblem(c, ws.paper_box(obj.measure, obj.gamma), 4)

@@ -90,12 +90,15 @@ def _sample(rng, x, X):
 def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int = 50, tol: float = 1e-6,
               feas_tol: float = 1e-6, randomize: bool = True, seed: int = 0,
               solver_settings: dict | None = None, accept_inexact: bool = False,
-              lifted: LiftedProgram | None = None, x_bound: float | None = None) -> BMIResult:
+              lifted: LiftedProgram | None = None, x_bound: float | None = None,
+              x_start=None) -> BMIResult:
     """Run Algorithm 1 on ``program`` (see the module docstring). ``lifted``: its lifting, when the
     caller keeps one (e.g. only the right-hand side changed); default ``program.lift()``.
     ``x_bound``: a bound on ``|z|_inf`` over the *relaxation's* feasible set, if the caller knows one;
     with it an ``AlmostPrimalInfeasible`` trace heuristic is checked by
-    :func:`rexfs.solvers.clarabel_sdp.infeasibility_proof` and, if the check passes, is a proof."""
+    :func:`rexfs.solvers.clarabel_sdp.infeasibility_proof` and, if the check passes, is a proof.
+    ``x_start``: a known point (original variables) to linearize the rank penalty at first, instead
+    of the trace heuristic's solution (which is then not solved: no infeasibility proof is possible)."""
     if max_iter < 0 or tol <= 0 or feas_tol <= 0:
         raise InputError("max_iter must be >= 0 and tol, feas_tol > 0")
     start = time.perf_counter()
@@ -122,23 +125,29 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
             return True
         return False
 
-    sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
-                                   keep_almost=accept_inexact)
-    calls += 1
-    if sol.status == INFEASIBLE:
-        return done(INFEASIBLE, None, 0, "SDP relaxation (trace heuristic) infeasible: the BMI is infeasible",
-                    cert=sol.z)
-    if sol.raw_status == "AlmostPrimalInfeasible" and x_bound is not None:
-        margin = clarabel_sdp.infeasibility_proof(lifted.A, lifted.b, lifted.cones, sol.z, x_bound)
-        if margin is not None:
-            return done(INFEASIBLE, None, 0, "SDP relaxation infeasible: clarabel's reduced-accuracy Farkas ray "
-                        f"checked here (margin {margin:.1e} for |z|_inf <= {x_bound:g}): the BMI is infeasible",
+    if x_start is not None:  # the rank-one lifting of a known point replaces the trace heuristic
+        z = np.zeros(lifted.n_z)
+        z[: lifted.n_x] = np.asarray(x_start, float)
+        for I, idx in zip(lifted.blocks, lifted.block_X):
+            z[idx] = np.outer(z[I], z[I])
+    else:
+        sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
+                                       keep_almost=accept_inexact)
+        calls += 1
+        if sol.status == INFEASIBLE:
+            return done(INFEASIBLE, None, 0, "SDP relaxation (trace heuristic) infeasible: the BMI is infeasible",
                         cert=sol.z)
-    if not usable(sol):
-        return done(NUMERICAL_FAILURE, None, 0, f"SDP solver failed in the trace heuristic ({sol.raw_status})")
-    z = sol.x
-    if not lifted.blocks and program.evaluate(lifted.x_of(z)) <= feas_tol:
-        return done(FEASIBLE, lifted.x_of(z), 0, "no products: the relaxation is exact")
+        if sol.raw_status == "AlmostPrimalInfeasible" and x_bound is not None:
+            margin = clarabel_sdp.infeasibility_proof(lifted.A, lifted.b, lifted.cones, sol.z, x_bound)
+            if margin is not None:
+                return done(INFEASIBLE, None, 0, "SDP relaxation infeasible: clarabel's reduced-accuracy Farkas "
+                            f"ray checked here (margin {margin:.1e} for |z|_inf <= {x_bound:g}): the BMI is "
+                            "infeasible", cert=sol.z)
+        if not usable(sol):
+            return done(NUMERICAL_FAILURE, None, 0, f"SDP solver failed in the trace heuristic ({sol.raw_status})")
+        z = sol.x
+        if not lifted.blocks and program.evaluate(lifted.x_of(z)) <= feas_tol:
+            return done(FEASIBLE, lifted.x_of(z), 0, "no products: the relaxation is exact")
 
     for it in range(1, max_iter + 1):
         x_prev = np.zeros(lifted.n_z)
