@@ -36,7 +36,9 @@ def main() -> int:
     t0 = time.perf_counter()
     res = run_grasp(doc, str(CONFIG), out / "cylinder_grasp_run", "cylinder_grasp")
     t_pipe = time.perf_counter() - t0
-    cfg, problem, chain, palm, path, pos, R_o, K, hs, attempts, faces, opts = parse_grasp(doc, str(CONFIG))
+    job = parse_grasp(doc, str(CONFIG))
+    problem, chain, palm, faces = job.problem, job.chain, job.palm, job.faces
+    pos, R_o, K = job.position, job.rotation, job.top
     geo = problem.geometry
     # the initial grasp at the tip: 120 degrees apart, 1.5 cm below the top, facing the robot
     z = geo.height / 2 - 0.015
@@ -46,7 +48,8 @@ def main() -> int:
     tip = replace(problem, candidates=Candidates(p_loc, n_loc, problem.candidates.mu[:3]))
     rho_tip = float(evaluate(tip, range(3), total=False).rho)
     t1 = time.perf_counter()
-    tip_ans, tip_tries = check_reachable(chain, palm, faces, p_loc @ R_o.T + pos, n_loc @ R_o.T, hs, attempts, **opts)
+    tip_ans, tip_tries = check_reachable(chain, palm, faces, p_loc @ R_o.T + pos, n_loc @ R_o.T, job.halfspaces,
+                                         job.attempts, **job.ik_options)
     t_tip = time.perf_counter() - t1
     ch = res["chosen"]
     mesh = geo.to_trimesh()

@@ -317,10 +317,8 @@ class IKProblem:
         if not ok:
             return IKResult(UNKNOWN, None, time=time.perf_counter() - start,
                             message=f"BMI converged but {why}", position_error=perr, normal_error=nerr, **common)
-        res = IKResult(REACHABLE, angles, time=time.perf_counter() - start, message=bmi.message,
-                       position_error=perr, normal_error=nerr, **common)
-        res.base_pose = base
-        return res
+        return IKResult(REACHABLE, angles, time=time.perf_counter() - start, message=bmi.message,
+                        position_error=perr, normal_error=nerr, base_pose=base, **common)
 
 
 def _distance_to_polygon(x, V) -> float:

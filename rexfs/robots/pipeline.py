@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,26 @@ PIPE_KEYS = {"object_position", "object_rpy", "candidate_labels", "top", "palm_h
              "finger_links", "max_iter", "restarts"}
 
 
+@dataclass(frozen=True)
+class GraspJob:
+    """A validated ``job = "grasp"`` config: the search config and problem (candidates filtered),
+    the robot, the object pose ``(position, rotation)``, ``top`` K, palm half-spaces ``(k, 4)``,
+    hand attempts per assignment, the finger faces and the BMI options."""
+
+    cfg: object
+    problem: object
+    chain: object
+    palm: str
+    urdf: Path
+    position: np.ndarray
+    rotation: np.ndarray
+    top: int
+    halfspaces: np.ndarray
+    attempts: int
+    faces: tuple
+    ik_options: dict
+
+
 def _rpy_deg(rpy):
     from .chain import _rpy
 
@@ -49,7 +69,6 @@ def _rpy_deg(rpy):
 def parse_grasp(doc: dict, source: str):
     from ..config import _Reader, parse_config
     from ..errors import InputError
-    from .ik import FingerFace
     from .models import builtin_faces
     from .reach_job import parse_robot
 
@@ -98,8 +117,7 @@ def parse_grasp(doc: dict, source: str):
                                                          c.labels[keep], source=c.source))
     opts = {"max_iter": r.number("max_iter", 20, integer=True, positive=True),
             "restarts": r.number("restarts", 4, integer=True, positive=True)}
-    FingerFace  # noqa: B018 (documented type of `faces`)
-    return cfg, problem, chain, palm, path, pos, _rpy_deg(rpy), K, hs, attempts, faces, opts
+    return GraspJob(cfg, problem, chain, palm, path, pos, _rpy_deg(rpy), K, hs, attempts, faces, opts)
 
 
 def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts: int = 3, seed: int = 0,
@@ -166,7 +184,9 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
     from .ik import REACHABLE
     from .models import display_path
 
-    cfg, problem, chain, palm, path, pos, R_o, K, hs, attempts, faces, opts = parse_grasp(doc, source)
+    job = parse_grasp(doc, source)
+    cfg, problem, chain, palm, faces = job.cfg, job.problem, job.chain, job.palm, job.faces
+    pos, R_o, K = job.position, job.rotation, job.top
     t0 = time.perf_counter()
     res = solve(problem, "fast", tol=cfg.tol, progress=False, criterion=cfg.criterion, top=K)
     top = res.extra.get("top") or ([{"rank": 1, "rho": res.rho, "contacts": list(res.contacts)}]
@@ -185,7 +205,8 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
                 polished = {"rho_discrete": float(entry["rho"]), "rho": rho, "moved": pr.moved.tolist()}
         world_p = pts @ R_o.T + pos
         world_n = nrm @ R_o.T
-        ans, tries = check_reachable(chain, palm, faces, world_p, world_n, hs, attempts, **opts)
+        ans, tries = check_reachable(chain, palm, faces, world_p, world_n, job.halfspaces, job.attempts,
+                                     **job.ik_options)
         item = {"rank": int(entry.get("rank", len(rejected) + 1)), "rho": rho, "contacts": idx,
                 "contact_points": world_p.tolist(), "contact_normals": world_n.tolist(), "polished": polished,
                 "tries": tries}
@@ -196,7 +217,7 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
         chosen = {**item, **ans, "outcome": REACHABLE, "target": ans["palm_position"],
                   "finger_faces": [faces[k].link for k in ans["assignment"]]}
         break
-    urdf = display_path(path)
+    urdf = display_path(job.urdf)
     status = "reachable" if chosen else ("infeasible" if res.status == "infeasible" else "none_reachable")
     out = {"rexfs_version": __version__, "name": name, "job": "grasp", **(extra or {}), "status": status,
            "urdf": urdf, "palm_link": palm, "search": {"status": res.status, "rho": res.rho, "top": top,
