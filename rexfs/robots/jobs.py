@@ -16,14 +16,15 @@ def run_robot_job(job: str, doc: dict, path: Path, args) -> int:
     name = str(doc.get("name", path.stem))
     out = Path(args.out) if args.out else Path("results") / name
     progress = None
-    if not args.quiet and job == "reach":
+    if not args.quiet:
         import sys
+
+        what = "targets" if job == "reach" else "combinations checked"
 
         def progress(k, n):
             if k == n or k % max(1, n // 50) == 0:
-                print(f"\r{name}: {k}/{n} targets", end="\n" if k == n else "", file=sys.stderr, flush=True)
-    res = RUNNERS[job](doc, str(path), out, name, progress=progress) if job == "reach" else \
-        RUNNERS[job](doc, str(path), out, name)
+                print(f"\r{name}: {k}/{n} {what}", end="\n" if k == n else "", file=sys.stderr, flush=True)
+    res = RUNNERS[job](doc, str(path), out, name, progress=progress)
     if not args.quiet:
         print(f"{name}: {res['status']} ({res['message']}, {res['timings']['wall']:.2f} s) -> {out / 'result.json'}")
     return 3 if res["status"] == "numerical_failure" else 0

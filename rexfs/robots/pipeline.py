@@ -178,7 +178,7 @@ def _reason(tries, n_faces: int) -> str:
     return "no verified posture found (unknown)"
 
 
-def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None) -> dict:
+def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None) -> dict:
     from ..polish import polish
     from ..search import solve
     from .ik import REACHABLE
@@ -213,14 +213,18 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
         if ans is None:
             item["reason"] = _reason(tries, len(faces))
             rejected.append(item)
+            if progress:
+                progress(len(rejected), len(top))
             continue
         chosen = {**item, **ans, "outcome": REACHABLE, "target": ans["palm_position"],
                   "finger_faces": [faces[k].link for k in ans["assignment"]]}
         break
+    if progress:
+        progress(len(rejected) + (chosen is not None), len(rejected) + (chosen is not None))
     urdf = display_path(job.urdf)
     status = "reachable" if chosen else ("infeasible" if res.status == "infeasible" else "none_reachable")
     out = {"rexfs_version": __version__, "name": name, "job": "grasp", **(extra or {}), "status": status,
-           "urdf": urdf, "palm_link": palm, "search": {"status": res.status, "rho": res.rho, "top": top,
+           "rho": chosen["rho"] if chosen else None, "urdf": urdf, "palm_link": palm, "search": {"status": res.status, "rho": res.rho, "top": top,
                                                         "time": t_search},
            "chosen": chosen, "rejected": rejected,
            "object_pose": {"position": pos.tolist(), "rotation": R_o.tolist()},
