@@ -426,12 +426,15 @@ def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, sol
 def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: float = 1e-2, n_edges: int = 8,
                        max_iter: int = 50, seed: int = 0, force_balance_cuts: bool = False,
                        tol: float = 1e-6, cone: str = "nonlinear",
-                       solver_settings: dict | None = None, accept_inexact: bool = True) -> ClosureResult:
+                       solver_settings: dict | None = None, accept_inexact: bool = True,
+                       randomize: bool = True) -> ClosureResult:
     """Search ``m`` force-closure contacts on ``shape`` (``Sphere``, ``Cylinder``, ``Ellipsoid``,
     ``Polyhedron``). ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14, ``n_edges``
     edges; then Q1 in the check uses these edges). With nonlinear cones ``n_edges`` is only the
     check's Q1 cone. ``accept_inexact``: use clarabel ``AlmostSolved`` iterates as proposals (see
-    :func:`rexfs.bmi.solve_bmi`); outcomes still need the direct and the independent checks."""
+    :func:`rexfs.bmi.solve_bmi`); outcomes still need the direct and the independent checks.
+    ``randomize``: Algorithm 1's randomization step (``False``: linearize at the last iterate; ``seed``
+    then plays no role)."""
     if not isinstance(shape, (Sphere, Cylinder, Ellipsoid, Polyhedron)):
         raise InputError(f"unsupported shape {type(shape).__name__}")
     if int(m) != m or m < 1:
@@ -448,7 +451,7 @@ def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: f
                                                force_balance_cuts=force_balance_cuts, cone=cone,
                                                n_edges=n_edges, return_info=True)
     bmi = solve_bmi(prog, max_iter=max_iter, seed=seed, tol=tol, feas_tol=tol, solver_settings=solver_settings,
-                    accept_inexact=accept_inexact)
+                    accept_inexact=accept_inexact, randomize=randomize)
     elapsed = time.perf_counter() - start
     if bmi.x is None:
         return ClosureResult(bmi.status, None, None, None, float(mu), bmi.sdp_calls, elapsed, {}, bmi.message,

@@ -15,7 +15,7 @@
     seed = 0
     max_iter = 50
     force_balance_cuts = false
-    restarts = 3              # new seeds after an `unknown` or `numerical_failure` (randomized SDP)
+    restarts = 3              # attempts: randomized, then once deterministic, then randomized seeds
 
 Writes ``result.json`` (status, contact points, outward normals, mu, forces, SDP calls, time and
 the independent check) and ``closure.png``.
@@ -106,10 +106,14 @@ def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | 
     t0 = time.perf_counter()
     restarts = opts.pop("restarts")
     attempts = []
-    for k in range(restarts):  # the randomized rank penalty may stall or hit a solver failure: reseed
-        res = synthesize_closure(obj, **{**opts, "seed": opts["seed"] + k})
-        attempts.append({"seed": opts["seed"] + k, "status": res.status, "sdp_calls": res.sdp_calls,
-                         "message": res.message})
+    for k in range(restarts):
+        # randomized first; then once without randomization (it converges where random draws stall,
+        # e.g. many contacts on a polyhedron, but never moves off a symmetric relaxation such as the
+        # sphere's centre); then randomized with new seeds
+        rnd = k != 1
+        res = synthesize_closure(obj, **{**opts, "seed": opts["seed"] + k, "randomize": rnd})
+        attempts.append({"seed": opts["seed"] + k, "randomized": rnd, "status": res.status,
+                         "sdp_calls": res.sdp_calls, "message": res.message})
         if res.status in ("feasible", "infeasible"):
             break
     out = {"rexfs_version": __version__, "name": name, "job": "closure", **(extra or {}),

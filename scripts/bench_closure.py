@@ -155,18 +155,25 @@ def main(argv=None):
     P30 = Polyhedron(bipyramid(15), SHRINK)
     assert P30.n_facets == 30
     lines += ["## Against the number of contacts (30 facets)", "",
-              "| contacts | success | median time (s) | median SDP calls | median time / SDP call (s) | psd blocks | max psd |",
-              "|---:|---:|---:|---:|---:|---:|---:|"]
-    by_m = {}
+              "Randomized: Algorithm 1 with the randomization step, one run per seed. Deterministic: "
+              "linearized at the last iterate (no seed; the second attempt of every `job = \"closure\"`).", "",
+              "| contacts | success | median time (s) | median SDP calls | median time / SDP call (s) | psd blocks | max psd "
+              "| deterministic: status, SDP calls, time (s) |",
+              "|---:|---:|---:|---:|---:|---:|---:|---|"]
+    by_m, det_m = {}, {}
     for m in range(3, 11):
         rows = run_sdp(P30, m, seeds)
         for s, (st, t, n) in zip(seeds, rows):
             csv.append(f"contacts,bipyramid15,30,{m},sdp,{s},{st},{t:.4f},{n}")
+        (dst, dt, dn), = run_sdp(P30, m, [0], randomize=False)
+        csv.append(f"contacts,bipyramid15,30,{m},sdp_deterministic,,{dst},{dt:.4f},{dn}")
+        det_m[m] = (dt, dn)
         nb, mx = sdp_size(P30, m)
         ok = sum(st == "feasible" for st, _, _ in rows)
         by_m[m] = (med([t for _, t, _ in rows]), med([n for _, _, n in rows]))
         per = med([t / n for _, t, n in rows])
-        lines.append(f"| {m} | {ok}/{len(rows)} | {by_m[m][0]:.3f} | {by_m[m][1]:.0f} | {per:.4f} | {nb} | {mx} |")
+        lines.append(f"| {m} | {ok}/{len(rows)} | {by_m[m][0]:.3f} | {by_m[m][1]:.0f} | {per:.4f} | {nb} | {mx} "
+                     f"| {dst}, {dn}, {dt:.3f} |")
         print("contacts", m, by_m[m], flush=True)
 
     # --- vs facets (Fig. 12)
@@ -223,11 +230,11 @@ def main(argv=None):
 
     write_text_atomic(out / "closure_scaling.csv", "\n".join(csv) + "\n")
     write_text_atomic(out / "closure_scaling.md", "\n".join(lines) + "\n")
-    plot(by_m, by_f, out / "closure_scaling.png")
+    plot(by_m, by_f, out / "closure_scaling.png", det_m)
     print("\n".join(lines))
 
 
-def plot(by_m, by_f, path):
+def plot(by_m, by_f, path, det_m=None):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -235,9 +242,13 @@ def plot(by_m, by_f, path):
     FigureCanvasAgg(fig)
     ax = fig.subplots(1, 3)
     ms = sorted(by_m)
-    ax[0].plot(ms, [by_m[m][1] for m in ms], "o-")
+    ax[0].plot(ms, [by_m[m][1] for m in ms], "o-", label="randomized (median)")
+    ax[1].plot(ms, [by_m[m][0] for m in ms], "o-", label="randomized (median)")
+    if det_m:
+        ax[0].plot(ms, [det_m[m][1] for m in ms], "s--", label="deterministic")
+        ax[1].plot(ms, [det_m[m][0] for m in ms], "s--", label="deterministic")
+        ax[0].legend(fontsize=7)
     ax[0].set(xlabel="contacts (30 facets)", ylabel="median SDP calls", ylim=(0, None))
-    ax[1].plot(ms, [by_m[m][0] for m in ms], "o-")
     ax[1].set(xlabel="contacts (30 facets)", ylabel="median time (s)", ylim=(0, None))
     fs = sorted(by_f)
     ax[2].plot(fs, [by_f[f][0] for f in fs], "o-", label="time (s)")
