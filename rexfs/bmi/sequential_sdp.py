@@ -8,8 +8,12 @@
     objective term) where ``x_prev`` is a sample of ``N(x, X - x x')`` of the previous solution
     (randomization, sec. 2.3; a seeded :class:`numpy.random.Generator`) or the previous ``x`` itself.
     ``t_k = trace(X) - 2 x_prev' x + x_prev' x_prev`` (Lemma 1) is ``>= trace(X) - x'x >= 0``, so
-    ``t_k < tol`` bounds the rank gap of every block. Stop as ``feasible`` when ``t_k < tol`` *and*
-    the original constraints hold to ``feas_tol`` at ``x`` (:meth:`Program.evaluate`, exact products).
+    ``t_k -> 0`` drives every block to rank one, which is what makes the original constraints hold.
+    Stop as ``feasible`` as soon as they hold to ``feas_tol`` at ``x`` (:meth:`Program.evaluate`, exact
+    products): the point is its own certificate, whatever ``t_k`` is (reported in ``t_history``);
+    ``lemma1 = True`` also waits for ``t_k < tol``, the paper's rule.
+    Measured on the reachability map: 86 % of the reachable answers within 5 SDPs this way, 23 %
+    when also waiting for ``t_k < tol``.
 
 Strict inequalities (a force in the *interior* of a friction cone, ``G G' > 0``) are not handled here:
 the caller writes them with a margin of its choice (``g(x) >= margin``), which makes them closed.
@@ -91,19 +95,24 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
               feas_tol: float = 1e-6, randomize: bool = True, seed: int = 0,
               solver_settings: dict | None = None, accept_inexact: bool = False,
               lifted: LiftedProgram | None = None, x_bound: float | None = None,
-              x_start=None) -> BMIResult:
+              x_start=None, lemma1: bool | None = None) -> BMIResult:
     """Run Algorithm 1 on ``program`` (see the module docstring). ``lifted``: its lifting, when the
     caller keeps one (e.g. only the right-hand side changed); default ``program.lift()``.
     ``x_bound``: a bound on ``|z|_inf`` over the *relaxation's* feasible set, if the caller knows one;
     with it an ``AlmostPrimalInfeasible`` trace heuristic is checked by
     :func:`rexfs.solvers.clarabel_sdp.infeasibility_proof` and, if the check passes, is a proof.
     ``x_start``: a known point (original variables) to linearize the rank penalty at first, instead
-    of the trace heuristic's solution (which is then not solved: no infeasibility proof is possible)."""
+    of the trace heuristic's solution (which is then not solved: no infeasibility proof is possible).
+    ``lemma1``: also wait for ``t_k < tol`` before stopping (the paper's rule) instead of stopping at
+    the first iterate that satisfies the original constraints; default: only when there is an
+    objective (``objective_weight > 0``), whose value keeps improving after feasibility."""
     if max_iter < 0 or tol <= 0 or feas_tol <= 0:
         raise InputError("max_iter must be >= 0 and tol, feas_tol > 0")
     start = time.perf_counter()
     if lifted is None:
         lifted = program.lift()
+    if lemma1 is None:
+        lemma1 = objective_weight > 0
     rng = np.random.default_rng(seed)
     base = lifted.trace_cost + float(objective_weight) * lifted.objective
     calls = inexact = 0
@@ -165,6 +174,6 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
         t = float(lifted.trace_cost @ z - 2.0 * x_prev @ z + x_prev @ x_prev)
         history.append(t)
         x = lifted.x_of(z)
-        if t < tol and program.evaluate(x) <= feas_tol:
-            return done(FEASIBLE, x, it, f"t_k = {t:.2e} < {tol:g} and constraints hold at iteration {it}")
+        if (t < tol or not lemma1) and program.evaluate(x) <= feas_tol:  # the point is its own certificate
+            return done(FEASIBLE, x, it, f"constraints hold at iteration {it} (t_k = {t:.2e})")
     return done(UNKNOWN, lifted.x_of(z), max_iter, f"no certified point after {max_iter} iterations")

@@ -108,8 +108,11 @@ def test_sequential_sdp_finds_a_certified_point():
     r = solve_bmi(p, seed=3)
     assert r.status == "feasible"
     assert sorted(r.x) == pytest.approx(sorted([(3 - np.sqrt(5)) / 2, (3 + np.sqrt(5)) / 2]), abs=1e-5)
-    assert p.evaluate(r.x) <= 1e-6 and r.t_history[-1] < 1e-6
+    assert p.evaluate(r.x) <= 1e-6  # stops at the first iterate satisfying the constraints
     json.dumps(r.to_dict())
+    strict = solve_bmi(p, seed=3, lemma1=True)  # the paper's rule: also t_k < tol
+    assert strict.status == "feasible" and strict.t_history[-1] < 1e-6 and p.evaluate(strict.x) <= 1e-6
+    assert strict.sdp_calls >= r.sdp_calls
 
 
 def test_bmi_with_lmi_soc_and_inequality():
