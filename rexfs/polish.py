@@ -24,7 +24,7 @@ curved surface stays where it is.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import clarabel
 import numpy as np
@@ -161,42 +161,57 @@ def polish(problem: GraspProblem, contacts, *, max_steps: int = 30, delta: float
         return polish_bmi(problem, contacts, rounds=max_steps, delta=delta, time_limit=time_limit)
     if method != "scp":
         raise ValueError(f"method must be scp or bmi, got {method!r}")
+
+    def propose(pts, s, patches, ev, delta, scale):
+        out = _step(problem, ev.contacts, pts, s, patches, ev.forces, delta, scale)
+        return None if out is None else out[1]
+
+    return descend(problem, contacts, propose, max_steps=max_steps, delta=delta, time_limit=time_limit)
+
+
+def descend(problem: GraspProblem, contacts, propose, *, max_steps: int, delta: float | None,
+            time_limit: float) -> PolishResult:
+    """The trust-region loop both polishers share. ``propose(pts, s, patches, ev, delta, scale)``
+    returns face-coordinate steps ``ds`` (``(m, 2)``, ``|ds|_inf <= delta``) or ``None`` (no proposal:
+    the region halves). A step is accepted only if the exact Subproblem 1 at the moved points (every
+    vertex) is lower; the region then grows by 1.5, else halves. ``ev`` is the current exact
+    evaluation (forces, per-vertex rho)."""
     t0 = time.perf_counter()
     if problem.dim != 3 or problem.contact.kind != "point":
         raise ValueError("polishing is implemented for 3D point contacts with Coulomb friction")
     c = problem.candidates
     idx = tuple(sorted(int(k) for k in contacts))
+    sel = list(idx)
     patches = [face_patch(c, k) for k in idx]
-    base = evaluate(problem, idx, total=False)
-    rho0 = float(base.rho)
+    ev = evaluate(problem, idx, total=False)
+    rho0 = rho = float(ev.rho)
     scale = float(np.abs(problem.wrench_set.vertices).max())
     extent = float(np.ptp(c.points, axis=0).max())
     delta = 0.05 * extent if delta is None else delta
     s = [np.zeros(2) for _ in idx]
-    pts = c.points[list(idx)].copy()
-    forces, rho, socp = base.forces, rho0, len(problem.wrench_set.vertices)
-    history, steps = [], 0
+    pts = c.points[sel].copy()
+    socp, history, steps = len(problem.wrench_set.vertices), [], 0
     while steps < max_steps and delta > 1e-6 * extent and time.perf_counter() - t0 < time_limit:
         steps += 1
-        out = _step(problem, idx, pts, s, patches, forces, delta, scale)
-        if out is None:
+        ds = propose(pts, s, patches, ev, delta, scale)
+        if ds is None:
             delta /= 2
             continue
-        _, ds = out
         new_s = [s[i] + ds[i] if patches[i] is not None else s[i] for i in range(len(idx))]
         new_pts = np.array([patches[i][0] + patches[i][1] @ new_s[i] if patches[i] is not None else pts[i]
                             for i in range(len(idx))])
-        moved = Candidates(new_pts, c.normals[list(idx)], c.mu[list(idx)], c.labels[list(idx)])
-        ev = evaluate(GraspProblem(moved, problem.wrench_set, len(idx), problem.contact), range(len(idx)),
-                      total=False)
+        moved = Candidates(new_pts, c.normals[sel], c.mu[sel], c.labels[sel])
+        new = evaluate(GraspProblem(moved, problem.wrench_set, len(idx), problem.contact), range(len(idx)),
+                       total=False)
         socp += len(problem.wrench_set.vertices)
-        if ev.rho is not None and ev.rho < rho * (1 - 1e-9):
-            s, pts, forces, rho = new_s, new_pts, ev.forces, float(ev.rho)
+        if new.rho is not None and new.rho < rho * (1 - 1e-9):
+            s, pts, rho = new_s, new_pts, float(new.rho)
+            ev = replace(new, contacts=idx)
             history.append(rho)
             delta *= 1.5
         else:
             delta /= 2
     improved = rho < rho0 * (1 - 1e-9)
-    return PolishResult("improved" if improved else "unchanged", rho0, rho, idx, pts, c.normals[list(idx)],
-                        np.linalg.norm(pts - c.points[list(idx)], axis=1), steps, socp, history,
+    return PolishResult("improved" if improved else "unchanged", rho0, rho, idx, pts, c.normals[sel],
+                        np.linalg.norm(pts - c.points[sel], axis=1), steps, socp, history,
                         time.perf_counter() - t0, "" if improved else "no step lowered the exact rho")

@@ -19,15 +19,11 @@ and shrinks otherwise. Never worse than the discrete rho.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 
 from .bmi import Program, solve_bmi
-from .candidates import Candidates
-from .polish import PolishResult, face_patch
+from .polish import PolishResult, descend
 from .problem import GraspProblem
-from .search.common import evaluate
 
 __all__ = ["polish_bmi"]
 
@@ -88,48 +84,18 @@ def polish_bmi(problem: GraspProblem, contacts, *, rounds: int = 30, delta: floa
                weight: float = 1.0, active: float = 0.05, max_active: int = 6, max_iter: int = 10,
                time_limit: float = 120.0) -> PolishResult:
     """Polish a discrete 3D point-contact grasp with the BMI engine (see the module docstring)."""
-    t0 = time.perf_counter()
-    if problem.dim != 3 or problem.contact.kind != "point":
-        raise ValueError("polishing is implemented for 3D point contacts with Coulomb friction")
-    c = problem.candidates
-    idx = tuple(sorted(int(k) for k in contacts))
-    patches = [face_patch(c, k) for k in idx]
-    base = evaluate(problem, idx, total=False)
-    rho0 = float(base.rho)
-    scale = float(np.abs(problem.wrench_set.vertices).max())
-    extent = float(np.ptp(c.points, axis=0).max())
-    delta = 0.05 * extent if delta is None else delta
-    s = [np.zeros(2) for _ in idx]
-    pts = c.points[list(idx)].copy()
-    ev, rho = base, rho0
-    history, steps, socp, sdp = [], 0, len(problem.wrench_set.vertices), 0
-    while steps < rounds and delta > 1e-6 * extent and time.perf_counter() - t0 < time_limit:
-        steps += 1
+    sdp = 0
+
+    def propose(pts, s, patches, ev, delta, scale):
+        nonlocal sdp
         per = np.asarray(ev.rho_per_vertex, float)
         order = np.argsort(-per)[:max_active]  # the worst vertices, at most max_active of them
         act = [int(j) for j in order if per[j] >= (1 - active) * per.max()]
-        ds, bmi = _round(problem, idx, pts, s, patches, ev.forces, act, delta, scale, weight, max_iter)
+        ds, bmi = _round(problem, ev.contacts, pts, s, patches, ev.forces, act, delta, scale, weight, max_iter)
         sdp += bmi.sdp_calls
-        if ds is None:  # solver failure: no proposal
-            delta /= 2
-            continue
-        new_s = [s[i] + ds[i] for i in range(len(idx))]
-        new_pts = np.array([patches[i][0] + patches[i][1] @ new_s[i] if patches[i] is not None else pts[i]
-                            for i in range(len(idx))])
-        moved = Candidates(new_pts, c.normals[list(idx)], c.mu[list(idx)], c.labels[list(idx)])
-        new = evaluate(GraspProblem(moved, problem.wrench_set, len(idx), problem.contact), range(len(idx)),
-                       total=False)
-        socp += len(problem.wrench_set.vertices)
-        if new.rho is not None and new.rho < rho * (1 - 1e-9):
-            s, pts, ev, rho = new_s, new_pts, new, float(new.rho)
-            history.append(rho)
-            delta *= 1.5
-        else:
-            delta /= 2
-    improved = rho < rho0 * (1 - 1e-9)
-    out = PolishResult("improved" if improved else "unchanged", rho0, rho, idx, pts, c.normals[list(idx)],
-                       np.linalg.norm(pts - c.points[list(idx)], axis=1), steps, socp, history,
-                       time.perf_counter() - t0, "" if improved else "no round lowered the exact rho")
-    out.message = (out.message + f" ({sdp} SDPs)").strip()
+        return ds  # None on a solver failure: no proposal
+
+    out = descend(problem, contacts, propose, max_steps=rounds, delta=delta, time_limit=time_limit)
+    out.message = (out.message.replace("step", "round") + f" ({sdp} SDPs)").strip()
     out.method = "BMI engine (Algorithm 1 rounds on an active vertex set), exact SOCP re-evaluation"
     return out

@@ -100,11 +100,17 @@ def test_lifting_blocks_are_connected_components():
     assert L.cones[-2:] == [("psd", 4), ("psd", 2)]
 
 
-def test_sequential_sdp_finds_a_certified_point():
+def _xy_program():
+    """x y = 1, x + y = 3: two rank-one solutions, (3 -+ sqrt 5) / 2."""
     p = Program()
     x, y = p.new_vars(2)
     p.add_eq(x * y - 1)
     p.add_eq(x + y - 3)
+    return p
+
+
+def test_sequential_sdp_finds_a_certified_point():
+    p = _xy_program()
     r = solve_bmi(p, seed=3)
     assert r.status == "feasible"
     assert sorted(r.x) == pytest.approx(sorted([(3 - np.sqrt(5)) / 2, (3 + np.sqrt(5)) / 2]), abs=1e-5)
@@ -158,10 +164,7 @@ def test_solver_failure_inside_the_loop(monkeypatch):
         return sol
 
     monkeypatch.setattr(clarabel_sdp, "solve_conic", failing)
-    p = Program()
-    x, y = p.new_vars(2)
-    p.add_eq(x * y - 1)
-    p.add_eq(x + y - 3)
+    p = _xy_program()
     r = solve_bmi(p)
     assert r.status == "numerical_failure" and r.iteration == 1 and r.sdp_calls == 2
 
@@ -177,10 +180,7 @@ def test_inexact_iterates_are_proposals_only(monkeypatch):
         return sol
 
     monkeypatch.setattr(clarabel_sdp, "solve_conic", almost)
-    p = Program()
-    x, y = p.new_vars(2)
-    p.add_eq(x * y - 1)
-    p.add_eq(x + y - 3)
+    p = _xy_program()
     assert solve_bmi(p).status == "numerical_failure"
     r = solve_bmi(p, accept_inexact=True)
     assert r.status == "feasible" and r.inexact_sdp_calls == r.sdp_calls and r.violation <= 1e-6
@@ -191,9 +191,6 @@ def test_inexact_iterates_are_proposals_only(monkeypatch):
 
 
 def test_max_iter_gives_unknown():
-    p = Program()
-    x, y = p.new_vars(2)
-    p.add_eq(x * y - 1)
-    p.add_eq(x + y - 3)
+    p = _xy_program()
     r = solve_bmi(p, max_iter=0)
     assert r.status == "unknown" and r.iteration == 0
