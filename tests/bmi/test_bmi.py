@@ -8,7 +8,6 @@ import scipy.sparse as sp
 
 from rexfs.bmi import Program, solve_bmi
 from rexfs.errors import InputError
-from rexfs.solvers import clarabel_sdp
 from rexfs.solvers.clarabel_sdp import psd_triangle_index, smat, solve_conic, svec
 
 
@@ -152,34 +151,17 @@ def test_infeasible_relaxation_and_its_certificate():
         assert np.linalg.eigvalsh(smat(zk))[0] >= -1e-7 * np.abs(z).max()
 
 
-def test_solver_failure_inside_the_loop(monkeypatch):
-    real = clarabel_sdp.solve_conic
-    calls = []
-
-    def failing(*args, **kwargs):
-        calls.append(1)
-        sol = real(*args, **kwargs)
-        if len(calls) >= 2:
-            sol.status, sol.raw_status = "numerical_failure", "MaxIterations"
-        return sol
-
-    monkeypatch.setattr(clarabel_sdp, "solve_conic", failing)
+def test_solver_failure_inside_the_loop(solver_status):
+    solver_status("MaxIterations", from_call=2)
     p = _xy_program()
     r = solve_bmi(p)
     assert r.status == "numerical_failure" and r.iteration == 1 and r.sdp_calls == 2
 
 
-def test_inexact_iterates_are_proposals_only(monkeypatch):
+def test_inexact_iterates_are_proposals_only(solver_status):
     """AlmostSolved iterates: numerical_failure by default; with accept_inexact they are used, counted,
     and the outcome still needs the direct check; an inexact relaxation never proves infeasibility."""
-    real = clarabel_sdp.solve_conic
-
-    def almost(*args, **kwargs):
-        sol = real(*args, **kwargs)
-        sol.status, sol.raw_status = "numerical_failure", "AlmostSolved"
-        return sol
-
-    monkeypatch.setattr(clarabel_sdp, "solve_conic", almost)
+    solver_status("AlmostSolved")
     p = _xy_program()
     assert solve_bmi(p).status == "numerical_failure"
     r = solve_bmi(p, accept_inexact=True)

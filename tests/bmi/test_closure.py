@@ -7,7 +7,6 @@ import pytest
 
 from rexfs.closure import Cylinder, Ellipsoid, Sphere, closure_to_result_dict, synthesize_closure
 from rexfs.quality import contact_wrenches, q1_metric
-from rexfs.solvers import clarabel_sdp
 
 
 def _equator(angles_deg, r=1.0):
@@ -108,15 +107,8 @@ def test_two_contacts_are_not_proved_infeasible_but_never_feasible():
         assert r.status == "unknown"
 
 
-def test_solver_failure_is_numerical_failure(monkeypatch):
-    real = clarabel_sdp.solve_conic
-
-    def failing(*args, **kwargs):
-        sol = real(*args, **kwargs)
-        sol.status, sol.raw_status = "numerical_failure", "InsufficientProgress"
-        return sol
-
-    monkeypatch.setattr(clarabel_sdp, "solve_conic", failing)
+def test_solver_failure_is_numerical_failure(solver_status):
+    solver_status("InsufficientProgress")
     r = synthesize_closure(Sphere(1.0), 3, 0.5)
     assert r.status == "numerical_failure" and r.check == {}
     assert closure_to_result_dict(r)["status"] == "numerical_failure"
