@@ -8,3 +8,8 @@ stalled progress, reduced accuracy) after the adapter's retries -- never counted
 OPTIMAL = "optimal"
 INFEASIBLE = "infeasible"
 NUMERICAL_FAILURE = "numerical_failure"
+
+# Run-level outcomes every job shares (besides the solver statuses above): a run stopped by its
+# deadline (``--timeout``) or by SIGINT / SIGTERM still writes its best answer so far.
+TIMEOUT = "timeout"
+INTERRUPTED = "interrupted"

@@ -1,0 +1,17 @@
+"""Exit codes of the ``rexfs`` command line (the README's table).
+
+* ``OK`` (0): the run ended with an answer (optimal, infeasible, feasible, reachable, unreachable, ...)
+  or a certificate verified.
+* ``FAILED`` (1): ``rexfs verify`` rejected a certificate, or some runs of a batch / sweep failed.
+* ``BAD_INPUT`` (2): bad input -- one line on stderr naming the file and the field; nothing written.
+* ``UNCERTIFIED`` (3): a solver failure left the result uncertified (``numerical_failure``); written.
+* ``TIMEOUT`` (4): the run passed ``--timeout``; its anytime result (incumbent, bound, gap) is written.
+* ``INTERRUPTED`` (130): SIGINT or SIGTERM; the anytime result is written.
+"""
+
+OK = 0
+FAILED = 1
+BAD_INPUT = 2
+UNCERTIFIED = 3
+TIMEOUT = 4
+INTERRUPTED = 130
