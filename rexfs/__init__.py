@@ -8,15 +8,14 @@ Quick use::
     ev = rexfs.evaluate(problem, [5, 100, 250])
 """
 
-__version__ = "0.1.0"
-
-from .candidates import Candidates  # noqa: E402
-from .contact import ContactModel  # noqa: E402
-from .errors import InputError  # noqa: E402
-from .problem import GraspProblem  # noqa: E402
-from .search import solve  # noqa: E402
-from .search.common import evaluate  # noqa: E402
-from . import wrench_set  # noqa: E402
+from ._version import __version__
+from .candidates import Candidates
+from .contact import ContactModel
+from .errors import InputError
+from .problem import GraspProblem
+from .search import solve
+from .search.common import evaluate
+from . import wrench_set
 
 __all__ = ["Candidates", "ContactModel", "GraspProblem", "InputError", "solve", "evaluate", "wrench_set",
            "__version__"]

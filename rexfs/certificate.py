@@ -1,17 +1,17 @@
 """Optimality certificates of the fast search, written next to ``result.json``.
 
-A certificate holds everything an independent checker (:mod:`rexfs.verify`) needs:
+A certificate is **evidence only**; it states no claim and no problem. The claim (status, rho,
+contacts, the ranked top K) is ``result.json``'s, and the problem (candidates, mu, contact model,
+fingers, W_R, tolerance) is rebuilt by :mod:`rexfs.verify` from the run folder's ``config.toml``. The
+evidence, all in the problem's own units:
 
-* the problem: candidates (points, outward normals, mu; with their SHA-256), contact model,
-  W_R's vertices and moment origin, the number of fingers;
-* the claim: status, rho, contacts, the ranked top K, the relative tolerance;
-* ``duals``: the dual vectors y (unit rows, h(y) > 0) whose support bounds
-  ``rho_N >= max_k h(y_k) / S_N(y_k)`` prove that no other combination beats the claim;
-* ``incumbents``: for each claimed combination and each vertex of W_R, the primal forces (an upper
-  bound: they balance the vertex within the cones) and Subproblem 2's dual (the matching lower bound);
-* ``rho_cap``: a lower bound above ``rho_cap * max_j |w_j|`` counts as "no finite force suffices";
+* ``duals``: dual vectors y whose support bounds ``rho_N >= max_k h(y_k) / S_N(y_k)`` (REFS eq. 8's
+  dual, :mod:`rexfs.support`) prove that no other combination beats the claim;
+* ``incumbents``: for each claimed combination and each vertex of W_R, in vertex order, the primal
+  forces (an upper bound: they balance the vertex inside the cones) and Subproblem 2's dual (the
+  matching lower bound), plus the torsions of soft fingers;
 * ``solver_decided``: combinations that an exact Subproblem 2 ruled out (infeasible, or above the
-  incumbent) at one vertex but the pool's bound alone does not (an inexact Farkas ray; the soft
+  incumbent) at one vertex where the pool's bound alone does not (an inexact Farkas ray; the soft
   finger's support is an upper bound); the verifier re-solves those with its own SOCP.
 """
 
@@ -19,38 +19,24 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 
-FORMAT = "rexfs-certificate/1"
+FORMAT = "rexfs-certificate/2"
 
 
-def build_certificate(problem, result, engine, tol: float, evaluations) -> dict:
-    c = problem.candidates
-    W = problem.wrench_set
-    top = result.extra.get("top") or ([{"rank": 1, "rho": result.rho, "contacts": list(result.contacts)}]
-                                      if result.rho is not None else [])
+def build_certificate(result, engine, scaling, evaluations) -> dict:
+    """The evidence of a finished fast search (``engine`` None: W_R = {0}, nothing to bound)."""
     incumbents = []
     for ev in evaluations:
         per = []
-        for j in range(len(W.vertices)):
-            entry = {"rho": float(ev.rho_per_vertex[j]), "forces": ev.forces[j].tolist(),
-                     "dual": ev.duals[j].tolist()}
+        for j in range(len(ev.rho_per_vertex)):
+            entry = {"forces": ev.forces[j].tolist(), "dual": ev.duals[j].tolist()}
             if ev.torsions is not None:
                 entry["torsions"] = ev.torsions[j].tolist()
             per.append(entry)
-        incumbents.append({"contacts": [int(i) for i in ev.contacts], "rho": float(ev.rho), "per_vertex": per})
-    return {
-        "format": FORMAT,
-        "rexfs_version": __version__,
-        "claim": {"status": result.status, "rho": result.rho, "contacts": [int(i) for i in result.contacts],
-                  "top": [{"rho": float(t["rho"]), "contacts": [int(i) for i in t["contacts"]]} for t in top],
-                  "tolerance": tol},
-        "problem": {"fingers": problem.fingers, "contact_model": problem.contact.kind,
-                    "torsional_mu": problem.contact.torsional_mu,
-                    "candidates_digest": c.digest(), "points": c.points.tolist(), "normals": c.normals.tolist(),
-                    "mu": c.mu.tolist(), "wrench_vertices": W.vertices.tolist(), "origin": W.origin.tolist()},
-        "rho_cap": float(engine.rho_cap),
-        "duals": np.asarray(engine.pool.Y).tolist(),
-        "incumbents": incumbents,
-        "solver_decided": list(engine.st.solver_decided),
-    }
+        incumbents.append({"contacts": [int(i) for i in ev.contacts], "per_vertex": per})
+    duals = np.zeros((0, 0)) if engine is None else scaling.dual(engine.pool.Y)
+    decided = [] if engine is None else [{"contacts": [int(i) for i in e["contacts"]], "vertex": int(e["vertex"])}
+                                         for e in engine.st.solver_decided]
+    return {"format": FORMAT, "rexfs_version": __version__, "duals": duals.tolist(), "incumbents": incumbents,
+            "solver_decided": decided}

@@ -14,6 +14,7 @@ import copy
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,8 @@ import numpy as np
 from . import __version__
 from .config import RunConfig, config_echo, load_config
 from .errors import InputError
-from .io import write_json_atomic
+from .io import write_json_atomic, write_text_atomic
+from .resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
 from .solvers.status import NUMERICAL_FAILURE
 
 
@@ -60,17 +62,22 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     method = method or cfg.method
     if top > 1 and method not in ("auto", "fast"):
         raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
+    cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
                 criterion=cfg.criterion, top=top, deadline=deadline,
                 jobs=cfg.jobs if method in ("auto", "fast") else 1)
     doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job, **(extra or {})}
     doc.update(res.to_dict(problem.candidates))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
+    for fname, text in resolved_files(cfg).items():
+        write_text_atomic(out_dir / fname, text)
     doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
                       "contact_model": problem.contact.kind, "combinations": problem.combinations,
-                      "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest()}
+                      "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
+                      "digest": problem_digest(load_resolved(out_dir).problem)}
     doc["config"] = config_echo(cfg)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    doc["files"] = {"result": "result.json"}
+    doc["files"] = {"result": "result.json", "config": CONFIG, "candidates": CANDIDATES}
     if cfg.plot and res.evaluation is not None:
         err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
                          f"{cfg.name}: {problem.fingers} fingers, {res.method}")
@@ -267,17 +274,24 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_verify(args) -> int:
+    from .exit_codes import BAD_INPUT, FAILED, OK
     from .verify import verify_dir
 
-    worst = 0
+    worst = OK
     for d in args.dirs:
-        rep = verify_dir(d)
+        rep = verify_dir(d, tol=args.tol, config=args.config)
         if rep.ok:
-            print(f"{d}: certificate verified ({rep.checked})")
+            c = rep.checked
+            print(f"{d}: certificate verified: {c.get('claimed')} claimed combination(s) exact, every other "
+                  f"combination proved within tol {c.get('tol'):g} ({c.get('duals')} duals, {c.get('tuples')} "
+                  f"tuples, {c.get('solver_rechecked', 0)} solver-decided re-solved)")
+        elif rep.not_applicable:
+            worst = max(worst, BAD_INPUT)
+            print(f"rexfs: error: {d}: nothing to verify: {rep.not_applicable}", file=sys.stderr)
         else:
-            worst = 1
-            print(f"{d}: VERIFICATION FAILED", file=sys.stderr)
-            for p in rep.problems:
+            worst = max(worst, FAILED) if worst != BAD_INPUT else worst
+            print(f"{d}: VERIFICATION FAILED: {rep.problems[0]}", file=sys.stderr)
+            for p in rep.problems[1:]:
                 print(f"  - {p}", file=sys.stderr)
     return worst
 
@@ -312,6 +326,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=cmd_report)
     v = sub.add_parser("verify", help="re-check the certificate in result folder(s) with independent code")
     v.add_argument("dirs", nargs="+")
+    v.add_argument("--tol", type=float, help="relative optimality tolerance to prove (default: the run's search.tol)")
+    v.add_argument("--config", help="rebuild the problem from this config instead of DIR/config.toml")
     v.set_defaults(func=cmd_verify)
     e = sub.add_parser("evaluate", help="evaluate one given grasp of a config")
     e.add_argument("config")

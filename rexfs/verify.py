@@ -1,26 +1,31 @@
-"""``rexfs verify DIR``: re-check a fast search's certificate with independent code.
+"""``rexfs verify DIR``: check a fast search's claim with independent code.
 
-Nothing here imports the search, the support-value code or the Subproblem 2 builder; it re-derives
-from the certificate's raw data (candidates, W_R, duals, forces):
+What defines the claim is never taken from the certificate. The verifier rebuilds the problem from
+the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.resolved`) -- or from the
+user's own config with ``--config`` -- and requires its digest to equal the one ``result.json``
+names; it reads the claim (status, rho, contacts, the ranked top K) from ``result.json``; the
+tolerance is its own (``--tol``, default the ``search.tol`` of that config). ``certificate.json``
+supplies evidence only (duals, per-vertex forces, solver-decided combinations), parsed strictly:
+any NaN, infinity, wrong shape or type rejects it.
 
-1. the claim: ``result.json``'s status, rho and contacts equal the certificate's claim, and the
-   candidates' SHA-256 and W_R equal those ``result.json`` names;
-2. every claimed combination (the optimum, or each of the top K): at every vertex of W_R the stored
-   forces balance the vertex inside the friction cones (so rho is an *upper* bound), the stored dual
-   gives the matching *lower* bound through its own support values, and a fresh clarabel SOCP
-   written here in object coordinates gives the same value;
-3. every other combination: an enumeration over its own cluster tree, bounding tuples of clusters
-   with its own support values of the certificate's duals, proves ``rho_N >= rho_K (1 - tol)`` (or,
-   for an infeasible claim, ``rho_N > rho_cap max|w|``); a combination left unproved passes only if
-   the certificate lists it as decided by the solver at some vertex and the SOCP here agrees.
+Nothing here imports the search, the support-value code or the Subproblem 2 builder. The checks:
 
-Any violation is reported; the command exits 1 when there is one.
+1. every claimed combination: at every vertex of W_R (one entry each, in order) the stored forces
+   balance the vertex inside the friction cones (so rho is an *upper* bound), the stored dual gives
+   the matching *lower* bound through the verifier's own support values (soft fingers: its own
+   SOCP), and a fresh clarabel SOCP written here gives the same value (to ``VALUE_TOL``);
+2. every other combination: an enumeration over the verifier's own cluster tree, bounding tuples of
+   clusters with its own support values of the certificate's duals, proves
+   ``rho_N >= rho_K (1 - tol)`` (for an infeasible claim, ``rho_N > INFEASIBLE_RATIO F``, F the task's
+   scale of :mod:`rexfs.scaling`, computed here); a combination left unproved passes only if the
+   certificate lists it as decided by the solver at one vertex and the SOCP here agrees. The first
+   combination that is neither proved nor so listed ends the check (work bounded by the evidence).
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,22 +33,107 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-VALUE_TOL = 1e-5  # relative agreement of values
-FEAS_TOL = 1e-6  # relative residual of balance and cones
+from .certificate import FORMAT
+from .errors import InputError
+from .resolved import CONFIG, problem_digest
+from .scaling import INFEASIBLE_RATIO
+
+VALUE_TOL = 1e-6  # relative accuracy of a claimed combination's value (the solvers' accuracy is ~1e-8)
+FEAS_TOL = 1e-6  # residual of balance and cones, relative to the task's scale
+SAFETY = 1e-9  # relative margin on the float64 sums of the enumeration
+BATCH = 4096
 
 
 @dataclass
 class Report:
+    """Outcome of a verification: ``ok``, the violations, what was checked, and ``not_applicable``
+    (why a folder has nothing to verify: another job, an unfinished or uncertified search)."""
+
     ok: bool = True
     problems: list = field(default_factory=list)
     checked: dict = field(default_factory=dict)
+    not_applicable: str | None = None
 
-    def fail(self, msg: str) -> None:
+    def fail(self, msg: str) -> "Report":
         self.ok = False
         self.problems.append(msg)
+        return self
+
+
+class Rejected(ValueError):
+    """Malformed evidence or claim; the message names the file and the field."""
+
+
+# ---- strict reading ----------------------------------------------------------------------------------
+
+
+def _no_constant(name):
+    raise Rejected(f"{name} is not a number JSON allows")
+
+
+def read_json(path: Path):
+    """JSON with NaN / Infinity refused, any decoding problem a :class:`Rejected`."""
+    try:
+        return json.loads(path.read_bytes().decode("utf-8"), parse_constant=_no_constant)
+    except Rejected as e:
+        raise Rejected(f"{path.name}: {e}") from None
+    except FileNotFoundError:
+        raise Rejected(f"{path.name}: missing") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
+        raise Rejected(f"{path.name}: not readable JSON ({type(e).__name__}: {str(e)[:120]})") from None
+
+
+def _array(value, shape, where: str) -> np.ndarray:
+    """A finite float array of the given shape (None: any length) from JSON lists of numbers."""
+    def numeric(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    def ok(x, dims):
+        if not dims:
+            return numeric(x)
+        return isinstance(x, list) and (dims[0] is None or len(x) == dims[0]) and all(ok(e, dims[1:]) for e in x)
+
+    if not ok(value, list(shape)):
+        raise Rejected(f"{where}: must be an array of numbers of shape {tuple('n' if s is None else s for s in shape)}")
+    a = np.array(value, dtype=float) if len(value) or not shape else np.zeros((0, *shape[1:]))
+    if not np.isfinite(a).all():
+        raise Rejected(f"{where}: non-finite value")
+    return a
+
+
+def _int_list(value, where: str, n: int, m: int) -> tuple:
+    if (not isinstance(value, list) or len(value) != m
+            or not all(isinstance(i, int) and not isinstance(i, bool) and 0 <= i < n for i in value)
+            or len(set(value)) != m):
+        raise Rejected(f"{where}: must be {m} distinct candidate indices in [0, {n})")
+    return tuple(sorted(value))
+
+
+def _number(value, where: str, *, allow_none=False):
+    if value is None and allow_none:
+        return None
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) or value < 0:
+        raise Rejected(f"{where}: must be a finite number >= 0, got {value!r}")
+    return float(value)
+
+
+def _table(value, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise Rejected(f"{where}: must be a JSON object, got {type(value).__name__}")
+    return value
 
 
 # ---- independent physics --------------------------------------------------------------------------
+
+
+def _scales(points, origin, vertices):
+    """(L, F): the task's length and force scales (rexfs.scaling's definition, computed afresh)."""
+    r = points - origin
+    L = float(np.linalg.norm(r, axis=1).max())
+    L = L if L > 0 else 1.0
+    d = points.shape[1]
+    F = float(max(np.abs(vertices[:, :d]).max(), np.abs(vertices[:, d:]).max() / L))
+    return L, (F if F > 0 else 1.0)
 
 
 def _grasp_wrench(points, origin, forces, normals=None, torsions=None):
@@ -82,17 +172,25 @@ def _sigma(points, normals, mu, origin, Y, kind, torsional_mu):
 
 
 def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
-    """Subproblem 2 written afresh: variables (phi, f_1..f_m [, tau_1..tau_m]) in object coordinates."""
+    """Subproblem 2 written afresh: variables (phi, f_1..f_m [, tau_1..tau_m]) in the task's units
+    (positions / L about the origin, wrench / its largest component)."""
     m, d = points.shape
-    D = 3 if d == 2 else 6
+    L = max(float(np.linalg.norm(points - origin, axis=1).max()), 1e-300)
+    P = (points - origin) / L
+    Dw = 3 if d == 2 else 6
+    wn = np.array(w, float)
+    wn[d:] /= L
+    scale = float(np.abs(wn).max()) or 1.0
+    wn /= scale
+    tmu = torsional_mu / L
     soft = kind == "soft"
     nv = 1 + m * d + (m if soft else 0)
     rows, b, cones = [], [], []
-    A = np.zeros((D, nv))
+    A = np.zeros((Dw, nv))
     for i in range(m):
-        Gi = np.zeros((D, d))
+        Gi = np.zeros((Dw, d))
         Gi[:d, :d] = np.eye(d)
-        ri = points[i] - origin
+        ri = P[i]
         if d == 2:
             Gi[2] = [-ri[1], ri[0]]
         else:
@@ -101,12 +199,12 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
         if soft:
             A[3:, 1 + m * d + i] = -normals[i]
     rows.append(A)
-    b.append(-w)
-    cones.append(clarabel.ZeroConeT(D))
+    b.append(-wn)
+    cones.append(clarabel.ZeroConeT(Dw))
     for i in range(m):
         fcols = slice(1 + i * d, 1 + (i + 1) * d)
         n_in = -normals[i]
-        P = np.eye(d) - np.outer(n_in, n_in)
+        Pt = np.eye(d) - np.outer(n_in, n_in)
         R = np.zeros((1 + d, nv))  # ||f|| <= phi
         R[0, 0] = -1
         R[1:, fcols] = -np.eye(d)
@@ -115,7 +213,7 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
         cones.append(clarabel.SecondOrderConeT(1 + d))
         if kind == "frictionless":
             Z = np.zeros((d, nv))
-            Z[:, fcols] = P  # tangential part zero
+            Z[:, fcols] = Pt  # tangential part zero
             rows.append(Z)
             b.append(np.zeros(d))
             cones.append(clarabel.ZeroConeT(d))
@@ -128,9 +226,9 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
             k = 1 + d + (1 if soft else 0)
             C = np.zeros((k, nv))
             C[0, fcols] = -mu[i] * n_in
-            C[1:1 + d, fcols] = -P
+            C[1:1 + d, fcols] = -Pt
             if soft:
-                C[1 + d, 1 + m * d + i] = -mu[i] / torsional_mu
+                C[1 + d, 1 + m * d + i] = -mu[i] / tmu
             rows.append(C)
             b.append(np.zeros(k))
             cones.append(clarabel.SecondOrderConeT(k))
@@ -138,9 +236,8 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
     q[0] = 1
     st = clarabel.DefaultSettings()
     st.verbose = False
-    scale = float(np.abs(w).max()) or 1.0  # the value is linear in w; unit scale for the tolerances
-    rhs = np.concatenate(b) / scale
-    sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), rhs, cones, st).solve()
+    sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), np.concatenate(b),
+                                 cones, st).solve()
     return str(sol.status), float(sol.obj_val) * scale
 
 
@@ -148,196 +245,297 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
 
 
 class _Tree:
-    """k-d tree by recursive median split of (positions, normals); nodes are index arrays."""
+    """Binary tree by recursive median split of (positions, normals); node v holds members[v]."""
 
     def __init__(self, points, normals):
-        scale = max(np.ptp(points, axis=0).max(), 1e-12)
-        X = np.hstack([points / scale, normals])
-        self.members, self.children = [], []
-        todo = [(np.arange(len(points)), -1, 0)]
-        parent_of = []
-        while todo:
-            idx, parent, side = todo.pop(0)
+        scale = max(np.ptp(points, axis=0).max(), 1e-300)
+        X = np.hstack([(points - points.mean(0)) / scale, normals])
+        self.members, self.left, self.right = [], [], []
+        stack = [(np.arange(len(points)), -1, 0)]
+        while stack:
+            idx, parent, side = stack.pop()
             v = len(self.members)
             self.members.append(idx)
-            self.children.append(None)
-            parent_of.append(parent)
+            self.left.append(-1)
+            self.right.append(-1)
             if parent >= 0:
-                ch = self.children[parent] or [None, None]
-                ch[side] = v
-                self.children[parent] = ch
+                (self.left if side == 0 else self.right)[parent] = v
             if len(idx) > 1:
                 axis = int(np.argmax(np.ptp(X[idx], axis=0)))
                 idx = idx[np.argsort(X[idx, axis], kind="mergesort")]
                 half = len(idx) // 2
-                todo += [(idx[:half], v, 0), (idx[half:], v, 1)]
+                stack += [(idx[half:], v, 1), (idx[:half], v, 0)]
+        self.left, self.right = np.array(self.left), np.array(self.right)
         self.size = np.array([len(x) for x in self.members])
-        self.first = np.array([x.min() for x in self.members])  # a canonical order key
         self.leaf_candidate = np.array([x[0] if len(x) == 1 else -1 for x in self.members])
 
+    def node_max(self, sig: np.ndarray) -> np.ndarray:
+        """(nodes, K): the largest support of a node's members."""
+        out = np.empty((len(self.members), sig.shape[1]))
+        for v in range(len(self.members) - 1, -1, -1):  # children come after their parent
+            if self.left[v] < 0:
+                out[v] = sig[self.leaf_candidate[v]]
+            else:
+                out[v] = np.maximum(out[self.left[v]], out[self.right[v]])
+        return out
 
-def _enumerate_and_bound(tree, sig, h, m, threshold, claimed):
-    """Yields nothing; returns (unproved combos, tuples visited). A tuple of clusters is proved when
-    some dual gives sum_f max_{a in A_f} sigma_a(y) < h(y) / threshold."""
-    nodemax = np.array([sig[idx].max(axis=0) for idx in tree.members])  # (N, K)
-    t = h / threshold
-    unproved, visited = [], 0
-    stack = [tuple([0] * m)]
+
+def _split(tree: _Tree, T: np.ndarray, m: int) -> np.ndarray:
+    """Every tuple's largest node split: a of its q copies to the left child, q - a to the right."""
+    size = tree.size[T]
+    rows = np.arange(len(T))
+    node = T[rows, size.argmax(axis=1)]
+    same = T == node[:, None]
+    q = same.sum(axis=1)
+    L, R = tree.left[node], tree.right[node]
+    rank = np.cumsum(same, axis=1) - 1
+    out = []
+    for a in range(m + 1):
+        ok = (a <= q) & (a <= tree.size[L]) & (q - a <= tree.size[R])
+        if ok.any():
+            Tc = T[ok].copy()
+            repl = np.where(rank[ok] < a, L[ok][:, None], R[ok][:, None])
+            Tc[same[ok]] = repl[same[ok]]
+            out.append(Tc)
+    return np.vstack(out) if out else np.zeros((0, m), np.int64)
+
+
+def _enumerate(tree: _Tree, nodemax, h, m, threshold, covered):
+    """Depth-first over tuples of clusters. A tuple is proved when some dual gives
+    ``S * threshold < h``. Yields the leaf combinations left unproved, in order; ``covered(combo)``
+    says whether the caller accepts one (a claimed or solver-decided combination) -- the first it
+    does not accept stops the enumeration. Returns the number of tuples visited."""
+    visited = 0
+    stack = [np.zeros((1, m), np.int64)]
+    t = h / (threshold * (1 + SAFETY))
     while stack:
-        batch = [stack.pop() for _ in range(min(len(stack), 4096))]
-        T = np.array(batch)
+        T = stack.pop()
+        if len(T) > BATCH:
+            stack += np.array_split(T, -(-len(T) // BATCH))
+            continue
         visited += len(T)
-        S = nodemax[T].sum(axis=1)
-        open_ = ~(S < t).any(axis=1)
-        for tup in T[open_]:
-            tup = tuple(int(x) for x in tup)
-            if all(tree.size[v] == 1 for v in tup):
-                combo = tuple(sorted(int(tree.leaf_candidate[v]) for v in tup))
-                if len(set(combo)) == m and combo not in claimed:
-                    unproved.append(combo)
-                continue
-            # split the largest cluster; its q copies go a to the first child and q - a to the second
-            v = max(tup, key=lambda x: (tree.size[x], -x))
-            q = tup.count(v)
-            rest = [x for x in tup if x != v]
-            c0, c1 = tree.children[v]
-            for a in range(q + 1):
-                if a <= tree.size[c0] and q - a <= tree.size[c1]:
-                    stack.append(tuple(sorted(rest + [c0] * a + [c1] * (q - a), key=lambda x: tree.first[x])))
-    return unproved, visited
+        if len(h):
+            S = nodemax[T[:, 0]].copy()
+            for f in range(1, m):
+                S += nodemax[T[:, f]]
+            T = T[~(S < t).any(axis=1)]
+        leaf = (tree.left[T] < 0).all(axis=1)
+        for tup in T[leaf]:
+            if not covered(tuple(sorted(int(tree.leaf_candidate[v]) for v in tup))):
+                return visited, False
+        if (~leaf).any():
+            stack.append(_split(tree, T[~leaf], m))
+    return visited, True
 
 
 # ---- the check --------------------------------------------------------------------------------
 
 
-def verify(result: dict, cert: dict, *, solve_socp: bool = True) -> Report:
+def _claims(result: dict, top_k: int, n: int, m: int, tol: float) -> tuple[str, list]:
+    """(status, [(rho, combo)] ranked) from result.json, checked for shape and order."""
+    status = result.get("status")
+    if status not in ("optimal", "infeasible"):
+        raise Rejected(f"result.json: status: {status!r} carries no certificate")
+    if status == "infeasible":
+        if result.get("rho") is not None or result.get("contacts") not in ([], None):
+            raise Rejected("result.json: an infeasible claim with a rho or contacts")
+        return status, []
+    rho = _number(result.get("rho"), "result.json: rho")
+    contacts = _int_list(result.get("contacts"), "result.json: contacts", n, m)
+    if top_k > 1:
+        top = result.get("top")
+        if not isinstance(top, list) or not top:
+            raise Rejected("result.json: top: the ranked list is missing")
+        if len(top) > min(top_k, math.comb(n, m)):
+            raise Rejected(f"result.json: top: {len(top)} entries for top = {top_k}")
+        ranked = []
+        for k, e in enumerate(top):
+            e = _table(e, f"result.json: top[{k}]")
+            ranked.append((_number(e.get("rho"), f"result.json: top[{k}].rho"),
+                           _int_list(e.get("contacts"), f"result.json: top[{k}].contacts", n, m)))
+    else:
+        ranked = [(rho, contacts)]
+    if ranked[0] != (rho, contacts) and (ranked[0][1] != contacts or abs(ranked[0][0] - rho) > VALUE_TOL * rho):
+        raise Rejected("result.json: top[0] differs from rho / contacts")
+    if len({c for _, c in ranked}) != len(ranked):
+        raise Rejected("result.json: top: a combination is listed twice")
+    for k in range(1, len(ranked)):
+        if ranked[k][0] < ranked[k - 1][0] * (1 - tol):
+            raise Rejected(f"result.json: top[{k}] has a lower rho than top[{k - 1}]")
+    return status, ranked
+
+
+def _evidence(cert, l: int, D: int, m: int, d: int, n: int, soft: bool) -> tuple:
+    cert = _table(cert, "certificate.json")
+    if cert.get("format") != FORMAT:
+        raise Rejected(f"certificate.json: format: {cert.get('format')!r}, expected {FORMAT!r}")
+    duals = cert.get("duals")
+    Y = np.zeros((0, D)) if duals == [] else _array(duals, (None, D), "certificate.json: duals")
+    incumbents = {}
+    inc = cert.get("incumbents")
+    if not isinstance(inc, list):
+        raise Rejected("certificate.json: incumbents: must be a list")
+    for k, e in enumerate(inc):
+        where = f"certificate.json: incumbents[{k}]"
+        e = _table(e, where)
+        combo = _int_list(e.get("contacts"), f"{where}.contacts", n, m)
+        per = e.get("per_vertex")
+        if not isinstance(per, list) or len(per) != l:
+            raise Rejected(f"{where}.per_vertex: needs one entry for each of the {l} vertices of W_R")
+        rows = []
+        for j, pv in enumerate(per):
+            pv = _table(pv, f"{where}.per_vertex[{j}]")
+            rows.append((_array(pv.get("forces"), (m, d), f"{where}.per_vertex[{j}].forces"),
+                         _array(pv.get("dual"), (D,), f"{where}.per_vertex[{j}].dual"),
+                         _array(pv.get("torsions"), (m,), f"{where}.per_vertex[{j}].torsions") if soft else None))
+        incumbents[combo] = rows
+    decided = {}
+    sd = cert.get("solver_decided")
+    if not isinstance(sd, list):
+        raise Rejected("certificate.json: solver_decided: must be a list")
+    for k, e in enumerate(sd):
+        e = _table(e, f"certificate.json: solver_decided[{k}]")
+        j = e.get("vertex")
+        if not isinstance(j, int) or isinstance(j, bool) or not 0 <= j < l:
+            raise Rejected(f"certificate.json: solver_decided[{k}].vertex: must be a vertex index in [0, {l})")
+        decided[_int_list(e.get("contacts"), f"certificate.json: solver_decided[{k}].contacts", n, m)] = j
+    return Y, incumbents, decided
+
+
+def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solve_socp: bool = True) -> Report:
+    """Check ``result`` (result.json's content) with the evidence ``cert`` (certificate.json's)
+    against ``problem`` (rebuilt by the caller) for the ``top`` K claim, to relative ``tol``."""
     rep = Report()
-    if cert.get("format") != "rexfs-certificate/1":
-        rep.fail(f"unknown certificate format {cert.get('format')!r}")
-        return rep
-    claim, prob = cert["claim"], cert["problem"]
-    # 1. the claim
-    if result.get("status") != claim["status"]:
-        rep.fail(f"result status {result.get('status')!r} differs from the certificate's {claim['status']!r}")
-    if list(result.get("contacts", [])) != list(claim["contacts"]):
-        rep.fail(f"result contacts {result.get('contacts')} differ from the certificate's {claim['contacts']}")
-    rr, cr = result.get("rho"), claim["rho"]
-    if (rr is None) != (cr is None) or (rr is not None and abs(rr - cr) > 1e-9 * max(abs(cr), 1e-300)):
-        rep.fail(f"result rho {rr} differs from the certificate's {cr}")
-    P = np.array(prob["points"], float)
-    Nrm = np.array(prob["normals"], float)
-    mu = np.array(prob["mu"], float)
-    h_ = hashlib.sha256()
-    for a in (P, Nrm, mu):
-        h_.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
-    digest = h_.hexdigest()
-    if digest != prob["candidates_digest"]:
-        rep.fail("candidates in the certificate do not match their SHA-256")
-    rp = result.get("problem", {})
-    if rp.get("candidates_digest") not in (None, digest):
-        rep.fail("result.json names other candidates (SHA-256 mismatch)")
-    V = np.array(prob["wrench_vertices"], float)
-    O = np.array(prob["origin"], float)
-    ws = rp.get("wrench_set")
-    if ws is not None and (np.shape(ws["vertices"]) != V.shape or not np.allclose(ws["vertices"], V, rtol=0, atol=0)):
-        rep.fail("result.json's W_R differs from the certificate's")
-    m, kind, tmu = int(prob["fingers"]), prob["contact_model"], float(prob.get("torsional_mu", 0.0))
-    tol = max(float(claim.get("tolerance", 1e-6)), VALUE_TOL)
-    scale = float(np.abs(V).max()) or 1.0
-    Y = np.array(cert["duals"], float).reshape(-1, V.shape[1])
-    H = -Y @ V.T
-    h = H.max(axis=1) if len(Y) else np.zeros(0)
-    sig = _sigma(P, Nrm, mu, O, Y, kind, tmu) if len(Y) else np.zeros((len(P), 0))
-    # 2. the claimed combinations
-    inc = {tuple(b["contacts"]): b for b in cert.get("incumbents", [])}
-    top = claim.get("top", [])
-    if claim["status"] == "optimal" and not top:
-        rep.fail("an optimal claim without its combination")
-    for entry in top:
-        combo = tuple(entry["contacts"])
-        b = inc.get(combo)
-        if b is None:
-            rep.fail(f"no primal/dual data for claimed combination {list(combo)}")
+    prob = problem
+    C = prob.candidates
+    P, Nrm, mu = np.asarray(C.points), np.asarray(C.normals), np.asarray(C.mu)
+    V, O = np.asarray(prob.wrench_set.vertices), np.asarray(prob.wrench_set.origin)
+    n, d = P.shape
+    m, l, D = prob.fingers, len(V), V.shape[1]
+    kind, tmu = prob.contact.kind, float(prob.contact.torsional_mu)
+    rp = _table(result.get("problem"), "result.json: problem")
+    if rp.get("digest") != problem_digest(prob):
+        return rep.fail("result.json: problem.digest: the run names another problem than the config rebuilt here")
+    status, ranked = _claims(result, top, n, m, tol)
+    Y, incumbents, decided = _evidence(cert, l, D, m, d, n, kind == "soft")
+    L, F = _scales(P, O, V)
+    factors = np.concatenate([np.full(d, 1 / F), np.full(D - d, 1 / (F * L))])
+    # 1. the claimed combinations
+    for rho, combo in ranked:
+        rows = incumbents.get(combo)
+        if rows is None:
+            rep.fail(f"certificate.json: incumbents: no forces and duals for claimed combination {list(combo)}")
             continue
         idx = np.array(combo)
         uppers, lowers = [], []
-        for j, pv in enumerate(b["per_vertex"]):
-            f = np.array(pv["forces"], float)
-            tau = np.array(pv["torsions"], float) if "torsions" in pv else None
-            res = _grasp_wrench(P[idx], O, f, Nrm[idx], tau) + V[j]
-            fscale = max(scale, np.abs(f).max())
-            if np.abs(res).max() > FEAS_TOL * fscale * 10:
-                rep.fail(f"{list(combo)} vertex {j}: forces do not balance the wrench (residual {np.abs(res).max():.3g})")
+        for j, (f, y, tau) in enumerate(rows):
+            fmax = float(np.linalg.norm(f, axis=1).max())
+            res = (_grasp_wrench(P[idx], O, f, Nrm[idx], tau) + V[j]) * factors
+            slack = FEAS_TOL * max(1.0, fmax / F)
+            if np.abs(res).max() > slack:
+                rep.fail(f"{list(combo)} vertex {j}: forces do not balance the wrench "
+                         f"(relative residual {np.abs(res).max():.3g})")
             n_in = -Nrm[idx]
             fn = (f * n_in).sum(1)
             ft = np.linalg.norm(f - fn[:, None] * n_in, axis=1)
             if kind == "frictionless":
-                cone_violation = max(ft.max(), -fn.min())
+                violation = max(ft.max(), -fn.min())
             elif kind == "soft":
-                cone_violation = (np.sqrt(ft ** 2 + (mu[idx] / tmu * tau) ** 2) - mu[idx] * fn).max()
+                violation = (np.sqrt(ft ** 2 + (mu[idx] / tmu * tau) ** 2) - mu[idx] * fn).max()
             else:
-                cone_violation = (ft - mu[idx] * fn).max()
-            if cone_violation > FEAS_TOL * fscale * 10:
-                rep.fail(f"{list(combo)} vertex {j}: a force leaves its friction cone by {cone_violation:.3g}")
-            uppers.append(np.linalg.norm(f, axis=1).max())
-            y = np.array(pv["dual"], float)
+                violation = (ft - mu[idx] * fn).max()
+            if violation > FEAS_TOL * max(fmax, F):
+                rep.fail(f"{list(combo)} vertex {j}: a force leaves its friction cone by {violation:.3g}")
+            uppers.append(fmax)
             s = _sigma(P[idx], Nrm[idx], mu[idx], O, y[None, :], kind, tmu)[:, 0].sum()
-            if kind == "soft":  # the soft finger's support is an upper bound: the SOCP decides
-                lowers.append(pv["rho"])
-            else:
-                lowers.append((-V[j] @ y) / s if s > 0 else (np.inf if -V[j] @ y > 0 else 0.0))
+            hy = float(-V[j] @ y)
+            lowers.append(hy / s if s > 0 else (np.inf if hy > 0 else 0.0))
             if solve_socp:
-                status, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
-                if status != "Solved" or abs(val - pv["rho"]) > tol * max(abs(val), 1e-300):
-                    rep.fail(f"{list(combo)} vertex {j}: independent SOCP gives {val:.8g} ({status}), "
-                             f"certificate {pv['rho']:.8g}")
+                st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
+                if st != "Solved" or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
+                    rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
+                             f"the certificate's forces {fmax:.8g}")
+                elif kind == "soft":  # the soft finger's support bound is loose: the exact SOCP decides
+                    lowers[-1] = max(lowers[-1], val)
         up, lo = max(uppers), max(lowers)
-        if up > entry["rho"] * (1 + tol):
-            rep.fail(f"{list(combo)}: its forces need {up:.8g} > claimed rho {entry['rho']:.8g}")
-        if lo < entry["rho"] * (1 - tol):
-            rep.fail(f"{list(combo)}: its duals prove only {lo:.8g} < claimed rho {entry['rho']:.8g}")
-    rep.checked["claimed"] = len(top)
-    # 3. every other combination
-    if claim["status"] == "optimal":
-        threshold = max(e["rho"] for e in top) * (1 - tol)
-    elif claim["status"] == "infeasible":
-        threshold = float(cert["rho_cap"]) * float(np.linalg.norm(V, axis=1).max())
-    else:
-        rep.fail(f"status {claim['status']!r} carries no certificate")
+        if up > rho * (1 + VALUE_TOL):
+            rep.fail(f"{list(combo)}: its forces need {up:.8g} > claimed rho {rho:.8g}")
+        if lo < rho * (1 - VALUE_TOL):
+            rep.fail(f"{list(combo)}: its duals prove only {lo:.8g} < claimed rho {rho:.8g}")
+    rep.checked.update({"claimed": len(ranked), "duals": len(Y), "tol": tol})
+    if not rep.ok:
         return rep
+    # 2. every other combination
+    if status == "optimal" and len(ranked) == min(top, math.comb(n, m)):
+        threshold = ranked[-1][0] * (1 - tol)
+    else:  # infeasible, or fewer feasible combinations than asked for: all others are infeasible
+        threshold = INFEASIBLE_RATIO * F
+    claimed = {c for _, c in ranked}
+    if threshold <= 0:  # rho = 0 claimed: no combination can do better
+        rep.checked["tuples"] = 0
+        return rep
+    h = (-Y @ V.T).max(axis=1) if len(Y) else np.zeros(0)
+    keep = h > 0
+    Y, h = Y[keep], h[keep]
     tree = _Tree(P, Nrm)
-    unproved, visited = _enumerate_and_bound(tree, sig, h, m, threshold, {tuple(e["contacts"]) for e in top})
-    rep.checked.update({"tuples": visited, "duals": len(Y)})
-    # combinations ruled out by a solver verdict rather than the bound: re-solve them here
-    by_solver = {tuple(e["contacts"]): int(e["vertex"]) for e in cert.get("solver_decided", [])}
-    rechecked = 0
-    left = []
-    for combo in unproved:
-        j = by_solver.get(combo)
-        if j is not None:
-            idx = np.array(combo)
-            status, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
-            rechecked += 1
-            if status == "PrimalInfeasible" or (status == "Solved" and val >= threshold):
-                continue
-        left.append(combo)
-    rep.checked["solver_rechecked"] = rechecked
-    if left:
-        rep.fail(f"{len(left)} combination(s) not proved worse than the claim, e.g. {list(left[0])}")
+    nodemax = tree.node_max(_sigma(P, Nrm, mu, O, Y, kind, tmu)) if len(Y) else np.zeros((len(tree.size), 0))
+    rechecked = [0]
+
+    def covered(combo) -> bool:
+        if combo in claimed:
+            return True
+        j = decided.get(combo)
+        if j is None:
+            rep.fail(f"combination {list(combo)} is not proved worse than the claim by the certificate's duals"
+                     + (" and is not listed as decided by the solver" if decided else ""))
+            return False
+        idx = np.array(combo)
+        st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
+        rechecked[0] += 1
+        if st == "PrimalInfeasible" or (st == "Solved" and val >= threshold):
+            return True
+        rep.fail(f"combination {list(combo)}: listed as decided by the solver at vertex {j}, but the verifier's "
+                 f"SOCP gives {val:.8g} ({st}) < {threshold:.8g}")
+        return False
+
+    visited, _ = _enumerate(tree, nodemax, h, m, threshold, covered)
+    rep.checked.update({"tuples": visited, "solver_rechecked": rechecked[0]})
     return rep
 
 
-def verify_dir(path) -> Report:
+def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
+    """Verify a result folder (see the module docstring); ``config`` rebuilds the problem from the
+    user's own config instead of the folder's ``config.toml``."""
+    from .config import load_config
+    from .search.common import TOL_MAX, TOL_MIN
+
     path = Path(path)
     rep = Report()
+    if not path.is_dir():
+        return rep.fail(f"{path}: not a result folder")
     try:
-        result = json.loads((path / "result.json").read_text())
-        cert = json.loads((path / "certificate.json").read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        rep.fail(f"cannot read result.json / certificate.json in {path}: {e}")
-        return rep
-    try:
-        return verify(result, cert)
-    except (KeyError, TypeError, ValueError, IndexError) as e:
-        rep.fail(f"malformed certificate: {type(e).__name__}: {e}")
-        return rep
+        result = _table(read_json(path / "result.json"), "result.json")
+        job = result.get("job", "search")
+        if job != "search":
+            rep.not_applicable = (f"a {job} result (status {result.get('status')!r}): rexfs verify checks the "
+                                  "certificates of search results; a closure or reach answer is re-checked "
+                                  "when it is made (see its result.json)")
+            return rep.fail(rep.not_applicable)
+        if result.get("status") not in ("optimal", "infeasible"):
+            rep.not_applicable = (f"a search that ended {result.get('status')!r}: only finished searches "
+                                  "(optimal, infeasible) carry a certificate")
+            return rep.fail(rep.not_applicable)
+        if result.get("method") != "fast":
+            rep.not_applicable = (f"method {result.get('method')!r} writes no certificate: rerun with "
+                                  "method = \"fast\" to get one")
+            return rep.fail(rep.not_applicable)
+        cfg = load_config(Path(config) if config is not None else path / CONFIG)
+        tol = cfg.tol if tol is None else tol
+        if not TOL_MIN <= tol <= TOL_MAX:
+            raise Rejected(f"--tol must lie in [{TOL_MIN:g}, {TOL_MAX:g}], got {tol!r}")
+        cert = read_json(path / "certificate.json")
+        return verify(result, cert, cfg.problem, tol=tol, top=cfg.top)
+    except InputError as e:
+        return rep.fail(f"cannot rebuild the problem: {e}")
+    except Rejected as e:
+        return rep.fail(str(e))

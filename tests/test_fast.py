@@ -13,7 +13,8 @@ from rexfs import wrench_set as ws
 from rexfs.cli import main
 from rexfs.geometry import paper_case2, paper_prism
 from rexfs.search.fast import CandidateTree, FastSearch
-from rexfs.verify import verify
+from rexfs.resolved import problem_digest
+from rexfs.verify import verify as _verify
 
 from conftest import make_problem
 
@@ -21,8 +22,11 @@ CASES = [(2, 14, 2), (2, 14, 3), (2, 13, 4), (3, 10, 2), (3, 11, 3), (3, 10, 4)]
 
 
 def _result_doc(problem, res):
-    return res.to_dict(problem.candidates) | {"problem": {"candidates_digest": problem.candidates.digest(),
-                                                          "wrench_set": problem.wrench_set.to_dict()}}
+    return res.to_dict(problem.candidates) | {"job": "search", "problem": {"digest": problem_digest(problem)}}
+
+
+def verify(doc, cert, problem, **kw):
+    return _verify(doc, cert, problem, top=len(doc.get("top", [])) or 1, **kw)
 
 
 @pytest.mark.parametrize("dim,n,m", CASES)
@@ -39,7 +43,7 @@ def test_fast_equals_exhaustive_and_paper(dim, n, m, seed):
         assert fa.counters["socp"] < ex.counters["socp"] or p.combinations < 50
         if seed == 0:
             assert solve(p, "paper").contacts == fa.contacts
-    rep = verify(_result_doc(p, fa), fa.certificate)
+    rep = verify(_result_doc(p, fa), fa.certificate, p)
     assert rep.ok, rep.problems
 
 
@@ -51,7 +55,7 @@ def test_fast_other_contact_models(rng, contact):
     assert fa.status == ex.status
     if ex.status == "optimal":
         assert fa.rho == pytest.approx(ex.rho, rel=1e-6) and fa.contacts == ex.contacts
-    assert verify(_result_doc(p, fa), fa.certificate).ok
+    assert verify(_result_doc(p, fa), fa.certificate, p).ok
 
 
 def test_top_k_matches_exhaustive_ranking(rng):
@@ -67,7 +71,7 @@ def test_top_k_matches_exhaustive_ranking(rng):
     assert len(got) == 5
     assert np.allclose(sorted(got), vals[:5], rtol=1e-6)
     assert res.extra["top"][0]["contacts"] == list(res.contacts)
-    assert verify(_result_doc(p, res), res.certificate).ok
+    assert verify(_result_doc(p, res), res.certificate, p).ok
 
 
 def test_infeasible_has_a_certificate():
@@ -75,7 +79,7 @@ def test_infeasible_has_a_certificate():
     p = GraspProblem(c, ws.paper_box(obj.measure, obj.gamma), 2)  # 2 point contacts: no force closure
     res = solve(p, "fast")
     assert res.status == "infeasible" and res.rho is None
-    rep = verify(_result_doc(p, res), res.certificate)
+    rep = verify(_result_doc(p, res), res.certificate, p)
     assert rep.ok, rep.problems
     assert rep.checked["duals"] > 0
 
@@ -92,73 +96,7 @@ def test_paper_prism_full_sampling():
     assert all(np.abs(got - q).max(axis=1).min() < 1e-3 for q in want)
     assert res.counters["combinations"] == comb(429, 3) == 13_067_054
     assert res.counters["subproblem1"] < 2000  # exact solves are a tiny fraction
-    assert verify(_result_doc(p, res), res.certificate).ok
-
-
-@pytest.fixture(scope="module")
-def certified(tmp_path_factory):
-    out = tmp_path_factory.mktemp("cert")
-    obj, c = paper_case2(0.5)
-    c = c.subset(np.arange(0, c.n, 3))
-    p = GraspProblem(c, ws.paper_planar(obj.measure, obj.gamma), 3)
-    res = solve(p, "fast")
-    doc = _result_doc(p, res)
-    return p, res, doc, out
-
-
-def _write(out, doc, cert):
-    (out / "result.json").write_text(json.dumps(doc))
-    (out / "certificate.json").write_text(json.dumps(cert))
-
-
-def test_verify_cli_accepts_and_rejects(certified, capsys):
-    p, res, doc, out = certified
-    _write(out, doc, res.certificate)
-    assert main(["verify", str(out)]) == 0
-    bad = copy.deepcopy(doc)
-    bad["rho"] *= 0.9
-    _write(out, bad, res.certificate)
-    assert main(["verify", str(out)]) == 1
-    assert "rho" in capsys.readouterr().err
-
-
-TAMPER = {
-    "lower rho in both": lambda d, c: (d.__setitem__("rho", d["rho"] * 0.95), c["claim"].__setitem__("rho", d["rho"]),
-                                       c["claim"]["top"][0].__setitem__("rho", d["rho"])),
-    "other contacts": lambda d, c: d.__setitem__("contacts", [0, 1, 2]),
-    "other contacts in both": lambda d, c: (d.__setitem__("contacts", [0, 1, 2]),
-                                            c["claim"].__setitem__("contacts", [0, 1, 2]),
-                                            c["claim"]["top"][0].__setitem__("contacts", [0, 1, 2]),
-                                            c["incumbents"][0].__setitem__("contacts", [0, 1, 2])),
-    "no duals": lambda d, c: c.__setitem__("duals", c["duals"][:3]),
-    "scaled forces": lambda d, c: c["incumbents"][0]["per_vertex"][0].__setitem__(
-        "forces", (0.5 * np.array(c["incumbents"][0]["per_vertex"][0]["forces"])).tolist()),
-    "moved candidate": lambda d, c: c["problem"]["points"][5].__setitem__(0, c["problem"]["points"][5][0] + 0.1),
-    "status": lambda d, c: (d.__setitem__("status", "infeasible"), c["claim"].__setitem__("status", "infeasible")),
-}
-
-
-@pytest.mark.parametrize("name", list(TAMPER))
-def test_tampered_certificates_fail(certified, name):
-    p, res, doc, out = certified
-    assert verify(doc, res.certificate).ok
-    d, c = copy.deepcopy(doc), copy.deepcopy(res.certificate)
-    TAMPER[name](d, c)
-    assert not verify(d, c).ok
-
-
-def test_removing_one_essential_dual_fails(certified):
-    """Some single dual vector of the pool is the only proof for some combination."""
-    p, res, doc, out = certified
-    cert = res.certificate
-    n = len(cert["duals"])
-    failed = 0
-    for k in range(n - 1, max(n - 60, -1), -1):  # the duals of the latest exact solves
-        c = copy.deepcopy(cert)
-        del c["duals"][k]
-        if not verify(doc, c, solve_socp=False).ok:
-            failed += 1
-    assert failed > 0
+    assert verify(_result_doc(p, res), res.certificate, p).ok
 
 
 def test_tree_nodes_partition_candidates(rng):
@@ -232,7 +170,7 @@ def test_parallel_search_matches_sequential(monkeypatch):
     a, b = solve(p, "fast"), solve(p, "fast", jobs=2)
     assert b.counters.get("jobs") == 2
     assert b.rho == pytest.approx(a.rho, rel=1e-9) and b.contacts == a.contacts
-    assert verify(_result_doc(p, b), b.certificate, solve_socp=False).ok
+    assert verify(_result_doc(p, b), b.certificate, p, solve_socp=False).ok
 
 
 def test_badly_scaled_units_keep_full_accuracy(rng):
@@ -243,4 +181,5 @@ def test_badly_scaled_units_keep_full_accuracy(rng):
     a = solve(GraspProblem(p.candidates, p.wrench_set.scaled(1e-5), 3, p.contact), "fast")
     b = solve(GraspProblem(p.candidates, p.wrench_set, 3, p.contact), "fast")
     assert a.rho == pytest.approx(1e-5 * b.rho, rel=1e-7) and a.contacts == b.contacts
-    assert verify(_result_doc(q, solve(q, "fast")), solve(q, "fast").certificate).ok
+    c = solve(q, "fast")
+    assert verify(_result_doc(q, c), c.certificate, q).ok

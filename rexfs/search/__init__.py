@@ -18,6 +18,7 @@ and returns a :class:`rexfs.result.SearchResult`.
 
 from __future__ import annotations
 
+import itertools
 import time
 
 import numpy as np
@@ -27,7 +28,8 @@ from ..result import SearchResult
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import RelaxedLP
 from . import exhaustive, fast, paper
-from .common import DEFAULT_TOL, break_ties, evaluate, within
+from ..scaling import UnitScaling
+from .common import DEFAULT_TOL, break_ties, evaluate, evaluate_scaled, tie_order, within
 from .progress import Progress
 from ..certificate import build_certificate
 
@@ -71,7 +73,12 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
           criterion: str = "max", top: int = 1, deadline: float | None = None, jobs: int = 1) -> SearchResult:
     """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
     ``fast``) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads the fast
-    search over worker processes."""
+    search over worker processes.
+
+    The search runs in the unit scaling of :mod:`rexfs.scaling` (the answer does not depend on the
+    units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,
+    values within ``tol`` are ties, broken by the total-force criterion (rank 1, section IV-A), then
+    by the smallest index tuple."""
     name = AUTO if method == "auto" else method
     if name not in METHODS:
         raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")
@@ -80,29 +87,37 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     if criterion not in ("max", "total"):
         raise ValueError(f"unknown criterion {criterion!r} (max, total)")
     t0 = time.perf_counter()
-    _ = problem.data.blocks, problem.data.generator_blocks("circumscribed")
+    scaling = UnitScaling.of(problem)
+    if not np.abs(problem.wrench_set.vertices).any():
+        return _zero_wrench_set(problem, name, top, t0)
+    inner = scaling.problem(problem)
+    _ = inner.data.blocks, inner.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
     kwargs = {"top": top, "jobs": jobs} if name == "fast" else {}
-    out = METHODS[name](problem, tol=tol, progress=Progress(name, progress, deadline=deadline), criterion=criterion,
-                        **kwargs)
+    reporter = Progress(name, progress, deadline=deadline)
+    reporter.value_scale = scaling.force  # progress lines speak the problem's units
+    out = METHODS[name](inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
     counters = out["counters"]
+    if "warm_start_incumbent" in counters:
+        counters["warm_start_incumbent"] *= scaling.force
     timings = {"setup": t_setup, "search": out["search_time"]}
     best = out["best"]
-    unresolved = _dismiss_unresolved(problem, out["unresolved"], best, tol, counters)
+    unresolved = _dismiss_unresolved(inner, out["unresolved"], best, tol, counters)
     if not np.isfinite(best):
         status = NUMERICAL_FAILURE if unresolved else INFEASIBLE
         msg = ("solver failures on %d combinations; no feasible combination found" % len(unresolved)
                if unresolved else "no combination of the candidates balances every vertex of W_R")
         res = SearchResult(status, name, None, (), None, counters, timings, [], msg, unresolved)
         if name == "fast":
-            res.certificate = build_certificate(problem, res, out["engine"], tol, [])
+            res.certificate = build_certificate(res, out["engine"], scaling, [])
         return res
     t1 = time.perf_counter()
     ties = out["ties"]
-    chosen = break_ties(problem, ties, tol, counters) if criterion == "max" else sorted(ties)[0]
+    chosen = break_ties(inner, ties, tol, counters) if criterion == "max" else sorted(ties)[0]
     timings["tie_break"] = time.perf_counter() - t1
     t2 = time.perf_counter()
-    ev = evaluate(problem, chosen)
+    ev_inner = evaluate_scaled(inner, chosen)
+    ev = scaling.evaluation(ev_inner)
     timings["final_evaluation"] = time.perf_counter() - t2
     timings["total"] = time.perf_counter() - t0
     counters["socp_final"] = ev.socp
@@ -113,18 +128,38 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     status = OPTIMAL if not unresolved else NUMERICAL_FAILURE
     msg = "" if not unresolved else (f"solver failed on {len(unresolved)} combination(s) that the relaxation "
                                      "cannot dismiss; the result is the best found, not certified")
-    rho = best if name == "modified" else (ev.rho if ev.rho is not None else best)
+    rho = best if name == "modified" else (ev_inner.rho if ev_inner.rho is not None else best)
     if criterion == "total":
         rho = best
+    rho *= scaling.force
     evaluations = [ev]
     if name == "fast":
-        ranked = [(best, tuple(chosen))] + [(v, c) for v, c in out["ranked"] if tuple(c) != tuple(chosen)]
-        ranked = ranked[:top]
+        rest = [e for e in tie_order(out["ranked"], tol) if e[1] != tuple(chosen)]
+        ranked = ([(best, tuple(chosen))] + rest)[:top]
         if top > 1:
-            extra["top"] = [{"rank": i + 1, "rho": float(v), "contacts": list(c)} for i, (v, c) in enumerate(ranked)]
+            extra["top"] = [{"rank": i + 1, "rho": float(v) * scaling.force, "contacts": list(c)}
+                            for i, (v, c) in enumerate(ranked)]
             evaluations = [ev if tuple(c) == tuple(chosen) else evaluate(problem, c, total=False) for _, c in ranked]
     res = SearchResult(status, name, float(rho), tuple(chosen), ev, counters, timings, sorted(ties), msg,
                        unresolved, extra)
     if name == "fast":
-        res.certificate = build_certificate(problem, res, out["engine"], tol, evaluations)
+        res.certificate = build_certificate(res, out["engine"], scaling, evaluations)
+    return res
+
+
+def _zero_wrench_set(problem: GraspProblem, name: str, top: int, t0: float) -> SearchResult:
+    """W_R = {0}: zero forces balance it at every combination, so rho = 0 everywhere and the ranking
+    is the index order (the total-force criterion is 0 too). The same answer for every method."""
+    m, n = problem.fingers, problem.candidates.n
+    ranked = list(itertools.islice(itertools.combinations(range(n), m), top))
+    ev = evaluate(problem, ranked[0])
+    extra = {"criterion": "max"}
+    if top > 1:
+        extra["top"] = [{"rank": i + 1, "rho": 0.0, "contacts": list(c)} for i, c in enumerate(ranked)]
+    timings = {"total": time.perf_counter() - t0}
+    res = SearchResult(OPTIMAL, name, 0.0, ranked[0], ev, {"socp": ev.socp}, timings, [ranked[0]],
+                       "W_R is the zero wrench: every combination needs no force", [], extra)
+    if name == "fast":
+        res.certificate = build_certificate(res, None, UnitScaling.of(problem),
+                                            [ev] + [evaluate(problem, c, total=False) for c in ranked[1:]])
     return res

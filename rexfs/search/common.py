@@ -11,6 +11,7 @@ import numpy as np
 
 from ..problem import GraspProblem
 from ..result import GraspEvaluation
+from ..scaling import UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2, subproblem1
 
@@ -29,15 +30,21 @@ def within(value: float, best: float, tol: float) -> bool:
     return value <= best + margin(best, tol)
 
 
-def evaluate(problem: GraspProblem, contacts, *, sp2: Subproblem2 | None = None, total: bool = True,
-             sp_total: Subproblem2 | None = None) -> GraspEvaluation:
-    """Subproblem 1 (eq. 7) at one combination, every vertex solved, forces kept."""
+def evaluate(problem: GraspProblem, contacts, *, total: bool = True) -> GraspEvaluation:
+    """Subproblem 1 (eq. 7) at one combination, every vertex solved, forces kept; solved in the unit
+    scaling of :mod:`rexfs.scaling` and reported in the problem's own units."""
+    scaling = UnitScaling.of(problem)
+    return scaling.evaluation(evaluate_scaled(scaling.problem(problem), contacts, total=total))
+
+
+def evaluate_scaled(problem: GraspProblem, contacts, *, total: bool = True) -> GraspEvaluation:
+    """:func:`evaluate` on a problem already in internal units (the searches' own problem)."""
     idx = np.asarray(sorted(int(c) for c in contacts))
     if len(idx) != problem.fingers:
         raise ValueError(f"expected {problem.fingers} contacts, got {len(idx)}")
     if len(set(idx.tolist())) != len(idx) or idx.min() < 0 or idx.max() >= problem.candidates.n:
         raise ValueError(f"contacts must be distinct indices in [0, {problem.candidates.n})")
-    sp2 = sp2 or Subproblem2(problem.data, problem.fingers)
+    sp2 = Subproblem2(problem.data, problem.fingers)
     V = problem.wrench_set.vertices
     l, m, d = len(V), len(idx), problem.dim
     per = np.full(l, np.nan)
@@ -61,11 +68,26 @@ def evaluate(problem: GraspProblem, contacts, *, sp2: Subproblem2 | None = None,
     rho = float(per[worst]) if status == OPTIMAL else None
     tf = None
     if total and status == OPTIMAL:
-        st = sp_total or Subproblem2(problem.data, problem.fingers, "total")
+        st = Subproblem2(problem.data, problem.fingers, "total")
         r = subproblem1(st, idx, V)
         tf = r.value if r.status == OPTIMAL else None
     return GraspEvaluation(status, tuple(int(i) for i in idx), rho, per, worst, forces, torsions, duals, tf,
                            socp=l + (l if tf is not None else 0))
+
+
+def tie_order(entries, tol: float) -> list:
+    """``(value, combo)`` pairs in the documented ranking order: groups of values within ``tol`` of
+    the group's lowest value, lowest group first, each group by index tuple (so the order never
+    depends on solver noise, search order or worker count)."""
+    items = sorted((float(v), tuple(int(i) for i in c)) for v, c in entries)
+    out, i = [], 0
+    while i < len(items):
+        j = i
+        while j < len(items) and within(items[j][0], items[i][0], tol):
+            j += 1
+        out += sorted(items[i:j], key=lambda e: e[1])
+        i = j
+    return out
 
 
 def break_ties(problem: GraspProblem, ties, tol: float, counters: dict) -> tuple:

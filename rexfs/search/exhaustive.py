@@ -38,7 +38,7 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
                     ties.append((tuple(idx.tolist()), r.value))
             elif r.status == NUMERICAL_FAILURE:
                 unresolved.append(tuple(idx))
-            progress(lambda: f"{done}/{total} combinations, best {best:.6g}, {socp} SOCPs")
+            progress(lambda: f"{done}/{total} combinations, best {best * progress.value_scale:.6g}, {socp} SOCPs")
     return {"best": best, "ties": [t for t, _ in ties], "unresolved": unresolved,
             "counters": {"socp": socp, "lp": 0, "combinations": total, "subproblem1": done},
             "search_time": time.perf_counter() - t0}

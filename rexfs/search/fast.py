@@ -37,6 +37,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..problem import GraspProblem
+from ..scaling import INFEASIBLE_RATIO, UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2
 from ..support import support_values
@@ -46,7 +47,6 @@ from .progress import Progress
 BATCH = 2048  # tuples bounded at once
 PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to worker processes
 SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
-RHO_CAP = 1e6  # forces above RHO_CAP * max|w_j| count as "no finite grasp" (rays are ~1e-9 accurate)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -275,7 +275,8 @@ class FastSearch:
         self.coarse = coarse
         self.st = _State()
         self.V = problem.wrench_set.vertices
-        self.rho_cap = RHO_CAP * max(float(np.linalg.norm(self.V, axis=1).max()), 1e-300)
+        # bounds above INFEASIBLE_RATIO times the task's own scale count as "no finite grasp"
+        self.rho_cap = INFEASIBLE_RATIO * UnitScaling.of(problem).force
 
     # -- incumbent bookkeeping ------------------------------------------------------------------
     def _threshold(self) -> float:
@@ -406,7 +407,7 @@ class FastSearch:
         t = (h / (thr * (1 + SAFETY))).astype(np.float32)
         alive = ~(S < t).any(axis=1)
         lb = np.zeros(len(T))
-        if alive.any():
+        if alive.any() and pool.K:
             Sa = S[alive]
             with np.errstate(divide="ignore"):
                 lb[alive] = (h.astype(np.float32) / Sa).max(axis=1)
@@ -510,7 +511,7 @@ class FastSearch:
             if len(T):
                 order = np.argsort(lb, kind="stable")  # lowest bounds first: chunked, they end on top
                 stack.append(self._split(T[order]))
-            self.progress(lambda: f"incumbent {self.st.incumbent:.6g}, "
+            self.progress(lambda: f"incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
                                   f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
                                   f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples")
 

@@ -99,7 +99,7 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
                     alive[k] = False
                     counters["eliminated_by_lp"] += 1
             progress(lambda: f"pass {counters['passes']}: LP {count + 1}/{len(todo)} at vertex {j_hat}, "
-                             f"incumbent {incumbent:.6g}, {int(alive.sum())} alive")
+                             f"incumbent {incumbent * progress.value_scale:.6g}, {int(alive.sum())} alive")
         # Steps 5-6: Subproblem 1 at the combination with the least bound
         while True:
             cand = np.flatnonzero(alive & ~solved)

@@ -20,6 +20,7 @@ class Progress:
         self.label, self.enabled, self.interval = label, enabled, interval
         self.stream = stream or sys.stderr
         self.deadline = deadline
+        self.value_scale = 1.0  # internal units -> the problem's (rexfs.scaling), for messages
         self._last = time.perf_counter()
         self._start = self._last
 
