@@ -342,19 +342,21 @@ def _claims(result: dict, top_k: int, n: int, m: int, tol: float) -> tuple[str, 
         return status, []
     rho = _number(result.get("rho"), "result.json: rho")
     contacts = _int_list(result.get("contacts"), "result.json: contacts", n, m)
-    if top_k > 1:
-        top = result.get("top")
+    top = result.get("top")
+    if top is None:
+        if top_k > 1:
+            raise Rejected(f"result.json: top: the ranked list of top = {top_k} is missing")
+        ranked = [(rho, contacts)]
+    else:
         if not isinstance(top, list) or not top:
-            raise Rejected("result.json: top: the ranked list is missing")
+            raise Rejected("result.json: top: must be a non-empty list")
         if len(top) > min(top_k, math.comb(n, m)):
-            raise Rejected(f"result.json: top: {len(top)} entries for top = {top_k}")
+            raise Rejected(f"result.json: top: {len(top)} entries, but the config asks for top = {top_k}")
         ranked = []
         for k, e in enumerate(top):
             e = _table(e, f"result.json: top[{k}]")
             ranked.append((_number(e.get("rho"), f"result.json: top[{k}].rho"),
                            _int_list(e.get("contacts"), f"result.json: top[{k}].contacts", n, m)))
-    else:
-        ranked = [(rho, contacts)]
     if ranked[0] != (rho, contacts) and (ranked[0][1] != contacts or abs(ranked[0][0] - rho) > VALUE_TOL * rho):
         raise Rejected("result.json: top[0] differs from rho / contacts")
     if len({c for _, c in ranked}) != len(ranked):
@@ -420,7 +422,7 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
     Y, incumbents, decided = _evidence(cert, l, D, m, d, n, kind == "soft")
     L, F = _scales(P, O, V)
     factors = np.concatenate([np.full(d, 1 / F), np.full(D - d, 1 / (F * L))])
-    # 1. the claimed combinations
+    # 1. the claimed combinations: evidence first, the verifier's own SOCPs last (after step 2)
     for rho, combo in ranked:
         rows = incumbents.get(combo)
         if rows is None:
@@ -431,8 +433,7 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
         for j, (f, y, tau) in enumerate(rows):
             fmax = float(np.linalg.norm(f, axis=1).max())
             res = (_grasp_wrench(P[idx], O, f, Nrm[idx], tau) + V[j]) * factors
-            slack = FEAS_TOL * max(1.0, fmax / F)
-            if np.abs(res).max() > slack:
+            if np.abs(res).max() > FEAS_TOL * max(1.0, fmax / F):
                 rep.fail(f"{list(combo)} vertex {j}: forces do not balance the wrench "
                          f"(relative residual {np.abs(res).max():.3g})")
             n_in = -Nrm[idx]
@@ -450,17 +451,10 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
             s = _sigma(P[idx], Nrm[idx], mu[idx], O, y[None, :], kind, tmu)[:, 0].sum()
             hy = float(-V[j] @ y)
             lowers.append(hy / s if s > 0 else (np.inf if hy > 0 else 0.0))
-            if solve_socp:
-                st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
-                if st != "Solved" or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
-                    rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
-                             f"the certificate's forces {fmax:.8g}")
-                elif kind == "soft":  # the soft finger's support bound is loose: the exact SOCP decides
-                    lowers[-1] = max(lowers[-1], val)
         up, lo = max(uppers), max(lowers)
         if up > rho * (1 + VALUE_TOL):
             rep.fail(f"{list(combo)}: its forces need {up:.8g} > claimed rho {rho:.8g}")
-        if lo < rho * (1 - VALUE_TOL):
+        if lo < rho * (1 - VALUE_TOL) and kind != "soft":  # soft: the support bound is loose, the SOCP decides
             rep.fail(f"{list(combo)}: its duals prove only {lo:.8g} < claimed rho {rho:.8g}")
     rep.checked.update({"claimed": len(ranked), "duals": len(Y), "tol": tol})
     if not rep.ok:
@@ -473,6 +467,8 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
     claimed = {c for _, c in ranked}
     if threshold <= 0:  # rho = 0 claimed: no combination can do better
         rep.checked["tuples"] = 0
+        if solve_socp:
+            _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F)
         return rep
     h = (-Y @ V.T).max(axis=1) if len(Y) else np.zeros(0)
     keep = h > 0
@@ -500,7 +496,25 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
 
     visited, _ = _enumerate(tree, nodemax, h, m, threshold, covered)
     rep.checked.update({"tuples": visited, "solver_rechecked": rechecked[0]})
+    if rep.ok and solve_socp:
+        _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F)
     return rep
+
+
+def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F) -> None:
+    """Each claimed combination's value at every vertex by the verifier's own SOCP."""
+    for rho, combo in ranked:
+        idx = np.array(combo)
+        vals = []
+        for j, (f, _, _) in enumerate(incumbents[combo]):
+            fmax = float(np.linalg.norm(f, axis=1).max())
+            st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
+            if st != "Solved" or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
+                rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
+                         f"the certificate's forces {fmax:.8g}")
+            vals.append(val)
+        if rep.ok and abs(max(vals) - rho) > VALUE_TOL * rho:
+            rep.fail(f"{list(combo)}: the verifier's SOCPs give rho {max(vals):.8g}, claimed {rho:.8g}")
 
 
 def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
@@ -517,16 +531,16 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
         result = _table(read_json(path / "result.json"), "result.json")
         job = result.get("job", "search")
         if job != "search":
-            rep.not_applicable = (f"a {job} result (status {result.get('status')!r}): rexfs verify checks the "
+            rep.not_applicable = (f"result.json: job: a {job} result (status {result.get('status')!r}): rexfs verify checks the "
                                   "certificates of search results; a closure or reach answer is re-checked "
                                   "when it is made (see its result.json)")
             return rep.fail(rep.not_applicable)
         if result.get("status") not in ("optimal", "infeasible"):
-            rep.not_applicable = (f"a search that ended {result.get('status')!r}: only finished searches "
+            rep.not_applicable = (f"result.json: status: a search that ended {result.get('status')!r}: only finished searches "
                                   "(optimal, infeasible) carry a certificate")
             return rep.fail(rep.not_applicable)
         if result.get("method") != "fast":
-            rep.not_applicable = (f"method {result.get('method')!r} writes no certificate: rerun with "
+            rep.not_applicable = (f"result.json: method: {result.get('method')!r} writes no certificate: rerun with "
                                   "method = \"fast\" to get one")
             return rep.fail(rep.not_applicable)
         cfg = load_config(Path(config) if config is not None else path / CONFIG)
