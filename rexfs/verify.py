@@ -236,8 +236,11 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
     q[0] = 1
     st = clarabel.DefaultSettings()
     st.verbose = False
-    sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), np.concatenate(b),
-                                 cones, st).solve()
+    args = (sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), np.concatenate(b), cones)
+    sol = clarabel.DefaultSolver(*args, st).solve()
+    if str(sol.status) not in ("Solved", "PrimalInfeasible"):  # once more without equilibration
+        st.equilibrate_enable = False
+        sol = clarabel.DefaultSolver(*args, st).solve()
     return str(sol.status), float(sol.obj_val) * scale
 
 
@@ -465,10 +468,8 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
     else:  # infeasible, or fewer feasible combinations than asked for: all others are infeasible
         threshold = INFEASIBLE_RATIO * F
     claimed = {c for _, c in ranked}
-    if threshold <= 0:  # rho = 0 claimed: no combination can do better
+    if threshold <= 0:  # rho = 0 claimed (the forces above are zero): no combination can do better
         rep.checked["tuples"] = 0
-        if solve_socp:
-            _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F)
         return rep
     h = (-Y @ V.T).max(axis=1) if len(Y) else np.zeros(0)
     keep = h > 0
@@ -509,7 +510,10 @@ def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F) ->
         for j, (f, _, _) in enumerate(incumbents[combo]):
             fmax = float(np.linalg.norm(f, axis=1).max())
             st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
-            if st != "Solved" or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
+            # reduced accuracy is a cross-check, not a proof: it will do beside the point-contact
+            # bounds proved above, never as the soft finger's only lower bound
+            usable = st == "Solved" or (st == "AlmostSolved" and kind != "soft")
+            if not usable or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
                 rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
                          f"the certificate's forces {fmax:.8g}")
             vals.append(val)

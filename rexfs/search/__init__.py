@@ -24,7 +24,7 @@ import time
 import numpy as np
 
 from ..problem import GraspProblem
-from ..result import SearchResult
+from ..result import GraspEvaluation, SearchResult
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import RelaxedLP
 from . import exhaustive, fast, paper
@@ -150,16 +150,21 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
 def _zero_wrench_set(problem: GraspProblem, name: str, top: int, t0: float) -> SearchResult:
     """W_R = {0}: zero forces balance it at every combination, so rho = 0 everywhere and the ranking
     is the index order (the total-force criterion is 0 too). The same answer for every method."""
-    m, n = problem.fingers, problem.candidates.n
+    m, n, l, d = problem.fingers, problem.candidates.n, len(problem.wrench_set), problem.dim
     ranked = list(itertools.islice(itertools.combinations(range(n), m), top))
-    ev = evaluate(problem, ranked[0])
+
+    def zero(c):  # f = 0 (and tau = 0, y = 0) at every vertex, exactly
+        return GraspEvaluation(OPTIMAL, tuple(c), 0.0, np.zeros(l), 0, np.zeros((l, m, d)),
+                               np.zeros((l, m)) if problem.contact.kind == "soft" else None,
+                               np.zeros((l, problem.data.D)), 0.0)
+
+    ev = zero(ranked[0])
     extra = {"criterion": "max"}
     if top > 1:
         extra["top"] = [{"rank": i + 1, "rho": 0.0, "contacts": list(c)} for i, c in enumerate(ranked)]
     timings = {"total": time.perf_counter() - t0}
-    res = SearchResult(OPTIMAL, name, 0.0, ranked[0], ev, {"socp": ev.socp}, timings, [ranked[0]],
+    res = SearchResult(OPTIMAL, name, 0.0, ranked[0], ev, {"socp": 0}, timings, [ranked[0]],
                        "W_R is the zero wrench: every combination needs no force", [], extra)
     if name == "fast":
-        res.certificate = build_certificate(res, None, UnitScaling.of(problem),
-                                            [ev] + [evaluate(problem, c, total=False) for c in ranked[1:]])
+        res.certificate = build_certificate(res, None, UnitScaling.of(problem), [zero(c) for c in ranked])
     return res
