@@ -10,7 +10,8 @@ Unknowns: per link (below the root, whose pose is the identity) a quaternion ``q
 * (19a) ``c^2 + s^2 = 1``; (19b) ``c``, ``s`` in the ranges of ``cos``, ``sin`` over ``theta/2 in
   [lower/2, upper/2]``, plus the chord of that arc (a valid linear cut: the arc's convex hull is the
   unit disc on the arc's side of the chord), which is what makes joint limits bite in the relaxation;
-* target: ``p_link = target`` (the palm centre);
+* target: ``p_link = target`` (the palm centre), and ``R(q_link) = rotation`` when asked; relaxed to
+  ``|p_link - target| <= POS_TOL``, ``|R(q_link) - rotation|_F <= ROT_BALL`` to prove unreachability;
 * (20)-(21) contacts: a finger face (polygon ``v_k`` on a link, outward normal ``n``) touching an
   object point ``x`` whose outward normal is ``c``: ``v_k^w = p_j + R(q_j) v_k``, ``sum alpha_k v_k^w =
   x``, ``sum alpha_k = 1``, ``alpha >= 0``, and ``R(q_j) n + c = 0``;
@@ -20,7 +21,10 @@ The half angles make every quaternion sign unique (joint ranges below 4 pi), so 
 no double cover. Outcomes: ``reachable`` -- joint angles ``theta = 2 atan2(s, c)`` within the
 limits, verified by this module's forward kinematics (target to ``POS_TOL`` m, contact normals to
 ``ROT_TOL`` rad, contact points on their faces to ``POS_TOL``); ``unreachable`` -- the SDP relaxation
-is infeasible, a proof; ``unknown`` -- neither; ``numerical_failure`` -- the SDP solver failed.
+is infeasible, a proof: with a target, that no posture within the joint limits comes within
+``POS_TOL`` m (and, with an orientation, ``ROT_TOL`` rad) of it, so a posture that a least-squares
+solver finds within those tolerances would contradict it; contacts are proved impossible exactly
+(no tolerance); ``unknown`` -- neither; ``numerical_failure`` -- the SDP solver failed.
 """
 
 from __future__ import annotations
@@ -38,10 +42,11 @@ from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE
 from .chain import Chain, matrix_from_quat, quat_from_matrix, quat_mul
 
 __all__ = ["FingerFace", "Contact", "IKResult", "IKProblem", "REACHABLE", "UNREACHABLE", "UNKNOWN",
-           "POS_TOL", "ROT_TOL", "half_angle_box"]
+           "POS_TOL", "ROT_TOL", "ROT_BALL", "half_angle_box"]
 
 REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
-POS_TOL, ROT_TOL = 1e-4, 1e-3
+POS_TOL, ROT_TOL = 1e-4, 1e-3  # m, rad: what "reachable" and "unreachable" are measured to
+ROT_BALL = float(2 * np.sqrt(2) * np.sin(ROT_TOL / 2))  # |R - R_t|_F at rotation angle ROT_TOL
 
 
 @dataclass(frozen=True)
@@ -203,17 +208,20 @@ class IKProblem:
             _, p = pose[self.target_link]
             for h, d in halfspaces:
                 prog.add_ineq(np.asarray(h, float) @ p - float(d))
-            self._target_rows = list(range(len(prog.equalities), len(prog.equalities) + 3))
-            prog.add_eq(p - np.zeros(3))  # placeholder target, replaced per solve
-            self._rot_rows = []
-            if orientation:  # R(q_link) = R_target: sign-free, unlike q_link = +-q_target
-                self._rot_rows = list(range(len(prog.equalities), len(prog.equalities) + 9))
-                prog.add_eq(matrix_from_quat(pose[self.target_link][0]).ravel())
         elif halfspaces or orientation:
             raise InputError("half-spaces and orientations constrain the target link; give target_link")
         self.orientation = bool(orientation)
-        self.program = prog
-        self.lifted = prog.lift()
+        self.base_program = prog  # everything but the target
+        # two programs, lifted once each, for a target placeholder 0 (only right-hand sides change
+        # per target): the exact target (equalities), which finds accurate postures, and the target
+        # relaxed to the tolerance balls, whose infeasibility proves "no posture within POS_TOL m /
+        # ROT_TOL rad": the same tolerances that make a posture "reachable"
+        self.exact = self._with_target(np.zeros(3), np.zeros((3, 3)), ball=False) if self.target_link else prog
+        self.lifted = self.exact.lift()
+        self.ball = self.ball_lifted = None
+        if self.target_link is not None:
+            self.ball = self._with_target(np.zeros(3), np.zeros((3, 3)), ball=True)
+            self.ball_lifted = self.ball.lift()
         # a bound on every relaxed variable, for checking reduced-accuracy Farkas rays: quaternions,
         # half angles and their lifted products lie in [-1, 1] (unit-trace blocks); positions within
         # the summed link offsets of the root (|R(Q) v| <= |v| for a relaxed rotation). Only for a
@@ -222,29 +230,53 @@ class IKProblem:
         if not self.floating and not self.contacts:
             self.x_bound = max(1.0, float(sum(np.linalg.norm(j.origin_p) for j in self.joints))) * (1 + 1e-9)
 
-    def _for_target(self, target, rotation=None):
-        prog, lifted = self.program, self.lifted
+    def _with_target(self, target, rotation, ball: bool) -> Program:
+        """A copy of the base program with the target constraints: ``p_link = target`` (and
+        ``R(q_link) = rotation``) as equalities, or (``ball``) ``|p_link - target| <= POS_TOL`` and
+        ``|R(q_link) - rotation|_F <= ROT_BALL`` (the rotation angle between them ``<= ROT_TOL``)."""
+        prog = copy.copy(self.base_program)
+        prog.equalities, prog.inequalities, prog.socs = (list(prog.equalities), list(prog.inequalities),
+                                                         list(prog.socs))
+        q, p = self.pose[self.target_link]
+        pos = p - np.asarray(target, float)
+        rot = matrix_from_quat(q).ravel() - np.asarray(rotation, float).ravel() if self.orientation else None
+        if ball:
+            prog.add_soc([POS_TOL, *pos])
+            if rot is not None:
+                prog.add_soc([ROT_BALL, *rot])
+        else:
+            prog.add_eq(pos)
+            if rot is not None:
+                prog.add_eq(rot)  # R(q_link) = R_target: sign-free, unlike q_link = +-q_target
+        return prog
+
+    def _target_rows(self, ball: bool) -> np.ndarray:
+        """Rows of the lifted right-hand side holding the target's entries (position, then rotation)."""
+        base = self.base_program
+        k = 3 + 9 * self.orientation
+        if not ball:
+            return len(base.equalities) + np.arange(k)
+        start = len(base.equalities) + len(base.inequalities) + sum(len(c) for c in base.socs)
+        rows = start + 1 + np.arange(3)  # after the radius entry of the position ball
+        return np.concatenate([rows, start + 5 + np.arange(9)]) if self.orientation else rows
+
+    def _for_target(self, target, rotation=None, ball: bool = False):
+        """``(program, lifted)`` for this target: the right-hand side of the lifting shifted."""
+        prog, lifted = (self.ball, self.ball_lifted) if ball else (self.exact, self.lifted)
         if self.target_link is None:
             return prog, lifted
         t = np.asarray(target, float)
         if t.shape != (3,) or not np.all(np.isfinite(t)):
             raise InputError(f"target must be a finite 3-vector (m), got {target!r}")
-        prog = copy.copy(prog)
-        prog.equalities = list(prog.equalities)
-        q, p = self.pose[self.target_link]
-        b = lifted.b.copy()
-        for k, row in enumerate(self._target_rows):
-            prog.equalities[row] = p[k] - t[k]
-            b[row] = -t[k]
+        values = t
         if self.orientation:
             Rt = np.asarray(rotation, float)
             if Rt.shape != (3, 3) or not np.allclose(Rt @ Rt.T, np.eye(3), atol=1e-9) or np.linalg.det(Rt) < 0:
                 raise InputError("rotation must be a 3x3 rotation matrix")
-            Rq = matrix_from_quat(q).ravel()
-            for k, row in enumerate(self._rot_rows):
-                prog.equalities[row] = Rq[k] - Rt.ravel()[k]
-                b[row] = -Rt.ravel()[k]
-        return prog, replace(lifted, b=b)
+            values = np.concatenate([t, Rt.ravel()])
+        b = lifted.b.copy()
+        b[self._target_rows(ball)] -= values  # the placeholder target is 0
+        return self._with_target(t, rotation, ball), replace(lifted, b=b)
 
     def angles_of(self, x) -> dict:
         """Joint angles (rad) from a solution vector: ``theta = 2 atan2(s, c)``; others 0."""
@@ -292,9 +324,44 @@ class IKProblem:
         first without randomization (``x_prev = x``; measured: converges more often and in fewer
         SDPs here), the others with it (seeds ``seed + 1, ...``). The rank penalty either converges
         within ~5-15 SDPs or stalls, so short attempts beat one long one. The trace
-        heuristic is the same SDP in every attempt; its infeasibility ends the search at once."""
+        heuristic is the same SDP in every attempt; its infeasibility ends the search at once.
+
+        With a target, the exact target is tried first; when its relaxation is infeasible (the
+        exact target is out of reach), the target relaxed to the tolerance balls decides: its
+        infeasibility proves that no posture comes within ``POS_TOL`` m (and ``ROT_TOL`` rad) of
+        the target -- ``unreachable`` -- and a posture it finds, verified by forward kinematics to
+        the same tolerances, is ``reachable``. So no posture within the tolerances of an
+        ``unreachable`` target exists, whichever solver looks for one."""
         start = time.perf_counter()
-        prog, lifted = self._for_target(target, rotation)
+        bmi, calls, inexact = self._attempts(self._for_target(target, rotation), max_iter, restarts, seed, tol)
+        ball = bmi.status == INFEASIBLE and self.ball is not None
+        if ball:
+            bmi, c2, i2 = self._attempts(self._for_target(target, rotation, ball=True), max_iter, restarts, seed, tol)
+            calls, inexact = calls + c2, inexact + i2
+        common = dict(sdp_calls=calls, t_history=list(bmi.t_history), inexact_sdp_calls=inexact)
+        within = f"within {POS_TOL:g} m" + (f" and {ROT_TOL:g} rad" if self.orientation else "")
+        if bmi.status == INFEASIBLE:
+            what = f"no posture comes {within} of the target" if ball else "no joint angles satisfy the constraints"
+            return IKResult(UNREACHABLE, None, time=time.perf_counter() - start,
+                            message=f"{what} (proof). {bmi.message}", **common)
+        note = f"the exact target is out of reach (proof); tolerance ball {within}: " if ball else ""
+        if bmi.status == NUMERICAL_FAILURE:
+            return IKResult(NUMERICAL_FAILURE, None, time=time.perf_counter() - start, message=note + bmi.message,
+                            **common)
+        if bmi.status != FEASIBLE:
+            return IKResult(UNKNOWN, None, time=time.perf_counter() - start, message=note + bmi.message, **common)
+        angles = self.angles_of(bmi.x)
+        base = self.base_pose(bmi.x) if self.floating else None
+        ok, perr, nerr, why = self.verify(angles, target, rotation, base)
+        if not ok:
+            return IKResult(UNKNOWN, None, time=time.perf_counter() - start,
+                            message=f"{note}BMI converged but {why}", position_error=perr, normal_error=nerr, **common)
+        return IKResult(REACHABLE, angles, time=time.perf_counter() - start, message=note + bmi.message,
+                        position_error=perr, normal_error=nerr, base_pose=base, **common)
+
+    def _attempts(self, program_lifted, max_iter, restarts, seed, tol):
+        """``(last BMIResult, SDP calls, inexact SDP calls)`` of up to ``restarts`` attempts."""
+        prog, lifted = program_lifted
         calls = inexact = 0
         for k in range(max(1, int(restarts))):
             bmi = solve_bmi(prog, lifted=lifted, max_iter=max_iter, seed=seed + k, tol=tol, feas_tol=tol,
@@ -303,22 +370,7 @@ class IKProblem:
             inexact += bmi.inexact_sdp_calls
             if bmi.status != "unknown":
                 break
-        common = dict(sdp_calls=calls, t_history=list(bmi.t_history), inexact_sdp_calls=inexact)
-        if bmi.status == INFEASIBLE:
-            return IKResult(UNREACHABLE, None, time=time.perf_counter() - start,
-                            message=f"no joint angles reach the target (proof). {bmi.message}", **common)
-        if bmi.status == NUMERICAL_FAILURE:
-            return IKResult(NUMERICAL_FAILURE, None, time=time.perf_counter() - start, message=bmi.message, **common)
-        if bmi.status != FEASIBLE:
-            return IKResult(UNKNOWN, None, time=time.perf_counter() - start, message=bmi.message, **common)
-        angles = self.angles_of(bmi.x)
-        base = self.base_pose(bmi.x) if self.floating else None
-        ok, perr, nerr, why = self.verify(angles, target, rotation, base)
-        if not ok:
-            return IKResult(UNKNOWN, None, time=time.perf_counter() - start,
-                            message=f"BMI converged but {why}", position_error=perr, normal_error=nerr, **common)
-        return IKResult(REACHABLE, angles, time=time.perf_counter() - start, message=bmi.message,
-                        position_error=perr, normal_error=nerr, base_pose=base, **common)
+        return bmi, calls, inexact
 
 
 def _distance_to_polygon(x, V) -> float:

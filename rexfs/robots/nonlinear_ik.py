@@ -8,13 +8,17 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from .chain import Chain
+from .ik import POS_TOL
 
-__all__ = ["nonlinear_ik", "min_residual"]
+__all__ = ["nonlinear_ik"]
 
 
-def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int = 0, tol: float = 1e-4):
-    """``(angles or None, starts used)``: joint angles on the root path of ``link`` (within limits)
-    putting its origin on ``target`` to ``tol`` m, from up to ``starts`` uniform random starts."""
+def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int = 0, tol: float = POS_TOL):
+    """``(angles or None, starts used, residual)``: joint angles on the root path of ``link`` (within
+    limits) putting its origin within ``tol`` m of ``target`` (default :data:`~rexfs.robots.ik.POS_TOL`,
+    the tolerance of the BMI's ``reachable`` and ``unreachable``, so a found posture and a proof of
+    unreachability can never both hold), from up to ``starts`` uniform random starts; ``residual`` is
+    the smallest distance (m) reached over the starts used."""
     joints = chain.path_to(link)
     chain = Chain(chain.urdf, chain.name, chain.root, joints, (chain.root, *(j.child for j in joints)))  # path only
     names = [j.name for j in joints if j.kind == "revolute"]
@@ -33,24 +37,13 @@ def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int 
         p = poses[link][1]
         return np.column_stack([np.cross(poses[j.child][0] @ j.axis, p - poses[j.child][1]) for j in revolute])
 
+    best = np.inf
     for k in range(starts):
         a0 = rng.uniform(lo, hi)
         sol = least_squares(residual, a0, jac=jacobian, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12,
                             max_nfev=50)
-        if np.linalg.norm(residual(sol.x)) <= tol:
-            return dict(zip(names, map(float, sol.x))), k + 1
-    return None, starts
-
-
-def min_residual(chain: Chain, link: str, target, angles) -> float:
-    """Polish ``angles`` (a mapping) by least squares to the smallest distance of ``link`` from
-    ``target`` (m) within the limits: how far beyond the reachable set a target lies."""
-    joints = chain.path_to(link)
-    names = [j.name for j in joints if j.kind == "revolute"]
-    lo = np.array([chain.joint(n).lower for n in names])
-    hi = np.array([chain.joint(n).upper for n in names])
-    t = np.asarray(target, float)
-    x0 = np.clip([angles[n] for n in names], lo, hi)
-    sol = least_squares(lambda a: chain.fk(dict(zip(names, a)))[link][1] - t, x0, bounds=(lo, hi),
-                        xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    return float(np.linalg.norm(sol.fun))
+        err = float(np.linalg.norm(residual(sol.x)))
+        best = min(best, err)
+        if err <= tol:
+            return dict(zip(names, map(float, sol.x))), k + 1, err
+    return None, starts, best

@@ -19,8 +19,10 @@
     nonlinear_starts = 0       # > 0: also run scipy least-squares IK from this many random starts
 
 Writes ``result.json``: ``answers`` (each: ``target``, ``outcome``, ``joint_angles`` by URDF joint
-name, ``urdf``, ``palm_link``, SDP calls, time, FK errors, and the nonlinear result when asked),
-``counts``, ``mean_time``; and ``reach.png`` (the posture for up to 3 targets, else the map).
+name, ``urdf``, ``palm_link``, SDP calls, time, FK errors, and the nonlinear result when asked:
+``reached`` within ``POS_TOL`` and its ``residual``), ``counts``, ``tolerance`` (``position``: the
+``POS_TOL`` m of every outcome; ``contradictions``: targets proved unreachable that least squares
+reached, 0 by construction), ``mean_time``; and ``reach.png`` (the posture for up to 3 targets, else the map).
 """
 
 from __future__ import annotations
@@ -111,7 +113,7 @@ def parse_reach(doc: dict, source: str):
 
 
 def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None) -> dict:
-    from .ik import IKProblem
+    from .ik import POS_TOL, IKProblem
     from .models import display_path
     from .nonlinear_ik import nonlinear_ik
 
@@ -125,18 +127,21 @@ def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
         a = {"index": int(i), "target": [float(v) for v in t], "urdf": urdf, "palm_link": palm, **res.to_dict()}
         if nl:
             t1 = time.perf_counter()
-            ang, used = nonlinear_ik(chain, palm, t, starts=nl, seed=int(i))
+            ang, used, resid = nonlinear_ik(chain, palm, t, starts=nl, seed=int(i))
             a["nonlinear"] = {"reached": ang is not None, "starts": used, "time": time.perf_counter() - t1,
-                              "joint_angles": ang}
+                              "residual": resid, "joint_angles": ang}
         answers.append(a)
         if progress:
             progress(k + 1, len(T))
     counts = {o: sum(a["outcome"] == o for a in answers) for o in ("reachable", "unreachable", "unknown",
                                                                    "numerical_failure")}
     times = [a["time"] for a in answers]
+    tolerance = {"position": POS_TOL}  # one tolerance for reachable, unreachable and the cross-check
+    if nl:  # a least-squares posture within the tolerance of a target proved unreachable: must be 0
+        tolerance["contradictions"] = sum(a["outcome"] == "unreachable" and a["nonlinear"]["reached"] for a in answers)
     doc_out = {"rexfs_version": __version__, "name": name, "job": "reach", **(extra or {}),
                "status": "done", "urdf": urdf, "palm_link": palm,  # per-answer outcomes carry failures
-               "n_targets": len(answers), "counts": counts,
+               "n_targets": len(answers), "counts": counts, "tolerance": tolerance,
                "mean_time": float(np.mean(times)) if times else None,
                "median_time": float(np.median(times)) if times else None,
                "message": ", ".join(f"{v} {k}" for k, v in counts.items() if v),

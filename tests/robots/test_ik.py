@@ -7,7 +7,7 @@ from test_chain import etree_fk, write_2r
 
 from rexfs.errors import InputError
 from rexfs.robots.chain import load_urdf
-from rexfs.robots.ik import Contact, IKProblem, half_angle_box
+from rexfs.robots.ik import POS_TOL, Contact, IKProblem, half_angle_box
 from rexfs.robots.models import BUILTIN_URDF, builtin_faces, builtin_robot
 from rexfs.robots.nonlinear_ik import nonlinear_ik
 
@@ -49,7 +49,8 @@ def test_far_targets_are_proved_unreachable_quickly(arm):
     c, P = arm
     for target in ([1.2, 0.0, 0.4], [0.0, -1.0, 0.5], [0.3, 0.3, 1.6]):
         r = P.solve(target)
-        assert r.outcome == "unreachable" and r.sdp_calls == 1 and r.time < 1.0
+        # one SDP for the exact target, one for its tolerance ball: both trace heuristics infeasible
+        assert r.outcome == "unreachable" and r.sdp_calls == 2 and r.time < 1.0
         assert nonlinear_ik(c, "palm", target, starts=3)[0] is None
 
 
@@ -143,3 +144,56 @@ def test_boundary_targets_end_with_an_answer(arm):
         t = np.array([t[0] * np.cos(az), t[0] * np.sin(az), t[2]])
         r = P.solve(t)
         assert r.outcome == "unreachable", r.message
+
+
+SHOULDER = np.array([0.07, 0.0, 0.352])
+REACH = 0.845  # upper arm 0.36 m + forearm, wrist and palm 0.485 m, stretched along x
+
+
+def test_unreachable_means_no_posture_within_the_tolerance(arm):
+    """A target 0.5 * POS_TOL beyond the maximal reach: least squares puts the palm within POS_TOL
+    of it, so it is reachable to that tolerance (it was "unreachable (proof)": the proof excluded
+    only the exact target, a contradiction with the cross-check). 2 * POS_TOL beyond: proved
+    unreachable to the tolerance, and least squares gets no closer than POS_TOL."""
+    c, P = arm
+    near = SHOULDER + [REACH + 0.5 * POS_TOL, 0, 0]
+    ang, _, resid = nonlinear_ik(c, "palm", near, starts=5)
+    assert ang is not None and resid <= POS_TOL
+    r = P.solve(near)
+    assert r.outcome == "reachable", r.message
+    _, t = etree_fk(BUILTIN_URDF, r.joint_angles, "palm")
+    assert np.linalg.norm(t - near) <= POS_TOL and "exact target is out of reach" in r.message
+    far = SHOULDER + [REACH + 2 * POS_TOL, 0, 0]
+    r = P.solve(far)
+    assert r.outcome == "unreachable" and f"within {POS_TOL:g} m" in r.message
+    ang, _, resid = nonlinear_ik(c, "palm", far, starts=5)
+    assert ang is None and POS_TOL < resid
+
+
+@pytest.mark.parametrize("orientation", [False, True])
+def test_per_target_programs_equal_a_fresh_build(orientation):
+    """The lifted right-hand side shifted per target (exact and tolerance-ball programs) is the one a
+    program built for that target from scratch has: the row bookkeeping of the target constraints."""
+    c = builtin_robot()
+    P = IKProblem(c, "palm", orientation=orientation)
+    t = np.array([0.6, -0.1, 0.45])
+    R = c.fk(dict.fromkeys(c.actuated, 0.3))["palm"][0]
+    for ball in (False, True):
+        prog, lifted = P._for_target(t, R, ball=ball)
+        assert np.array_equal(lifted.b, prog.lift().b)
+        assert np.array_equal(lifted.b, P._with_target(t, R, ball).lift().b)
+    assert len(P.ball.socs) == 1 + orientation and not P.exact.socs
+
+
+def test_reach_job_cross_check_never_contradicts(tmp_path):
+    """job = "reach" with the least-squares cross-check on both sides of the reach limit: the answers
+    agree with it and carry its residual; the result counts 0 contradictions."""
+    from rexfs.robots.reach_job import run_reach
+
+    targets = [list(SHOULDER + [REACH + k * POS_TOL, 0, 0]) for k in (0.5, 2.0)]
+    doc = {"job": "reach", "reach": {"targets": targets, "nonlinear_starts": 3}, "output": {"plot": False}}
+    res = run_reach(doc, str(tmp_path / "reach.toml"), tmp_path, "edge")
+    assert [a["outcome"] for a in res["answers"]] == ["reachable", "unreachable"]
+    assert [a["nonlinear"]["reached"] for a in res["answers"]] == [True, False]
+    assert res["answers"][1]["nonlinear"]["residual"] > POS_TOL
+    assert res["tolerance"] == {"position": POS_TOL, "contradictions": 0}
