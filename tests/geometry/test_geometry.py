@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 import trimesh
 
+from rexfs.data import shared_meshes
 from rexfs.errors import InputError
 from rexfs.geometry import (Box, Cylinder, Ellipsoid, MeshObject, Outline, Prism, Sphere, build_object,
                             paper_case1, paper_case2, paper_prism, paper_prism_sampling_counts,
                             sample_candidates)
 
-YCB = Path("/work/shared/meshes/ycb")
-needs_ycb = pytest.mark.skipif(not (YCB / "gelatin_box.obj").is_file(), reason="YCB meshes not available")
+YCB = shared_meshes()  # the YCB meshes are required: a clear error naming where it looked, never a skip
 
 
 def winding_number(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
@@ -246,7 +246,6 @@ def test_grid_not_for_curved_shapes():
 # meshes
 # ----------------------------------------------------------------------------------------------
 
-@needs_ycb
 @pytest.mark.parametrize("name", ["gelatin_box", "banana"])
 def test_ycb_mesh_candidates(name):
     obj = MeshObject(YCB / f"{name}.obj")
@@ -273,7 +272,6 @@ def test_ycb_mesh_candidates(name):
     assert cm.n == 300 and (gap >= 0.002 - 1e-12).all()
 
 
-@needs_ycb
 def test_mesh_scale_centre_and_gamma(tmp_path):
     obj = build_object({"type": "mesh", "file": "gelatin_box.obj", "scale": 2.0, "centre": True},
                        base_dir=YCB, source="cfg.toml")
