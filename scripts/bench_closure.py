@@ -7,8 +7,11 @@ shrink 0.2, mu = 0.5, nonlinear friction cones, eps = margin = 1e-2. Each instan
 ``--seeds`` seeds (the SDP's randomization seed; SLSQP: that many random starts). "success" = the
 independent check passed. Times are wall-clock on this machine (single process).
 
-Writes results/closure_scaling.md, results/closure_scaling.csv, results/closure_scaling.png.
-Usage: python scripts/bench_closure.py [--seeds 5] [--out results]
+Writes closure_scaling.md, closure_scaling.csv and closure_scaling.png into ``--out`` (default: a new
+temporary folder; ``results`` only with the committed study's settings, 5 seeds and no ``--quick``:
+see scripts/_outputs.py).
+Usage: python scripts/bench_closure.py --out results     # the committed results/closure_scaling.md
+       python scripts/bench_closure.py --quick           # 3-4 contacts, 5-10 facets, 1 seed (a temporary folder)
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ from scipy.optimize import minimize
 from rexfs.closure import (Polyhedron, Sphere, bipyramid, build_closure_program, independent_check,
                            synthesize_closure)
 from rexfs.io import write_text_atomic
+from _outputs import RESULTS, output_dir
 
+SCRIPT = "bench_closure.py"
 MU, SHRINK, EPS, MARGIN = 0.5, 0.2, 1e-2, 1e-2
 
 
@@ -138,11 +143,17 @@ def med(a):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=5)
-    ap.add_argument("--out", default="results")
+    ap.add_argument("--seeds", type=int, default=None, help="seeds per point (default 5; --quick: 1)")
+    ap.add_argument("--quick", action="store_true", help="3-4 contacts, 5-10 facets, SLSQP at 3 contacts")
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
     args = ap.parse_args(argv)
-    seeds = list(range(args.seeds))
-    out = Path(args.out)
+    n_seeds = args.seeds or (1 if args.quick else 5)
+    out = output_dir(SCRIPT, args.out, RESULTS, n_seeds == 5 and not args.quick,
+                     f"--seeds {n_seeds}" + (" --quick" if args.quick else ""))
+    seeds = list(range(n_seeds))
+    contacts = range(3, 5) if args.quick else range(3, 11)
+    facets = (5, 10) if args.quick else (5, 10, 15, 20, 25, 30)
+    compare = (3,) if args.quick else (3, 4, 6)
     csv = ["experiment,shape,facets,contacts,method,seed_or_start,status,time_s,sdp_calls"]
     lines = ["# Force-closure synthesis scaling (Fig. 10-12 analog)", "",
              f"Regular n-gonal bipyramids (2n facets), shrink {SHRINK}, mu {MU}, nonlinear friction cones, "
@@ -161,7 +172,7 @@ def main(argv=None):
               "| deterministic: status, SDP calls, time (s) |",
               "|---:|---:|---:|---:|---:|---:|---:|---|"]
     by_m, det_m = {}, {}
-    for m in range(3, 11):
+    for m in contacts:
         rows = run_sdp(P30, m, seeds)
         for s, (st, t, n) in zip(seeds, rows):
             csv.append(f"contacts,bipyramid15,30,{m},sdp,{s},{st},{t:.4f},{n}")
@@ -181,7 +192,7 @@ def main(argv=None):
               "| facets | success | median time (s) | median SDP calls | median time / SDP call (s) | psd blocks | max psd |",
               "|---:|---:|---:|---:|---:|---:|---:|"]
     by_f = {}
-    for n in (5, 10, 15, 20, 25, 30):
+    for n in facets:
         P = Polyhedron(bipyramid(n), SHRINK)
         rows = run_sdp(P, 4, seeds)
         for s, (st, t, k) in zip(seeds, rows):
@@ -203,7 +214,7 @@ def main(argv=None):
               "independent check.", "",
               "| contacts | SDP success | SDP median time (s) | SLSQP success | SLSQP median time (s) | SLSQP reported success |",
               "|---:|---:|---:|---:|---:|---:|"]
-    for m in (3, 4, 6):
+    for m in compare:
         sdp = run_sdp(P30, m, seeds)
         nl = [slsqp_polyhedron(P30, m, s) for s in seeds]
         for s, (ok, t, rep) in zip(seeds, nl):
@@ -232,6 +243,8 @@ def main(argv=None):
     write_text_atomic(out / "closure_scaling.md", "\n".join(lines) + "\n")
     plot(by_m, by_f, out / "closure_scaling.png", det_m)
     print("\n".join(lines))
+    print(f"wrote {out / 'closure_scaling.md'}")
+    return 0
 
 
 def plot(by_m, by_f, path, det_m=None):

@@ -7,11 +7,15 @@ Every measurement runs in its own process (peak memory is that process's maximal
 limit; ``paper`` and ``exhaustive`` run on increasing sizes until one exceeds ``--reference-limit``.
 Fast-search times are the median of ``--repeat`` runs.
 
-    python scripts/bench_search.py                 # full run (about an hour on 2 cores)
-    python scripts/bench_search.py --quick         # minutes: small sizes, short limits
-    python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv   # redo one part
+    python scripts/bench_search.py --out results   # full run (about an hour on 2 cores): the committed table
+    python scripts/bench_search.py --quick         # minutes: small sizes, short limits (a temporary folder)
+    python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv --out results   # redo one part
 
-Writes ``results/bench_search.md``, ``results/bench_search.csv`` and ``results/bench_search.png``.
+Writes ``bench_search.md``, ``bench_search.csv`` and ``bench_search.png`` into ``--out`` (default: a
+new temporary folder; ``results`` only for the full run, see scripts/_outputs.py). The YCB mesh is
+found by :func:`rexfs.data.shared_meshes`. A measurement that crashed or ended with another status
+than optimal / infeasible / timeout, or a reference method that disagrees with ``fast``, fails the
+benchmark: exit 1, nothing written.
 """
 
 from __future__ import annotations
@@ -29,12 +33,17 @@ from pathlib import Path
 
 import numpy as np
 
-MESH = Path(__file__).resolve().parents[2] / "shared" / "meshes" / "ycb" / "mustard_bottle.obj"
+from _outputs import RESULTS, fail, output_dir
+
+from rexfs.exit_codes import BAD_INPUT
+
+SCRIPT = "bench_search.py"
+MESH_FILE = "mustard_bottle.obj"
 PRISM = [(4, 2), (5, 2), (6, 2), (6, 3), (7, 3), (10, 4), (11, 5), (11, 7), (13, 7)]
 PRISM_QUICK = [(4, 2), (5, 2), (7, 3), (13, 7)]
 
 
-def build(instance):
+def build(instance, mesh=None):
     from rexfs import GraspProblem
     from rexfs import wrench_set as ws
 
@@ -47,17 +56,17 @@ def build(instance):
     else:
         from rexfs.geometry import build_object, sample_candidates
 
-        obj = build_object({"type": "mesh", "file": str(MESH)}, base_dir=Path("."), source="bench")
+        obj = build_object({"type": "mesh", "file": str(mesh)}, base_dir=Path("."), source="bench")
         cands = sample_candidates(obj, {"method": "uniform", "count": size, "seed": 0, "margin": 0.003}, 0.5,
                                   source="bench")
         W = ws.paper_box(obj.measure, obj.gamma, origin=obj.centroid)
     return GraspProblem(cands, W, fingers, name=f"{kind}{size}")
 
 
-def _child(conn, instance, method):
+def _child(conn, instance, method, mesh):
     from rexfs import solve
 
-    p = build(instance)
+    p = build(instance, mesh)
     t = time.perf_counter()
     r = solve(p, method)
     wall = time.perf_counter() - t
@@ -88,10 +97,10 @@ def _child(conn, instance, method):
     conn.send(out)
 
 
-def measure(instance, method, limit):
+def measure(instance, method, limit, mesh=None):
     ctx = mp.get_context("fork")
     a, b = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(b, instance, method))
+    proc = ctx.Process(target=_child, args=(b, instance, method, mesh))
     t = time.perf_counter()
     proc.start()
     proc.join(limit)
@@ -114,12 +123,30 @@ def main(argv=None) -> int:
     ap.add_argument("--reference-limit", type=float, default=None, help="seconds per paper/exhaustive run")
     ap.add_argument("--fast-limit", type=float, default=600.0)
     ap.add_argument("--repeat", type=int, default=None)
-    ap.add_argument("--out", default="results")
+    ap.add_argument("--out", help="output folder (default: a new temporary folder; results only for the full run)")
     ap.add_argument("--parts", default="prism,mesh", help="what to measure now: prism, mesh or both")
     ap.add_argument("--reuse", action="append", default=[],
                     help="earlier bench_search.csv file(s) whose rows stand in for the parts not run now")
     args = ap.parse_args(argv)
     parts = set(args.parts.split(","))
+    if not parts or not parts <= {"prism", "mesh"}:
+        fail(SCRIPT, f"--parts {args.parts}: give prism, mesh or prism,mesh", BAD_INPUT)
+    full = parts == {"prism", "mesh"} or bool(args.reuse)
+    canonical = (not args.quick and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
+                 and full)
+    out = output_dir(SCRIPT, args.out, RESULTS, canonical,
+                     "--quick" if args.quick else "limits, repeats or parts other than the full run's")
+    mesh = None
+    if "mesh" in parts:  # before any measurement: a missing mesh is an error, never a crashed row
+        from rexfs.data import shared_meshes
+        from rexfs.errors import InputError
+
+        try:
+            mesh = shared_meshes() / MESH_FILE
+        except InputError as e:
+            fail(SCRIPT, str(e), BAD_INPUT)
+        if not mesh.is_file():
+            fail(SCRIPT, f"{mesh}: no such mesh", BAD_INPUT)
     ref_limit = args.reference_limit or (60.0 if args.quick else 600.0)
     repeat = args.repeat or (1 if args.quick else 3)
     prism = PRISM_QUICK if args.quick else PRISM
@@ -128,7 +155,7 @@ def main(argv=None) -> int:
     rows = []
 
     def fast_row(instance):
-        runs = [measure(instance, "fast", args.fast_limit) for _ in range(repeat)]
+        runs = [measure(instance, "fast", args.fast_limit, mesh) for _ in range(repeat)]
         ok = [r for r in runs if "rho" in r]
         if not ok:
             return runs[0]
@@ -160,13 +187,37 @@ def main(argv=None) -> int:
                     break
     for fingers, sizes, limit in ((3, mesh3, args.fast_limit), (4, mesh4, 120.0)) if "mesh" in parts else ():
         for n in sizes:
-            r = fast_row(("mesh", n, fingers)) if fingers == 3 else measure(("mesh", n, fingers), "fast", limit)
+            r = fast_row(("mesh", n, fingers)) if fingers == 3 else measure(("mesh", n, fingers), "fast", limit, mesh)
             rows.append({"object": "mustard_bottle", "size": str(n), "fingers": fingers, "method": "fast", **r})
             log(f"mesh n={n} m={fingers} fast: {r['status']} {r['wall']:.1f}s")
             if r["status"] == "timeout":
                 break
-    write(rows, Path(args.out), ref_limit, repeat, args.quick)
+    bad = failures(rows)
+    if bad:
+        for b in bad:
+            log(f"FAILED: {b}")
+        fail(SCRIPT, f"{len(bad)} failed measurement(s) or disagreement(s); nothing written")
+    write(rows, out, ref_limit, repeat, args.quick)
+    print(f"wrote {out / 'bench_search.md'}")
     return 0
+
+
+def _same(f, r) -> bool:
+    """Whether a reference row ``r`` finds what the fast row ``f`` found (status, rho, contacts)."""
+    return f is not None and f["status"] == r["status"] and (
+        r.get("rho") is None or (abs(f["rho"] - r["rho"]) <= 1e-6 * r["rho"] and f["contacts"] == r["contacts"]))
+
+
+def failures(rows) -> list[str]:
+    """What makes the benchmark fail: a measurement that crashed or ended with a status other than
+    optimal, infeasible or timeout (the time limit is part of the design), and a finished reference
+    (paper, exhaustive) that disagrees with fast."""
+    by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
+    out = [f"{k}: {r['status']}" for k, r in by.items() if r["status"] not in ("optimal", "infeasible", "timeout")]
+    for (obj, size, m, method), r in by.items():
+        if method != "fast" and r["status"] != "timeout" and not _same(by.get((obj, size, m, "fast")), r):
+            out.append(f"{(obj, size, m, method)}: {r['status']} rho {r.get('rho')} differs from fast")
+    return out
 
 
 def read_rows(path) -> list[dict]:
@@ -213,7 +264,7 @@ def write(rows, out: Path, ref_limit, repeat, quick):
     write_text_atomic(out / "bench_search.csv", buf.getvalue())
     by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
     md = ["# Certified search benchmark", "",
-          f"`python scripts/bench_search.py{' --quick' if quick else ''}` on {platform.machine()} "
+          f"`python scripts/bench_search.py{' --quick' if quick else ' --out results'}` on {platform.machine()} "
           f"({mp.cpu_count()} cores), {time.strftime('%Y-%m-%d')}. Fast times: median of {repeat}; references: one run "
           f"each, limit {ref_limit:.0f} s. Certify = the optimum's own l SOCPs (reuse: on our updated clarabel "
           "template; fresh: each SOCP built anew). Peak memory: the measuring process's maximal RSS.", "",
@@ -250,9 +301,7 @@ def write(rows, out: Path, ref_limit, repeat, quick):
     for (obj, size, m, method), r in sorted(by.items()):
         if method == "fast" or r["status"] == "timeout":
             continue
-        f = by.get((obj, size, m, "fast"))
-        same = f is not None and f["status"] == r["status"] and (
-            r.get("rho") is None or (abs(f["rho"] - r["rho"]) <= 1e-6 * r["rho"] and f["contacts"] == r["contacts"]))
+        same = _same(by.get((obj, size, m, "fast")), r)
         md.append(f"- {obj} {size}, {m} fingers, {method}: {'same' if same else 'DIFFERENT'} "
                   f"({r['status']}, rho {_fmt(r.get('rho'), 6)})")
     m4 = [r for r in rows if r["object"] == "mustard_bottle" and r["fingers"] == 4 and "rho" in r and r["wall"] <= 120]

@@ -3,9 +3,12 @@
 An initial grasp at the tip of the cylinder (three contacts 120 degrees apart, 1.5 cm below the top)
 against the pipeline's grasp (`configs/robot/cylinder_grasp.toml`: certified top-10 search on the
 side, then arm-and-hand reachability, best first). Both grasps: rho by the exact SOCPs, joint angles
-from the BMIs, verified by forward kinematics. Writes results/cylinder_grasp.md, .png and .json.
+from the BMIs, verified by forward kinematics. Writes cylinder_grasp.md, .png, .json and the
+pipeline's run folder cylinder_grasp_run/ into ``--out`` (default: a new temporary folder;
+``results`` for the committed demonstration, see scripts/_outputs.py). No reachable grasp fails the
+demonstration: exit 1, no table written.
 
-Usage: python scripts/cylinder_demo.py
+Usage: python scripts/cylinder_demo.py --out results     # the committed results/cylinder_grasp.md
 """
 
 from __future__ import annotations
@@ -13,7 +16,6 @@ from __future__ import annotations
 import sys
 import time
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import trimesh
@@ -24,15 +26,21 @@ from rexfs.robots.pipeline import check_reachable, parse_grasp, run_grasp
 from rexfs.robots.plot import plot_posture
 from rexfs.search.common import evaluate
 
-ROOT = Path(__file__).resolve().parents[1]
+from _outputs import RESULTS, ROOT, fail, output_dir
+
+SCRIPT = "cylinder_demo.py"
 CONFIG = ROOT / "configs" / "robot" / "cylinder_grasp.toml"
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    import argparse
     import tomllib
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
+    args = ap.parse_args(argv)
+    out = output_dir(SCRIPT, args.out, RESULTS, True)
     doc = tomllib.loads(CONFIG.read_text())
-    out = ROOT / "results"
     t0 = time.perf_counter()
     res = run_grasp(doc, str(CONFIG), out / "cylinder_grasp_run", "cylinder_grasp")
     t_pipe = time.perf_counter() - t0
@@ -52,6 +60,9 @@ def main() -> int:
                                          job.attempts, **job.ik_options)
     t_tip = time.perf_counter() - t1
     ch = res["chosen"]
+    if not ch:
+        fail(SCRIPT, f"no reachable grasp among the top {K}: {res['message']}; no table written "
+                     f"(the pipeline's run: {out / 'cylinder_grasp_run'})")
     mesh = geo.to_trimesh()
     mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
     postures = []
@@ -88,7 +99,7 @@ def main() -> int:
                                                             "answer": tip_ans, "tries": tip_tries},
                                                     "optimized": ch, "pipeline_time": t_pipe})
     print("\n".join(lines))
-    return 0 if ch else 1
+    return 0
 
 
 if __name__ == "__main__":

@@ -3,9 +3,12 @@
 Three contacts on the unit sphere (mu = 0.5, 4-edge linearized cones, Q_w = I) start at 0, 60 and 150
 degrees on the equator; rexfs.q1_sos.optimize_sphere_grasp spreads them, once by joint trust-region
 steps (default) and once by Algorithm 2 (bilinear alternation), side by side. Writes
-results/q1_sphere.md and results/q1_sphere.png (SOS bound and exact Q1 per iteration).
+q1_sphere.md and q1_sphere.png (SOS bound and exact Q1 per iteration) into ``--out`` (default: a
+new temporary folder; ``results`` only with the committed study's 60 outer iterations, see
+scripts/_outputs.py).
 
-Usage: python scripts/q1_sphere.py [--max-outer N] [--out DIR]
+Usage: python scripts/q1_sphere.py --out results        # the committed results/q1_sphere.md
+       python scripts/q1_sphere.py --max-outer 2        # a quick look (a temporary folder)
 """
 
 from __future__ import annotations
@@ -21,7 +24,11 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from rexfs.io import write_text_atomic
 from rexfs.q1_sos import exact_q1, optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
+from _outputs import RESULTS, output_dir
+
+SCRIPT = "q1_sphere.py"
 
 MU, N_EDGES = 0.5, 4
 START_DEG = (0.0, 60.0, 150.0)
@@ -80,10 +87,9 @@ def table(res, ref):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-outer", type=int, default=60)
-    ap.add_argument("--out", default="results")
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
     args = ap.parse_args(argv)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(SCRIPT, args.out, RESULTS, args.max_outer == 60, f"--max-outer {args.max_outer}")
     runs = []
     for name, method in (("joint steps", "joint"), ("Algorithm 2", "alternation")):
         t0 = time.perf_counter()
@@ -109,9 +115,10 @@ def main(argv=None) -> int:
               "in step 2 and stalls where the best multipliers change with the contacts.", ""]
     for name, res, _ in runs:
         lines += [f"## {name}", ""] + table(res, ref)
-    (out / "q1_sphere.md").write_text("\n".join(lines))
+    write_text_atomic(out / "q1_sphere.md", "\n".join(lines))
     write_png(out / "q1_sphere.png", runs, ref)
     print("\n".join(lines))
+    print(f"wrote {out / 'q1_sphere.md'}")
     return 0
 
 

@@ -4,10 +4,15 @@ Runs `configs/robot/reach_map.sweep.toml` (10,000 palm-centre targets in a 0.6 m
 500) through the experiment runner (joblib processes; resumable), then merges the parts:
 fractions reachable / proved unreachable / unknown, the SDP-call histogram of the reachable ones,
 time per query, and the nonlinear cross-check (scipy least squares from 5 random starts on the same
-targets): how many `unknown` it reaches and that it never reaches a target proved unreachable.
-Writes results/reach_map.md, results/reach_map.png and results/reach_map_summary.json.
+targets): how many `unknown` it reaches and that it never reaches a target proved unreachable
+(both use the same tolerance, rexfs.robots.ik.POS_TOL: such a target is a contradiction).
+Writes reach_map.md, reach_map.png and reach_map_summary.json into ``--out`` (default: a new
+temporary folder; ``results`` only for the 10,000 samples, see scripts/_outputs.py), the run
+folders into ``--runs`` (default ``<out>/reach_map_runs``, resumable). A failed run or a
+contradiction fails the map: exit 1, nothing written but the runs.
 
-Usage: python scripts/reach_map.py [--jobs N] [--samples N] [--runs DIR]
+Usage: python scripts/reach_map.py --out results [--jobs N]   # the committed results/reach_map.md
+       python scripts/reach_map.py --samples 40              # a quick look (a temporary folder)
 """
 
 from __future__ import annotations
@@ -22,9 +27,11 @@ import numpy as np
 
 from rexfs.experiments import run_sweep
 from rexfs.io import write_json_atomic, write_text_atomic
+from rexfs.robots.ik import POS_TOL
 from rexfs.robots.plot import plot_reach_map
+from _outputs import RESULTS, ROOT, fail, output_dir
 
-ROOT = Path(__file__).resolve().parents[1]
+SCRIPT = "reach_map.py"
 SWEEP = ROOT / "configs" / "robot" / "reach_map.sweep.toml"
 
 
@@ -32,9 +39,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=-1)
     ap.add_argument("--samples", type=int, default=None, help="override the 10,000 (e.g. a quick look)")
-    ap.add_argument("--runs", default=str(ROOT / "results" / "reach_map_runs"), help="run folders (resumable)")
-    ap.add_argument("--out", default=str(ROOT / "results"))
+    ap.add_argument("--runs", help="run folders (resumable; default <out>/reach_map_runs)")
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
     args = ap.parse_args(argv)
+    outdir = output_dir(SCRIPT, args.out, RESULTS, args.samples is None, f"--samples {args.samples}")
+    runs = Path(args.runs) if args.runs else outdir / "reach_map_runs"
     sweep = SWEEP
     if args.samples:
         tmp = Path(tempfile.mkdtemp())
@@ -42,11 +51,11 @@ def main(argv=None) -> int:
         (tmp / "reach_map.toml").write_text(base)
         (tmp / "reach_map.sweep.toml").write_text(SWEEP.read_text())
         sweep = tmp / "reach_map.sweep.toml"
-    rows = run_sweep(sweep, args.runs, jobs=args.jobs)
+    rows = run_sweep(sweep, runs, jobs=args.jobs)
     bad = [r for r in rows if r["status"] not in ("done",)]
     answers = []
     for r in rows:
-        f = Path(args.runs) / r["folder"] / "result.json"
+        f = runs / r["folder"] / "result.json"
         if f.exists():
             answers += json.loads(f.read_text())["answers"]
     answers.sort(key=lambda a: a["index"])
@@ -57,18 +66,9 @@ def main(argv=None) -> int:
     nl = np.array([a.get("nonlinear", {}).get("reached", False) for a in answers])
     nl_t = np.array([a.get("nonlinear", {}).get("time", np.nan) for a in answers])
     n = len(answers)
-    # a least-squares "reach" is within 1e-4 m; for a proved-unreachable target that is a contradiction
-    # only if its best residual is ~0: polish each such solution to its minimal residual
-    from rexfs.robots.models import builtin_robot
-    from rexfs.robots.nonlinear_ik import min_residual
-
-    chain = builtin_robot()
-    tol_cases = []
-    for a in answers:
-        nlr = a.get("nonlinear", {})
-        if a["outcome"] == "unreachable" and nlr.get("reached"):
-            tol_cases.append({"index": a["index"], "target": a["target"],
-                              "min_residual": min_residual(chain, a["palm_link"], a["target"], nlr["joint_angles"])})
+    # the cross-check's "reached" (within POS_TOL) against our proofs (no posture within POS_TOL)
+    contradictions = [{"index": a["index"], "target": a["target"], "residual": a["nonlinear"]["residual"]}
+                      for a in answers if a["outcome"] == "unreachable" and a.get("nonlinear", {}).get("reached")]
     import yourdfpy  # an independent URDF reader: every reachable answer's palm by its own FK
 
     from rexfs.robots.models import BUILTIN_URDF
@@ -91,20 +91,21 @@ def main(argv=None) -> int:
         "mean_time_by_outcome": {k: float(times[out == k].mean()) for k in frac if (out == k).any()},
         "nonlinear": {"starts": 5, "reached_reachable": int((nl & (out == "reachable")).sum()),
                       "reached_unknown": int((nl & (out == "unknown")).sum()), "unknown": int((out == "unknown").sum()),
-                      "reached_unreachable": int((nl & (out == "unreachable")).sum()),
-                      "reached_unreachable_cases": tol_cases,
-                      "contradictions": int(sum(c["min_residual"] <= 1e-9 for c in tol_cases)),
+                      "tolerance": POS_TOL, "contradictions": len(contradictions),
+                      "contradiction_cases": contradictions,
                       "missed_reachable": int((~nl & (out == "reachable")).sum()),
                       "mean_time": float(np.nanmean(nl_t))},
     }
-    outdir = Path(args.out)
+    if bad or contradictions:
+        fail(SCRIPT, f"{len(bad)} failed runs, {len(contradictions)} targets proved unreachable that least "
+                     f"squares reached within {POS_TOL:g} m; nothing written (runs in {runs})")
     write_json_atomic(outdir / "reach_map_summary.json", summary)
     plot_reach_map(outdir / "reach_map.png", T, out, calls,
                    title=f"IRB140 + hand, {n} palm targets: " + ", ".join(f"{100 * v:.1f} % {k}" for k, v in frac.items() if v))
     s = summary["nonlinear"]
     lines = ["# Reachability map of the IRB140 + 3-finger hand (BMI IK, eq. 18-21)", "",
              f"{n} palm-centre targets uniform in the box [0.5, 1.1] x [-0.3, 0.3] x [0.1, 0.7] m (base frame), "
-             f"{len(rows)} runs through the experiment runner (`python scripts/reach_map.py`, joblib, "
+             f"{len(rows)} runs through the experiment runner (`python scripts/reach_map.py --out results`, joblib, "
              "2 cores, clarabel). Each query: Algorithm 1, 15 iterations per attempt, up to 4 attempts "
              "(the first without randomization, the others with it).", "",
              "| outcome | fraction | mean time per query (s) |", "|---|---|---|"]
@@ -121,15 +122,13 @@ def main(argv=None) -> int:
               f"* reached {s['reached_reachable']} of the {int((out == 'reachable').sum())} targets we found reachable "
               f"(missed {s['missed_reachable']});",
               f"* reached {s['reached_unknown']} of the {s['unknown']} targets we left `unknown`;",
-              f"* reached within its 1e-4 m tolerance {s['reached_unreachable']} of the {int((out == 'unreachable').sum())} "
-              "targets we proved unreachable; polished to their minimal residual, these lie "
-              + (", ".join(f"{c['min_residual']:.1e}" for c in tol_cases) or "-")
-              + f" m beyond the reachable set (exactly unreachable, the proof stands): {s['contradictions']} "
-              "contradictions (minimal residual <= 1e-9 m; must be 0);",
+              f"* reached {s['contradictions']} of the {int((out == 'unreachable').sum())} targets we proved "
+              f"unreachable (must be 0: both answers use the same {POS_TOL:g} m tolerance, and `unreachable` "
+              "proves that no posture comes that close);",
               f"* mean time {s['mean_time']:.3f} s per target.", "", "![map](reach_map.png)", ""]
     write_text_atomic(outdir / "reach_map.md", "\n".join(lines))
     print("\n".join(lines))
-    return 0 if s["contradictions"] == 0 and not bad else 1
+    return 0
 
 
 if __name__ == "__main__":
