@@ -5,8 +5,8 @@ subprocess exactly as a user would, and records the exit code, the first line it
 first) and the files it left in its output folder. The table says what each case must give
 (``want``); a case whose result differs, or any "Traceback", makes the script exit 1.
 
-    python scripts/attack_table.py                 # prints the table
-    python scripts/attack_table.py --write         # ... and writes results/attack_table.md
+    python scripts/attack_table.py                 # prints the table (and writes it to a temporary folder)
+    python scripts/attack_table.py --out results   # the committed results/attack_table.md
 
 Run it from a fresh clone after ``pip install ".[test]"``; it takes a few minutes on 2 cores.
 """
@@ -23,6 +23,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _outputs import output_dir
 
 ROOT = Path(__file__).resolve().parents[1]
 PRISM = ROOT / "configs" / "paper_prism3d_coarse.toml"
@@ -492,9 +494,10 @@ def files_in(d: Path) -> str:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--write", action="store_true", help="also write results/attack_table.md")
+    ap.add_argument("--out", help="folder for attack_table.md (default: a temporary folder; results: the committed one)")
     ap.add_argument("-k", help="only cases whose name contains this")
     args = ap.parse_args()
+    out = output_dir("attack_table.py", args.out, ROOT / "results", canonical=args.k is None, settings="-k")
     rows, bad = [], 0
     for section, name, want, setup in CASES:
         if args.k and args.k not in name:
@@ -525,9 +528,9 @@ def main() -> int:
     print()
     print(table)
     print(f"{len(rows) - bad} passed, {bad} failed")
-    if args.write and not bad:
-        (ROOT / "results" / "attack_table.md").write_text(
-            "# Hostile inputs (issue 10)\n\n`python scripts/attack_table.py --write`; want = the documented exit "
+    if not bad:
+        (out / "attack_table.md").write_text(
+            "# Hostile inputs (issue 10)\n\n`python scripts/attack_table.py --out results`; want = the documented exit "
             "code (0 answer, 1 rejected / API exception, 2 bad input, 4 timeout, 130 interrupted).\n\n" + table)
     return 1 if bad else 0
 
