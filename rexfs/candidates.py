@@ -8,6 +8,10 @@ Conventions
 * ``mu``      (n,)  Coulomb friction coefficient of each candidate (>= 0).
 * ``labels``  (n,)  integer face / edge / surface id the candidate was sampled on (-1 if unknown).
 
+Normals are checked to point out of the object (:func:`check_outward`, an area-weighted vote on
+``n_i . (p_i - c)``) where candidates are read from a file or sampled, unless the config says
+``[candidates] normals = "outward"`` (trust them) or ``"inward"`` (flip them on load).
+
 Rows keep their order: index 0 is the first candidate (the first data row of a CSV file).
 The arrays are read-only; a :class:`Candidates` is immutable.
 """
@@ -16,6 +20,8 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +29,54 @@ import numpy as np
 
 from .arrays import frozen as _frozen
 from .errors import InputError
+from .validate import MAX_ABS, check_array
+
+#: ``score`` of :func:`orientation_score` below which normals count as pointing into the object
+INWARD_SCORE = -0.2
+_INTEGER = re.compile(r"[+-]?\d+")
+
+
+def orientation_score(points, normals) -> float:
+    """How outward the normals point, in [-1, 1]: ``sum_i s_i / sum_i |s_i|`` with
+    ``s_i = n_i . (p_i - c)`` and ``c`` the centroid of the points.
+
+    For candidates spread over a closed surface (uniform by area) ``sum_i s_i`` estimates the flux of
+    ``p - c`` through the surface, ``d`` times the enclosed volume (area in 2D) whatever ``c`` is:
+    positive for outward normals, negative for inward ones, also on non-convex objects (the YCB
+    banana scores +0.89, its flipped normals -0.89). Terms below 1e-9 ``|p_i - c|`` count as 0, so
+    candidates on one flat face score 0 (undecided)."""
+    p = np.asarray(points, float)
+    n = np.asarray(normals, float)
+    n = n / np.linalg.norm(n, axis=1, keepdims=True)
+    r = p - p.mean(axis=0)
+    s = (r * n).sum(axis=1)
+    s[np.abs(s) <= 1e-9 * np.linalg.norm(r, axis=1)] = 0.0
+    total = np.abs(s).sum()
+    return float(s.sum() / total) if total > 0 else 0.0
+
+
+def check_outward(points, normals, *, source: str | None, field: str = "candidates.normals") -> None:
+    """InputError when the normals clearly point into the object (:func:`orientation_score` below
+    :data:`INWARD_SCORE`): fingers would push from inside and the search would certify nonsense."""
+    score = orientation_score(points, normals)
+    if score < INWARD_SCORE:
+        r = np.asarray(points, float) - np.asarray(points, float).mean(axis=0)
+        frac = float(((r * np.asarray(normals, float)).sum(axis=1) < 0).mean())
+        raise InputError(f"the normals point into the object (orientation score {score:.2f}; n . (p - c) < 0 for "
+                         f"{frac:.0%} of the candidates, c their centroid); normals must be outward: fix them, or "
+                         "set [candidates] normals = \"inward\" to flip them on load (\"outward\" skips this check)",
+                         source=source, field=field)
+
+
+def _as_array(value, name: str, source) -> np.ndarray:
+    """``value`` as a float array; TypeError naming the argument for things that are not numbers."""
+    if isinstance(value, (str, bytes)) or value is None:
+        raise TypeError(f"{source}: {name} must be an array of numbers, got {type(value).__name__}")
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{source}: {name} must be an array of numbers, got {type(value).__name__}") from None
+    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -36,9 +90,9 @@ class Candidates:
     source: str = "candidates"
 
     def __post_init__(self):
-        pts = np.asarray(self.points, dtype=float)
-        nrm = np.asarray(self.normals, dtype=float)
         src = self.source
+        pts = _as_array(self.points, "points", src)
+        nrm = _as_array(self.normals, "normals", src)
         if pts.ndim != 2 or pts.shape[1] not in (2, 3):
             raise InputError(f"points must be an (n, 2) or (n, 3) array, got shape {pts.shape}",
                              source=src, field="points")
@@ -48,18 +102,23 @@ class Candidates:
         if len(pts) == 0:
             raise InputError("no candidates", source=src, field="points")
         for name, arr in (("points", pts), ("normals", nrm)):
-            bad = ~np.isfinite(arr).all(axis=1)
-            if bad.any():
-                raise InputError(f"non-finite value in row {int(np.argmax(bad))}", source=src, field=name)
+            check_array(arr, source=src, field=name)
         norms = np.linalg.norm(nrm, axis=1)
         if (norms < 1e-12).any():
             raise InputError(f"zero normal in row {int(np.argmax(norms < 1e-12))}", source=src, field="normals")
-        mu = np.broadcast_to(np.asarray(self.mu, dtype=float), (len(pts),))
-        if not np.isfinite(mu).all():
-            raise InputError(f"non-finite friction in row {int(np.argmax(~np.isfinite(mu)))}", source=src, field="mu")
+        mu = _as_array(self.mu, "mu", src)
+        if mu.ndim > 1 or (mu.ndim == 1 and len(mu) not in (1, len(pts))):
+            raise InputError(f"mu must be a number or one per candidate ({len(pts)}), got shape {mu.shape}",
+                             source=src, field="mu")
+        mu = np.broadcast_to(mu, (len(pts),))
+        check_array(mu, source=src, field="mu")
         if (mu < 0).any():
             raise InputError(f"negative friction coefficient in row {int(np.argmax(mu < 0))}", source=src, field="mu")
-        labels = np.full(len(pts), -1) if self.labels is None else np.broadcast_to(np.asarray(self.labels), (len(pts),))
+        labels = np.full(len(pts), -1) if self.labels is None else np.asarray(self.labels)
+        if labels.shape not in ((), (len(pts),)) or not (labels.dtype.kind in "iu" or labels.size == 0):
+            raise InputError(f"labels must be integers, one per candidate ({len(pts)}), got {labels.dtype} array "
+                             f"of shape {labels.shape}", source=src, field="labels")
+        labels = np.broadcast_to(labels, (len(pts),))
         object.__setattr__(self, "points", _frozen(pts))
         object.__setattr__(self, "normals", _frozen(nrm / norms[:, None]))
         object.__setattr__(self, "mu", _frozen(mu))
@@ -105,23 +164,42 @@ class Candidates:
                 w.writerow([repr(float(v)) for v in (*p, *nv, m)])
 
     @classmethod
-    def from_csv(cls, path, default_mu: float | None = None) -> "Candidates":
-        """Read a CSV with header ``x,y,nx,ny`` (2D) or ``x,y,z,nx,ny,nz`` (3D), optional ``mu`` and
-        ``label`` columns. Normals are normalized on load; rows keep their order."""
+    def from_csv(cls, path, default_mu: float | None = None, normals: str = "auto") -> "Candidates":
+        """Read a UTF-8 CSV (a byte-order mark is allowed) with header ``x,y,nx,ny`` (2D) or
+        ``x,y,z,nx,ny,nz`` (3D), optional ``mu`` (a number per row) and ``label`` (an integer per row)
+        columns; each column once. Normals are normalized on load; rows keep their order.
+
+        ``normals``: ``"auto"`` refuses normals that point into the object (:func:`check_outward`),
+        ``"outward"`` trusts them, ``"inward"`` flips them."""
         path = Path(path)
         src = str(path)
+        if normals not in ("auto", "outward", "inward"):
+            raise InputError(f"normals must be auto, outward or inward, got {normals!r}", source=src,
+                             field="candidates.normals")
         if not path.is_file():
             raise InputError("file not found", source=src, field="candidates.file")
         try:
-            with open(path, newline="") as fh:
-                rows = [r for r in csv.reader(fh) if r and any(c.strip() for c in r)]
-        except (OSError, UnicodeDecodeError) as exc:
-            raise InputError(f"cannot read: {exc}", source=src, field="candidates.file") from None
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise InputError(f"cannot read: {exc.strerror or exc}", source=src, field="candidates.file") from None
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as e:
+            raise InputError(f"not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start})", source=src,
+                             field="candidates.file") from None
+        try:
+            rows = [(k, r) for k, r in enumerate(csv.reader(io.StringIO(text, newline="")), start=1)
+                    if r and any(c.strip() for c in r)]
+        except csv.Error as exc:
+            raise InputError(f"not a readable CSV: {exc}", source=src, field="candidates.file") from None
         if not rows:
             raise InputError("empty file", source=src, field="candidates.file")
-        header = [h.strip().lower() for h in rows[0]]
+        header = [h.strip().lower() for h in rows[0][1]]
         if header[:2] != ["x", "y"]:
-            raise InputError(f"header must start with x,y (got {','.join(header)})", source=src, field="header")
+            raise InputError(f"header must start with x,y (got {','.join(header)[:80]})", source=src, field="header")
+        dup = sorted({c for c in header if header.count(c) > 1})
+        if dup:
+            raise InputError(f"column(s) {','.join(dup)} given more than once", source=src, field="header")
         dim = 3 if "z" in header else 2
         need = ["x", "y", "z", "nx", "ny", "nz"] if dim == 3 else ["x", "y", "nx", "ny"]
         allowed = set(need) | {"mu", "label"}
@@ -130,28 +208,44 @@ class Candidates:
             raise InputError(f"missing column(s) {','.join(missing)}", source=src, field="header")
         unknown = [c for c in header if c not in allowed]
         if unknown:
-            raise InputError(f"unknown column(s) {','.join(unknown)}", source=src, field="header")
-        data = []
-        for lineno, r in enumerate(rows[1:], start=2):
+            raise InputError(f"unknown column(s) {','.join(unknown)[:80]}", source=src, field="header")
+        data, labels = [], []
+        for lineno, r in rows[1:]:
             if len(r) != len(header):
                 raise InputError(f"line {lineno}: expected {len(header)} values, got {len(r)}", source=src, field="row")
-            try:
-                data.append([float(c) for c in r])
-            except ValueError:
-                raise InputError(f"line {lineno}: not a number", source=src, field="row") from None
+            row = []
+            for name, cell in zip(header, r):
+                c = cell.strip()
+                if name == "label":
+                    if not _INTEGER.fullmatch(c) or abs(int(c)) > MAX_ABS:
+                        raise InputError(f"line {lineno}: label must be an integer, got {c[:40]!r}", source=src,
+                                         field="label")
+                    labels.append(int(c))
+                    continue
+                try:
+                    if "_" in c:  # float() accepts 1_0
+                        raise ValueError
+                    v = float(c)
+                except ValueError:
+                    raise InputError(f"line {lineno}: not a number: {c[:40]!r}", source=src, field=name) from None
+                if not np.isfinite(v):
+                    raise InputError(f"line {lineno}: non-finite value {c[:40]!r}", source=src, field=name)
+                if abs(v) > MAX_ABS:
+                    raise InputError(f"line {lineno}: magnitude {v:.3g} exceeds the limit {MAX_ABS:g} (rescale the "
+                                     "units)", source=src, field=name)
+                row.append(v)
+            data.append(row)
         if not data:
             raise InputError("no data rows", source=src, field="candidates.file")
         a = np.array(data)
-        col = {c: a[:, header.index(c)] for c in header}
-        for lineno, row in enumerate(a, start=2):
-            if not np.isfinite(row).all():
-                bad = header[int(np.argmax(~np.isfinite(row)))]
-                raise InputError(f"line {lineno}: non-finite value", source=src, field=bad)
+        cols = [c for c in header if c != "label"]
+        col = {c: a[:, cols.index(c)] for c in cols}
+        lines = [k for k, _ in rows[1:]]
         pts = np.column_stack([col[c] for c in need[:dim]])
         nrm = np.column_stack([col[c] for c in need[dim:]])
         zero = np.linalg.norm(nrm, axis=1) < 1e-12
         if zero.any():
-            raise InputError(f"line {int(np.argmax(zero)) + 2}: zero normal", source=src, field="normal")
+            raise InputError(f"line {lines[int(np.argmax(zero))]}: zero normal", source=src, field="normal")
         if "mu" in col:
             mu = col["mu"]
         elif default_mu is not None:
@@ -159,6 +253,9 @@ class Candidates:
         else:
             raise InputError("no mu column and no grasp.mu given", source=src, field="mu")
         if (np.asarray(mu) < 0).any():
-            raise InputError(f"line {int(np.argmax(np.asarray(mu) < 0)) + 2}: negative mu", source=src, field="mu")
-        labels = col["label"].astype(int) if "label" in col else None
-        return cls(pts, nrm, mu, labels, source=src)
+            raise InputError(f"line {lines[int(np.argmax(np.asarray(mu) < 0))]}: negative mu", source=src, field="mu")
+        if normals == "inward":
+            nrm = -nrm
+        elif normals == "auto":
+            check_outward(pts, nrm, source=src, field="normals")
+        return cls(pts, nrm, mu, np.array(labels, dtype=int) if labels else None, source=src)

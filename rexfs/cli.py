@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 from . import __version__
 from .config import RunConfig, config_echo, load_config
 from .errors import InputError
+from .exit_codes import BAD_INPUT, INTERNAL
 from .io import write_json_atomic
 from .solvers.status import NUMERICAL_FAILURE
 
@@ -202,8 +204,12 @@ def _summarize(rows, quiet) -> int:
 
 
 def cmd_sweep(args) -> int:
+    from .config import is_config, is_sweep, read_toml
     from .experiments import expand_sweep, run_specs
 
+    doc = read_toml(args.sweep)
+    if is_config(doc) and not is_sweep(doc):
+        raise InputError("this is a config, not a sweep file (no base/grid/cases): use rexfs run", source=args.sweep)
     name, specs = expand_sweep(args.sweep)
     specs = [_override(s, args) for s in specs]
     out = Path(args.out) if args.out else Path("results") / name
@@ -323,7 +329,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
+    """The ``rexfs`` command; returns the exit status (:mod:`rexfs.exit_codes`), never raises: bad input
+    is one line and ``BAD_INPUT``, an unexpected exception (a bug) one line and ``INTERNAL``."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as e:  # argparse: a usage error (2, usage printed) or --help / --version (0)
+        return e.code if isinstance(e.code, int) else BAD_INPUT
     try:
         if getattr(args, "jobs", None) is not None and args.jobs < 1 and args.jobs != -1:
             raise InputError(f"--jobs must be >= 1, got {args.jobs}", field="--jobs")
@@ -338,7 +349,14 @@ def main(argv=None) -> int:
         return args.func(args)
     except InputError as e:
         print(f"rexfs: error: {e}", file=sys.stderr)
-        return 2
+        return BAD_INPUT
+    except Exception as e:  # a bug: one line, a distinct exit; REXFS_TRACEBACK=1 re-raises for debugging
+        if os.environ.get("REXFS_TRACEBACK"):
+            raise
+        msg = " ".join(str(e).split())[:300]
+        print(f"rexfs: internal error: {type(e).__name__}: {msg} (a bug: please report it; REXFS_TRACEBACK=1 "
+              "shows the traceback)", file=sys.stderr)
+        return INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

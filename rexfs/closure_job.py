@@ -8,10 +8,10 @@
     height = 2.0              # cylinder (side surface, |z| <= height / 2)
     semi_axes = [1.0, 0.8, 0.6]   # ellipsoid
     vertices = [[...], ...]   # polyhedron (convex hull); shrink = 0.2 keeps contacts off edges
-    contacts = 3
-    mu = 0.5
+    contacts = 3              # 1 ... 64
+    mu = 0.5                  # > 0 (force closure needs friction)
     cone = "nonlinear"        # nonlinear (eq. 10-11) | linearized (eq. 12-14, cone_edges edges)
-    cone_edges = 8
+    cone_edges = 8            # 3 ... 1024
     seed = 0
     max_iter = 50
     force_balance_cuts = false
@@ -34,6 +34,7 @@ from .io import write_json_atomic
 
 KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",
         "seed", "max_iter", "force_balance_cuts", "restarts"}
+MAX_CONTACTS = 64
 SHAPE_KEYS = {"sphere": {"radius"}, "cylinder": {"radius", "height"}, "ellipsoid": {"semi_axes"},
               "polyhedron": {"vertices", "shrink"}}
 
@@ -41,7 +42,9 @@ SHAPE_KEYS = {"sphere": {"radius"}, "cylinder": {"radius", "height"}, "ellipsoid
 def parse_closure(doc: dict, source: str):
     """(shape, options) from a config document; InputError names the file and the field."""
     from .config import _Reader
+    from .validate import check_cone_edges, check_document_numbers
 
+    check_document_numbers(doc, source)
     top = _Reader(doc, "", source)
     top.allow({"name", "job", "closure", "output"})
     r = _Reader(top.table("closure"), "closure", source)
@@ -68,14 +71,16 @@ def parse_closure(doc: dict, source: str):
             obj = Polyhedron(V, shrink)
         except Exception as e:  # qhull: degenerate vertex sets
             raise r.err("vertices", f"not a 3D convex polyhedron: {e}") from None
-    opts = {"m": r.number("contacts", 3, integer=True, positive=True), "mu": r.number("mu", 0.5, nonneg=True),
+    opts = {"m": r.number("contacts", 3, integer=True, positive=True), "mu": r.number("mu", 0.5, positive=True),
             "cone": r.string("cone", "nonlinear", ("nonlinear", "linearized")),
             "n_edges": r.number("cone_edges", 8, integer=True, positive=True),
             "seed": r.number("seed", 0, integer=True, nonneg=True),
             "max_iter": r.number("max_iter", 50, integer=True, nonneg=True),
             "force_balance_cuts": r.boolean("force_balance_cuts", False)}
-    if opts["n_edges"] < 3:
-        raise r.err("cone_edges", "must be >= 3")
+    check_cone_edges(opts["n_edges"], source=source, field="closure.cone_edges")
+    if opts["m"] > MAX_CONTACTS:
+        raise r.err("contacts", f"must be <= {MAX_CONTACTS} (the BMI lifts every pair of contact variables: its "
+                                f"size grows as contacts^2), got {opts['m']}")
     opts["restarts"] = r.number("restarts", 3, integer=True, positive=True)
     plot = _Reader(top.table("output"), "output", source)
     plot.allow({"plot"})

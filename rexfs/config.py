@@ -13,6 +13,8 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
 
     [candidates]                # or an explicit file (overrides sampling; relative to this file)
     file = "cands.csv"
+    normals = "auto"            # auto (check they point out of the object; refuse if inward) |
+                                #   outward (trust as given) | inward (flip on load); file or mesh
 
     [task]                      # the required external force set W_R
     type = "vertices"           # vertices | paper_planar | paper_box | gravity | hull (default:
@@ -56,10 +58,11 @@ from typing import Any
 import numpy as np
 
 from . import wrench_set as ws
-from .candidates import Candidates
+from .candidates import Candidates, check_outward
 from .contact import MODELS, ContactModel
 from .errors import InputError
 from .problem import GraspProblem
+from .validate import check_cone_edges, check_document_numbers
 
 JOBS = ("search",)  # parse_config's job; "closure" configs go to rexfs.closure_job
 ALL_JOBS = ("search", "closure", "reach", "grasp")
@@ -75,6 +78,9 @@ TASK_KEYS = {
 GRASP_KEYS = {"fingers", "mu", "contact", "torsional_mu", "cone_edges"}
 SEARCH_KEYS = {"method", "tol", "criterion", "progress", "top", "jobs"}
 OUTPUT_KEYS = {"plot"}
+CANDIDATE_KEYS = {"file", "normals"}
+NORMALS = ("auto", "outward", "inward")  # [candidates] normals: check | trust | flip on load
+SWEEP_ONLY_KEYS = {"base", "grid", "cases"}  # a document with one of these is a sweep file
 
 
 @dataclass(frozen=True)
@@ -210,14 +216,17 @@ def _wrench_set(task: dict, dim: int, geometry, source: str) -> ws.WrenchSet:
             size = r.number("size", positive=True)
         elif region in ("segment", "box"):
             size = r.array("size", ndim=1, width=dim)
-        W = ws.gravity(weight, com, region=region, size=size, origin=origin,
-                       sides=r.number("sides", 8, integer=True, positive=True))
+        sides = r.number("sides", 8, integer=True)
+        if not 3 <= sides <= 1024:
+            raise r.err("sides", f"must be between 3 and 1024 (the polygon circumscribing the moment disc), got {sides}")
+        W = ws.gravity(weight, com, region=region, size=size, origin=origin, sides=sides)
     scale = r.number("scale", 1.0, positive=True)
     return W if scale == 1.0 else W.scaled(scale)
 
 
 def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str = "run") -> RunConfig:
     """Validate a parsed TOML document and build the problem."""
+    check_document_numbers(data, source)
     top = _Reader(data, "", source)
     top.allow(SECTIONS)
     name = top.string("name", name_default)
@@ -230,30 +239,37 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     mu = grasp.number("mu", -1.0) if "mu" in grasp.t else None
     if mu is not None and mu < 0:
         raise grasp.err("mu", f"must be >= 0, got {mu!r}")
+    edges = grasp.number("cone_edges", 16, integer=True)
+    check_cone_edges(edges, source=source)
     contact = ContactModel(grasp.string("contact", "point", MODELS),
-                           grasp.number("torsional_mu", 0.0, nonneg=True),
-                           grasp.number("cone_edges", 16, integer=True, positive=True))
+                           grasp.number("torsional_mu", 0.0, nonneg=True), edges)
 
     geometry = None
     obj_spec = top.table("object")
     sampling = top.table("sampling")
     cand_spec = _Reader(top.table("candidates"), "candidates", source)
-    cand_spec.allow({"file"})
+    cand_spec.allow(CANDIDATE_KEYS)
+    normals = cand_spec.string("normals", "auto", NORMALS)
     if obj_spec:
         from .geometry import build_object  # geometry is needed only when an object is given
-        geometry = build_object(obj_spec, base_dir=base_dir, source=source)
+        geometry = build_object(obj_spec, base_dir=base_dir, source=source, normals=normals)
     if "file" in cand_spec.t:
         f = cand_spec.string("file")
         try:
-            candidates = Candidates.from_csv(base_dir / f, default_mu=mu)
+            candidates = Candidates.from_csv(base_dir / f, default_mu=mu, normals=normals)
         except InputError as e:
             raise InputError(e.detail, source=f"{source} -> {base_dir / f}",
                              field=e.field if e.field != "candidates.file" else "candidates.file") from None
     elif geometry is not None:
-        from .geometry import sample_candidates
+        from .geometry import MeshObject, sample_candidates
+        if normals == "inward" and not isinstance(geometry, MeshObject):
+            raise cand_spec.err("normals", "inward applies to a [candidates] file or an [object] mesh (the other "
+                                           "objects' normals are outward by construction)")
         if mu is None:
             raise grasp.err("mu", "required (sampled candidates carry no friction coefficient)")
         candidates = sample_candidates(geometry, sampling, mu, source=source)
+        if normals == "auto":
+            check_outward(candidates.points, candidates.normals, source=source, field="candidates.normals")
     else:
         raise InputError("give [candidates] file = ... or an [object]", source=source, field="candidates")
     if sampling and "file" in cand_spec.t:
@@ -265,6 +281,10 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     from .search import method_names
     method = s.string("method", "auto", method_names())
     tol = s.number("tol", 1e-6, positive=True)
+    from .search.common import TOL_MAX, TOL_MIN
+    if not TOL_MIN <= tol <= TOL_MAX:
+        raise s.err("tol", f"must lie in [{TOL_MIN:g}, {TOL_MAX:g}] (relative; below, the solvers cannot certify "
+                           f"it; above, 'optimal' would stop meaning the optimum), got {tol!r}")
     criterion = s.string("criterion", "max", ("max", "total"))
     progress = s.boolean("progress", True)
     top_k = s.number("top", 1, integer=True, positive=True)
@@ -292,23 +312,52 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
 
 
 def read_toml(path) -> dict:
-    """A TOML file's document; a missing or malformed file is an InputError naming it."""
+    """A TOML file's document; a missing, non-UTF-8 or malformed file, or a number that is not finite
+    or too large (:func:`rexfs.validate.check_document_numbers`), is an InputError naming it."""
     path = Path(path)
     if not path.is_file():
-        raise InputError("config file not found", source=str(path))
+        raise InputError("config file not found" if not path.is_dir() else "is a folder, not a config file",
+                         source=str(path))
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
+        raw = path.read_bytes()
+    except OSError as e:
+        raise InputError(f"cannot read: {e.strerror or e}", source=str(path)) from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as e:
+        raise InputError(f"not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); TOML files must be "
+                         "UTF-8", source=str(path)) from None
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"invalid TOML: {e}", source=str(path)) from None
-    except OSError as e:
-        raise InputError(f"cannot read: {e}", source=str(path)) from None
+    except RecursionError:
+        raise InputError("invalid TOML: nested too deeply", source=str(path)) from None
+    check_document_numbers(data, str(path))
+    return data
+
+
+def is_sweep(doc: dict) -> bool:
+    """Whether a TOML document is a sweep file (it has base, grid or cases), not a config."""
+    return bool(SWEEP_ONLY_KEYS & set(doc))
+
+
+def is_config(doc: dict) -> bool:
+    """Whether a TOML document has the sections of a run config (of any job)."""
+    return bool(set(doc) & ((SECTIONS - {"name"}) | {"closure", "robot", "reach", "pipeline"}))
+
+
+def refuse_sweep(doc: dict, source: str) -> None:
+    """A config reader's guard: a sweep file handed to ``rexfs run`` says which subcommand it needs."""
+    if is_sweep(doc):
+        raise InputError("this is a sweep file (it has base/grid/cases): use rexfs sweep", source=source)
 
 
 def load_config(path) -> RunConfig:
     path = Path(path)
     source = str(path)
     data = read_toml(path)
+    refuse_sweep(data, source)
     try:
         cfg = parse_config(data, source=source, base_dir=path.parent, name_default=path.stem)
     except InputError as e:
@@ -321,6 +370,7 @@ def load_config(path) -> RunConfig:
 def read_job(path) -> tuple[str, dict]:
     """(job, document) of a config file, with the file named in every error."""
     data = read_toml(path)
+    refuse_sweep(data, str(path))
     job = data.get("job", "search")
     if job not in ALL_JOBS:
         raise InputError(f"unknown job {job!r} (this version runs: {', '.join(ALL_JOBS)})", source=str(path),

@@ -26,11 +26,13 @@ upper bound, section IV-C).
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import InputError
+from .validate import check_cone_edges, check_number
 
 MODELS = ("point", "frictionless", "soft")
 
@@ -45,13 +47,20 @@ class ContactModel:
     edges: int = 16
 
     def __post_init__(self):
+        if isinstance(self.edges, bool) or not isinstance(self.edges, numbers.Integral):
+            raise TypeError(f"ContactModel: edges must be an integer, got {type(self.edges).__name__} {self.edges!r}")
+        check_cone_edges(self.edges)
+        tmu = self.torsional_mu
+        if isinstance(tmu, bool) or not isinstance(tmu, numbers.Real):
+            raise TypeError(f"ContactModel: torsional_mu must be a number, got {type(tmu).__name__} {tmu!r}")
+        check_number(tmu, field="grasp.torsional_mu")
+        if tmu < 0:
+            raise InputError(f"must be >= 0, got {tmu!r}", field="grasp.torsional_mu")
         if self.kind not in MODELS:
             raise InputError(f"unknown contact model {self.kind!r}; choose one of {', '.join(MODELS)}",
                              field="grasp.contact")
         if self.kind == "soft" and not self.torsional_mu > 0:
             raise InputError("soft-finger contact needs torsional_mu > 0", field="grasp.torsional_mu")
-        if self.edges < 3:
-            raise InputError("edges must be >= 3", field="grasp.cone_edges")
 
     def check_dim(self, dim: int, mu: np.ndarray) -> None:
         if self.kind == "soft" and dim != 3:

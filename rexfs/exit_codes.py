@@ -7,6 +7,9 @@
 * ``UNCERTIFIED`` (3): a solver failure left the result uncertified (``numerical_failure``); written.
 * ``TIMEOUT`` (4): the run passed ``--timeout``; its anytime result (incumbent, bound, gap) is written.
 * ``INTERRUPTED`` (130): SIGINT or SIGTERM; the anytime result is written.
+* ``INTERNAL`` (70, BSD's EX_SOFTWARE): a bug in rexfs -- an unexpected exception, reported as one line
+  ``rexfs: internal error: ...`` instead of a traceback (``REXFS_TRACEBACK=1`` shows it). Never an
+  answer to bad input: that is ``BAD_INPUT``.
 """
 
 OK = 0
@@ -15,3 +18,4 @@ BAD_INPUT = 2
 UNCERTIFIED = 3
 TIMEOUT = 4
 INTERRUPTED = 130
+INTERNAL = 70

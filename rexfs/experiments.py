@@ -104,21 +104,33 @@ def set_dotted(document: dict, dotted: str, value, *, source: str) -> None:
 
 
 def specs_from_configs(paths) -> list[RunSpec]:
-    """Config files and folders (every ``*.toml`` below, sorted) -> run specs."""
+    """Config files and folders (every ``*.toml`` below, sorted) -> run specs. Sweep files found in a
+    folder are skipped (and counted on stderr); a sweep file named explicitly is an error."""
+    from .config import is_sweep, refuse_sweep
+
     files = []
     for p in map(Path, paths):
         if p.is_dir():
             found = sorted(p.rglob("*.toml"))
             if not found:
                 raise InputError("no .toml configs in this folder", source=str(p))
-            files += found
+            files += [(f, True) for f in found]
         else:
-            files.append(p)
-    specs = []
-    for f in files:
-        doc = resolve_paths(_load_toml(f), f.parent)
+            files.append((p, False))
+    specs, skipped = [], 0
+    for f, in_folder in files:
+        doc = _load_toml(f)
+        if in_folder and is_sweep(doc):
+            skipped += 1
+            continue
+        refuse_sweep(doc, str(f))
+        doc = resolve_paths(doc, f.parent)
         name = doc.get("name", f.stem)
         specs.append(RunSpec(str(name), doc, {}, str(f)))
+    if skipped:
+        print(f"rexfs: skipped {skipped} sweep file(s) (run them with rexfs sweep)", file=sys.stderr)
+    if not specs:
+        raise InputError("no configs to run (only sweep files)", source=", ".join(map(str, paths)))
     return specs
 
 

@@ -7,6 +7,7 @@ force. Searches read :attr:`GraspProblem.data`, the precomputed per-candidate ar
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass, field
 from functools import cached_property
 from math import comb
@@ -29,11 +30,18 @@ class GraspProblem:
     geometry: Any = None  # the object the candidates came from, for plots only
 
     def __post_init__(self):
+        for name, cls in (("candidates", Candidates), ("wrench_set", WrenchSet), ("contact", ContactModel)):
+            if not isinstance(getattr(self, name), cls):
+                raise TypeError(f"GraspProblem: {name} must be a {cls.__name__}, got {type(getattr(self, name)).__name__}")
+        if isinstance(self.fingers, bool) or not isinstance(self.fingers, numbers.Integral):
+            raise TypeError(f"GraspProblem: fingers must be an integer, got {type(self.fingers).__name__} "
+                            f"{self.fingers!r}")
+        object.__setattr__(self, "fingers", int(self.fingers))
         if self.candidates.dim != self.wrench_set.dim:
             raise InputError(f"{self.candidates.dim}D candidates need wrench vertices with "
                              f"{3 if self.candidates.dim == 2 else 6} components, got {self.wrench_set.D}",
                              field="task.vertices")
-        if not isinstance(self.fingers, int) or isinstance(self.fingers, bool) or self.fingers < 1:
+        if self.fingers < 1:
             raise InputError(f"fingers must be a positive integer, got {self.fingers!r}", field="grasp.fingers")
         if self.fingers > self.candidates.n:
             raise InputError(f"fingers ({self.fingers}) exceeds the number of candidates ({self.candidates.n})",

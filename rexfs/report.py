@@ -14,6 +14,7 @@ import io
 import json
 from pathlib import Path
 
+from .errors import InputError
 from .io import write_text_atomic
 
 COLUMNS = ["folder", "name", "status", "method", "candidates", "fingers", "mu", "rho", "contacts", "wall_s",
@@ -65,6 +66,8 @@ def _fmt(v):
 def write_report(root: Path, out: Path | None = None) -> list[Path]:
     from .plotting import plot_table_trend
 
+    if not Path(root).is_dir():
+        raise InputError("no such folder" if not Path(root).exists() else "not a folder", source=str(root))
     out = out or root
     rows = collect(root)
     cols = COLUMNS + sorted({k for r in rows for k in r if k.startswith("field:")})

@@ -28,6 +28,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .arrays import frozen as _frozen
 from .errors import InputError
+from .validate import check_array
 
 
 @dataclass(frozen=True, eq=False)
@@ -39,16 +40,19 @@ class WrenchSet:
     description: str = "vertices"
 
     def __post_init__(self):
-        v = np.atleast_2d(np.asarray(self.vertices, dtype=float))
-        o = np.asarray(self.origin, dtype=float).reshape(-1)
-        if v.shape[1] not in (3, 6) or v.shape[0] == 0:
+        try:
+            v = np.atleast_2d(np.asarray(self.vertices, dtype=float))
+            o = np.asarray(self.origin, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise TypeError("WrenchSet: vertices and origin must be arrays of numbers") from None
+        if v.ndim != 2 or v.shape[1] not in (3, 6) or v.shape[0] == 0:
             raise InputError(f"vertices must have 3 (2D: fx, fy, m) or 6 (3D) components, got shape {v.shape}",
                              field="task.vertices")
-        if not np.isfinite(v).all():
-            raise InputError("non-finite vertex component", field="task.vertices")
+        check_array(v, field="task.vertices")
         d = 2 if v.shape[1] == 3 else 3
-        if o.shape != (d,) or not np.isfinite(o).all():
-            raise InputError(f"origin must be a finite {d}-vector", field="task.origin")
+        if o.shape != (d,):
+            raise InputError(f"origin must be a {d}-vector, got shape {o.shape}", field="task.origin")
+        check_array(o, field="task.origin")
         object.__setattr__(self, "vertices", _frozen(v))
         object.__setattr__(self, "origin", _frozen(o))
 

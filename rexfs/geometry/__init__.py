@@ -71,8 +71,9 @@ def _bool(spec, key, default, source):
     return v
 
 
-def build_object(spec: Mapping, *, base_dir: Path, source: str) -> GeometricObject:
-    """Build the object described by an ``[object]`` table (see the module docstring).
+def build_object(spec: Mapping, *, base_dir: Path, source: str, normals: str = "auto") -> GeometricObject:
+    """Build the object described by an ``[object]`` table (see the module docstring); ``normals``
+    (the config's ``[candidates] normals``) orients a mesh (:class:`MeshObject`).
 
     Unknown or missing keys, wrong types and non-positive sizes raise :class:`InputError` with
     ``field="object.<key>"`` and ``source``.
@@ -113,7 +114,8 @@ def build_object(spec: Mapping, *, base_dir: Path, source: str) -> GeometricObje
             raise InputError(f"must be a file name, got {s['file']!r}", source=source, field="object.file")
         path = Path(s["file"]).expanduser()
         path = path if path.is_absolute() else Path(base_dir) / path
-        return MeshObject(path, scale=s.get("scale", 1.0), centre=_bool(s, "centre", False, source), source=source)
+        return MeshObject(path, scale=s.get("scale", 1.0), centre=_bool(s, "centre", False, source), normals=normals,
+                          source=source)
     if kind == "paper_prism":
         return paper_prism_object(source=source)
     if kind == "paper_case1":

@@ -4,9 +4,12 @@ Conventions
 -----------
 * Coordinates are the file's (times ``scale``); ``centre=True`` moves the centroid to the origin,
   otherwise the file's frame is kept and ``centroid`` reports where the centroid is.
-* Watertight mesh: ``measure`` = |volume|, ``centroid`` = centre of mass, faces wound outward
-  (inverted if the volume came out negative). Open mesh: ``measure`` = convex-hull volume,
-  ``centroid`` = bounding-box centre, and ``notes`` says so.
+* Orientation (``normals``, the config's ``[candidates] normals``): ``"auto"`` refuses a watertight
+  mesh whose faces are wound inward (negative signed volume: its normals point into the object)
+  and orients an open mesh's faces by trimesh's best guess; ``"outward"`` trusts the file's
+  winding; ``"inward"`` inverts every face on load.
+* Watertight mesh: ``measure`` = |volume|, ``centroid`` = centre of mass. Open mesh: ``measure`` =
+  convex-hull volume, ``centroid`` = bounding-box centre, and ``notes`` says so.
 * ``gamma`` = minimum distance from the centroid to the surface.
 * Normals are the sampled triangles' face normals; labels are facet ids (``mesh.facets``: groups of
   coplanar adjacent triangles), triangles outside every facet get ids after the last facet.
@@ -25,7 +28,7 @@ from scipy.spatial import cKDTree
 
 from ..candidates import Candidates
 from ..errors import InputError
-from .outline import _freeze_mapping, merge_defaults, read_spec, spec_float, spec_int
+from .outline import _freeze_mapping, merge_defaults, read_spec, spec_count, spec_float, spec_int
 
 
 def _load(path: Path, source: str) -> trimesh.Trimesh:
@@ -74,6 +77,7 @@ class MeshObject:
     file: Path
     scale: float = 1.0
     centre: bool = False
+    normals: str = "auto"
     default_sampling: Mapping | None = field(default=None, repr=False)
     source: str | None = field(default=None, repr=False)
     mesh: trimesh.Trimesh = field(init=False, repr=False)
@@ -101,15 +105,24 @@ class MeshObject:
             if not mesh.is_winding_consistent:
                 raise InputError(f"{path.name}: inconsistent face winding, normals cannot be oriented",
                                  source=src, field="object.file")
+        if self.normals not in ("auto", "outward", "inward"):
+            raise InputError(f"must be auto, outward or inward, got {self.normals!r}", source=src,
+                             field="candidates.normals")
+        if self.normals == "inward":
+            mesh.invert()
+            notes.append("faces inverted on load (normals = inward)")
         if mesh.is_watertight:
-            if mesh.volume < 0:
-                mesh.invert()
-                notes.append("faces were wound inward and have been inverted")
+            if self.normals == "auto" and mesh.volume < 0:
+                raise InputError(f"{path.name}: the faces are wound inward (signed volume {mesh.volume:.3g} < 0), so "
+                                 "the normals point into the object; set [candidates] normals = \"inward\" to flip "
+                                 "them on load, or fix the mesh", source=src, field="object.file")
             centroid = np.array(mesh.center_mass, dtype=float)
         else:
-            trimesh.repair.fix_normals(mesh)
+            if self.normals == "auto":
+                trimesh.repair.fix_normals(mesh)
             notes.append("mesh is not watertight: measure is the convex-hull volume, centroid the "
-                         "bounding-box centre, normal orientation is a best guess")
+                         "bounding-box centre" + (", normal orientation is a best guess" if self.normals == "auto"
+                                                   else ""))
             centroid = mesh.bounds.mean(axis=0)
         if self.centre:
             mesh.apply_translation(-centroid)
@@ -168,7 +181,7 @@ class MeshObject:
         source = source or self.source
         spec = merge_defaults(self.default_sampling, sampling)
         read_spec(spec, self.METHODS, source=source, what="mesh")
-        count = spec_int(spec, "count", source=source)
+        count = spec_count(spec, source=source)
         seed = spec_int(spec, "seed", source=source, default=0, minimum=0)
         margin = spec_float(spec, "margin", source=source, default=0.0)
         angle = spec_float(spec, "sharp_angle_deg", source=source, default=30.0, positive=True, upper=180.0)

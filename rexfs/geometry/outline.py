@@ -25,6 +25,7 @@ import numpy as np
 
 from ..candidates import Candidates
 from ..errors import InputError
+from ..validate import check_candidate_count
 
 # --------------------------------------------------------------------------------------------
 # sampling-spec helpers (shared by outline, primitives, mesh)
@@ -87,6 +88,13 @@ def spec_int(spec: Mapping, key: str, *, source: str, default=None, minimum: int
     return int(v)
 
 
+def spec_count(spec: Mapping, *, source: str) -> int:
+    """``spec["count"]``: a number of candidates, 1 ... :data:`rexfs.validate.MAX_CANDIDATES`."""
+    count = spec_int(spec, "count", source=source)
+    check_candidate_count(count, source=source, field="sampling.count")
+    return count
+
+
 def spec_float(spec: Mapping, key: str, *, source: str, default=None, positive: bool = False,
                upper: float | None = None) -> float:
     """Finite real ``spec[key]``, ``>= 0`` (``> 0`` if ``positive``, ``< upper`` if given)."""
@@ -112,6 +120,7 @@ def spec_cells(spec: Mapping, *, source: str, default, lengths=(2,)) -> tuple[in
     if not ok:
         want = " or ".join(str(n) for n in lengths)
         raise InputError(f"must be a list of {want} positive integers, got {v!r}", source=source, field="sampling.cells")
+    check_candidate_count(float(np.prod([float(c) for c in v])), source=source, field="sampling.cells")
     return tuple(int(c) for c in v)
 
 
@@ -388,9 +397,10 @@ class Outline:
             raise InputError(f"corner margin {margin} leaves nothing of edge {e} (length {self.edge_lengths[e]:.6g})",
                              source=source, field="sampling.corner_margin")
         if method == "count":
-            per_edge = largest_remainder(spec_int(spec, "count", source=source), usable)
+            per_edge = largest_remainder(spec_count(spec, source=source), usable)
         else:
             spacing = spec_float(spec, "spacing", source=source, positive=True)
+            check_candidate_count(float((usable / spacing).sum()), source=source, field="sampling.spacing")
             per_edge = np.maximum(1, np.round(usable / spacing).astype(int))
         pts, nrm, lab = self.edge_points(per_edge, margin)
         return Candidates(pts, nrm, mu, lab, source=source)

@@ -39,8 +39,9 @@ import trimesh
 
 from ..candidates import Candidates
 from ..errors import InputError
+from ..validate import check_candidate_count
 from .outline import (Outline, _cross, _freeze_mapping, distance_to_segments, ear_clip, grid_in_polygon,
-                      merge_defaults, read_spec, spec_cells, spec_float, spec_int)
+                      merge_defaults, read_spec, spec_cells, spec_count, spec_float, spec_int)
 
 _UNIFORM_MARGIN = frozenset({"count", "seed", "margin"})
 _UNIFORM = frozenset({"count", "seed"})
@@ -87,7 +88,7 @@ def uniform_rejection(draw: Callable, count: int, seed: int, *, source: str):
 
 
 def _spec_uniform(spec, source):
-    return spec_int(spec, "count", source=source), spec_int(spec, "seed", source=source, default=0, minimum=0), \
+    return spec_count(spec, source=source), spec_int(spec, "seed", source=source, default=0, minimum=0), \
         spec_float(spec, "margin", source=source, default=0.0)
 
 
@@ -218,6 +219,7 @@ class Prism:
             along, across = spec_cells(spec, source=source, default=None)
             pitch = spec_float(spec, "cap_pitch", source=source, default=self.outline.edge_lengths[0] / along,
                                positive=True)
+            check_candidate_count(2 * self.outline.measure / pitch ** 2, source=source, field="sampling.cap_pitch")
             k = len(self.outline.vertices)
             cap = grid_in_polygon(self.outline.vertices, pitch)
             return self._grid(np.full(k, along), np.full(k, across), cap, mu, source)
@@ -403,7 +405,7 @@ class Ellipsoid:
         """Exactly ``count`` points uniform by area (see :func:`_ellipsoid_uniform`)."""
         spec = merge_defaults(self.default_sampling, sampling)
         read_spec(spec, self.METHODS, source=source, what="ellipsoid")
-        count = spec_int(spec, "count", source=source)
+        count = spec_count(spec, source=source)
         seed = spec_int(spec, "seed", source=source, default=0, minimum=0)
         p, n, lab = _ellipsoid_uniform(self.semi_axes, count, seed, source=source)
         return Candidates(p, n, mu, lab, source=source)
@@ -445,7 +447,7 @@ class Sphere:
         """Exactly ``count`` points uniform on the sphere; normals p / r."""
         spec = merge_defaults(self.default_sampling, sampling)
         read_spec(spec, self.METHODS, source=source, what="sphere")
-        count = spec_int(spec, "count", source=source)
+        count = spec_count(spec, source=source)
         seed = spec_int(spec, "seed", source=source, default=0, minimum=0)
         p, n, lab = _ellipsoid_uniform(np.full(3, self.radius), count, seed, source=source)
         return Candidates(p, n, mu, lab, source=source)

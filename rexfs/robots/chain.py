@@ -182,9 +182,18 @@ def load_urdf(path) -> Chain:
     if model is None or not model.links:
         raise InputError(f"{path}: the URDF has no links")
     links = tuple(link.name for link in model.links)
+    for link in model.links:
+        parts = [("inertial", link.inertial)] + [("visual", v) for v in link.visuals or []] + \
+                [("collision", c) for c in link.collisions or []]
+        for what, part in parts:
+            origin = getattr(part, "origin", None)
+            if origin is not None and not np.isfinite(np.asarray(origin, float)).all():
+                raise InputError(f"{path}: link {link.name!r}: non-finite {what} origin")
     joints = {}
     for j in model.joints:
         T = np.eye(4) if j.origin is None else np.asarray(j.origin, float)
+        if not np.isfinite(T).all():
+            raise InputError(f"{path}: joint {j.name!r}: non-finite origin (xyz / rpy)")
         kind = j.type
         if kind in ("prismatic", "floating", "planar"):
             raise InputError(f"{path}: joint {j.name!r} is {kind}; only revolute, continuous and fixed joints")
@@ -193,7 +202,9 @@ def load_urdf(path) -> Chain:
         if j.parent not in links or j.child not in links:
             raise InputError(f"{path}: joint {j.name!r} connects unknown links {j.parent!r} -> {j.child!r}")
         axis = np.array([1.0, 0.0, 0.0]) if j.axis is None else np.asarray(j.axis, float)
-        if kind != "fixed" and not (np.all(np.isfinite(axis)) and np.linalg.norm(axis) > 1e-9):
+        if not np.all(np.isfinite(axis)):
+            raise InputError(f"{path}: joint {j.name!r} has a non-finite axis")
+        if kind != "fixed" and not np.linalg.norm(axis) > 1e-9:
             raise InputError(f"{path}: joint {j.name!r} has a zero or non-finite axis")
         lo, hi = 0.0, 0.0
         if kind == "continuous":

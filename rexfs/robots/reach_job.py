@@ -10,7 +10,7 @@
     targets = [[...], ...]     # a list, or
     box_lower = [0.2, -0.3, 0.1]   # uniform samples in a box
     box_upper = [0.8, 0.3, 0.7]
-    samples = 10000            # or grid = [nx, ny, nz]: a regular grid over the box
+    samples = 10000            # (at most 1,000,000 per run) or grid = [nx, ny, nz]: a regular grid over the box
     sample_seed = 0
     part = 0                   # this run answers samples part, part + parts, ... (sweeps split maps)
     parts = 1
@@ -33,6 +33,7 @@ import numpy as np
 from .. import __version__
 from ..io import write_json_atomic
 
+MAX_TARGETS = 1_000_000  # per run: the targets alone take 24 B each, and every one is an IK solve (~0.1-1 s)
 KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "grid", "sample_seed", "part", "parts", "max_iter",
         "restarts", "nonlinear_starts", "seed"}
 
@@ -65,9 +66,16 @@ def parse_robot(doc: dict, source: str, r_top):
     return chain, palm, path
 
 
+def _too_many(n: float) -> str:
+    return (f"{n:.3g} targets: at most {MAX_TARGETS:,} per run ({n * 24 / 1e9:.3g} GB for the targets alone, and "
+            "each is an IK solve of ~0.1-1 s); split a map over runs with part/parts or a sweep")
+
+
 def parse_reach(doc: dict, source: str):
     from ..config import _Reader
+    from ..validate import check_document_numbers
 
+    check_document_numbers(doc, source)
     top = _Reader(doc, "", source)
     top.allow({"name", "job", "robot", "reach", "output"})
     chain, palm, path = parse_robot(doc, source, top)
@@ -90,10 +98,14 @@ def parse_reach(doc: dict, source: str):
             g = r.array("grid", ndim=1, width=3)
             if not np.all((g >= 1) & (g == np.round(g))):
                 raise r.err("grid", "must be three positive integers")
+            if float(np.prod(g)) > MAX_TARGETS:
+                raise r.err("grid", _too_many(float(np.prod(g))))
             axes = [np.linspace(a, b, int(k)) if k > 1 else np.array([(a + b) / 2]) for a, b, k in zip(lo, hi, g)]
             T = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         else:
             n = r.number("samples", 1000, integer=True, positive=True)
+            if n > MAX_TARGETS:
+                raise r.err("samples", _too_many(n))
             rng = np.random.default_rng(r.number("sample_seed", 0, integer=True, nonneg=True))
             T = rng.uniform(lo, hi, size=(n, 3))
     parts = r.number("parts", 1, integer=True, positive=True)

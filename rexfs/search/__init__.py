@@ -30,6 +30,7 @@ from . import exhaustive, fast, paper
 from .common import DEFAULT_TOL, break_ties, evaluate, within
 from .progress import Progress
 from ..certificate import build_certificate
+from ..validate import check_search_args
 
 METHODS = {
     "paper": paper.search,
@@ -72,6 +73,7 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
     ``fast``) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads the fast
     search over worker processes."""
+    check_search_args(problem, method, tol, top, criterion, jobs)
     name = AUTO if method == "auto" else method
     if name not in METHODS:
         raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")

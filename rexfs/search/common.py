@@ -13,6 +13,7 @@ from ..problem import GraspProblem
 from ..result import GraspEvaluation
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2, subproblem1
+from ..validate import check_contacts
 
 DEFAULT_TOL = 1e-6
 # The relative tolerances a search accepts: below TOL_MIN the solvers' own accuracy (~1e-8) cannot
@@ -32,6 +33,7 @@ def within(value: float, best: float, tol: float) -> bool:
 def evaluate(problem: GraspProblem, contacts, *, sp2: Subproblem2 | None = None, total: bool = True,
              sp_total: Subproblem2 | None = None) -> GraspEvaluation:
     """Subproblem 1 (eq. 7) at one combination, every vertex solved, forces kept."""
+    check_contacts(problem, contacts)
     idx = np.asarray(sorted(int(c) for c in contacts))
     if len(idx) != problem.fingers:
         raise ValueError(f"expected {problem.fingers} contacts, got {len(idx)}")

@@ -134,3 +134,32 @@ def test_missing_file_and_unknown_names(tmp_path):
         c.fk({"elbow": 1.0})
     with pytest.raises(InputError, match="unknown"):
         c.path_to("hand")
+
+
+_J = ('<robot name="x"><link name="a"/><link name="b"/><joint name="j" type="{kind}"><parent link="a"/>'
+      '<child link="b"/><origin xyz="{xyz}" rpy="{rpy}"/><axis xyz="{axis}"/>'
+      '<limit lower="{lo}" upper="1" effort="1" velocity="1"/></joint></robot>')
+
+
+@pytest.mark.parametrize("kind,xyz,rpy,axis,lo", [
+    ("revolute", "nan 0 0", "0 0 0", "0 0 1", "-1"),
+    ("revolute", "0 0 0", "0 inf 0", "0 0 1", "-1"),
+    ("fixed", "0 nan 0", "0 0 0", "0 0 1", "-1"),
+    ("revolute", "0 0 0", "0 0 0", "0 nan 1", "-1"),
+    ("fixed", "0 0 0", "0 0 0", "nan 0 1", "-1"),
+    ("revolute", "0 0 0", "0 0 0", "0 0 1", "nan"),
+    ("revolute", "0 0 0", "0 0 0", "0 0 1", "-inf"),
+])
+def test_non_finite_urdf_values_are_refused_naming_the_joint(tmp_path, kind, xyz, rpy, axis, lo):
+    text = _J.format(kind=kind, xyz=xyz, rpy=rpy, axis=axis, lo=lo)
+    with pytest.raises(InputError, match=r"two_r\.urdf: joint 'j'") as exc:
+        load_urdf(write_2r(tmp_path, text=text))
+    assert "non-finite" in str(exc.value) or "limits" in str(exc.value)
+
+
+def test_non_finite_link_origin_is_refused_naming_the_link(tmp_path):
+    text = ('<robot name="x"><link name="a"><inertial><origin xyz="0 nan 0"/><mass value="1"/>'
+            '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link><link name="b"/>'
+            '<joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint></robot>')
+    with pytest.raises(InputError, match="link 'a': non-finite inertial origin"):
+        load_urdf(write_2r(tmp_path, text=text))
