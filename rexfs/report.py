@@ -21,37 +21,67 @@ COLUMNS = ["folder", "name", "status", "method", "candidates", "fingers", "mu", 
            "socp", "lp", "subproblem1", "combinations", "message"]
 
 
+NUMERIC = ("candidates", "fingers", "mu", "rho", "wall_s", "socp", "lp", "subproblem1", "combinations")
+
+
+def _read(path: Path):
+    """A JSON object from ``path``, or None when it is unreadable or not an object (a damaged run)."""
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # ValueError: bad JSON or bad UTF-8
+        return None
+    return d if isinstance(d, dict) else None
+
+
+def _table(d: dict, key: str) -> dict:
+    v = d.get(key)
+    return v if isinstance(v, dict) else {}
+
+
+def _clean(row: dict) -> dict:
+    """Numbers where numbers belong and text elsewhere, so a tampered result.json cannot break the tables or plots."""
+    for k in NUMERIC:
+        v = row.get(k)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) < 1e300
+        row[k] = v if ok else None
+    for k in ("name", "status", "method", "message"):
+        if k in row and not isinstance(row[k], str):
+            row[k] = None if row[k] is None else str(row[k])
+    return row
+
+
 def collect(root: Path) -> list[dict]:
     rows = []
     for res in sorted(root.rglob("result.json")):
-        try:
-            d = json.loads(res.read_text())
-        except (OSError, json.JSONDecodeError):
+        d = _read(res)
+        folder = str(res.parent.relative_to(root)) if res.parent != root else "."
+        if d is None:
+            rows.append({"folder": folder, "status": "error", "message": "unreadable result.json"})
             continue
         if d.get("job") not in (None, "search"):
             continue
-        doc = (d.get("config") or {}).get("document") or {}
-        c = d.get("counters", {})
-        rows.append({
-            "folder": str(res.parent.relative_to(root)) if res.parent != root else ".",
+        doc = _table(_table(d, "config"), "document")
+        c, problem, timings = _table(d, "counters"), _table(d, "problem"), _table(d, "timings")
+        contacts = d.get("contacts") if isinstance(d.get("contacts"), list) else []
+        rows.append(_clean({
+            "folder": folder,
             "name": d.get("name"), "status": d.get("status"), "method": d.get("method"),
-            "candidates": d.get("problem", {}).get("candidates"), "fingers": d.get("problem", {}).get("fingers"),
-            "mu": (doc.get("grasp") or {}).get("mu"), "rho": d.get("rho"),
-            "contacts": " ".join(map(str, d.get("contacts", []))),
-            "wall_s": d.get("timings", {}).get("wall", d.get("timings", {}).get("total")),
+            "candidates": problem.get("candidates"), "fingers": problem.get("fingers"),
+            "mu": _table(doc, "grasp").get("mu"), "rho": d.get("rho"),
+            "contacts": " ".join(map(str, contacts)),
+            "wall_s": timings.get("wall", timings.get("total")),
             "socp": c.get("socp"), "lp": c.get("lp"), "subproblem1": c.get("subproblem1"),
             "combinations": c.get("combinations"), "message": d.get("message", ""),
-            **{f"field:{k}": v for k, v in (d.get("fields") or {}).items()},
-        })
+            **{f"field:{k}": v for k, v in _table(d, "fields").items()},
+        }))
     for err in sorted(root.rglob("error.json")):
         if (err.parent / "result.json").exists():
             continue
-        try:
-            e = json.loads(err.read_text())
-        except (OSError, json.JSONDecodeError):
+        e = _read(err)
+        if e is None:
             continue
-        rows.append({"folder": str(err.parent.relative_to(root)), "status": e.get("status", "error"),
-                     "message": e.get("message", "")})
+        rows.append(_clean({"folder": str(err.parent.relative_to(root)), "status": e.get("status", "error"),
+                            "message": e.get("message", "")}))
     return rows
 
 

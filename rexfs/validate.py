@@ -127,7 +127,7 @@ def check_contacts(problem, contacts) -> None:
     """``contacts`` of :func:`rexfs.search.common.evaluate`: ``problem.fingers`` distinct integer
     candidate indices (first line of it)."""
     check_problem(problem)
-    if isinstance(contacts, (str, bytes)) or not hasattr(contacts, "__iter__"):
+    if isinstance(contacts, (str, bytes)) or not hasattr(contacts, "__len__"):  # a generator would be spent
         raise TypeError(f"contacts must be a sequence of candidate indices, got {type(contacts).__name__} "
                         f"{contacts!r}")
     items = list(np.asarray(contacts).ravel()) if isinstance(contacts, np.ndarray) else list(contacts)

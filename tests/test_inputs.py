@@ -239,7 +239,7 @@ def test_ycb_outward_csvs_pass_and_flipped_ones_are_refused(tmp_path, ycb_sample
 def _section(mesh: trimesh.Trimesh, count: int = 200):
     """Points and outward normals on the mid-height cross-section of a mesh (its largest outline)."""
     sec = mesh.section(plane_origin=mesh.bounds.mean(axis=0), plane_normal=[0, 0, 1])
-    planar, _ = sec.to_planar(normal=[0, 0, 1])
+    planar, _ = sec.to_2D(normal=[0, 0, 1])
     poly = max(planar.polygons_full, key=lambda p: p.area)
     ring = poly.exterior
     if not ring.is_ccw:
