@@ -24,6 +24,7 @@ import io
 import json
 from pathlib import Path
 
+from .errors import InputError
 from .io import write_text_atomic
 
 COMMON = ["folder", "name", "job", "status"]
@@ -82,36 +83,63 @@ def _folder(path: Path, root: Path) -> str:
     return str(path.parent.relative_to(root)) if path.parent != root else "."
 
 
+NUMERIC = ("candidates", "fingers", "mu", "rho", "wall_s", "socp", "lp", "subproblem1", "combinations")
+
+
+def _read(path: Path):
+    """A JSON object from ``path``, or None when it is unreadable or not an object (a damaged run)."""
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):  # ValueError: bad JSON or bad UTF-8
+        return None
+    return d if isinstance(d, dict) else None
+
+
+def _table(d: dict, key: str) -> dict:
+    v = d.get(key)
+    return v if isinstance(v, dict) else {}
+
+
+def _clean(row: dict) -> dict:
+    """Numbers where numbers belong and text elsewhere, so a tampered result.json cannot break the tables or plots."""
+    for k in NUMERIC:
+        v = row.get(k)
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) < 1e300
+        row[k] = v if ok else None
+    for k in ("name", "status", "method", "message"):
+        if k in row and not isinstance(row[k], str):
+            row[k] = None if row[k] is None else str(row[k])
+    return row
+
+
 def collect(root: Path) -> list[dict]:
     """One row per run below ``root``: ``job``, the common columns, the job kind's columns and the
-    grid fields (``field:<dotted name>``); a failed run (``error.json`` only) has ``job = "failed"``.
-    Each row keeps its ``result.json`` under the key ``_doc``."""
+    grid fields (``field:<dotted name>``); a failed run (``error.json`` only) has ``job = "failed"``,
+    a damaged one (unreadable or malformed ``result.json``) ``status = "error"``. Each row keeps its
+    ``result.json`` under the key ``_doc``."""
     rows = []
     for res in sorted(root.rglob("result.json")):
+        d = _read(res)
+        folder = _folder(res, root)
+        job = d.get("job") or "search" if d is not None else None
+        if d is not None and job not in JOB_ROWS:
+            continue
         try:
-            d = json.loads(res.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-            continue
-        if not isinstance(d, dict):
-            continue
-        job = d.get("job") or "search"
-        if job not in JOB_ROWS:
-            continue
-        timings = d.get("timings") or {}
-        rows.append({"folder": _folder(res, root), "name": d.get("name"), "job": job, "status": d.get("status"),
-                     **JOB_ROWS[job][0](d), "wall_s": timings.get("wall", timings.get("total")),
-                     "message": d.get("message", ""),
-                     **{f"field:{k}": v for k, v in (d.get("fields") or {}).items()}, "_doc": d})
+            timings = _table(d, "timings")
+            row = {"folder": folder, "name": d.get("name"), "job": job, "status": d.get("status"),
+                   **JOB_ROWS[job][0](d), "wall_s": timings.get("wall", timings.get("total")),
+                   "message": d.get("message", ""), **{f"field:{k}": v for k, v in _table(d, "fields").items()},
+                   "_doc": d}
+        except (AttributeError, TypeError, ValueError, KeyError):  # None (unreadable) or fields of the wrong shape
+            row = {"folder": folder, "job": job or "search", "status": "error", "message": "unreadable result.json"}
+        rows.append(_clean(row))
     for err in sorted(root.rglob("error.json")):
         if (err.parent / "result.json").exists():
             continue
-        try:
-            e = json.loads(err.read_text())
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-            continue
-        if isinstance(e, dict):
-            rows.append({"folder": _folder(err, root), "job": "failed", "status": e.get("status", "error"),
-                         "message": e.get("message", "")})
+        e = _read(err)
+        if e is not None:
+            rows.append(_clean({"folder": _folder(err, root), "job": "failed", "status": e.get("status", "error"),
+                                "message": e.get("message", "")}))
     return rows
 
 
@@ -140,6 +168,8 @@ def _markdown_table(rows: list[dict], cols: list[str]) -> list[str]:
 def write_report(root: Path, out: Path | None = None) -> list[Path]:
     """Write ``report.csv``, ``report.md`` and the plots into ``out`` (default ``root``); returns
     the paths written."""
+    if not Path(root).is_dir():
+        raise InputError("no such folder" if not Path(root).exists() else "not a folder", source=str(root))
     out = out or root
     rows = collect(root)
     kinds = [k for k in (*JOB_ROWS, "failed") if any(r["job"] == k for r in rows)]

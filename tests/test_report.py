@@ -137,8 +137,9 @@ def test_report_failed_runs_and_every_kind_registered(tmp_path):
     (tmp_path / "bad").mkdir()
     (tmp_path / "bad" / "error.json").write_text('{"status": "error", "message": "boom"}')
     (tmp_path / "junk").mkdir()
-    (tmp_path / "junk" / "result.json").write_text("[1, 2]")  # not a result: ignored, no traceback
+    (tmp_path / "junk" / "result.json").write_text("[1, 2]")  # a damaged run: reported as such, no traceback
     md, rows = _report(tmp_path)
-    assert "1 runs: 1 failed." in md and rows == [{"folder": "bad", "job": "failed", "status": "error",
-                                                    "message": "boom"}]
+    assert "2 runs: 1 search, 1 failed." in md
+    assert {"folder": "bad", "job": "failed", "status": "error", "message": "boom"} in rows
+    assert {"folder": "junk", "job": "search", "status": "error", "message": "unreadable result.json"} in rows
     assert set(JOB_ROWS) == {"search", "closure", "reach", "grasp"}

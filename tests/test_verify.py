@@ -223,7 +223,7 @@ FORGERIES = {
     # the problem in config.toml / candidates.csv
     "fingers edited, digest kept": (_config_edit("fingers = 3", "fingers = 2", redigest=False), "digest"),
     "fingers edited, digest recomputed": (_config_edit("fingers = 3", "fingers = 4"), "contacts"),
-    "tol raised in config": (_config_edit("tol = 1e-06", "tol = 0.5"), "tol"),
+    "tol raised in config": (_config_edit("tol = 1e-06", "tol = 0.5", redigest=False), "tol"),
     "tol 1 % and second best claimed": (_both(_config_edit("tol = 1e-06", "tol = 0.01"),
                                               _result(_second_best_as_optimal)), "not proved"),
     "top lowered in config": (_config_edit("top = 3", "top = 1"), "top"),

@@ -14,6 +14,7 @@ from ..result import GraspEvaluation
 from ..scaling import UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2, subproblem1
+from ..validate import check_contacts
 
 DEFAULT_TOL = 1e-6
 # The relative tolerances a search accepts: below TOL_MIN the solvers' own accuracy (~1e-8) cannot
@@ -33,6 +34,7 @@ def within(value: float, best: float, tol: float) -> bool:
 def evaluate(problem: GraspProblem, contacts, *, total: bool = True) -> GraspEvaluation:
     """Subproblem 1 (eq. 7) at one combination, every vertex solved, forces kept; solved in the unit
     scaling of :mod:`rexfs.scaling` and reported in the problem's own units."""
+    check_contacts(problem, contacts)
     scaling = UnitScaling.of(problem)
     return scaling.evaluation(evaluate_scaled(scaling.problem(problem), contacts, total=total))
 
