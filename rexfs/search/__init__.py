@@ -14,6 +14,11 @@
 * ``auto``       -- the best available method (``fast``).
 
 and returns a :class:`rexfs.result.SearchResult`.
+
+Stopped early -- ``deadline`` passed or an interrupt requested (:mod:`.progress`) -- every method
+returns its anytime answer instead of raising: status ``timeout`` or ``interrupted``, the incumbent
+(its exact Subproblem 1 value and contacts; none yet: rho None), ``lower_bound`` (proved over all
+combinations), ``gap`` = (rho - lower_bound) / rho and ``stopped_after_s``; no certificate.
 """
 
 from __future__ import annotations
@@ -67,6 +72,26 @@ def _dismiss_unresolved(problem, unresolved, best, tol, counters):
     return left
 
 
+def _stopped_result(problem, name: str, out: dict, unresolved: list, counters: dict, timings: dict,
+                    t0: float) -> SearchResult:
+    """The anytime answer of a search stopped early (see the module docstring)."""
+    lower = 0.0 if unresolved else float(out["lower_bound"])  # a failed combination may be below anything
+    extra = {"lower_bound": lower, "gap": None, "stopped_after_s": time.perf_counter() - t0}
+    if not out["ties"] or not np.isfinite(out["best"]):
+        timings["total"] = time.perf_counter() - t0
+        return SearchResult(out["stopped"], name, None, (), None, counters, timings, [], out["message"], unresolved,
+                            extra)
+    chosen = sorted(tuple(int(c) for c in t) for t in out["ties"])[0]
+    ev = evaluate(problem, chosen, total=False)
+    counters["socp_final"] = ev.socp
+    rho = ev.rho if ev.rho is not None else float(out["best"])
+    lower = min(lower, rho)
+    extra.update(lower_bound=lower, gap=(rho - lower) / rho if rho > 0 else 0.0)
+    timings["total"] = time.perf_counter() - t0
+    return SearchResult(out["stopped"], name, float(rho), chosen, ev, counters, timings, [], out["message"],
+                        unresolved, extra)
+
+
 def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
           criterion: str = "max", top: int = 1, deadline: float | None = None, jobs: int = 1) -> SearchResult:
     """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
@@ -88,6 +113,8 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     counters = out["counters"]
     timings = {"setup": t_setup, "search": out["search_time"]}
     best = out["best"]
+    if out.get("stopped"):  # deadline or interrupt: the anytime answer, no certificate
+        return _stopped_result(problem, name, out, list(out["unresolved"]), counters, timings, t0)
     unresolved = _dismiss_unresolved(problem, out["unresolved"], best, tol, counters)
     if not np.isfinite(best):
         status = NUMERICAL_FAILURE if unresolved else INFEASIBLE

@@ -2,6 +2,9 @@
 
 Streams the combinations (memory independent of C(n, m)). The only shortcut is the one Subproblem 1
 itself has: a combination stops at its first infeasible vertex.
+
+Stopped early (deadline, interrupt), it returns its incumbent and the only lower bound it can prove
+about the combinations it has not seen: 0 (``stopped``, ``lower_bound``).
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ from ..solvers.status import NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2, subproblem1
 from .combinations import combination_blocks
 from .common import within
-from .progress import Progress
+from .progress import Progress, SearchStopped
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
@@ -25,20 +28,27 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
     socp = done = 0
     total = problem.combinations
     t0 = time.perf_counter()
-    for blk in combination_blocks(problem.candidates.n, problem.fingers, 4096):
-        for idx in blk:
-            r = subproblem1(sp2, idx, V)
-            socp += r.solves
-            done += 1
-            if r.status == OPTIMAL:
-                if r.value < best:
-                    best = r.value
-                    ties = [(t, v) for t, v in ties if within(v, best, tol)]
-                if within(r.value, best, tol):
-                    ties.append((tuple(idx.tolist()), r.value))
-            elif r.status == NUMERICAL_FAILURE:
-                unresolved.append(tuple(idx))
-            progress(lambda: f"{done}/{total} combinations, best {best:.6g}, {socp} SOCPs")
-    return {"best": best, "ties": [t for t, _ in ties], "unresolved": unresolved,
-            "counters": {"socp": socp, "lp": 0, "combinations": total, "subproblem1": done},
-            "search_time": time.perf_counter() - t0}
+    stopped = None
+    try:
+        for blk in combination_blocks(problem.candidates.n, problem.fingers, 4096):
+            for idx in blk:
+                progress(lambda: f"{done}/{total} combinations, best {best:.6g}, {socp} SOCPs")
+                r = subproblem1(sp2, idx, V)
+                socp += r.solves
+                done += 1
+                if r.status == OPTIMAL:
+                    if r.value < best:
+                        best = r.value
+                        ties = [(t, v) for t, v in ties if within(v, best, tol)]
+                    if within(r.value, best, tol):
+                        ties.append((tuple(idx.tolist()), r.value))
+                elif r.status == NUMERICAL_FAILURE:
+                    unresolved.append(tuple(idx))
+    except SearchStopped as e:
+        stopped = e
+    out = {"best": best, "ties": [t for t, _ in ties], "unresolved": unresolved,
+           "counters": {"socp": socp, "lp": 0, "combinations": total, "subproblem1": done},
+           "search_time": time.perf_counter() - t0}
+    if stopped is not None and done < total:
+        out.update(stopped=stopped.status, message=str(stopped), lower_bound=0.0)
+    return out

@@ -23,7 +23,13 @@ The incumbent comes from the same search run on a coarse subset of representativ
 (recursively), refined by a local search in the clusters of the coarse optimum's contacts
 (coarse-to-fine, the REFS paper's suggestion).
 
-Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m).
+Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
+pool's per-node maxima ((2n - 1) x K, float64 + float32) are kept within ``POOL_MEMORY`` bytes by
+capping K (later duals are dropped: the bounds stay valid, only less tight).
+
+Anytime: stopped by its deadline or an interrupt (:mod:`.progress`), the search keeps its incumbent
+and proves ``lower_bound`` = the least of the incumbent and the bounds of every open tuple
+(:meth:`FastSearch.open_lower_bound`).
 """
 
 from __future__ import annotations
@@ -41,12 +47,15 @@ from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2
 from ..support import support_values
 from .common import margin, within
-from .progress import Progress
+from .progress import Progress, SearchStopped, SearchTimeout
 
 BATCH = 2048  # tuples bounded at once
 PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to worker processes
 SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
 RHO_CAP = 1e6  # forces above RHO_CAP * max|w_j| count as "no finite grasp" (rays are ~1e-9 accurate)
+POOL_MEMORY = 128 * 2**20  # bytes for the pool's per-node maxima; caps the pool size K for large n
+POOL_MIN = 32  # the pool size the cap never goes below
+SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -86,8 +95,10 @@ class CandidateTree:
         return np.hstack([(p - p.mean(0)) / scale, normal_weight * np.asarray(normals, float)])
 
     @classmethod
-    def build(cls, points: np.ndarray, normals: np.ndarray, normal_weight: float = 2.0) -> "CandidateTree":
-        """Median bisection along the widest feature (see :meth:`features`)."""
+    def build(cls, points: np.ndarray, normals: np.ndarray, normal_weight: float = 2.0,
+              check=None) -> "CandidateTree":
+        """Median bisection along the widest feature (see :meth:`features`); ``check()`` is called
+        every few thousand nodes (the run's deadline and interrupt checks)."""
         X = cls.features(points, normals, normal_weight)
         n = len(X)
         N = 2 * n - 1
@@ -99,6 +110,8 @@ class CandidateTree:
         count, stack = 1, [0]
         while stack:
             v = stack.pop()
+            if check is not None and v % 4096 == 0:
+                check()
             a, b = lo[v], hi[v]
             if b - a <= 1:
                 continue
@@ -138,18 +151,27 @@ class CandidateTree:
 class DualPool:
     """Dual vectors (unit rows of Y, each with h(y) > 0) and their per-node support maxima."""
 
-    def __init__(self, problem: GraspProblem, tree: CandidateTree):
+    def __init__(self, problem: GraspProblem, tree: CandidateTree, max_size: int | None = None):
         self.problem, self.tree = problem, tree
         self.V = problem.wrench_set.vertices
         D = problem.data.D
         self.Y = np.zeros((0, D))
         self.H = np.zeros((0, len(self.V)))  # -w_j . y
         self.h = np.zeros(0)
-        self._cap = 256
-        self._node = np.zeros((len(tree.lo), self._cap))
+        if max_size is None:  # float64 + float32 per node and dual
+            max_size = max(POOL_MIN, POOL_MEMORY // (12 * len(tree.lo)))
+        self.max_size = int(max_size)
+        self._allocate(min(512, self.max_size))
         self._levels = [np.flatnonzero((tree.depth == d) & (tree.left >= 0)) for d in range(tree.depth.max() + 1)]
         self._leaf_of = tree.leaf_of
-        self._n32 = None
+
+    def _allocate(self, cap: int) -> None:
+        """(Re)allocate the per-node maxima for ``cap`` duals, keeping the first K columns."""
+        K, N = self.K, len(self.tree.lo)
+        node, n32 = np.zeros((N, cap)), np.zeros((N, cap), np.float32)
+        if K:
+            node[:, :K], n32[:, :K] = self._node[:, :K], self._n32[:, :K]
+        self._cap, self._node, self._n32 = cap, node, n32
 
     @property
     def K(self) -> int:
@@ -167,8 +189,7 @@ class DualPool:
         self.__dict__.update(state)
         D = self.problem.data.D
         self.Y, self.H, self.h = np.zeros((0, D)), np.zeros((0, len(self.V))), np.zeros(0)
-        self._cap, self._n32 = 256, None
-        self._node = np.zeros((len(self.tree.lo), self._cap))
+        self._allocate(min(512, self.max_size))
         self.add(Y)
 
     @property
@@ -178,15 +199,11 @@ class DualPool:
     @property
     def node_max32(self) -> np.ndarray:
         """float32 copy of node_max, rounded up (sums of maxima only grow: the bound stays valid)."""
-        if self._n32 is None or self._n32.shape[1] != self.K:
-            K0 = 0 if self._n32 is None else self._n32.shape[1]
-            new = self._node[:, K0: self.K].astype(np.float32)
-            new = np.nextafter(new, np.float32(np.inf), dtype=np.float32)
-            self._n32 = new if self._n32 is None else np.hstack([self._n32, new])
-        return self._n32
+        return self._n32[:, : self.K]
 
-    def add(self, Y) -> int:
-        """Add duals (rows); drops those with h <= 0 and near-duplicates. Returns how many were added."""
+    def add(self, Y, check=None) -> int:
+        """Add duals (rows); drops those with h <= 0 and near-duplicates, and those beyond
+        ``max_size``. Returns how many were added. ``check()`` runs between chunks (deadline)."""
         Y = np.atleast_2d(np.asarray(Y, float))
         Y = Y[np.isfinite(Y).all(1)]
         nrm = np.linalg.norm(Y, axis=1)
@@ -201,22 +218,25 @@ class DualPool:
             _, first = np.unique(np.round(Y, 12), axis=0, return_index=True)
             first = np.sort(first)
             Y, H = Y[first], H[first]
+        K0 = self.K
+        Y, H = Y[: self.max_size - K0], H[: self.max_size - K0]  # a full pool drops new duals
         k = len(Y)
         if k == 0:
             return 0
-        K0 = self.K
-        while K0 + k > self._cap:
-            self._cap *= 2
-            grown = np.zeros((len(self.tree.lo), self._cap))
-            grown[:, :K0] = self._node[:, :K0]
-            self._node = grown
-        sig = support_values(self.problem.data, Y)  # (n, k)
-        cols = slice(K0, K0 + k)
-        self._node[self._leaf_of, cols] = sig
-        for nodes in reversed(self._levels):
-            if len(nodes):
-                self._node[nodes, cols] = np.maximum(self._node[self.tree.left[nodes], cols],
-                                                     self._node[self.tree.right[nodes], cols])
+        if K0 + k > self._cap:
+            self._allocate(min(self.max_size, max(2 * self._cap, K0 + k)))
+        step = max(1, SUPPORT_CHUNK // max(1, self.problem.candidates.n))
+        for a in range(0, k, step):
+            if check is not None:
+                check()
+            cols = slice(K0 + a, K0 + min(k, a + step))
+            self._node[self._leaf_of, cols] = support_values(self.problem.data, Y[a: a + step])  # (n, step)
+            for nodes in reversed(self._levels):
+                if len(nodes):
+                    self._node[nodes, cols] = np.maximum(self._node[self.tree.left[nodes], cols],
+                                                         self._node[self.tree.right[nodes], cols])
+            self._n32[:, cols] = np.nextafter(self._node[:, cols].astype(np.float32), np.float32(np.inf),
+                                              dtype=np.float32)
         self.Y = np.vstack([self.Y, Y])
         self.H = np.vstack([self.H, H])
         self.h = np.concatenate([self.h, H.max(1)])
@@ -262,15 +282,24 @@ class FastSearch:
     """One certified search (see module docstring). ``top`` keeps the K best combinations."""
 
     def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
-                 criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None):
+                 criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
+                 stage: str = "", pool_cap: int | None = None):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
         self.progress = progress or Progress("fast", False)
+        self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
+        self.progress(lambda: f"{stage}{problem.candidates.n} candidates, {problem.fingers} fingers, "
+                              f"{problem.combinations:.4g} combinations: building the cluster tree and dual pool")
         self.sp2 = Subproblem2(problem.data, problem.fingers, criterion)
         self.criterion = criterion
-        self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals)
+        self.stack: list = []  # open tuple batches (the anytime bound covers them)
+        self._pending = None  # the batch being processed, until its children are on the stack
+        self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals,
+                                                check=lambda: self.progress(lambda: f"{stage}building the cluster tree"))
         self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
-        self.pool = DualPool(problem, self.tree)
-        self.pool.add(spread_directions(problem.data.D, pool_size))
+        self.pool = DualPool(problem, self.tree, pool_cap)
+        D, l = problem.data.D, len(problem.wrench_set)
+        spread = spread_directions(D, max(0, min(pool_size, self.pool.max_size - 2 * D - l)))  # W_R's duals fit too
+        self.pool.add(spread, check=lambda: self.progress(lambda: f"{stage}support values of the dual pool"))
         self.pool.add(-problem.wrench_set.vertices)  # y = -w_j makes vertex j's height |w_j|
         self.coarse = coarse
         self.st = _State()
@@ -358,9 +387,15 @@ class FastSearch:
         nodes, reps = self.tree.representatives(target)
         sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
         inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse,
-                           progress=Progress("fast", False, deadline=self.progress.deadline))
+                           progress=self.progress, stage=f"warm start on {len(reps)} representatives: ",
+                           pool_cap=self.pool.max_size)  # the coarse levels' pools fit in 1/3 more memory
         inner.pool.add(self.pool.Y)
-        res = inner.run()
+        try:
+            res = inner.run()
+        except SearchStopped:  # its incumbent is a combination of this problem too
+            for value, combo in inner.st.best:
+                self._record(tuple(sorted(int(reps[i]) for i in combo)), value)
+            raise
         self.pool.add(inner.pool.Y)  # the coarse duals bound the fine problem too
         self.st.counters["socp"] += inner.st.counters["socp"]
         self.st.counters["warm_start_socp"] = inner.st.counters["socp"]
@@ -385,6 +420,7 @@ class FastSearch:
                     if cand in current:
                         continue
                     trial = tuple(sorted(current[:f] + (int(cand),) + current[f + 1:]))
+                    self.progress.check()
                     if self.solve_exact(trial) < self.st.solved[current] * (1 - 1e-9):
                         current, improved = trial, True
                         break
@@ -463,10 +499,10 @@ class FastSearch:
         With ``jobs`` > 1 the open tuples, once there are enough of them, are dealt to ``jobs``
         worker processes (joblib), each with a copy of the pool and the incumbent; their pools,
         incumbents and counters are merged (the certificate holds every dual any of them used)."""
+        self.stack = stack = [np.zeros((1, self.problem.fingers), np.int64)]
         self.warm_start()
         if np.isfinite(self.st.incumbent):
             self.st.counters["warm_start_incumbent"] = float(self.st.incumbent)
-        stack = [np.zeros((1, self.problem.fingers), np.int64)]
         if jobs > 1:
             self._dfs(stack, stop_at=PARALLEL_SPLIT * jobs)
             if stack:
@@ -483,9 +519,10 @@ class FastSearch:
         while stack:
             if stop_at is not None and sum(map(len, stack)) >= stop_at:
                 return
-            T = stack.pop()
+            T = self._pending = stack.pop()
             if len(T) > BATCH:
                 stack += np.array_split(T, -(-len(T) // BATCH))[::-1]
+                self._pending = None
                 continue
             c["tuples"] += len(T)
             alive, lb = self._bound(T)
@@ -498,6 +535,8 @@ class FastSearch:
                 combos, lbl = self._leaf_combos(T[leaf]), lb[leaf]
                 c["leaves"] += len(combos)
                 for i in np.argsort(lbl, kind="stable"):
+                    self.progress(lambda: f"{self.stage}incumbent {self.st.incumbent:.6g}, "
+                                          f"{c['subproblem1']} solved exactly, pool {self.pool.K}")
                     combo = combos[i]
                     # a dual found since this batch was bounded may already prune it
                     S = self.pool.combination_sums(combo[None, :])[0]
@@ -510,9 +549,23 @@ class FastSearch:
             if len(T):
                 order = np.argsort(lb, kind="stable")  # lowest bounds first: chunked, they end on top
                 stack.append(self._split(T[order]))
-            self.progress(lambda: f"incumbent {self.st.incumbent:.6g}, "
+            self._pending = None
+            self.progress(lambda: f"{self.stage}incumbent {self.st.incumbent:.6g}, "
                                   f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
                                   f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples")
+
+    def open_lower_bound(self) -> float:
+        """A proved lower bound on the optimum while the search is unfinished: the least of the
+        incumbent and the bounds of every open tuple (the stack and the batch being processed;
+        solved leaves still in it only lower the minimum)."""
+        open_ = [T for T in [*self.stack, self._pending] if T is not None and len(T)]
+        lb = float(self.st.best[0][0]) if self.st.best else np.inf  # with top K the incumbent is the K-th
+        for T in open_:
+            for part in np.array_split(T, -(-len(T) // BATCH)):
+                alive, b = self._bound(part)  # pruned tuples are above the incumbent
+                if alive.any():
+                    lb = min(lb, float(b[alive].min()) * (1 - SAFETY))  # float32 bound arithmetic
+        return max(lb, 0.0)
 
     def _parallel(self, tuples: np.ndarray, jobs: int) -> None:
         import joblib
@@ -520,7 +573,10 @@ class FastSearch:
         parts = [tuples[i::jobs] for i in range(jobs)]  # interleaved: each part spans the whole order
         self._base_counters = dict(self.st.counters)  # the workers start from these
         outs = joblib.Parallel(n_jobs=jobs)(joblib.delayed(_run_part)(self, part) for part in parts)
-        for best, Y, counters, decided, unresolved, solved in outs:
+        self.stack, self._pending, stopped = [], None, None
+        for best, Y, counters, decided, unresolved, solved, open_, why in outs:
+            self.stack += open_
+            stopped = stopped or why
             self.pool.add(Y)
             for value, combo in best:
                 self._record(combo, value)
@@ -531,6 +587,8 @@ class FastSearch:
             self.st.unresolved += unresolved
             self.st.solved.update(solved)
         self.st.counters["jobs"] = jobs
+        if stopped:  # a worker passed the deadline: the open tuples of all of them stay open
+            raise SearchTimeout("fast search passed its time limit")
 
 
 
@@ -538,23 +596,41 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
     """A worker's share of the open tuples (see :meth:`FastSearch.run`)."""
     engine.st.solver_decided, engine.st.unresolved = [], []
     before = set(engine.st.solved)
-    engine._dfs([tuples])
+    engine.stack, engine._pending, stopped = [tuples], None, None
+    try:
+        engine._dfs(engine.stack)
+    except SearchStopped as e:  # the deadline (pickled with the progress object)
+        stopped = e.status
+    open_ = [T for T in [*engine.stack, engine._pending] if T is not None and len(T)]
     new = {k: v for k, v in engine.st.solved.items() if k not in before}
     return (list(engine.st.best), engine.pool.Y, dict(engine.st.counters), engine.st.solver_decided,
-            engine.st.unresolved, new)
+            engine.st.unresolved, new, open_, stopped)
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
            jobs: int = 1) -> dict:
+    """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
+    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`)."""
     t0 = time.perf_counter()
-    fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
-    best = fs.run(jobs)
+    try:
+        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
+    except SearchStopped as e:  # while building the tree or the pool
+        return {"best": np.inf, "ties": [], "unresolved": [], "ranked": [], "engine": None,
+                "counters": {"socp": 0, "lp": 0, "combinations": problem.combinations},
+                "search_time": time.perf_counter() - t0, "stopped": e.status, "message": str(e), "lower_bound": 0.0}
+    stopped = None
+    try:
+        best = fs.run(jobs)
+    except SearchStopped as e:
+        stopped, best = e, list(fs.st.best)
+        fs.st.counters["pool"] = fs.pool.K
     c = fs.st.counters
     c["combinations"] = comb(problem.candidates.n, problem.fingers)
-    if not best:
-        return {"best": np.inf, "ties": [], "unresolved": fs.st.unresolved, "counters": c,
-                "search_time": time.perf_counter() - t0, "ranked": [], "engine": fs}
-    rho = best[0][0]
-    ties = [combo for v, combo in best if within(v, rho, tol)]
-    return {"best": rho, "ties": ties, "unresolved": fs.st.unresolved, "counters": c,
-            "search_time": time.perf_counter() - t0, "ranked": best, "engine": fs}
+    out = {"best": np.inf, "ties": [], "unresolved": fs.st.unresolved, "counters": c, "ranked": [], "engine": fs}
+    if best:
+        rho = best[0][0]
+        out.update(best=rho, ties=[combo for v, combo in best if within(v, rho, tol)], ranked=best)
+    if stopped is not None:
+        out.update(stopped=stopped.status, message=str(stopped), lower_bound=fs.open_lower_bound())
+    out["search_time"] = time.perf_counter() - t0
+    return out

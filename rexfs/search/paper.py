@@ -31,11 +31,15 @@ from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import RelaxedLP, Subproblem2, linearized_subproblem1, subproblem1
 from .combinations import all_combinations
 from .common import margin, within
-from .progress import Progress
+from .progress import Progress, SearchStopped
 
 
-def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: float, progress: Progress) -> dict:
-    """Steps 1-7. ``exact(idx, order, bound)`` returns a Subproblem1Result."""
+def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: float, progress: Progress,
+                     proves_bounds: bool = True) -> dict:
+    """Steps 1-7. ``exact(idx, order, bound)`` returns a Subproblem1Result. Stopped early (deadline,
+    interrupt: ``stopped``), the lower bound it returns is the least bound left in the LIST (0 while
+    some combination is unbounded, and always 0 when the bounding LP is not a lower bound:
+    ``proves_bounds`` false, the Modified Relaxed Problem)."""
     V = problem.wrench_set.vertices
     l = len(V)
     t0 = time.perf_counter()
@@ -64,67 +68,82 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
         lower[k] = value[k] = r.value
         return r
 
-    # Steps 2-3: the first feasible combination of the LIST gives the first incumbent
-    j_hat = None
-    for k in range(C):
-        r = run_exact(k, range(l), np.inf)
-        if r is not None:
-            incumbent, j_hat = r.value, r.worst
-            break
-    if j_hat is None:
-        return {"best": np.inf, "ties": [], "unresolved": unresolved, "counters": counters,
-                "search_time": time.perf_counter() - t0}
+    try:
+        # Steps 2-3: the first feasible combination of the LIST gives the first incumbent
+        j_hat = None
+        for k in range(C):
+            progress(lambda: f"looking for a first feasible combination: {k}/{C}")
+            r = run_exact(k, range(l), np.inf)
+            if r is not None:
+                incumbent, j_hat = r.value, r.worst
+                break
+        if j_hat is None:
+            return {"best": np.inf, "ties": [], "unresolved": unresolved, "counters": counters,
+                    "search_time": time.perf_counter() - t0}
 
-    while True:
-        counters["passes"] += 1
-        # Step 4: bounding LP at vertex j_hat for every combination in the LIST
-        rel = relaxed.setdefault(j_hat, np.full(C, np.nan))
-        todo = np.flatnonzero(alive & np.isnan(rel))
-        w = V[j_hat]
-        for count, k in enumerate(todo):
-            s = bound_lp.solve(combos[k], w)
-            counters["lp"] += 1
-            if s.status == INFEASIBLE:
-                rel[k] = np.inf
-                alive[k] = False
-                counters["eliminated_by_lp"] += 1
-            elif s.status == NUMERICAL_FAILURE:
-                rel[k] = 0.0  # no information; keep the combination
-                counters["lp_failures"] += 1
-            else:
-                rel[k] = s.value
-                if s.value > lower[k]:
-                    lower[k] = s.value
-                if not within(lower[k], incumbent, tol):
+        while True:
+            counters["passes"] += 1
+            # Step 4: bounding LP at vertex j_hat for every combination in the LIST
+            rel = relaxed.setdefault(j_hat, np.full(C, np.nan))
+            todo = np.flatnonzero(alive & np.isnan(rel))
+            w = V[j_hat]
+            for count, k in enumerate(todo):
+                s = bound_lp.solve(combos[k], w)
+                counters["lp"] += 1
+                if s.status == INFEASIBLE:
+                    rel[k] = np.inf
                     alive[k] = False
                     counters["eliminated_by_lp"] += 1
-            progress(lambda: f"pass {counters['passes']}: LP {count + 1}/{len(todo)} at vertex {j_hat}, "
-                             f"incumbent {incumbent:.6g}, {int(alive.sum())} alive")
-        # Steps 5-6: Subproblem 1 at the combination with the least bound
-        while True:
-            cand = np.flatnonzero(alive & ~solved)
-            if len(cand) == 0:
+                elif s.status == NUMERICAL_FAILURE:
+                    rel[k] = 0.0  # no information; keep the combination
+                    counters["lp_failures"] += 1
+                else:
+                    rel[k] = s.value
+                    if s.value > lower[k]:
+                        lower[k] = s.value
+                    if not within(lower[k], incumbent, tol):
+                        alive[k] = False
+                        counters["eliminated_by_lp"] += 1
+                progress(lambda: f"pass {counters['passes']}: LP {count + 1}/{len(todo)} at vertex {j_hat}, "
+                                 f"incumbent {incumbent:.6g}, {int(alive.sum())} alive")
+            # Steps 5-6: Subproblem 1 at the combination with the least bound
+            while True:
+                progress(lambda: f"pass {counters['passes']}: Subproblem 1, incumbent {incumbent:.6g}")
+                cand = np.flatnonzero(alive & ~solved)
+                if len(cand) == 0:
+                    break
+                k_hat = cand[np.argmin(rel[cand])]
+                order = [j_hat] + [j for j in range(l) if j != j_hat]
+                r = run_exact(k_hat, order, incumbent * (1 + tol))
+                if r is None:
+                    continue  # eliminated: back to step 5
+                j_hat = r.worst
+                incumbent = min(incumbent, r.value)
                 break
-            k_hat = cand[np.argmin(rel[cand])]
-            order = [j_hat] + [j for j in range(l) if j != j_hat]
-            r = run_exact(k_hat, order, incumbent * (1 + tol))
-            if r is None:
-                continue  # eliminated: back to step 5
-            j_hat = r.worst
-            incumbent = min(incumbent, r.value)
-            break
-        # Step 7: stop when every bound left in the LIST is within tol of the incumbent
-        alive &= lower <= incumbent + margin(incumbent, tol)
+            # Step 7: stop when every bound left in the LIST is within tol of the incumbent
+            alive &= lower <= incumbent + margin(incumbent, tol)
+            left = alive & ~solved
+            if not left.any() or lower[left].min() >= incumbent - margin(incumbent, tol):
+                break
+        # the combinations left within tol are solved exactly (ties)
+        for k in np.flatnonzero(alive & ~solved):
+            progress(lambda: f"solving the combinations tied with {incumbent:.6g}")
+            r = run_exact(k, range(l), incumbent * (1 + tol))
+            if r is not None:
+                incumbent = min(incumbent, r.value)
+        keep = alive & solved & (value <= incumbent + margin(incumbent, tol))
+        ties = [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)]
+    except SearchStopped as e:
+        # combinations never bounded count 0; those still in the LIST count their best bound
         left = alive & ~solved
-        if not left.any() or lower[left].min() >= incumbent - margin(incumbent, tol):
-            break
-    # the combinations left within tol are solved exactly (ties)
-    for k in np.flatnonzero(alive & ~solved):
-        r = run_exact(k, range(l), incumbent * (1 + tol))
-        if r is not None:
-            incumbent = min(incumbent, r.value)
-    keep = alive & solved & (value <= incumbent + margin(incumbent, tol))
-    ties = [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)]
+        if not proves_bounds:
+            lb = 0.0
+        else:
+            lb = min(incumbent, float(lower[left].min())) if left.any() else incumbent
+        keep = solved & (value <= incumbent + margin(incumbent, tol))
+        return {"best": incumbent, "ties": [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)],
+                "unresolved": unresolved, "counters": counters, "search_time": time.perf_counter() - t0,
+                "stopped": e.status, "message": str(e), "lower_bound": lb}
     return {"best": incumbent, "ties": ties, "unresolved": unresolved, "counters": counters,
             "search_time": time.perf_counter() - t0}
 
@@ -167,7 +186,7 @@ def search_modified(problem: GraspProblem, *, tol: float, progress: Progress, cr
     lp = RelaxedLP(problem.data, problem.fingers, modified=True)
     V = problem.wrench_set.vertices
     exact = lambda idx, order, bound: linearized_subproblem1(lp, idx, V, order=order, bound=bound)  # noqa: E731
-    out = branch_and_bound(problem, exact, lp, tol=tol, progress=progress)
+    out = branch_and_bound(problem, exact, lp, tol=tol, progress=progress, proves_bounds=False)
     c = out["counters"]
     c["lp"] += c.pop("socp")  # the "exact" solves were LPs too
     c["socp"] = 0
