@@ -1,10 +1,15 @@
 """Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``.
 
-Exit status: 0 when the run ends ``optimal`` or ``infeasible``; 2 on bad input (one line on stderr
-naming the file and the field; nothing is written); 3 when a solver failure leaves the result
-uncertified (``numerical_failure``; the result is still written). ``rexfs verify`` exits 1 when a
-certificate fails. Batches and sweeps exit 1 when some run failed (each failure is in index.csv
-and its folder's error.json).
+Exit status (:mod:`rexfs.exit_codes`): 0 when the run ends with an answer (``optimal``,
+``infeasible``, ...); 2 on bad input (one line on stderr naming the file and the field; nothing is
+written) -- output locations included, checked before any work; 3 when a solver failure leaves the
+result uncertified (``numerical_failure``; the result is still written); 4 when a single run passed
+``--timeout`` and 130 when SIGINT / SIGTERM stopped it (its anytime result is written; a second
+signal aborts at once, writing nothing). ``rexfs verify`` exits 1 when a certificate fails. Batches
+and sweeps exit 1 when some run failed (each failure is in index.csv and its folder's error.json).
+
+Every file of a single run is written into a temporary sibling folder that replaces ``--out`` as a
+whole at the end (:func:`rexfs.io.staged_folder`).
 """
 
 from __future__ import annotations
@@ -12,17 +17,49 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import signal
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from . import __version__
 from .config import RunConfig, config_echo, load_config
+from . import exit_codes
 from .errors import InputError
-from .io import write_json_atomic
-from .solvers.status import NUMERICAL_FAILURE
+from .io import check_folder_name, check_output_folder, staged_folder, write_json_atomic
+from .solvers.status import INTERRUPTED, NUMERICAL_FAILURE, TIMEOUT
+
+STATUS_EXIT = {NUMERICAL_FAILURE: exit_codes.UNCERTIFIED, TIMEOUT: exit_codes.TIMEOUT,
+               INTERRUPTED: exit_codes.INTERRUPTED}  # every other status of a finished run: OK
+
+
+def status_exit_code(status: str) -> int:
+    """The exit code of a single run that ended with ``status``."""
+    return STATUS_EXIT.get(status, exit_codes.OK)
+
+
+@contextmanager
+def stop_on_signals():
+    """SIGINT / SIGTERM ask the running search or job to stop and write its anytime result
+    (:func:`rexfs.search.progress.request_stop`); a second signal aborts at once
+    (``KeyboardInterrupt``: the staged output folder is discarded)."""
+    from .search.progress import clear_stop, request_stop, stop_requested
+
+    def handler(signum, frame):
+        if stop_requested() is not None:
+            raise KeyboardInterrupt
+        request_stop(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        clear_stop()
 
 
 def _geometry_for_plot(problem):
@@ -51,7 +88,9 @@ def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
 
 def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
                top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> dict:
-    """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``."""
+    """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``
+    (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
+    result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing)."""
     from .search import solve
 
     problem = cfg.problem
@@ -78,7 +117,7 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             doc["plot_error"] = err
         else:
             doc["files"]["plot"] = "grasp.png"
-    if cfg.refine and res.evaluation is not None:
+    if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
         from dataclasses import replace as _replace
 
         from .candidates import Candidates
@@ -131,42 +170,60 @@ def cmd_run(args) -> int:
         return _run_one(args, paths[0])
     from .experiments import run_specs, specs_from_configs
 
+    out = check_output_folder(Path(args.out) if args.out else Path("results") / "batch")
     specs = specs_from_configs(paths)
     specs = [_override(s, args) for s in specs]
-    rows = run_specs(specs, Path(args.out) if args.out else Path("results") / "batch", **_runner_kwargs(args))
+    rows = run_specs(specs, out, **_runner_kwargs(args))
     return _summarize(rows, args.quiet)
 
 
 def _run_one(args, path: Path) -> int:
+    """One config, any job: validated, the output checked, then run with ``--timeout`` and the
+    signal handlers, every file staged and moved into ``--out`` (default results/<name>/) at once."""
+    deadline = None if args.timeout is None else time.monotonic() + args.timeout
+    with stop_on_signals():  # a signal while loading stops the run at its first check
+        return _run_one_job(args, path, deadline)
+
+
+def _run_one_job(args, path: Path, deadline: float | None) -> int:
     from .config import read_job
+    from .search.progress import time_limit
 
     job, doc = read_job(path)
     if job in ("reach", "grasp"):
         from .robots.jobs import run_robot_job
 
-        return run_robot_job(job, doc, path, args)
+        return run_robot_job(job, doc, path, args, deadline=deadline)
     if job == "closure":
         from .closure_job import parse_closure, run_closure
 
         parse_closure(doc, str(path))  # validated before anything is written
-        out = Path(args.out) if args.out else Path("results") / str(doc.get("name", path.stem))
-        res = run_closure(doc, str(path), out, str(doc.get("name", path.stem)))
+        name = check_folder_name(doc.get("name", path.stem), source=str(path))
+        out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
+        with time_limit(deadline), staged_folder(out) as tmp:
+            res = run_closure(doc, str(path), tmp, str(doc.get("name", path.stem)))
         if not args.quiet:
             print(f"{res['name']}: {res['status']} ({res['sdp_calls']} SDP calls, {res['time']:.2f} s) "
                   f"-> {out / 'result.json'}")
-        return 3 if res["status"] == NUMERICAL_FAILURE else 0
+        return status_exit_code(res["status"])
     cfg = load_config(path)  # validated before anything is written
-    out = Path(args.out) if args.out else Path("results") / cfg.name
-    doc = run_search(cfg, out, method=args.method, quiet=args.quiet, top=args.top)
+    name = check_folder_name(cfg.name, source=str(path))
+    out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
+    with staged_folder(out) as tmp:
+        doc = run_search(cfg, tmp, method=args.method, quiet=args.quiet, top=args.top, deadline=deadline)
     if not args.quiet:
         rho = "-" if doc["rho"] is None else f"{doc['rho']:.6g}"
-        print(f"{cfg.name}: {doc['status']} rho={rho} contacts={doc['contacts']} "
+        more = ""
+        if doc["status"] in (TIMEOUT, INTERRUPTED):
+            lb, gap = doc.get("lower_bound"), doc.get("gap")
+            more = f" lower_bound={lb:.6g}" + ("" if gap is None else f" gap={gap:.3g}")
+        print(f"{cfg.name}: {doc['status']} rho={rho}{more} contacts={doc['contacts']} "
               f"({doc['timings']['wall']:.2f} s) -> {out / 'result.json'}")
-    return 3 if doc["status"] == NUMERICAL_FAILURE else 0
+    return status_exit_code(doc["status"])
 
 
 def _runner_options(args) -> bool:
-    return any(getattr(args, k, None) not in (None, False) for k in ("jobs", "dask", "dask_local", "timeout",
+    return any(getattr(args, k, None) not in (None, False) for k in ("jobs", "dask", "dask_local",
                                                                        "retry_failed"))
 
 
@@ -204,9 +261,11 @@ def _summarize(rows, quiet) -> int:
 def cmd_sweep(args) -> int:
     from .experiments import expand_sweep, run_specs
 
+    if args.out:
+        check_output_folder(args.out)
     name, specs = expand_sweep(args.sweep)
     specs = [_override(s, args) for s in specs]
-    out = Path(args.out) if args.out else Path("results") / name
+    out = check_output_folder(Path(args.out) if args.out else Path("results") / name)
     rows = run_specs(specs, out, **_runner_kwargs(args))
     if not args.quiet:
         print(f"index: {out / 'index.csv'}")
@@ -228,6 +287,7 @@ def cmd_evaluate(args) -> int:
     from .candidates import Candidates
     from .search.common import evaluate
 
+    out = check_output_folder(args.out, replace=True) if args.out else None
     cfg = load_config(args.config)
     problem = cfg.problem
     extra = {}
@@ -256,14 +316,14 @@ def cmd_evaluate(args) -> int:
     doc.update(ev.to_dict(problem.candidates))
     doc["all_forces"] = np.nan_to_num(ev.forces, nan=0.0).tolist() if ev.forces is not None else None
     doc.update(extra)
-    if args.out:
-        out = Path(args.out)
-        write_json_atomic(out / "evaluation.json", doc)
-        if cfg.plot and ev.rho is not None:
-            write_plot(out / "grasp.png", problem, ev.contacts, ev.worst_forces, ev.rho, f"{cfg.name}: evaluate")
+    if out is not None:
+        with staged_folder(out) as tmp:
+            if cfg.plot and ev.rho is not None:
+                write_plot(tmp / "grasp.png", problem, ev.contacts, ev.worst_forces, ev.rho, f"{cfg.name}: evaluate")
+            write_json_atomic(tmp / "evaluation.json", doc)
     print(json.dumps({k: doc[k] for k in ("status", "rho", "contacts", "worst_vertex")} |
                      ({"nearest_candidates": extra["nearest_candidates"]} if extra else {})))
-    return 3 if ev.status == NUMERICAL_FAILURE else 0
+    return status_exit_code(ev.status)
 
 
 def cmd_verify(args) -> int:
@@ -293,7 +353,8 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--jobs", type=int, help="parallel runs on this machine (default: all cores)")
         q.add_argument("--dask", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
         q.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
-        q.add_argument("--timeout", type=float, help="time limit per run, seconds")
+        q.add_argument("--timeout", type=float, help="time limit per run, seconds: the run then writes its "
+                       "anytime result (status timeout, incumbent, lower bound, gap) and exits 4")
         q.add_argument("--retry-failed", action="store_true", help="redo runs that failed before")
 
     r = sub.add_parser("run", help="run TOML config(s) or folders of them; write result.json + plots")
@@ -331,6 +392,9 @@ def main(argv=None) -> int:
             raise InputError(f"--timeout must be > 0, got {args.timeout}", field="--timeout")
         if getattr(args, "top", None) is not None and args.top < 1:
             raise InputError(f"--top must be >= 1, got {args.top}", field="--top")
+        if getattr(args, "dask", None) is not None:
+            from .experiments import check_dask_address
+            check_dask_address(args.dask)
         if getattr(args, "method", None) is not None:
             from .search import method_names
             if args.method not in method_names():
@@ -339,6 +403,9 @@ def main(argv=None) -> int:
     except InputError as e:
         print(f"rexfs: error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # a second Ctrl-C, or one during a batch: stop now, no traceback
+        print("rexfs: interrupted", file=sys.stderr)
+        return exit_codes.INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -18,7 +18,8 @@
     restarts = 3              # attempts: randomized, then once deterministic, then randomized seeds
 
 Writes ``result.json`` (status, contact points, outward normals, mu, forces, SDP calls, time and
-the independent check) and ``closure.png``.
+the independent check) and ``closure.png``. Past the run's deadline (or on SIGINT / SIGTERM) the
+attempt in progress is dropped: status ``timeout`` / ``interrupted`` with the attempts finished.
 """
 
 from __future__ import annotations
@@ -97,30 +98,48 @@ def _mesh(obj):
     return trimesh.convex.convex_hull(obj.vertices)
 
 
-def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None) -> dict:
-    """Synthesize, write result.json and closure.png; returns the result document."""
+def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
+                deadline: float | None = None) -> dict:
+    """Synthesize, write result.json and closure.png; returns the result document. ``deadline``
+    (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls."""
     from .candidates import Candidates
     from .plotting import plot_grasp
+    from .search.progress import SearchStopped, time_limit
 
     obj, opts, plot = parse_closure(doc, source)
     t0 = time.perf_counter()
     restarts = opts.pop("restarts")
-    attempts = []
-    for k in range(restarts):
-        # randomized first; then once without randomization (it converges where random draws stall,
-        # e.g. many contacts on a polyhedron, but never moves off a symmetric relaxation such as the
-        # sphere's centre); then randomized with new seeds
-        rnd = k != 1
-        res = synthesize_closure(obj, **{**opts, "seed": opts["seed"] + k, "randomize": rnd})
-        attempts.append({"seed": opts["seed"] + k, "randomized": rnd, "status": res.status,
-                         "sdp_calls": res.sdp_calls, "message": res.message})
-        if res.status in ("feasible", "infeasible"):
-            break
+    attempts, res, stopped = [], None, None
+    with time_limit(deadline):
+        for k in range(restarts):
+            # randomized first; then once without randomization (it converges where random draws stall,
+            # e.g. many contacts on a polyhedron, but never moves off a symmetric relaxation such as the
+            # sphere's centre); then randomized with new seeds
+            rnd = k != 1
+            try:
+                res = synthesize_closure(obj, **{**opts, "seed": opts["seed"] + k, "randomize": rnd})
+            except SearchStopped as e:
+                stopped = e
+                break
+            attempts.append({"seed": opts["seed"] + k, "randomized": rnd, "status": res.status,
+                             "sdp_calls": res.sdp_calls, "message": res.message})
+            if res.status in ("feasible", "infeasible"):
+                break
+    if res is None:  # stopped in the first attempt
+        found = {"status": stopped.status, "contact_points": None, "contact_normals": None, "mu": opts["mu"],
+                 "forces": None, "sdp_calls": 0, "inexact_sdp_calls": 0, "time": time.perf_counter() - t0,
+                 "check": {}, "message": str(stopped), "cone": opts["cone"], "cone_edges": None}
+    else:
+        found = closure_to_result_dict(res)
+        if stopped is not None:  # the finished attempts stay; their last answer was not certified
+            found.update(status=stopped.status, message=f"{stopped}; last finished attempt: {res.message}",
+                         sdp_calls=sum(a["sdp_calls"] for a in attempts))
     out = {"rexfs_version": __version__, "name": name, "job": "closure", **(extra or {}),
-           "shape": type(obj).__name__.lower(), "n_contacts": opts["m"], **closure_to_result_dict(res), "attempts": attempts,
+           "shape": type(obj).__name__.lower(), "n_contacts": opts["m"], **found, "attempts": attempts,
            "config": {"path": source, "document": doc}, "timings": {"wall": time.perf_counter() - t0}}
+    res = res if stopped is None else None  # no plot of an unfinished synthesis
     out_dir.mkdir(parents=True, exist_ok=True)
-    if plot and res.contact_points is not None and res.contact_normals is not None:
+    if plot and res is not None and res.contact_points is not None and res.contact_normals is not None:
         try:
             pts = np.asarray(res.contact_points, float)
             cands = Candidates(pts, np.asarray(res.contact_normals, float), opts["mu"])

@@ -2,8 +2,9 @@
 
 A *run* is one resolved config document (every relative path made absolute) with a stable id: the
 first 12 hex digits of the SHA-256 of its canonical JSON. Its folder ``<name>-<id>`` holds
-``config.toml`` (the resolved config), ``result.json`` and the plots, or ``error.json`` (status,
-message, traceback) when it failed or timed out. Every file is written atomically.
+``config.toml`` (the resolved config), ``result.json`` and the plots (a timed-out run's anytime
+result included), or ``error.json`` (status, message, traceback) when it failed. Each run folder is
+written into a temporary sibling and renamed into place as a whole (:func:`rexfs.io.staged_folder`).
 
 A *sweep* file names a base config and a grid::
 
@@ -15,31 +16,41 @@ A *sweep* file names a base config and a grid::
     [[cases]]                       # optional explicit list; each case is combined with the grid
     "object.type" = "paper_case1"
 
+Before any run, every document is validated by its job's parser (an unknown grid key or a bad
+value: :class:`InputError`, exit 2) and every run name must be a plain folder name (never a path).
 Running a sweep again skips the runs whose ``result.json`` exists (same id = same resolved config),
-and redoes failed ones only with ``retry_failed``. Runs execute in parallel with joblib (processes)
-on one machine or through joblib's Dask backend on a ``dask.distributed`` cluster; a run's result
-does not depend on where it ran. ``index.csv`` (one row per run: the grid fields by dotted name,
-status, rho, wall time, folder) is rewritten after every finished run.
+and redoes failed ones (errors, timeouts, ...) only with ``retry_failed``. Runs execute in parallel
+with joblib (processes) on one machine or through joblib's Dask backend on a ``dask.distributed``
+cluster; a run's result does not depend on where it ran. A worker whose main process died (even by
+``kill -9``) exits at once instead of starting queued runs. ``index.csv`` (one row per run: the grid
+fields by dotted name, status, rho, wall time, folder) is rewritten after every finished run, merged
+under a file lock with the rows other sweeps wrote into the same folder.
 """
 
 from __future__ import annotations
 
 import copy
 import csv
+import fcntl
 import hashlib
 import io
 import itertools
 import json
+import os
+import shutil
 import sys
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import InputError
-from .io import write_json_atomic, write_text_atomic
+from .io import staged_folder, write_json_atomic, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "grid", "cases"}
+DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+DASK_CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before giving up
 PATH_FIELDS = (("candidates", "file"), ("object", "file"))
 FAILED = ("error", "timeout", "numerical_failure", "unknown")  # statuses a sweep reports as failed
 
@@ -168,48 +179,102 @@ def _toml_text(doc: dict) -> str:
     return tomli_w.dumps(doc)
 
 
-def execute(spec: RunSpec, out_dir: str, timeout: float | None = None) -> dict:
-    """Run one spec into ``out_dir/<folder>``; never raises for a failed run (writes error.json)."""
-    from .cli import run_search
-    from .config import parse_config
-    from .search.progress import SearchTimeout
+def _parse(spec: RunSpec, source: str | None = None, base_dir: Path | None = None):
+    """The spec's document through its job's parser (what a run consumes); InputError when invalid."""
+    doc, job = spec.document, spec.document.get("job", "search")
+    source = source or spec.source
+    if job in ("reach", "grasp"):
+        from .robots.jobs import PARSERS
 
-    folder = Path(out_dir) / spec.folder_name
-    folder.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(folder / "config.toml", _toml_text(spec.document))
+        return PARSERS[job](doc, source)
+    if job == "closure":
+        from .closure_job import parse_closure
+
+        return parse_closure(doc, source)
+    from .config import parse_config
+
+    return parse_config(doc, source=source, base_dir=base_dir or Path(source).parent, name_default=spec.name)
+
+
+def validate_specs(specs: list[RunSpec]) -> None:
+    """Before any run: every run name is a plain folder name, every document parses."""
+    from .io import check_folder_name
+
+    for s in specs:
+        check_folder_name(s.name, source=s.source)
+        try:
+            _parse(s)
+        except InputError as e:
+            fields = "" if not s.fields else " (run " + ", ".join(f"{k} = {v!r}" for k, v in s.fields.items()) + ")"
+            raise InputError(e.detail + fields, source=e.source or s.source, field=e.field) from None
+
+
+_parent_watch = {"started": False, "staged": None}
+
+
+def _exit_if_orphaned(parent_pid: int | None) -> None:
+    """In a worker process: exit at once when the main process that started it has died (then the
+    worker was re-parented), and from then on watch it every 0.2 s, deleting the staged folder of
+    the run in progress before exiting (no orphan runs, no half folders)."""
+    if parent_pid is None or os.getpid() == parent_pid:
+        return
+    if os.getppid() != parent_pid:
+        os._exit(1)
+    if _parent_watch["started"]:
+        return
+    _parent_watch["started"] = True
+
+    def watch():
+        while os.getppid() == parent_pid:
+            time.sleep(0.2)
+        staged = _parent_watch["staged"]
+        if staged is not None:
+            shutil.rmtree(staged, ignore_errors=True)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rexfs-parent-watch", daemon=True).start()
+
+
+def execute(spec: RunSpec, out_dir: str, timeout: float | None = None, parent_pid: int | None = None) -> dict:
+    """Run one spec into ``out_dir/<folder>`` (staged, replaced as a whole); never raises for a
+    failed run (writes error.json). ``timeout``: the run's anytime result is written at the deadline.
+    ``parent_pid``: in a worker process, the main process; the worker exits if it died."""
+    from .cli import run_search
+    from .search.progress import time_limit
+
+    _exit_if_orphaned(parent_pid)
+    final = Path(out_dir) / spec.folder_name
+    source = str(final / "config.toml")
     t0 = time.perf_counter()
     row = {"run_id": spec.run_id, "folder": spec.folder_name, **spec.fields}
-    try:
-        if spec.document.get("job") in ("reach", "grasp"):
-            from .robots.jobs import RUNNERS
+    extra = {"run_id": spec.run_id, "fields": spec.fields}
+    deadline = None if timeout is None else time.monotonic() + timeout
+    with staged_folder(final, field="run folder") as folder:
+        _parent_watch["staged"] = folder
+        write_text_atomic(folder / "config.toml", _toml_text(spec.document))
+        try:
+            with time_limit(deadline):
+                job = spec.document.get("job")
+                if job in ("reach", "grasp"):
+                    from .robots.jobs import RUNNERS
 
-            doc = RUNNERS[spec.document["job"]](spec.document, str(folder / "config.toml"), folder, spec.name,
-                                                extra={"run_id": spec.run_id, "fields": spec.fields})
-        elif spec.document.get("job") == "closure":
-            from .closure_job import run_closure
+                    doc = RUNNERS[job](spec.document, source, folder, spec.name, extra=extra)
+                elif job == "closure":
+                    from .closure_job import run_closure
 
-            doc = run_closure(spec.document, str(folder / "config.toml"), folder, spec.name,
-                              extra={"run_id": spec.run_id, "fields": spec.fields})
-        else:
-            cfg = parse_config(spec.document, source=str(folder / "config.toml"), base_dir=folder,
-                               name_default=spec.name)
-            cfg = type(cfg)(**{**cfg.__dict__, "progress": False, "path": folder / "config.toml"})
-            doc = run_search(cfg, folder, quiet=True,
-                             deadline=None if timeout is None else time.monotonic() + timeout,
-                             extra={"run_id": spec.run_id, "fields": spec.fields})
-        err = folder / "error.json"
-        if err.exists():
-            err.unlink()
-        row.update(status=doc["status"], rho=doc.get("rho"), wall_s=time.perf_counter() - t0,
-                   contacts=" ".join(map(str, doc.get("contacts", []))), message=doc.get("message", ""))
-    except SearchTimeout as e:
-        row.update(status="timeout", rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
-        write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": "timeout", "message": str(e)})
-    except Exception as e:  # a failed run never aborts the sweep
-        status = "error"
-        row.update(status=status, rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
-        write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": status, "message": str(e),
-                                                  "type": type(e).__name__, "traceback": traceback.format_exc()})
+                    doc = run_closure(spec.document, source, folder, spec.name, extra=extra)
+                else:
+                    cfg = _parse(spec, source, base_dir=final)
+                    cfg = type(cfg)(**{**cfg.__dict__, "progress": False, "path": final / "config.toml"})
+                    doc = run_search(cfg, folder, quiet=True, deadline=deadline, extra=extra)
+            row.update(status=doc["status"], rho=doc.get("rho"), wall_s=time.perf_counter() - t0,
+                       contacts=" ".join(map(str, doc.get("contacts", []))), message=doc.get("message", ""))
+        except Exception as e:  # a failed run never aborts the sweep
+            status = "error"
+            row.update(status=status, rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
+            write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": status, "message": str(e),
+                                                      "type": type(e).__name__, "traceback": traceback.format_exc()})
+    _parent_watch["staged"] = None
     return row
 
 
@@ -225,7 +290,8 @@ def _previous(spec: RunSpec, out: Path) -> dict | None:
             return None
         if doc.get("run_id") == spec.run_id:
             return row | {"status": doc["status"], "rho": doc.get("rho"), "wall_s": doc.get("timings", {}).get("wall"),
-                          "contacts": " ".join(map(str, doc.get("contacts", []))), "message": doc.get("message", "")}
+                          "contacts": " ".join(map(str, doc.get("contacts", []))), "message": doc.get("message", ""),
+                          "_failed": doc["status"] in FAILED}
     if err.exists():
         try:
             e = json.loads(err.read_text())
@@ -275,12 +341,69 @@ INDEX_FIXED = ["run_id", "status", "rho", "wall_s", "contacts", "folder", "messa
 
 
 def write_index(out: Path, rows: list[dict], grid_keys: list[str]) -> None:
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=["run_id", *grid_keys, *INDEX_FIXED[1:]], extrasaction="ignore")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    write_text_atomic(out / "index.csv", buf.getvalue())
+    """Write ``index.csv``: these rows, merged (under an exclusive lock on ``.index.lock``) with the
+    rows of other runs already in the file -- another sweep into the same folder keeps its rows;
+    a row of the same run_id is replaced. Columns: run_id, every grid field of either, the rest."""
+    with open(out / ".index.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            old_rows, old_keys = _read_index(out / "index.csv")
+            mine = {r["run_id"] for r in rows}
+            keep = [r for r in old_rows if r.get("run_id") not in mine]
+            keys = list(dict.fromkeys([*old_keys, *grid_keys]))
+            buf = io.StringIO()
+            w = csv.DictWriter(buf, fieldnames=["run_id", *keys, *INDEX_FIXED[1:]], extrasaction="ignore")
+            w.writeheader()
+            for r in [*keep, *rows]:
+                w.writerow({k: ("" if v is None else v) for k, v in r.items()})
+            write_text_atomic(out / "index.csv", buf.getvalue())
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _read_index(path: Path) -> tuple[list[dict], list[str]]:
+    """(rows, grid field names) of an existing index.csv; none when it is missing or unreadable."""
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            rows = list(reader)
+            names = reader.fieldnames or []
+    except (OSError, csv.Error, UnicodeDecodeError):
+        return [], []
+    if "run_id" not in names:
+        return [], []
+    return rows, [k for k in names if k not in INDEX_FIXED]
+
+
+def check_dask_address(address: str) -> str:
+    """A scheduler address ``scheme://host:port`` (InputError naming --dask otherwise)."""
+    from urllib.parse import urlsplit
+
+    try:
+        u = urlsplit(address)
+        port = u.port
+    except ValueError:
+        port = None
+        u = None
+    if u is None or u.scheme not in DASK_SCHEMES or not u.hostname or (u.scheme != "inproc" and port is None):
+        raise InputError(f"not a scheduler address {address!r} (expected e.g. tcp://host:8786)", field="--dask")
+    return address
+
+
+def _dask_client(dask: str | None, dask_local: int | None):
+    """(client, cluster or None); a scheduler that does not answer within DASK_CONNECT_TIMEOUT is
+    an InputError naming --dask."""
+    from dask.distributed import Client, LocalCluster
+
+    if dask_local:
+        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=None)
+        return Client(cluster), cluster
+    check_dask_address(dask)
+    try:
+        return Client(dask, timeout=DASK_CONNECT_TIMEOUT), None
+    except (OSError, TimeoutError) as e:
+        raise InputError(f"cannot reach the Dask scheduler at {dask} within {DASK_CONNECT_TIMEOUT:g} s "
+                         f"({type(e).__name__})", field="--dask") from None
 
 
 def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = None, dask_local: int | None = None,
@@ -288,8 +411,11 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
     """Run every spec (skipping finished ones) and return one index row per spec, in spec order."""
     import joblib
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    from .io import check_output_folder
+
+    out = check_output_folder(out)
+    if dask and not dask_local:
+        check_dask_address(dask)
     ids = [s.run_id for s in specs]
     if len(set(ids)) != len(ids):
         dup = next(i for i in ids if ids.count(i) > 1)
@@ -304,6 +430,8 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
             rows[s.run_id] = prev
         else:
             todo.append(s)
+    validate_specs(todo)  # before any run (and before anything is written)
+    out.mkdir(parents=True, exist_ok=True)
     n_jobs = joblib.cpu_count() if jobs in (-1, 0, None) else jobs
     bar = ProgressBar(len(specs), n_jobs, quiet)
     bar.done = len(rows)
@@ -316,13 +444,9 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
         write_index(out, [rows[i] for i in ids if i in rows], grid_keys)
 
     if todo:
-        tasks = (joblib.delayed(execute)(s, str(out), timeout) for s in todo)
         if dask or dask_local:
-            from dask.distributed import Client, LocalCluster
-
-            cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True,
-                                   dashboard_address=None) if dask_local else None
-            client = Client(cluster if cluster is not None else dask)
+            client, cluster = _dask_client(dask, dask_local)
+            tasks = (joblib.delayed(execute)(s, str(out), timeout) for s in todo)
             try:
                 with joblib.parallel_config(backend="dask"):
                     for row in joblib.Parallel(n_jobs=-1, return_as="generator_unordered")(tasks):
@@ -335,6 +459,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
             for s in todo:
                 record(execute(s, str(out), timeout))
         else:
+            tasks = (joblib.delayed(execute)(s, str(out), timeout, os.getpid()) for s in todo)
             for row in joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(tasks):
                 record(row)
     write_index(out, [rows[i] for i in ids], grid_keys)

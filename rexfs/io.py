@@ -1,11 +1,35 @@
-"""Atomic file writes: a temporary file in the destination folder, then ``os.replace``."""
+"""Writing results: atomic files, result folders replaced as a whole, output locations checked first.
+
+* :func:`write_text_atomic` / :func:`write_json_atomic`: a temporary file in the destination folder,
+  then ``os.replace``.
+* :func:`staged_folder`: every file of a run is written into a temporary sibling folder
+  (``.<name>.tmp-XXXX``), which is renamed into place at the end (an existing folder is renamed
+  away first, then deleted), so a folder never mixes files of two runs and a failed write leaves
+  the old folder untouched. Any ``OSError`` (disk full, permissions) becomes one :class:`InputError`
+  naming the output.
+* :func:`check_output_folder` / :func:`check_output_file`: run before any work starts.
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
+from contextlib import contextmanager
 from pathlib import Path
+
+from .errors import InputError
+
+SYSTEM_ROOTS = ("/proc", "/sys", "/dev")  # pseudo file systems: never an output location
+# what a result folder holds; an existing --out folder is replaced only if it looks like one
+RESULT_MARKERS = ("result.json", "evaluation.json", "error.json")
+
+
+def _umask() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return umask
 
 
 def write_text_atomic(path, text: str) -> Path:
@@ -17,9 +41,7 @@ def write_text_atomic(path, text: str) -> Path:
             fh.write(text)
             fh.flush()
             os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; results are for everyone to read
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; results are for everyone to read
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
@@ -30,3 +52,108 @@ def write_text_atomic(path, text: str) -> Path:
 
 def write_json_atomic(path, obj) -> Path:
     return write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+
+
+def _nearest_existing(path: Path) -> Path:
+    p = path
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_location(path: Path, field: str) -> None:
+    """The checks every output location shares: not in a pseudo file system, not under a file,
+    its nearest existing folder writable."""
+    resolved = Path(os.path.abspath(path))
+    for root in SYSTEM_ROOTS:
+        if resolved == Path(root) or Path(root) in resolved.parents:
+            raise InputError(f"{path} is in {root}, not a place for results", field=field)
+    base = _nearest_existing(resolved.parent if not resolved.exists() else resolved)
+    if not base.is_dir():
+        raise InputError(f"{path} is under {base}, which is a file, not a folder", field=field)
+    if not os.access(base, os.W_OK | os.X_OK):
+        raise InputError(f"{base} is not writable", field=field)
+
+
+def check_output_folder(path, field: str = "--out", *, replace: bool = False) -> Path:
+    """Check before any work that ``path`` can become a result folder: not a file, not under a
+    file, not read-only, not under /proc, /sys or /dev. ``replace``: the folder will be replaced as
+    a whole (:func:`staged_folder`), so an existing one must be empty or a result folder (holding
+    one of ``RESULT_MARKERS`` and no subfolders): never a folder of other things."""
+    path = Path(path)
+    if path.exists() and not path.is_dir():
+        raise InputError(f"{path} is a file, not a folder", field=field)
+    _check_location(path, field)
+    if replace and path.is_dir():
+        entries = list(path.iterdir())
+        looks = any(e.name in RESULT_MARKERS for e in entries) and not any(e.is_dir() for e in entries)
+        if entries and not looks:
+            raise InputError(f"{path} exists and is not a rexfs result folder; it would be replaced as a whole: "
+                             "choose a new or empty folder", field=field)
+    return path
+
+
+def check_output_file(path, field: str) -> Path:
+    """Check before any work that the file ``path`` can be written (not a folder, not under a file, ...)."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(f"{path} is a folder, not a file", field=field)
+    _check_location(path, field)
+    return path
+
+
+def check_folder_name(name, *, source: str | None = None, field: str = "name") -> str:
+    """A run name becomes a folder name under the output root: refuse anything that is a path
+    (separators, ``.``/``..``, absolute, hidden, control characters), so no name writes outside it."""
+    text = str(name)
+    bad = (not text or text in (".", "..") or "/" in text or "\\" in text or text.startswith(".")
+           or any(ord(ch) < 32 for ch in text) or os.path.isabs(text) or len(text) > 200)
+    if bad:
+        raise InputError(f"{text!r} is not a plain folder name (no '/', '..', leading '.', or absolute path)",
+                         source=source, field=field)
+    return text
+
+
+def _unique_sibling(path: Path, tag: str) -> Path:
+    return Path(tempfile.mkdtemp(prefix=f".{path.name}.{tag}-", dir=path.parent))
+
+
+@contextmanager
+def staged_folder(out, field: str = "--out"):
+    """``with staged_folder(out) as tmp:`` write every file of a run into ``tmp``; on success the
+    folder replaces ``out`` as a whole (rename the old away, rename the new in, delete the old); on
+    any error ``tmp`` is deleted and ``out`` left as it was. An ``OSError`` becomes an
+    :class:`InputError` naming ``field`` (one line, exit 2)."""
+    out = Path(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _unique_sibling(out, "tmp")
+        os.chmod(tmp, 0o777 & ~_umask())  # mkdtemp makes 0700
+    except OSError as e:
+        raise InputError(f"cannot write {out}: {e.strerror or e}", field=field) from None
+    try:
+        yield tmp
+        replace_folder(tmp, out)
+    except OSError as e:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise InputError(f"cannot write {out}: {e.strerror or e}", field=field) from None
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+
+
+def replace_folder(new: Path, out: Path) -> None:
+    """Put the folder ``new`` at ``out`` (same parent), replacing an existing ``out`` as a whole."""
+    new, out = Path(new), Path(out)
+    if not out.exists():
+        os.rename(new, out)
+        return
+    old = _unique_sibling(out, "old")
+    os.rmdir(old)  # a free name beside out
+    os.rename(out, old)
+    try:
+        os.rename(new, out)
+    except BaseException:
+        os.rename(old, out)  # put the old folder back
+        raise
+    shutil.rmtree(old, ignore_errors=True)

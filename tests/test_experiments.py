@@ -78,19 +78,41 @@ def test_sweep_writes_index_and_resumes(tmp_path):
     assert {p: p.stat().st_mtime_ns for p in out.rglob("result.json")} == stamps  # nothing redone
 
 
-def test_broken_run_does_not_stop_the_sweep(tmp_path, capsys):
+def test_bad_grid_value_exits_2_before_any_run(tmp_path, capsys):
     sw = make_sweep(tmp_path, SWEEP.replace('"grasp.fingers" = [2, 3]', '"grasp.contact" = ["point", "bogus"]'))
     out = tmp_path / "out"
-    assert main(["sweep", str(sw), "--out", str(out), "--jobs", "2", "--quiet"]) == 1
+    assert main(["sweep", str(sw), "--out", str(out), "--jobs", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grasp.contact" in err[0] and "bogus" in err[0] and "Traceback" not in err[0]
+    assert not out.exists()  # nothing ran, nothing written
+
+
+def test_broken_run_does_not_stop_the_sweep(tmp_path, monkeypatch):
+    import rexfs.cli
+
+    sw = make_sweep(tmp_path)
+    real = rexfs.cli.run_search
+
+    def flaky(cfg, folder, **kw):  # a failure only the run itself meets (jobs = 1: in this process)
+        if cfg.problem.fingers == 3 and abs(cfg.problem.candidates.mu[0] - 0.4) < 1e-12:
+            raise RuntimeError("solver exploded")
+        return real(cfg, folder, **kw)
+
+    monkeypatch.setattr(rexfs.cli, "run_search", flaky)
+    out = tmp_path / "out"
+    assert main(["sweep", str(sw), "--out", str(out), "--jobs", "1", "--quiet"]) == 1
     with open(out / "index.csv") as fh:
         rows = list(csv.DictReader(fh))
-    status = {r["grasp.contact"]: r["status"] for r in rows}
-    assert status == {"point": "optimal", "bogus": "error"}
+    assert sorted(r["status"] for r in rows) == ["error", "optimal", "optimal", "optimal"]
     broken = next(r for r in rows if r["status"] == "error")
     err = json.loads((out / broken["folder"] / "error.json").read_text())
-    assert "grasp.contact" in err["message"] and "Traceback" in err["traceback"]
-    # retried only when asked; still broken
-    assert len(run_sweep(sw, out, jobs=1, quiet=True, retry_failed=True)) == 4
+    assert "solver exploded" in err["message"] and "Traceback" in err["traceback"]
+    assert (out / broken["folder"] / "config.toml").exists() and not (out / broken["folder"] / "result.json").exists()
+    # retried only when asked: then it runs (and now passes)
+    monkeypatch.setattr(rexfs.cli, "run_search", real)
+    assert {r["status"] for r in run_sweep(sw, out, jobs=1, quiet=True)} == {"optimal", "error"}
+    assert {r["status"] for r in run_sweep(sw, out, jobs=1, quiet=True, retry_failed=True)} == {"optimal"}
+    assert not (out / broken["folder"] / "error.json").exists()  # the folder was replaced as a whole
 
 
 def test_timeout_is_reported(tmp_path):
@@ -98,7 +120,10 @@ def test_timeout_is_reported(tmp_path):
     sw = make_sweep(tmp_path, SWEEP.replace('[0.2, 0.4]', '[0.3]').replace("[2, 3]", "[3]"), case)
     rows = run_sweep(sw, tmp_path / "out", jobs=1, timeout=0.5, quiet=True)
     assert rows[0]["status"] == "timeout"
-    assert json.loads((tmp_path / "out" / rows[0]["folder"] / "error.json").read_text())["status"] == "timeout"
+    folder = tmp_path / "out" / rows[0]["folder"]
+    res = json.loads((folder / "result.json").read_text())  # the anytime result, not an error
+    assert res["status"] == "timeout" and res["lower_bound"] == 0.0 and "stopped_after_s" in res
+    assert not (folder / "error.json").exists() and not (folder / "certificate.json").exists()
 
 
 def test_killed_sweep_completes_on_rerun(tmp_path):

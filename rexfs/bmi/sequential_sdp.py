@@ -27,6 +27,10 @@ direct check of the original constraints, and an inexact trace heuristic proves 
 our own Farkas check with a caller-given bound on the variables). Any other failure ends
 ``numerical_failure``.
 
+A run's deadline and interrupt requests (:func:`rexfs.search.progress.check_stop`, the deadline of the
+enclosing ``time_limit`` scope) are checked before every SDP call: past them, :func:`solve_bmi` raises
+``SearchTimeout`` / ``SearchInterrupted`` and the job keeps what it finished before.
+
 Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
 ``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
 failed after its retry; ``iteration`` says where).
@@ -40,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
+from ..search.progress import check_stop
 from ..solvers import clarabel_sdp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from .program import LiftedProgram, Program
@@ -140,6 +145,7 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
         for I, idx in zip(lifted.blocks, lifted.block_X):
             z[idx] = np.outer(z[I], z[I])
     else:
+        check_stop("sequential SDP")
         sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
                                        keep_almost=accept_inexact)
         calls += 1
@@ -164,6 +170,7 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
             xI, XI = z[I], z[idx]
             x_prev[I] = _sample(rng, xI, XI) if randomize else xI
         q = base - 2.0 * x_prev
+        check_stop("sequential SDP")
         sol = clarabel_sdp.solve_conic(q, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
                                        keep_almost=accept_inexact)
         calls += 1

@@ -22,6 +22,10 @@ the normals opposed (20-21), every assignment of contacts to fingers; (B) the ar
 found by (A), position and orientation. (A) infeasible proves that no palm pose and finger posture
 touches these contacts with that assignment; a failed (B) only rejects that palm pose, and (A) is
 re-run with a new seed. The chosen answer is verified by forward kinematics of the full chain.
+
+Past the run's deadline (or on SIGINT / SIGTERM) the job stops where it is -- in the search (its
+anytime answer is the ``search`` block) or between reachability BMIs (the combinations rejected so
+far stay) -- with status ``timeout`` / ``interrupted``.
 """
 
 from __future__ import annotations
@@ -178,9 +182,14 @@ def _reason(tries, n_faces: int) -> str:
     return "no verified posture found (unknown)"
 
 
-def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None) -> dict:
+def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
+              deadline: float | None = None) -> dict:
+    """The pipeline (module docstring); ``deadline`` (``time.monotonic()``, or the enclosing
+    ``time_limit`` scope's) stops it in the search or between reachability BMIs."""
     from ..polish import polish
     from ..search import solve
+    from ..search.progress import SearchStopped, time_limit
+    from ..solvers.status import INTERRUPTED, TIMEOUT
     from .ik import REACHABLE
     from .models import display_path
 
@@ -188,9 +197,11 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
     cfg, problem, chain, palm, faces = job.cfg, job.problem, job.chain, job.palm, job.faces
     pos, R_o, K = job.position, job.rotation, job.top
     t0 = time.perf_counter()
-    res = solve(problem, "fast", tol=cfg.tol, progress=False, criterion=cfg.criterion, top=K)
+    with time_limit(deadline):
+        res = solve(problem, "fast", tol=cfg.tol, progress=False, criterion=cfg.criterion, top=K)
+    stopped = res.status if res.status in (TIMEOUT, INTERRUPTED) else None
     top = res.extra.get("top") or ([{"rank": 1, "rho": res.rho, "contacts": list(res.contacts)}]
-                                   if res.rho is not None else [])
+                                   if res.rho is not None and stopped is None else [])
     t_search = time.perf_counter() - t0
     c = problem.candidates
     chosen, rejected = None, []
@@ -205,8 +216,13 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
                 polished = {"rho_discrete": float(entry["rho"]), "rho": rho, "moved": pr.moved.tolist()}
         world_p = pts @ R_o.T + pos
         world_n = nrm @ R_o.T
-        ans, tries = check_reachable(chain, palm, faces, world_p, world_n, job.halfspaces, job.attempts,
-                                     **job.ik_options)
+        try:
+            with time_limit(deadline):
+                ans, tries = check_reachable(chain, palm, faces, world_p, world_n, job.halfspaces, job.attempts,
+                                             **job.ik_options)
+        except SearchStopped as e:
+            stopped = e.status
+            break
         item = {"rank": int(entry.get("rank", len(rejected) + 1)), "rho": rho, "contacts": idx,
                 "contact_points": world_p.tolist(), "contact_normals": world_n.tolist(), "polished": polished,
                 "tries": tries}
@@ -223,12 +239,17 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
         progress(len(rejected) + (chosen is not None), len(rejected) + (chosen is not None))
     urdf = display_path(job.urdf)
     status = "reachable" if chosen else ("infeasible" if res.status == "infeasible" else "none_reachable")
+    if stopped and not chosen:
+        status = stopped
     out = {"rexfs_version": __version__, "name": name, "job": "grasp", **(extra or {}), "status": status,
-           "rho": chosen["rho"] if chosen else None, "urdf": urdf, "palm_link": palm, "search": {"status": res.status, "rho": res.rho, "top": top,
+           "rho": chosen["rho"] if chosen else None, "urdf": urdf, "palm_link": palm, "search": {"status": res.status, "rho": res.rho, "top": top, "contacts": list(res.contacts),
+                                                        **{k: res.extra[k] for k in ("lower_bound", "gap")
+                                                           if k in res.extra},
                                                         "time": t_search},
            "chosen": chosen, "rejected": rejected,
            "object_pose": {"position": pos.tolist(), "rotation": R_o.tolist()},
            "message": (f"rank {chosen['rank']} reachable, rho = {chosen['rho']:.4g}" if chosen else
+                       f"{stopped} after {len(rejected)} combinations rejected" if stopped else
                        f"none of the top {len(top)} combinations is reachable"),
            "config": {"path": source, "document": doc}, "timings": {"wall": time.perf_counter() - t0}}
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -21,6 +21,8 @@
 Writes ``result.json``: ``answers`` (each: ``target``, ``outcome``, ``joint_angles`` by URDF joint
 name, ``urdf``, ``palm_link``, SDP calls, time, FK errors, and the nonlinear result when asked),
 ``counts``, ``mean_time``; and ``reach.png`` (the posture for up to 3 targets, else the map).
+Past the run's deadline (or on SIGINT / SIGTERM) the target in progress is dropped: status
+``timeout`` / ``interrupted``, the answers finished so far, ``n_targets_asked``.
 """
 
 from __future__ import annotations
@@ -110,7 +112,11 @@ def parse_reach(doc: dict, source: str):
     return chain, palm, path, T[idx], idx, opts, nl, out.boolean("plot", True)
 
 
-def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None) -> dict:
+def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
+              deadline: float | None = None) -> dict:
+    """Answer every target; ``deadline`` (``time.monotonic()``, or the enclosing ``time_limit``
+    scope's) stops it between SDP calls, keeping the answers finished."""
+    from ..search.progress import SearchStopped, time_limit
     from .ik import IKProblem
     from .models import display_path
     from .nonlinear_ik import nonlinear_ik
@@ -119,9 +125,14 @@ def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
     t0 = time.perf_counter()
     prob = IKProblem(chain, palm)
     urdf = display_path(path)
-    answers = []
+    answers, stopped = [], None
     for k, (i, t) in enumerate(zip(idx, T)):
-        res = prob.solve(t, **opts)
+        try:
+            with time_limit(deadline):
+                res = prob.solve(t, **opts)
+        except SearchStopped as e:
+            stopped = e
+            break
         a = {"index": int(i), "target": [float(v) for v in t], "urdf": urdf, "palm_link": palm, **res.to_dict()}
         if nl:
             t1 = time.perf_counter()
@@ -135,11 +146,12 @@ def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
                                                                    "numerical_failure")}
     times = [a["time"] for a in answers]
     doc_out = {"rexfs_version": __version__, "name": name, "job": "reach", **(extra or {}),
-               "status": "done", "urdf": urdf, "palm_link": palm,  # per-answer outcomes carry failures
-               "n_targets": len(answers), "counts": counts,
+               "status": "done" if stopped is None else stopped.status, "urdf": urdf, "palm_link": palm,  # per-answer outcomes carry failures
+               "n_targets": len(answers), "n_targets_asked": len(T), "counts": counts,
                "mean_time": float(np.mean(times)) if times else None,
                "median_time": float(np.median(times)) if times else None,
-               "message": ", ".join(f"{v} {k}" for k, v in counts.items() if v),
+               "message": ", ".join([f"{v} {k}" for k, v in counts.items() if v]
+                                    + ([f"{stopped} after {len(answers)}/{len(T)} targets"] if stopped else [])),
                "answers": answers, "config": {"path": source, "document": doc},
                "timings": {"wall": time.perf_counter() - t0}}
     out_dir.mkdir(parents=True, exist_ok=True)
