@@ -188,3 +188,120 @@ def test_sweep_over_closure_configs(tmp_path):
     assert [r["status"] for r in rows] == ["feasible", "feasible"]
     again = run_sweep(tmp_path / "sweep.toml", tmp_path / "out", jobs=1, quiet=True)
     assert [r["status"] for r in again] == ["feasible", "feasible"]
+
+
+def test_unknown_grid_key_exits_2_before_any_run(tmp_path, capsys):
+    sw = make_sweep(tmp_path, SWEEP.replace('"grasp.fingers"', '"grasp.muu"'))
+    out = tmp_path / "out"
+    assert main(["sweep", str(sw), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "grasp.muu" in err[0] and "unknown key" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("name", ["../../evil", "/tmp/rexfs-evil-abs", "..", "a/b"])
+def test_names_never_write_outside_the_output_root(tmp_path, capsys, name):
+    sw = make_sweep(tmp_path, SWEEP.replace('name = "t1"', f"name = {json.dumps(name)}"))
+    out = tmp_path / "deep" / "out"
+    assert main(["sweep", str(sw), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ": name: " in err[0]
+    assert not (tmp_path / "deep").exists() and not list(tmp_path.glob("evil*"))
+    # the same name in a config of a batch
+    (tmp_path / "cfgs").mkdir()
+    (tmp_path / "cfgs" / "a.toml").write_text(textwrap.dedent(CASE).replace('name = "c1"', f"name = {json.dumps(name)}"))
+    assert main(["run", str(tmp_path / "cfgs"), "--out", str(out), "--quiet", "--jobs", "1"]) == 2
+    assert ": name: " in capsys.readouterr().err
+    assert not (tmp_path / "deep").exists() and not Path("/tmp/rexfs-evil-abs-" ).exists()
+
+
+def test_two_sweeps_into_one_folder_keep_each_others_rows(tmp_path):
+    sw = make_sweep(tmp_path)
+    (tmp_path / "other.toml").write_text('base = "case.toml"\nname = "t2"\n[grid]\n"grasp.mu" = [0.25]\n')
+    out = tmp_path / "out"
+    run_sweep(sw, out, jobs=1, quiet=True)
+    run_sweep(tmp_path / "other.toml", out, jobs=1, quiet=True)
+    with open(out / "index.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 5 and {r["folder"].split("-")[0] for r in rows} == {"t1", "t2"}
+    assert all((out / r["folder"] / "result.json").exists() for r in rows)
+    run_sweep(sw, out, jobs=1, quiet=True)  # rerunning the first keeps the second's row
+    with open(out / "index.csv") as fh:
+        assert len(list(csv.DictReader(fh))) == 5
+
+
+def test_concurrent_index_writes_are_merged(tmp_path):
+    from rexfs.experiments import write_index
+
+    out = tmp_path / "out"
+    out.mkdir()
+    code = ("import sys; from pathlib import Path; from rexfs.experiments import write_index\n"
+            "k = sys.argv[1]\n"
+            "for i in range(40):\n"
+            "    write_index(Path(sys.argv[2]), [{'run_id': f'{k}{i}', 'status': 'optimal', 'folder': f'{k}{i}'}], [])\n")
+    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    procs = [subprocess.Popen([sys.executable, "-c", code, k, str(out)], env=env) for k in "ab"]
+    assert [p.wait(timeout=60) for p in procs] == [0, 0]
+    with open(out / "index.csv") as fh:
+        ids = {r["run_id"] for r in csv.DictReader(fh)}
+    assert ids == {f"{k}{i}" for k in "ab" for i in range(40)}
+    write_index(out, [{"run_id": "a0", "status": "error", "folder": "a0"}], [])  # same id: replaced
+    with open(out / "index.csv") as fh:
+        assert [r["status"] for r in csv.DictReader(fh) if r["run_id"] == "a0"] == ["error"]
+
+
+def _children(pid):
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_killing_the_sweep_stops_its_workers(tmp_path):
+    case = CASE.replace('method = "fast"', 'method = "exhaustive"').replace("count = 40", "count = 30")
+    sw = make_sweep(tmp_path, SWEEP.replace("[0.2, 0.4]", str([round(0.2 + 0.01 * i, 2) for i in range(12)]))
+                    .replace("[2, 3]", "[3]"), case)
+    out = tmp_path / "out"
+    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.Popen([sys.executable, "-m", "rexfs", "sweep", str(sw), "--out", str(out), "--jobs", "2",
+                             "--quiet"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.time()
+    while len(list(out.glob(".t1-*"))) < 2 and time.time() - t0 < 120:  # two runs staged: both workers busy
+        time.sleep(0.05)
+    workers = [c for c in _children(proc.pid)]
+    assert workers
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    time.sleep(2.0)
+    folders = sorted(p.name for p in out.iterdir())
+    assert not any(_alive(w) for w in workers)
+    time.sleep(3.0)
+    assert sorted(p.name for p in out.iterdir()) == folders  # no new runs started
+    assert len(list(out.glob("t1-*"))) < 12
+    assert not [p for p in out.iterdir() if p.name.startswith(".t1-")]  # no half-written run folders
+
+
+def test_dask_address_errors_are_one_line(tmp_path, capsys):
+    pytest.importorskip("dask.distributed")
+    sw = make_sweep(tmp_path)
+    assert main(["sweep", str(sw), "--out", str(tmp_path / "a"), "--dask", "not a url", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dask" in err[0]
+    t0 = time.time()
+    assert main(["sweep", str(sw), "--out", str(tmp_path / "b"), "--dask", "tcp://127.0.0.1:9999", "--quiet"]) == 2
+    assert time.time() - t0 < 15
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dask" in err[0] and "Traceback" not in err[0]

@@ -62,7 +62,8 @@ def time_limit(deadline: float | None):
     enforces ``deadline`` (``time.monotonic()``; None: none)."""
     global _scoped_deadline
     old = _scoped_deadline
-    _scoped_deadline = deadline if old is None or deadline is None else min(old, deadline)
+    if deadline is not None:  # an inner scope can only shorten the time left
+        _scoped_deadline = deadline if old is None else min(old, deadline)
     try:
         yield
     finally:
