@@ -180,7 +180,7 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
     doc = json.loads((out / "result.json").read_text())
     assert proc.returncode == TIMEOUT and doc["status"] == "timeout"
     assert t_first < 2.0 + doc["timings"]["setup"] + _startup_s(), (t_first, first)
-    assert stderr.count("[fast") >= 3  # then about one a second
+    assert (first + stderr).count("[fast") >= 3  # then about one a second
     assert wall < 4 + 4 + _startup_s()  # the deadline counts from the run's start
     assert rss_mb < 900, rss_mb
 

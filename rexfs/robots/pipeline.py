@@ -241,11 +241,11 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
     status = "reachable" if chosen else ("infeasible" if res.status == "infeasible" else "none_reachable")
     if stopped and not chosen:
         status = stopped
+    search = {"status": res.status, "rho": res.rho, "top": top, "time": t_search}
+    if stopped and res.status == stopped:  # the search's anytime answer
+        search.update(contacts=list(res.contacts), lower_bound=res.extra["lower_bound"], gap=res.extra["gap"])
     out = {"rexfs_version": __version__, "name": name, "job": "grasp", **(extra or {}), "status": status,
-           "rho": chosen["rho"] if chosen else None, "urdf": urdf, "palm_link": palm, "search": {"status": res.status, "rho": res.rho, "top": top, "contacts": list(res.contacts),
-                                                        **{k: res.extra[k] for k in ("lower_bound", "gap")
-                                                           if k in res.extra},
-                                                        "time": t_search},
+           "rho": chosen["rho"] if chosen else None, "urdf": urdf, "palm_link": palm, "search": search,
            "chosen": chosen, "rejected": rejected,
            "object_pose": {"position": pos.tolist(), "rotation": R_o.tolist()},
            "message": (f"rank {chosen['rank']} reachable, rho = {chosen['rho']:.4g}" if chosen else
