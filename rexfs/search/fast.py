@@ -25,7 +25,8 @@ The incumbent comes from the same search run on a coarse subset of representativ
 
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
 pool's per-node maxima ((2n - 1) x K, float64 + float32) are kept within ``POOL_MEMORY`` bytes by
-capping K (later duals are dropped: the bounds stay valid, only less tight).
+capping K (later duals are dropped: the bounds stay valid, only less tight); each coarser level of
+the warm start gets half its parent's budget, so all of them together stay within a second one.
 
 Anytime: stopped by its deadline or an interrupt (:mod:`.progress`), the search keeps its incumbent
 and proves ``lower_bound`` = the least of the incumbent and the bounds of every open tuple
@@ -151,16 +152,14 @@ class CandidateTree:
 class DualPool:
     """Dual vectors (unit rows of Y, each with h(y) > 0) and their per-node support maxima."""
 
-    def __init__(self, problem: GraspProblem, tree: CandidateTree, max_size: int | None = None):
+    def __init__(self, problem: GraspProblem, tree: CandidateTree, memory: int = POOL_MEMORY):
         self.problem, self.tree = problem, tree
         self.V = problem.wrench_set.vertices
         D = problem.data.D
         self.Y = np.zeros((0, D))
         self.H = np.zeros((0, len(self.V)))  # -w_j . y
         self.h = np.zeros(0)
-        if max_size is None:  # float64 + float32 per node and dual
-            max_size = max(POOL_MIN, POOL_MEMORY // (12 * len(tree.lo)))
-        self.max_size = int(max_size)
+        self.max_size = max(POOL_MIN, int(memory) // (12 * len(tree.lo)))  # float64 + float32 per node and dual
         self._allocate(min(512, self.max_size))
         self._levels = [np.flatnonzero((tree.depth == d) & (tree.left >= 0)) for d in range(tree.depth.max() + 1)]
         self._leaf_of = tree.leaf_of
@@ -283,7 +282,7 @@ class FastSearch:
 
     def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
                  criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
-                 stage: str = "", pool_cap: int | None = None):
+                 stage: str = "", pool_memory: int = POOL_MEMORY):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
         self.progress = progress or Progress("fast", False)
         self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
@@ -296,7 +295,8 @@ class FastSearch:
         self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals,
                                                 check=lambda: self.progress(lambda: f"{stage}building the cluster tree"))
         self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
-        self.pool = DualPool(problem, self.tree, pool_cap)
+        self.pool = DualPool(problem, self.tree, pool_memory)
+        self.pool_memory = pool_memory
         D, l = problem.data.D, len(problem.wrench_set)
         spread = spread_directions(D, max(0, min(pool_size, self.pool.max_size - 2 * D - l)))  # W_R's duals fit too
         self.pool.add(spread, check=lambda: self.progress(lambda: f"{stage}support values of the dual pool"))
@@ -388,7 +388,7 @@ class FastSearch:
         sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
         inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse,
                            progress=self.progress, stage=f"warm start on {len(reps)} representatives: ",
-                           pool_cap=self.pool.max_size)  # the coarse levels' pools fit in 1/3 more memory
+                           pool_memory=self.pool_memory // 2)  # all coarse levels together: one more budget
         inner.pool.add(self.pool.Y)
         try:
             res = inner.run()
