@@ -132,14 +132,16 @@ class CandidateTree:
     def representatives(self, target: int) -> tuple[np.ndarray, np.ndarray]:
         """A cut of about ``target`` nodes (largest split first) and one medoid-like member each
         (the member in the middle of the node's range)."""
-        heap = [(-int(self.size[0]), 0)]
+        size = self.size.tolist()  # once: the property builds a new array (13 s for n = 1e5 per call)
+        left, right = self.left.tolist(), self.right.tolist()
+        heap = [(-size[0], 0)]
         while len(heap) < target:
             s, v = heapq.heappop(heap)
-            if self.left[v] < 0:
+            if left[v] < 0:
                 heapq.heappush(heap, (s, v))
                 break
-            for c in (self.left[v], self.right[v]):
-                heapq.heappush(heap, (-int(self.size[c]), int(c)))
+            for c in (left[v], right[v]):
+                heapq.heappush(heap, (-size[c], c))
         nodes = np.array(sorted(v for _, v in heap))
         reps = self.order[(self.lo[nodes] + self.hi[nodes]) // 2]
         return nodes, reps
