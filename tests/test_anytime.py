@@ -170,7 +170,7 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
     out = tmp_path / "out"
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-m", "rexfs.cli", "run", str(tmp_path / "big.toml"), "--out", str(out),
-                             "--timeout", "4"], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--timeout", "7"], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = proc.stderr.readline()
     t_first = time.monotonic() - t0
     stdout, stderr = proc.communicate(timeout=60)
@@ -179,9 +179,12 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
     assert first.startswith("[fast"), first
     doc = json.loads((out / "result.json").read_text())
     assert proc.returncode == TIMEOUT and doc["status"] == "timeout"
-    assert t_first < 2.0 + doc["timings"]["setup"] + _startup_s(), (t_first, first)
-    assert (first + stderr).count("[fast") >= 3  # then about one a second
-    assert wall < 4 + 4 + _startup_s()  # the deadline counts from the run's start
+    assert t_first < 2.0 + 2.0 + _startup_s(), (t_first, first)  # 2 s for reading the 20,000-row CSV
+    stamps = [float(line.split("]")[0].split()[1].rstrip("s")) for line in (first + stderr).splitlines()
+              if line.startswith("[fast")]
+    assert stamps[0] < 0.5 and len(stamps) >= 3  # at once, then about one a second
+    assert max(b - a for a, b in zip(stamps, stamps[1:])) < 3.0, stamps
+    assert wall < 7 + 4 + _startup_s()  # the deadline counts from the run's start
     assert rss_mb < 900, rss_mb
 
 
