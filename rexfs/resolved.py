@@ -40,7 +40,7 @@ def resolved_document(cfg) -> dict:
     if p.contact.kind == "soft":
         grasp["torsional_mu"] = p.contact.torsional_mu
     doc = {"name": cfg.name, "job": "search",
-           "candidates": {"file": CANDIDATES},  # MERGE: normals = "outward"
+           "candidates": {"file": CANDIDATES, "normals": "outward"},  # as the run used them
            "task": {"type": "vertices", "vertices": W.vertices.tolist(), "origin": W.origin.tolist()},
            "grasp": grasp,
            "search": {"method": cfg.method, "top": cfg.top, "tol": cfg.tol, "criterion": cfg.criterion,
