@@ -20,6 +20,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import replace
@@ -194,6 +195,20 @@ def _run_one(args, path: Path) -> int:
         return _run_one_job(args, path, deadline)
 
 
+@contextmanager
+def _notice_if_slow(message: str, quiet: bool, after: float = 0.3):
+    """Print ``message`` on stderr if the block is still running ``after`` seconds in (reading a
+    100,000-candidate file): a long start is never silent."""
+    timer = threading.Timer(after, lambda: print(f"rexfs: {message} ...", file=sys.stderr, flush=True))
+    timer.daemon = True
+    if not quiet:
+        timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
 def _run_one_job(args, path: Path, deadline: float | None) -> int:
     from .config import read_job
     from .search.progress import time_limit
@@ -215,7 +230,8 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
             print(f"{res['name']}: {res['status']} ({res['sdp_calls']} SDP calls, {res['time']:.2f} s) "
                   f"-> {out / 'result.json'}")
         return status_exit_code(res["status"])
-    cfg = load_config(path)  # validated before anything is written
+    with _notice_if_slow(f"reading {path} and building the problem", args.quiet):
+        cfg = load_config(path)  # validated before anything is written
     name = check_folder_name(cfg.name, source=str(path))
     out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
     with staged_folder(out) as tmp:

@@ -443,6 +443,9 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
         else:
             todo.append(s)
     validate_specs(todo)  # before any run (and before anything is written)
+    client = cluster = None
+    if todo and (dask or dask_local):  # a dead scheduler fails here, before anything is written or shown
+        client, cluster = _dask_client(dask, dask_local)
     out.mkdir(parents=True, exist_ok=True)
     n_jobs = joblib.cpu_count() if jobs in (-1, 0, None) else jobs
     bar = ProgressBar(len(specs), n_jobs, quiet)
@@ -456,8 +459,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
         write_index(out, [rows[i] for i in ids if i in rows], grid_keys)
 
     if todo:
-        if dask or dask_local:
-            client, cluster = _dask_client(dask, dask_local)
+        if client is not None:
             tasks = (joblib.delayed(execute)(s, str(out), timeout) for s in todo)
             try:
                 with joblib.parallel_config(backend="dask"):

@@ -121,8 +121,8 @@ def collect(root: Path) -> list[dict]:
     for res in sorted(root.rglob("result.json")):
         d = _read(res)
         folder = _folder(res, root)
-        job = d.get("job") or "search" if d is not None else None
-        if d is not None and job not in JOB_ROWS:
+        job = (d.get("job") or "search") if d is not None else None
+        if d is not None and isinstance(job, str) and job not in JOB_ROWS:
             continue
         try:
             timings = _table(d, "timings")

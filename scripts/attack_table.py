@@ -134,16 +134,31 @@ def c_problem_deleted(d):
     return rexfs("verify", r)
 
 
+PLANT = """
+import csv, json, sys
+from rexfs.resolved import load_resolved, problem_digest
+d = sys.argv[1]
+with open(d + "/candidates.csv") as fh:
+    rows = list(csv.DictReader(fh))
+res = json.load(open(d + "/result.json"))
+used = {c for t in res["top"] for c in t["contacts"]}
+k = [i for i in range(len(rows)) if i not in used][0]
+s = res["contacts"][0]
+rows[k] = dict(rows[s], mu="5.0")
+rows[k]["x"] = repr(float(rows[s]["x"]) + 1e-3)
+with open(d + "/candidates.csv", "w", newline="") as fh:
+    w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+res["problem"]["digest"] = problem_digest(load_resolved(d).problem)
+json.dump(res, open(d + "/result.json", "w"))
+"""
+
+
 def c_moved_candidate(d):
+    """A better candidate planted (a contact's twin with mu = 5) and both digests recomputed."""
     r = prism_run(d)
-    code = ("import csv,json,sys; from rexfs.resolved import load_resolved, problem_digest; d=sys.argv[1]; "
-            "rows=list(csv.DictReader(open(d+'/candidates.csv'))); res=json.load(open(d+'/result.json')); "
-            "used={c for t in res['top'] for c in t['contacts']}; k=[i for i in range(len(rows)) if i not in used][0]; "
-            "s=res['contacts'][0]; rows[k]=dict(rows[s], mu='5.0'); rows[k]['x']=repr(float(rows[s]['x'])+1e-3); "
-            "w=csv.DictWriter(open(d+'/candidates.csv','w',newline=''), fieldnames=list(rows[0])); w.writeheader(); "
-            "w.writerows(rows); res['problem']['digest']=problem_digest(load_resolved(d).problem); "
-            "json.dump(res, open(d+'/result.json','w'))")
-    subprocess.run([PY, "-c", code, str(r)], check=True)
+    subprocess.run([PY, "-c", PLANT, str(r)], check=True)
     return rexfs("verify", r)
 
 
@@ -325,8 +340,8 @@ def c_urdf_nan(d):
             '<parent link="a"/><child link="b"/><origin xyz="nan 0 0"/><axis xyz="0 0 1"/>'
             '<limit lower="-1" upper="1"/></joint></robot>')
     write(d, "r.urdf", urdf)
-    return rexfs("run", write(d, "r.toml", 'job = "reach"\n[robot]\nurdf = "r.urdf"\nbase_link = "a"\n'
-                                           'tip_link = "b"\n[reach]\ntarget = [0.1, 0.0, 0.0]\n'), "--out", d / "out")
+    return rexfs("run", write(d, "r.toml", 'job = "reach"\n[robot]\nurdf = "r.urdf"\npalm_link = "b"\n'
+                                           '[reach]\ntarget = [0.1, 0.0, 0.0]\n'), "--out", d / "out")
 
 
 def c_report_missing(d):
@@ -369,8 +384,8 @@ def c_grid_typo(d):
 
 
 def c_evil_name(d):
-    cfg = square(d, BASE.replace('name = "square"', 'name = "../../evil"'))
-    return rexfs("run", cfg, cfg, "--out", d / "out", "--jobs", 1)
+    square(d / "batch", BASE.replace('name = "square"', 'name = "../../evil"'))
+    return rexfs("run", d / "batch", "--out", d / "out", "--jobs", 1)
 
 
 def c_100k(d):
@@ -476,8 +491,9 @@ def run_case(setup, d: Path) -> tuple[int, str, float]:
         else:
             out, err = proc.communicate(timeout=600)
         code = proc.returncode
-        if first_at is not None and first_at > action[1]:
-            err = f"(first line after {first_at:.1f} s) " + err
+        if first_at is not None:
+            err = f"(first line after {first_at:.1f} s{'' if first_at <= action[1] else ': TOO LATE'}) " + err
+            code = code if first_at <= action[1] else -2
     text = (err.strip() + "\n" + out.strip()).strip()
     return code, text, time.perf_counter() - t0
 
