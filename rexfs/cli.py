@@ -196,7 +196,7 @@ def _run_one(args, path: Path) -> int:
 
 
 @contextmanager
-def _notice_if_slow(message: str, quiet: bool, after: float = 0.3):
+def _notice_if_slow(message: str, quiet: bool, after: float = 1.0):
     """Print ``message`` on stderr if the block is still running ``after`` seconds in (reading a
     100,000-candidate file): a long start is never silent."""
     timer = threading.Timer(after, lambda: print(f"rexfs: {message} ...", file=sys.stderr, flush=True))

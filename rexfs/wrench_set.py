@@ -24,7 +24,6 @@ import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from .arrays import frozen as _frozen
 from .errors import InputError
@@ -119,6 +118,8 @@ def extreme_points(points: np.ndarray) -> np.ndarray:
     if rank == 0:
         return P[:1]
     Y = X @ Vt[:rank].T
+    from scipy.spatial import ConvexHull, QhullError  # here: scipy.spatial costs ~0.5 s to import
+
     if rank == 1:
         return P[[np.argmin(Y[:, 0]), np.argmax(Y[:, 0])]]
     try:

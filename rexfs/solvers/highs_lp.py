@@ -10,7 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from .status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
@@ -25,6 +24,8 @@ class LpSolution:
 
 def solve_lp(c, A_ub, b_ub, A_eq, b_eq, bounds) -> LpSolution:
     """``min c'x  s.t.  A_ub x <= b_ub, A_eq x = b_eq, bounds``."""
+    from scipy.optimize import linprog  # here: scipy.optimize is slow to import and most runs never need it
+
     for method in ("highs", "highs-ipm"):
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method)
         if res.status == 0:
