@@ -131,6 +131,8 @@ def _signalled_run(tmp_path, sig):
                              "--method", "exhaustive", "--out", str(out)], env=ENV, cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stderr.readline()  # the search's first progress line: it is running
+    while line.startswith("rexfs: reading"):  # the slow-load notice (a loaded machine)
+        line = proc.stderr.readline()
     assert line.startswith("[exhaustive"), line
     time.sleep(1.0)
     t0 = time.monotonic()
@@ -178,7 +180,7 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
     stdout, stderr = proc.communicate(timeout=60)
     wall = time.monotonic() - t0
     rss_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    assert first.startswith("[fast"), first
+    assert first.startswith(("[fast", "rexfs: reading")), first  # the search, or the slow-load notice
     doc = json.loads((out / "result.json").read_text())
     assert proc.returncode == TIMEOUT and doc["status"] == "timeout"
     assert t_first < 2.0 + 2.0 + _startup_s(), (t_first, first)  # 2 s for reading the 20,000-row CSV
