@@ -1,3 +1,5 @@
+import textwrap
+
 import numpy as np
 import pytest
 
@@ -63,3 +65,29 @@ def solver_status(monkeypatch):
         monkeypatch.setattr(clarabel_sdp, "solve_conic", fake)
 
     return install
+
+
+# A small 2D case for CLI tests: six candidates on a square, three W_R vertices, 3 fingers.
+SQUARE_CSV = "x,y,nx,ny\n-1,0,-1,0\n1,0,1,0\n0,1,0,1\n0,-1,0,-1\n1,0.5,1,0\n-1,-0.5,-1,0\n"
+SQUARE_CONFIG = """
+name = "square"
+[candidates]
+file = "cands.csv"
+[task]
+vertices = [[0.1, 0.0, 0.02], [-0.1, 0.0, -0.02], [0.0, -0.2, 0.0]]
+[grasp]
+fingers = 3
+mu = 0.3
+[search]
+method = "auto"
+progress = false
+"""
+
+
+def write_square(tmp_path, config=SQUARE_CONFIG, csv=SQUARE_CSV, name="case.toml"):
+    """``cands.csv`` and the config (text or raw bytes) in ``tmp_path``; returns the config's path."""
+    cands = tmp_path / "cands.csv"
+    cands.write_text(csv) if isinstance(csv, str) else cands.write_bytes(csv)
+    cfg = tmp_path / name
+    cfg.write_bytes(config) if isinstance(config, bytes) else cfg.write_text(textwrap.dedent(config))
+    return cfg

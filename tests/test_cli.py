@@ -1,7 +1,6 @@
 """The command line: result files, the paper's numbers, and one-line errors for bad input."""
 
 import json
-import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -13,35 +12,7 @@ from rexfs.config import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
-SQUARE_CSV = """x,y,nx,ny
--1,0,-1,0
-1,0,1,0
-0,1,0,1
-0,-1,0,-1
-1,0.5,1,0
--1,-0.5,-1,0
-"""
-
-BASE = """
-name = "square"
-[candidates]
-file = "cands.csv"
-[task]
-vertices = [[0.1, 0.0, 0.02], [-0.1, 0.0, -0.02], [0.0, -0.2, 0.0]]
-[grasp]
-fingers = 3
-mu = 0.3
-[search]
-method = "auto"
-progress = false
-"""
-
-
-def write_case(tmp_path, config=BASE, csv=SQUARE_CSV):
-    (tmp_path / "cands.csv").write_text(csv)
-    cfg = tmp_path / "case.toml"
-    cfg.write_text(textwrap.dedent(config))
-    return cfg
+from conftest import SQUARE_CONFIG as BASE, SQUARE_CSV, write_square as write_case
 
 
 def test_run_writes_result_and_plot(tmp_path, capsys):

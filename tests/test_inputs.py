@@ -2,7 +2,6 @@
 Python API, in an InputError / TypeError naming the argument; never a traceback or a wrong answer."""
 
 import json
-import textwrap
 import time
 from pathlib import Path
 
@@ -15,35 +14,14 @@ from rexfs import Candidates, ContactModel, GraspProblem, InputError
 from rexfs import wrench_set as ws
 from rexfs.candidates import orientation_score
 from rexfs.cli import main
+from rexfs.data import shared_meshes
 from rexfs.config import load_config
 from rexfs.exit_codes import BAD_INPUT, INTERNAL
 
 ROOT = Path(__file__).resolve().parents[1]
-YCB = sorted(Path("/work/shared/meshes/ycb").glob("*.obj")) or sorted((ROOT / "shared/meshes/ycb").glob("*.obj"))
+YCB = sorted(shared_meshes().glob("*.obj"))
 
-SQUARE_CSV = "x,y,nx,ny\n-1,0,-1,0\n1,0,1,0\n0,1,0,1\n0,-1,0,-1\n1,0.5,1,0\n-1,-0.5,-1,0\n"
-BASE = """
-name = "square"
-[candidates]
-file = "cands.csv"
-[task]
-vertices = [[0.1, 0.0, 0.02], [-0.1, 0.0, -0.02], [0.0, -0.2, 0.0]]
-[grasp]
-fingers = 3
-mu = 0.3
-[search]
-progress = false
-"""
-
-
-def write(tmp_path, config=BASE, csv=SQUARE_CSV, name="case.toml"):
-    (tmp_path / "cands.csv").write_text(csv) if isinstance(csv, str) else (tmp_path / "cands.csv").write_bytes(csv)
-    cfg = tmp_path / name
-    if isinstance(config, bytes):
-        cfg.write_bytes(config)
-    else:
-        cfg.write_text(textwrap.dedent(config))
-    return cfg
+from conftest import SQUARE_CONFIG as BASE, SQUARE_CSV, write_square as write
 
 
 def refused(capsys, argv, *needles, out=None):

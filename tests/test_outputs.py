@@ -11,28 +11,7 @@ import pytest
 import rexfs.cli
 from rexfs.cli import main
 
-SQUARE_CSV = """x,y,nx,ny
--1,0,-1,0
-1,0,1,0
-0,1,0,1
-0,-1,0,-1
-1,0.5,1,0
--1,-0.5,-1,0
-"""
-
-BASE = """
-name = "square"
-[candidates]
-file = "cands.csv"
-[task]
-vertices = [[0.1, 0.0, 0.02], [-0.1, 0.0, -0.02], [0.0, -0.2, 0.0]]
-[grasp]
-fingers = 3
-mu = 0.3
-[search]
-method = "fast"
-progress = false
-"""
+from conftest import SQUARE_CONFIG as BASE, SQUARE_CSV
 
 SWEEP = """
 base = "case.toml"
