@@ -22,28 +22,17 @@ import signal
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .config import RunConfig, config_echo, load_config
+from ._version import __version__
+from .config import load_config
 from . import exit_codes
 from .errors import InputError
 from .exit_codes import BAD_INPUT, INTERNAL
-from .io import check_folder_name, check_output_folder, staged_folder, write_json_atomic, write_text_atomic
-from .resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
-from .solvers.status import INTERRUPTED, NUMERICAL_FAILURE, TIMEOUT
-
-STATUS_EXIT = {NUMERICAL_FAILURE: exit_codes.UNCERTIFIED, TIMEOUT: exit_codes.TIMEOUT,
-               INTERRUPTED: exit_codes.INTERRUPTED}  # every other status of a finished run: OK
-
-
-def status_exit_code(status: str) -> int:
-    """The exit code of a single run that ended with ``status``."""
-    return STATUS_EXIT.get(status, exit_codes.OK)
-
+from .io import check_folder_name, check_output_folder, staged_folder, write_json_atomic
+from .jobs.base import status_exit_code
 
 @contextmanager
 def stop_on_signals():
@@ -64,95 +53,6 @@ def stop_on_signals():
         for s, h in old.items():
             signal.signal(s, h)
         clear_stop()
-
-
-def _geometry_for_plot(problem):
-    g = problem.geometry
-    outline = getattr(g, "outline_vertices", None) if g is not None else None
-    mesh = None
-    if g is not None and problem.dim == 3 and hasattr(g, "to_trimesh"):
-        try:
-            mesh = g.to_trimesh()
-        except Exception:  # a plot must never lose a result
-            mesh = None
-    return outline, mesh
-
-
-def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
-    from .plotting import plot_grasp
-
-    outline, mesh = _geometry_for_plot(problem)
-    try:
-        plot_grasp(path, problem.candidates, list(contacts), outline=outline, mesh=mesh, forces=forces,
-                   title=title, rho=rho)
-    except Exception as exc:  # report, do not fail the run
-        return f"plot failed: {exc}"
-    return None
-
-
-def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
-               top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> dict:
-    """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``
-    (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
-    result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing)."""
-    from .search import solve
-
-    problem = cfg.problem
-    t0 = time.perf_counter()
-    top = top or cfg.top
-    method = method or cfg.method
-    if top > 1 and method not in ("auto", "fast"):
-        raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
-    cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
-    res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
-                criterion=cfg.criterion, top=top, deadline=deadline,
-                jobs=cfg.jobs if method in ("auto", "fast") else 1)
-    doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job, **(extra or {})}
-    doc.update(res.to_dict(problem.candidates))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
-    for fname, text in resolved_files(cfg).items():
-        write_text_atomic(out_dir / fname, text)
-    doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
-                      "contact_model": problem.contact.kind, "combinations": problem.combinations,
-                      "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
-                      "digest": problem_digest(load_resolved(out_dir).problem)}
-    doc["config"] = config_echo(cfg)
-    doc["files"] = {"result": "result.json", "config": CONFIG, "candidates": CANDIDATES}
-    if cfg.plot and res.evaluation is not None:
-        err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
-                         f"{cfg.name}: {problem.fingers} fingers, {res.method}")
-        if err:
-            doc["plot_error"] = err
-        else:
-            doc["files"]["plot"] = "grasp.png"
-    if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
-        from dataclasses import replace as _replace
-
-        from .candidates import Candidates
-        from .polish import polish
-        from .search.common import evaluate
-
-        pr = polish(problem, res.contacts, **cfg.refine)
-        doc["refined"] = pr.to_dict()
-        if cfg.plot and pr.status == "improved":
-            c = problem.candidates
-            moved = Candidates(pr.points, c.normals[list(pr.contacts)], c.mu[list(pr.contacts)])
-            both = Candidates(np.vstack([c.points, pr.points]), np.vstack([c.normals, moved.normals]),
-                              np.concatenate([c.mu, moved.mu]))
-            ev = evaluate(_replace(problem, candidates=moved, fingers=len(pr.contacts)), range(len(pr.contacts)),
-                          total=False)
-            err = write_plot(out_dir / "refined.png", _replace(problem, candidates=both),
-                             range(c.n, c.n + len(pr.contacts)), ev.worst_forces, pr.rho,
-                             f"{cfg.name}: polished on the faces")
-            if not err:
-                doc["files"]["refined_plot"] = "refined.png"
-    if res.certificate is not None:
-        write_json_atomic(out_dir / "certificate.json", res.certificate)
-        doc["files"]["certificate"] = "certificate.json"
-    doc["timings"]["wall"] = time.perf_counter() - t0
-    write_json_atomic(out_dir / "result.json", doc)  # last: a result never points at missing files
-    return doc
 
 
 def _parse_contacts(text: str) -> list[int]:
@@ -195,40 +95,30 @@ def _run_one(args, path: Path) -> int:
 
 
 def _run_one_job(args, path: Path, deadline: float | None) -> int:
-    from .config import read_job
-    from .search.progress import time_limit
+    """The file read and parsed once by its job kind (:data:`rexfs.jobs.JOBS`), validated before
+    anything is written; then run into a staged folder."""
+    from .config import read_toml, refuse_sweep
+    from .jobs import job_of
 
-    job, doc = read_job(path)
-    if job in ("reach", "grasp"):
-        from .robots.jobs import run_robot_job
-
-        return run_robot_job(job, doc, path, args, deadline=deadline)
-    if job == "closure":
-        from .closure_job import parse_closure, run_closure
-
-        parse_closure(doc, str(path))  # validated before anything is written
-        name = check_folder_name(doc.get("name", path.stem), source=str(path))
-        out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
-        with time_limit(deadline), staged_folder(out) as tmp:
-            res = run_closure(doc, str(path), tmp, str(doc.get("name", path.stem)))
-        if not args.quiet:
-            print(f"{res['name']}: {res['status']} ({res['sdp_calls']} SDP calls, {res['time']:.2f} s) "
-                  f"-> {out / 'result.json'}")
-        return status_exit_code(res["status"])
-    cfg = load_config(path)  # validated before anything is written
-    name = check_folder_name(cfg.name, source=str(path))
+    source = str(path)
+    doc = read_toml(path)
+    refuse_sweep(doc, source)
+    job = job_of(doc, source)
+    try:
+        spec = job.parse(doc, source, path.parent)
+    except InputError as e:
+        if e.source is None:
+            raise InputError(e.detail, source=source, field=e.field) from None
+        raise
+    if job.options is not None:
+        spec = job.options(spec, method=args.method, top=args.top)
+    name = check_folder_name(spec.name, source=source)
     out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
     with staged_folder(out) as tmp:
-        doc = run_search(cfg, tmp, method=args.method, quiet=args.quiet, top=args.top, deadline=deadline)
+        res = job.run(spec, tmp, progress=not args.quiet, deadline=deadline)
     if not args.quiet:
-        rho = "-" if doc["rho"] is None else f"{doc['rho']:.6g}"
-        more = ""
-        if doc["status"] in (TIMEOUT, INTERRUPTED):
-            lb, gap = doc.get("lower_bound"), doc.get("gap")
-            more = f" lower_bound={lb:.6g}" + ("" if gap is None else f" gap={gap:.3g}")
-        print(f"{cfg.name}: {doc['status']} rho={rho}{more} contacts={doc['contacts']} "
-              f"({doc['timings']['wall']:.2f} s) -> {out / 'result.json'}")
-    return status_exit_code(doc["status"])
+        print(f"{job.summary(res)} -> {out / 'result.json'}")
+    return status_exit_code(res["status"])
 
 
 def _runner_options(args) -> bool:
@@ -298,6 +188,7 @@ def cmd_evaluate(args) -> int:
     from dataclasses import replace
 
     from .candidates import Candidates
+    from .jobs.search import write_plot
     from .search.common import evaluate
 
     out = check_output_folder(args.out, replace=True) if args.out else None

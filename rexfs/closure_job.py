@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from ._version import __version__
 from .closure import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
 from .io import write_json_atomic
 
@@ -105,14 +105,22 @@ def _mesh(obj):
 
 def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
                 deadline: float | None = None) -> dict:
-    """Synthesize, write result.json and closure.png; returns the result document. ``deadline``
-    (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls."""
+    """Parse ``doc`` (:func:`parse_closure`) and run it (:func:`run_parsed`)."""
+    obj, opts, plot = parse_closure(doc, source)
+    return run_parsed(obj, opts, plot, doc, source, out_dir, name, extra=extra, deadline=deadline)
+
+
+def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Path, name: str,
+               extra: dict | None = None, deadline: float | None = None) -> dict:
+    """Synthesize (``obj``, ``opts``, ``plot``: what :func:`parse_closure` returned for ``doc``), write
+    result.json and closure.png; returns the result document. ``deadline`` (``time.monotonic()``, or
+    the enclosing ``time_limit`` scope's) stops it between SDP calls."""
     from .candidates import Candidates
     from .plotting import plot_grasp
     from .search.progress import SearchStopped, time_limit
 
-    obj, opts, plot = parse_closure(doc, source)
     t0 = time.perf_counter()
+    opts = dict(opts)
     restarts = opts.pop("restarts")
     attempts, res, stopped = [], None, None
     with time_limit(deadline):

@@ -4,7 +4,7 @@ Every error names the file and the dotted field (``InputError``); unknown keys a
 typo never silently falls back to a default. Layout (all sections but ``[grasp]`` optional)::
 
     name = "example"            # default: the file's stem
-    job = "search"              # what the config runs (later: "closure", "reach")
+    job = "search"              # what the config runs (rexfs.jobs.JOBS: search, closure, reach, grasp)
 
     [object]                    # geometry: see rexfs.geometry.build_object
     type = "paper_prism"
@@ -64,8 +64,6 @@ from .errors import InputError
 from .problem import GraspProblem
 from .validate import check_cone_edges, check_document_numbers
 
-JOBS = ("search",)  # parse_config's job; "closure" configs go to rexfs.closure_job
-ALL_JOBS = ("search", "closure", "reach", "grasp")
 SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output", "refine"}
 REFINE_KEYS = {"enabled", "max_steps", "time_limit", "method"}
 TASK_KEYS = {
@@ -231,8 +229,8 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     top.allow(SECTIONS)
     name = top.string("name", name_default)
     job = top.string("job", "search")
-    if job not in JOBS:
-        raise top.err("job", f"unknown job {job!r} (this version runs: {', '.join(JOBS)})")
+    if job != "search":  # the other job kinds have their own parsers (rexfs.jobs.JOBS)
+        raise top.err("job", f"job {job!r} is not a search config (rexfs.jobs dispatches by job)")
     grasp = _Reader(top.table("grasp"), "grasp", source)
     grasp.allow(GRASP_KEYS)
     fingers = grasp.number("fingers", integer=True, positive=True)
@@ -365,17 +363,6 @@ def load_config(path) -> RunConfig:
             raise InputError(e.detail, source=source, field=e.field) from None
         raise
     return RunConfig(**{**cfg.__dict__, "path": path})
-
-
-def read_job(path) -> tuple[str, dict]:
-    """(job, document) of a config file, with the file named in every error."""
-    data = read_toml(path)
-    refuse_sweep(data, str(path))
-    job = data.get("job", "search")
-    if job not in ALL_JOBS:
-        raise InputError(f"unknown job {job!r} (this version runs: {', '.join(ALL_JOBS)})", source=str(path),
-                         field="job")
-    return job, data
 
 
 def load_problem(path) -> GraspProblem:

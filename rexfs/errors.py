@@ -16,5 +16,14 @@ class InputError(ValueError):
         self.source = source
         self.field = field
         self.detail = message
-        where = ": ".join(x for x in (source, field) if x)
+        where = ": ".join(_printable(x) for x in (source, field) if x)
         super().__init__(f"{where}: {message}" if where else message)
+
+
+def _printable(text) -> str:
+    """``text`` with its unprintable characters escaped (``\\x1e``): a file or field name never breaks
+    the one-line error (``str.splitlines`` also splits at ``\\x1c``-``\\x1e``, ``\\x85``, ``\\u2028``)."""
+    text = str(text)
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)

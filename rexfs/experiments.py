@@ -192,20 +192,12 @@ def _toml_text(doc: dict) -> str:
 
 
 def _parse(spec: RunSpec, source: str | None = None, base_dir: Path | None = None):
-    """The spec's document through its job's parser (what a run consumes); InputError when invalid."""
-    doc, job = spec.document, spec.document.get("job", "search")
+    """(job kind, the spec's document through its parser: what a run consumes); InputError when invalid."""
+    from .jobs import job_of
+
     source = source or spec.source
-    if job in ("reach", "grasp"):
-        from .robots.jobs import PARSERS
-
-        return PARSERS[job](doc, source)
-    if job == "closure":
-        from .closure_job import parse_closure
-
-        return parse_closure(doc, source)
-    from .config import parse_config
-
-    return parse_config(doc, source=source, base_dir=base_dir or Path(source).parent, name_default=spec.name)
+    job = job_of(spec.document, source)
+    return job, job.parse(spec.document, source, base_dir or Path(source).parent, name=spec.name)
 
 
 def validate_specs(specs: list[RunSpec]) -> None:
@@ -251,7 +243,6 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None, parent_pi
     """Run one spec into ``out_dir/<folder>`` (staged, replaced as a whole); never raises for a
     failed run (writes error.json). ``timeout``: the run's anytime result is written at the deadline.
     ``parent_pid``: in a worker process, the main process; the worker exits if it died."""
-    from .cli import run_search
     from .search.progress import time_limit
 
     _exit_if_orphaned(parent_pid)
@@ -266,19 +257,8 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None, parent_pi
         write_text_atomic(folder / "config.toml", _toml_text(spec.document))
         try:
             with time_limit(deadline):
-                job = spec.document.get("job")
-                if job in ("reach", "grasp"):
-                    from .robots.jobs import RUNNERS
-
-                    doc = RUNNERS[job](spec.document, source, folder, spec.name, extra=extra)
-                elif job == "closure":
-                    from .closure_job import run_closure
-
-                    doc = run_closure(spec.document, source, folder, spec.name, extra=extra)
-                else:
-                    cfg = _parse(spec, source, base_dir=final)
-                    cfg = type(cfg)(**{**cfg.__dict__, "progress": False, "path": final / "config.toml"})
-                    doc = run_search(cfg, folder, quiet=True, deadline=deadline, extra=extra)
+                job, parsed = _parse(spec, source, base_dir=final)
+                doc = job.run(parsed, folder, progress=False, deadline=deadline, extra=extra)
             row.update(status=doc["status"], rho=doc.get("rho"), wall_s=time.perf_counter() - t0,
                        contacts=" ".join(map(str, doc.get("contacts", []))), message=doc.get("message", ""))
         except Exception as e:  # a failed run never aborts the sweep

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .bmi import Program, solve_bmi
-from .polish import PolishResult, descend
+from .trust_region import PolishResult, descend
 from .problem import GraspProblem
 
 __all__ = ["polish_bmi"]

@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     from rexfs import GraspProblem, evaluate
     from rexfs import wrench_set as ws
     from rexfs.candidates import Candidates
-    from rexfs.cli import run_search
+    from rexfs.jobs.search import run_search
     from rexfs.config import load_config
     from rexfs.experiments import run_sweep
     from rexfs.geometry import paper_prism

@@ -128,23 +128,14 @@ def test_unreadable_mesh(tmp_path, capsys):
 
 
 def test_bundled_configs_load():
-    from rexfs.closure_job import parse_closure
-    from rexfs.config import parse_config, read_job
+    from rexfs.config import read_toml
     from rexfs.experiments import expand_sweep
-
-    from rexfs.robots.jobs import PARSERS
+    from rexfs.jobs import job_of
 
     for cfg in sorted((ROOT / "configs").rglob("*.toml")):
         if cfg.name.endswith(".sweep.toml"):
             for spec in expand_sweep(cfg)[1]:
-                job = spec.document.get("job", "search")
-                if job in PARSERS:
-                    PARSERS[job](spec.document, str(cfg.parent / "base.toml"))
-                else:
-                    parse_config(spec.document, source=str(cfg), base_dir=cfg.parent)
-        elif read_job(cfg)[0] == "closure":
-            parse_closure(read_job(cfg)[1], str(cfg))
-        elif read_job(cfg)[0] in PARSERS:
-            PARSERS[read_job(cfg)[0]](read_job(cfg)[1], str(cfg))
+                job_of(spec.document).parse(spec.document, str(cfg.parent / "base.toml"), cfg.parent)
         else:
-            load_config(cfg)
+            doc = read_toml(cfg)
+            job_of(doc, str(cfg)).parse(doc, str(cfg), cfg.parent)

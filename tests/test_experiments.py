@@ -88,17 +88,17 @@ def test_bad_grid_value_exits_2_before_any_run(tmp_path, capsys):
 
 
 def test_broken_run_does_not_stop_the_sweep(tmp_path, monkeypatch):
-    import rexfs.cli
+    import rexfs.jobs.search
 
     sw = make_sweep(tmp_path)
-    real = rexfs.cli.run_search
+    real = rexfs.jobs.search.run_search
 
     def flaky(cfg, folder, **kw):  # a failure only the run itself meets (jobs = 1: in this process)
         if cfg.problem.fingers == 3 and abs(cfg.problem.candidates.mu[0] - 0.4) < 1e-12:
             raise RuntimeError("solver exploded")
         return real(cfg, folder, **kw)
 
-    monkeypatch.setattr(rexfs.cli, "run_search", flaky)
+    monkeypatch.setattr(rexfs.jobs.search, "run_search", flaky)
     out = tmp_path / "out"
     assert main(["sweep", str(sw), "--out", str(out), "--jobs", "1", "--quiet"]) == 1
     with open(out / "index.csv") as fh:
@@ -109,7 +109,7 @@ def test_broken_run_does_not_stop_the_sweep(tmp_path, monkeypatch):
     assert "solver exploded" in err["message"] and "Traceback" in err["traceback"]
     assert (out / broken["folder"] / "config.toml").exists() and not (out / broken["folder"] / "result.json").exists()
     # retried only when asked: then it runs (and now passes)
-    monkeypatch.setattr(rexfs.cli, "run_search", real)
+    monkeypatch.setattr(rexfs.jobs.search, "run_search", real)
     assert {r["status"] for r in run_sweep(sw, out, jobs=1, quiet=True)} == {"optimal", "error"}
     assert {r["status"] for r in run_sweep(sw, out, jobs=1, quiet=True, retry_failed=True)} == {"optimal"}
     assert not (out / broken["folder"] / "error.json").exists()  # the folder was replaced as a whole

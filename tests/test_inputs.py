@@ -513,3 +513,14 @@ def test_a_readable_result_folder_is_still_reported(tmp_path, capsys):
     assert main(["report", str(out)]) == 0
     assert json.loads((out / "result.json").read_text())["status"] == "optimal"
     capsys.readouterr()
+
+
+def test_an_unprintable_field_name_stays_one_line(tmp_path, capsys):
+    """A key with a record separator (str.splitlines splits at it) is escaped in the one-line error."""
+    from rexfs.cli import main
+
+    cfg = tmp_path / "case.toml"
+    cfg.write_text('[name]\n"\\u001e" = 1e+16\n[grasp]\nfingers = 2\nmu = 0.5\n')
+    assert main(["run", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "name.\\x1e: magnitude" in err

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 import rexfs.cli
+import rexfs.jobs.search
 from rexfs.cli import main
 
 SQUARE_CSV = """x,y,nx,ny
@@ -92,7 +93,7 @@ def test_out_read_only(case, tmp_path, capsys, monkeypatch):
 
 def test_checked_before_any_work(case, tmp_path, capsys, monkeypatch):
     called = []
-    monkeypatch.setattr(rexfs.cli, "run_search", lambda *a, **k: called.append(1))
+    monkeypatch.setattr(rexfs.jobs.search, "run_search", lambda *a, **k: called.append(1))
     f = tmp_path / "taken"
     f.write_text("")
     assert main(["run", str(case), "--out", str(f)]) == 2
@@ -136,14 +137,14 @@ def test_disk_full_is_one_line_and_nothing_half_written(case, tmp_path, capsys, 
     out = tmp_path / "res"
     assert main(["run", str(case), "--out", str(out), "--quiet"]) == 0
     before = {p.name: p.read_bytes() for p in out.iterdir()}
-    real = rexfs.cli.write_json_atomic
+    real = rexfs.jobs.search.write_json_atomic
 
     def full(path, obj):
         if Path(path).stem == target:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         return real(path, obj)
 
-    monkeypatch.setattr(rexfs.cli, "write_json_atomic", full)
+    monkeypatch.setattr(rexfs.jobs.search, "write_json_atomic", full)
     assert main(["run", str(case), "--out", str(out), "--method", "fast", "--quiet"]) == 2
     one_error_line(capsys, "--out", "No space left on device")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the old result, untouched
@@ -154,7 +155,7 @@ def test_disk_full_on_a_new_folder_writes_nothing(case, tmp_path, capsys, monkey
     def full(path, obj):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
 
-    monkeypatch.setattr(rexfs.cli, "write_json_atomic", full)
+    monkeypatch.setattr(rexfs.jobs.search, "write_json_atomic", full)
     out = tmp_path / "new"
     assert main(["run", str(case), "--out", str(out), "--quiet"]) == 2
     one_error_line(capsys, "--out")

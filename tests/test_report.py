@@ -8,7 +8,7 @@ from pathlib import Path
 
 from rexfs.cli import main
 from rexfs.experiments import run_sweep
-from rexfs.report import JOB_ROWS
+from rexfs.jobs import JOBS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -142,4 +142,4 @@ def test_report_failed_runs_and_every_kind_registered(tmp_path):
     assert "2 runs: 1 search, 1 failed." in md
     assert {"folder": "bad", "job": "failed", "status": "error", "message": "boom"} in rows
     assert {"folder": "junk", "job": "search", "status": "error", "message": "unreadable result.json"} in rows
-    assert set(JOB_ROWS) == {"search", "closure", "reach", "grasp"}
+    assert set(JOBS) == {"search", "closure", "reach", "grasp"}

@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..io import write_json_atomic
 
 PIPE_KEYS = {"object_position", "object_rpy", "candidate_labels", "top", "palm_halfspaces", "hand_attempts",
@@ -70,7 +70,9 @@ def _rpy_deg(rpy):
     return _rpy(*np.radians(np.asarray(rpy, float)))
 
 
-def parse_grasp(doc: dict, source: str):
+def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str | None = None):
+    """A validated :class:`GraspJob`; relative paths against ``base_dir`` (default: the folder of
+    ``source``); ``name``: the default name (else the stem of ``source``)."""
     from ..config import _Reader, parse_config
     from ..errors import InputError
     from .models import builtin_faces
@@ -78,10 +80,11 @@ def parse_grasp(doc: dict, source: str):
 
     top = _Reader(doc, "", source)
     search_doc = {k: v for k, v in doc.items() if k not in ("job", "robot", "pipeline")}
-    cfg = parse_config(search_doc, source=source, base_dir=Path(source).parent, name_default=Path(source).stem)
+    base_dir = Path(source).parent if base_dir is None else Path(base_dir)
+    cfg = parse_config(search_doc, source=source, base_dir=base_dir, name_default=name or Path(source).stem)
     if cfg.problem.dim != 3 or cfg.problem.contact.kind != "point":
         raise InputError("the grasp pipeline needs a 3D object and point contacts", source=source, field="grasp")
-    chain, palm, path = parse_robot(doc, source, top)
+    chain, palm, path = parse_robot(doc, source, top, base_dir)
     r = _Reader(top.table("pipeline"), "pipeline", source)
     r.allow(PIPE_KEYS)
     pos = r.array("object_position", ndim=1, width=3, default=np.zeros(3))
@@ -184,8 +187,16 @@ def _reason(tries, n_faces: int) -> str:
 
 def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
               deadline: float | None = None) -> dict:
-    """The pipeline (module docstring); ``deadline`` (``time.monotonic()``, or the enclosing
-    ``time_limit`` scope's) stops it in the search or between reachability BMIs."""
+    """Parse ``doc`` (:func:`parse_grasp`) and run it (:func:`run_parsed`)."""
+    return run_parsed(parse_grasp(doc, source), doc, source, out_dir, name, extra=extra, progress=progress,
+                      deadline=deadline)
+
+
+def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
+               progress=None, deadline: float | None = None) -> dict:
+    """The pipeline (module docstring) of ``job`` (:func:`parse_grasp` of ``doc``); ``deadline``
+    (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it in the search or
+    between reachability BMIs."""
     from ..polish import polish
     from ..search import solve
     from ..search.progress import SearchStopped, time_limit
@@ -193,7 +204,6 @@ def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | No
     from .ik import REACHABLE
     from .models import display_path
 
-    job = parse_grasp(doc, source)
     cfg, problem, chain, palm, faces = job.cfg, job.problem, job.chain, job.palm, job.faces
     pos, R_o, K = job.position, job.rotation, job.top
     t0 = time.perf_counter()

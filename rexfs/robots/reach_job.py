@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..io import write_json_atomic
 
 MAX_TARGETS = 1_000_000  # per run: the targets alone take 24 B each, and every one is an IK solve (~0.1-1 s)
@@ -42,8 +42,9 @@ KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "grid", "sampl
         "restarts", "nonlinear_starts", "seed"}
 
 
-def parse_robot(doc: dict, source: str, r_top):
-    """(chain, palm_link, urdf path) from the ``[robot]`` table."""
+def parse_robot(doc: dict, source: str, r_top, base_dir: Path | None = None):
+    """(chain, palm_link, urdf path) from the ``[robot]`` table; a relative ``urdf`` is against
+    ``base_dir`` (default: the folder of ``source``)."""
     from ..config import _Reader
     from ..errors import InputError
     from .chain import load_urdf
@@ -59,7 +60,7 @@ def parse_robot(doc: dict, source: str, r_top):
             raise r.err("urdf", f"must be a path string, got {urdf!r}")
         path = Path(urdf)
         if not path.is_absolute():
-            path = Path(source).parent / path
+            path = (Path(source).parent if base_dir is None else Path(base_dir)) / path
     try:
         chain = load_urdf(path)
     except InputError as e:
@@ -75,14 +76,14 @@ def _too_many(n: float) -> str:
             "each is an IK solve of ~0.1-1 s); split a map over runs with part/parts or a sweep")
 
 
-def parse_reach(doc: dict, source: str):
+def parse_reach(doc: dict, source: str, base_dir: Path | None = None):
     from ..config import _Reader
     from ..validate import check_document_numbers
 
     check_document_numbers(doc, source)
     top = _Reader(doc, "", source)
     top.allow({"name", "job", "robot", "reach", "output"})
-    chain, palm, path = parse_robot(doc, source, top)
+    chain, palm, path = parse_robot(doc, source, top, base_dir)
     r = _Reader(top.table("reach"), "reach", source)
     r.allow(KEYS)
     given = [k for k in ("target", "targets", "box_lower") if k in r.t]
@@ -128,14 +129,22 @@ def parse_reach(doc: dict, source: str):
 
 def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
               deadline: float | None = None) -> dict:
-    """Answer every target; ``deadline`` (``time.monotonic()``, or the enclosing ``time_limit``
-    scope's) stops it between SDP calls, keeping the answers finished."""
+    """Parse ``doc`` (:func:`parse_reach`) and answer it (:func:`run_parsed`)."""
+    return run_parsed(parse_reach(doc, source), doc, source, out_dir, name, extra=extra, progress=progress,
+                      deadline=deadline)
+
+
+def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
+               progress=None, deadline: float | None = None) -> dict:
+    """Answer every target of ``parsed`` (what :func:`parse_reach` returned for ``doc``); ``deadline``
+    (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls,
+    keeping the answers finished."""
     from ..search.progress import SearchStopped, time_limit
     from .ik import POS_TOL, IKProblem
     from .models import display_path
     from .nonlinear_ik import nonlinear_ik
 
-    chain, palm, path, T, idx, opts, nl, plot = parse_reach(doc, source)
+    chain, palm, path, T, idx, opts, nl, plot = parsed
     t0 = time.perf_counter()
     prob = IKProblem(chain, palm)
     urdf = display_path(path)

@@ -37,7 +37,7 @@ from ..scaling import UnitScaling
 from .common import DEFAULT_TOL, break_ties, evaluate, evaluate_scaled, tie_order, within
 from .progress import Progress
 from ..certificate import build_certificate
-from ..validate import check_search_args
+from .arguments import check_search_args
 
 METHODS = {
     "paper": paper.search,
@@ -106,7 +106,7 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,
     values within ``tol`` are ties, broken by the total-force criterion (rank 1, section IV-A), then
     by the smallest index tuple."""
-    check_search_args(problem, method, tol, top, criterion, jobs)
+    check_search_args(problem, method, tol, top, criterion, jobs, tuple(METHODS))
     name = AUTO if method == "auto" else method
     if name not in METHODS:
         raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")

@@ -14,12 +14,9 @@ from ..result import GraspEvaluation
 from ..scaling import UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..subproblems import Subproblem2, subproblem1
-from ..validate import check_contacts
+from .arguments import TOL_MAX, TOL_MIN, check_contacts  # noqa: F401 (TOL_*: re-exported)
 
 DEFAULT_TOL = 1e-6
-# The relative tolerances a search accepts: below TOL_MIN the solvers' own accuracy (~1e-8) cannot
-# certify the claim; above TOL_MAX "optimal" would stop meaning the optimum.
-TOL_MIN, TOL_MAX = 1e-7, 1e-2
 
 
 def margin(best: float, tol: float) -> float:

@@ -1,0 +1,68 @@
+"""``job = "closure"``: force-closure synthesis (Dai-Majumdar-Tedrake section 3.1); the config format
+and the files written are those of :mod:`rexfs.closure_job`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .base import Job, default_name
+
+
+@dataclass(frozen=True)
+class ClosureSpec:
+    """A parsed closure config: the shape, the synthesis options, whether to plot, and the document
+    (echoed into ``result.json``)."""
+
+    name: str
+    source: str
+    document: dict
+    shape: object
+    options: dict
+    plot: bool
+
+
+def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ClosureSpec:
+    from ..closure_job import parse_closure
+
+    shape, opts, plot = parse_closure(doc, source)
+    return ClosureSpec(str(doc.get("name", default_name(source, name))), source, doc, shape, opts, plot)
+
+
+def run(spec: ClosureSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
+        extra: dict | None = None) -> dict:
+    from ..closure_job import run_parsed
+
+    return run_parsed(spec.shape, spec.options, spec.plot, spec.document, spec.source, out_dir, spec.name,
+                      extra=extra, deadline=deadline)
+
+
+def summary(res: dict) -> str:
+    return f"{res['name']}: {res['status']} ({res['sdp_calls']} SDP calls, {res['time']:.2f} s)"
+
+
+def row(d: dict) -> dict:
+    check = d.get("check") or {}
+    return {"shape": d.get("shape"), "contacts": d.get("n_contacts"), "mu": d.get("mu"), "cone": d.get("cone"),
+            "sdp_calls": d.get("sdp_calls"), "inexact_sdp_calls": d.get("inexact_sdp_calls"),
+            "attempts": len(d.get("attempts") or []), "check_passed": check.get("passed"),
+            "q1": check.get("q1_linearized")}
+
+
+def plots(out: Path, rows: list[dict]) -> list[Path]:
+    """SDP calls and time against the number of contacts per shape (Dai-Majumdar-Tedrake Fig. 10-11)."""
+    from ..plotting import plot_table_trend
+
+    pts = [r | {"series": f"{r['shape']}, {r['cone']} cones"} for r in rows
+           if isinstance(r.get("contacts"), int) and isinstance(r.get("sdp_calls"), int)]
+    if len({r["contacts"] for r in pts}) < 2:
+        return []
+    return [plot_table_trend(out / fname, pts, x="contacts", y=key, series="series", xlabel="contacts", ylabel=label,
+                             title=f"force closure: {label} against contacts (Fig. 10-11 style)")
+            for key, label, fname in (("sdp_calls", "SDP calls", "closure_sdp_calls.png"),
+                                      ("wall_s", "time (s)", "closure_time.png"))]
+
+
+JOB = Job("closure", parse, run, summary, row,
+          ("shape", "contacts", "mu", "cone", "sdp_calls", "inexact_sdp_calls", "attempts", "check_passed", "q1"),
+          plots=plots)

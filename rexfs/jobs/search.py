@@ -1,0 +1,190 @@
+"""``job = "search"`` (the default): the certified search of one config, its plots and its polishing.
+
+Writes ``result.json``, the resolved problem (``config.toml`` + ``candidates.csv``, see
+:mod:`rexfs.resolved`), ``certificate.json`` and ``grasp.png`` (+ ``refined.png`` when polishing moved
+the contacts).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+from ..config import RunConfig, config_echo, parse_config
+from ..errors import InputError
+from ..io import write_json_atomic, write_text_atomic
+from ..resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
+from ..solvers.status import INTERRUPTED, TIMEOUT
+from .base import Job, default_name
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """A parsed search config; ``method`` / ``top``: the ``--method`` / ``--top`` overrides (None: the config's)."""
+
+    name: str
+    config: RunConfig
+    method: str | None = None
+    top: int | None = None
+
+
+def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> SearchSpec:
+    cfg = parse_config(doc, source=source, base_dir=Path(base_dir), name_default=default_name(source, name))
+    cfg = replace(cfg, path=Path(source))
+    return SearchSpec(cfg.name, cfg)
+
+
+def options(spec: SearchSpec, *, method: str | None = None, top: int | None = None) -> SearchSpec:
+    return replace(spec, method=method, top=top)
+
+
+def run(spec: SearchSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
+        extra: dict | None = None) -> dict:
+    cfg = spec.config if progress else replace(spec.config, progress=False)  # config.toml records a silent run
+    return run_search(cfg, out_dir, method=spec.method, quiet=not progress, top=spec.top, deadline=deadline,
+                      extra=extra)
+
+
+def _geometry_for_plot(problem):
+    g = problem.geometry
+    outline = getattr(g, "outline_vertices", None) if g is not None else None
+    mesh = None
+    if g is not None and problem.dim == 3 and hasattr(g, "to_trimesh"):
+        try:
+            mesh = g.to_trimesh()
+        except Exception:  # a plot must never lose a result
+            mesh = None
+    return outline, mesh
+
+
+def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
+    """``grasp.png`` of one grasp; returns the error message when plotting failed (a plot never fails a run)."""
+    from ..plotting import plot_grasp
+
+    outline, mesh = _geometry_for_plot(problem)
+    try:
+        plot_grasp(path, problem.candidates, list(contacts), outline=outline, mesh=mesh, forces=forces,
+                   title=title, rho=rho)
+    except Exception as exc:  # report, do not fail the run
+        return f"plot failed: {exc}"
+    return None
+
+
+def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
+               top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> dict:
+    """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``
+    (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
+    result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing)."""
+    from ..search import solve
+
+    problem = cfg.problem
+    t0 = time.perf_counter()
+    top = top or cfg.top
+    method = method or cfg.method
+    if top > 1 and method not in ("auto", "fast"):
+        raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
+    cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
+    res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
+                criterion=cfg.criterion, top=top, deadline=deadline,
+                jobs=cfg.jobs if method in ("auto", "fast") else 1)
+    doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job, **(extra or {})}
+    doc.update(res.to_dict(problem.candidates))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
+    for fname, text in resolved_files(cfg).items():
+        write_text_atomic(out_dir / fname, text)
+    doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
+                      "contact_model": problem.contact.kind, "combinations": problem.combinations,
+                      "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
+                      "digest": problem_digest(load_resolved(out_dir).problem)}
+    doc["config"] = config_echo(cfg)
+    doc["files"] = {"result": "result.json", "config": CONFIG, "candidates": CANDIDATES}
+    if cfg.plot and res.evaluation is not None:
+        err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
+                         f"{cfg.name}: {problem.fingers} fingers, {res.method}")
+        if err:
+            doc["plot_error"] = err
+        else:
+            doc["files"]["plot"] = "grasp.png"
+    if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
+        _refine(cfg, problem, res, out_dir, doc)
+    if res.certificate is not None:
+        write_json_atomic(out_dir / "certificate.json", res.certificate)
+        doc["files"]["certificate"] = "certificate.json"
+    doc["timings"]["wall"] = time.perf_counter() - t0
+    write_json_atomic(out_dir / "result.json", doc)  # last: a result never points at missing files
+    return doc
+
+
+def _refine(cfg: RunConfig, problem, res, out_dir: Path, doc: dict) -> None:
+    """Polish the optimum on its faces (``doc["refined"]``) and plot it when the contacts moved."""
+    from ..candidates import Candidates
+    from ..polish import polish
+    from ..search.common import evaluate
+
+    pr = polish(problem, res.contacts, **cfg.refine)
+    doc["refined"] = pr.to_dict()
+    if cfg.plot and pr.status == "improved":
+        c = problem.candidates
+        moved = Candidates(pr.points, c.normals[list(pr.contacts)], c.mu[list(pr.contacts)])
+        both = Candidates(np.vstack([c.points, pr.points]), np.vstack([c.normals, moved.normals]),
+                          np.concatenate([c.mu, moved.mu]))
+        ev = evaluate(replace(problem, candidates=moved, fingers=len(pr.contacts)), range(len(pr.contacts)),
+                      total=False)
+        err = write_plot(out_dir / "refined.png", replace(problem, candidates=both),
+                         range(c.n, c.n + len(pr.contacts)), ev.worst_forces, pr.rho,
+                         f"{cfg.name}: polished on the faces")
+        if not err:
+            doc["files"]["refined_plot"] = "refined.png"
+
+
+def summary(doc: dict) -> str:
+    rho = "-" if doc["rho"] is None else f"{doc['rho']:.6g}"
+    more = ""
+    if doc["status"] in (TIMEOUT, INTERRUPTED):
+        lb, gap = doc.get("lower_bound"), doc.get("gap")
+        more = f" lower_bound={lb:.6g}" + ("" if gap is None else f" gap={gap:.3g}")
+    return f"{doc['name']}: {doc['status']} rho={rho}{more} contacts={doc['contacts']} ({doc['timings']['wall']:.2f} s)"
+
+
+def row(d: dict) -> dict:
+    doc = (d.get("config") or {}).get("document") or {}
+    c, p = d.get("counters") or {}, d.get("problem") or {}
+    return {"method": d.get("method"), "candidates": p.get("candidates"), "fingers": p.get("fingers"),
+            "mu": (doc.get("grasp") or {}).get("mu"), "rho": d.get("rho"),
+            "contacts": " ".join(map(str, d.get("contacts") or [])), "socp": c.get("socp"), "lp": c.get("lp"),
+            "subproblem1": c.get("subproblem1"), "combinations": c.get("combinations")}
+
+
+def plots(out: Path, rows: list[dict]) -> list[Path]:
+    """Time, N_s2 and N_r against the candidates per finger count and method (REFS Fig. 13-16), rho
+    against mu per finger count (Table I), where the runs vary them."""
+    from ..plotting import plot_table_trend
+
+    written = []
+    ok = [r | {"series": f"{r['method']}, {r['fingers']} fingers"} for r in rows
+          if r.get("status") in ("optimal", "infeasible") and r.get("candidates") is not None]
+    if len({r["candidates"] for r in ok}) > 1:
+        for key, label, fname in (("wall_s", "computation time T_c (s)", "time_vs_candidates.png"),
+                                  ("socp", "Subproblem 2 solves N_s2", "n_s2_vs_candidates.png"),
+                                  ("lp", "relaxed problems N_r", "n_r_vs_candidates.png")):
+            pts = [r for r in ok if isinstance(r.get(key), (int, float)) and r[key] > 0]
+            if pts:
+                written.append(plot_table_trend(out / fname, pts, x="candidates", y=key, series="series",
+                                                xlabel="candidates N_c", ylabel=label, logy=True,
+                                                title=f"{label} against candidates (REFS Fig. 13-16 style)"))
+    opt = [r | {"series": f"{r['fingers']} fingers"} for r in ok if r.get("rho") is not None and r.get("mu") is not None]
+    if len({r["mu"] for r in opt}) > 1:
+        written.append(plot_table_trend(out / "rho_vs_mu.png", opt, x="mu", y="rho", series="series", logy=True,
+                                        xlabel="friction coefficient mu", ylabel="rho",
+                                        title="rho against mu (REFS Table I style)"))
+    return written
+
+
+JOB = Job("search", parse, run, summary, row,
+          ("method", "candidates", "fingers", "mu", "rho", "contacts", "socp", "lp", "subproblem1", "combinations"),
+          plots=plots, options=options)
