@@ -158,8 +158,9 @@ def _summarize(rows, quiet) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .config import is_config, is_sweep, read_toml
+    from .config import is_sweep, read_toml
     from .experiments import expand_sweep, run_specs
+    from .jobs import is_config
 
     doc = read_toml(args.sweep)
     if is_config(doc) and not is_sweep(doc):

@@ -340,11 +340,6 @@ def is_sweep(doc: dict) -> bool:
     return bool(SWEEP_ONLY_KEYS & set(doc))
 
 
-def is_config(doc: dict) -> bool:
-    """Whether a TOML document has the sections of a run config (of any job)."""
-    return bool(set(doc) & ((SECTIONS - {"name"}) | {"closure", "robot", "reach", "pipeline"}))
-
-
 def refuse_sweep(doc: dict, source: str) -> None:
     """A config reader's guard: a sweep file handed to ``rexfs run`` says which subcommand it needs."""
     if is_sweep(doc):

@@ -5,12 +5,13 @@ Reads every ``result.json`` (and the ``error.json`` of failed runs) below DIR an
 out), ``report.md`` (one table per job kind, with that kind's columns) and, where the runs vary
 them, the paper-style figures:
 
-* search runs (:func:`rexfs.jobs.search.plots`): computation time, Subproblem 2 solves (N_s2) and relaxed problems (N_r) against the
-  number of candidates per finger count and method (REFS Fig. 13-16), rho against mu per finger
-  count (Table I);
-* closure runs (:func:`rexfs.jobs.closure.plots`): SDP calls and time against the number of contacts per shape (Dai-Majumdar-Tedrake
-  Fig. 10-11);
-* reach runs (:func:`rexfs.jobs.reach.plots`): the merged reachability map of every target answered (Fig. 13-14);
+* search runs (:func:`rexfs.jobs.search.plots`): computation time, Subproblem 2 solves (N_s2) and
+  relaxed problems (N_r) against the number of candidates per finger count and method (REFS
+  Fig. 13-16), rho against mu per finger count (Table I);
+* closure runs (:func:`rexfs.jobs.closure.plots`): SDP calls and time against the number of contacts
+  per shape (Dai-Majumdar-Tedrake Fig. 10-11);
+* reach runs (:func:`rexfs.jobs.reach.plots`): the merged reachability map of every target answered
+  (Fig. 13-14);
 * grasp runs: no plot (each run folder has its posture).
 
 Each job kind brings its own row, columns and plots through the registry (:data:`rexfs.jobs.JOBS`:

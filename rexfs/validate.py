@@ -2,7 +2,9 @@
 
 The CLI and the API refuse the same things: a wrong *type* raises ``TypeError``, a wrong *value*
 :class:`~rexfs.errors.InputError`; both name the argument (or the file and the dotted field), and
-both fire before any work starts, never as an IndexError from deep inside a search.
+both fire before any work starts, never as an IndexError from deep inside a search. The checks
+that know the problem type (``solve``'s and ``evaluate``'s arguments) are in
+:mod:`rexfs.search.arguments`: this module sits below the problem's modules, which use it.
 
 Bounds
 ------

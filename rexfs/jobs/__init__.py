@@ -19,7 +19,7 @@ JOBS: dict[str, Job] = {
     "grasp": grasp.JOB,
 }
 
-__all__ = ["DEFAULT", "JOBS", "Job", "job_of", "names", "status_exit_code"]
+__all__ = ["DEFAULT", "JOBS", "Job", "is_config", "job_of", "names", "status_exit_code"]
 
 
 def names() -> tuple[str, ...]:
@@ -33,3 +33,8 @@ def job_of(doc: dict, source: str | None = None) -> Job:
     if not isinstance(job, str) or job not in JOBS:
         raise InputError(f"unknown job {job!r} (this version runs: {', '.join(JOBS)})", source=source, field="job")
     return JOBS[job]
+
+
+def is_config(doc: dict) -> bool:
+    """Whether a TOML document has the sections of a run config (of any job kind)."""
+    return bool(set(doc) & ({"job"} | {t for job in JOBS.values() for t in job.sections}))

@@ -42,6 +42,8 @@ class Job:
       ``plots(out, rows) -> [paths]``: the report's figures of this kind's rows (None: none).
     * ``options(spec, *, method, top) -> Spec``: the spec with the ``rexfs run`` options ``--method`` /
       ``--top`` applied (None: the kind takes none, they are ignored).
+    * ``sections``: the top-level tables of its configs (besides ``name`` and ``job``): how
+      ``rexfs sweep`` tells a config handed to it by mistake.
     """
 
     name: str
@@ -52,6 +54,7 @@ class Job:
     columns: tuple[str, ...]
     plots: Callable[[Path, list], list] | None = None
     options: Callable[..., Any] | None = None
+    sections: frozenset[str] = frozenset()
 
 
 def default_name(source: str, name: str | None) -> str:

@@ -65,4 +65,4 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 
 JOB = Job("closure", parse, run, summary, row,
           ("shape", "contacts", "mu", "cone", "sdp_calls", "inexact_sdp_calls", "attempts", "check_passed", "q1"),
-          plots=plots)
+          plots=plots, sections=frozenset({"closure", "output"}))

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..config import SECTIONS
 from .base import Job, default_name, stderr_counter
 from .reach import summary
 
@@ -47,5 +48,6 @@ def row(d: dict) -> dict:
 
 
 JOB = Job("grasp", parse, run, summary, row,
-          ("rho", "rank", "contacts", "rejected", "search_status", "search_rho", "search_s"))  # no report plot:
-# each run folder has its posture.png
+          ("rho", "rank", "contacts", "rejected", "search_status", "search_rho", "search_s"),
+          sections=frozenset(SECTIONS - {"name", "job"}) | {"robot", "pipeline"})  # no report plot: each run
+# folder has its posture.png

@@ -68,4 +68,5 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 
 JOB = Job("reach", parse, run, summary, row,
           ("targets", "reachable", "unreachable", "unknown", "numerical_failure", "sdp_calls", "mean_time_s",
-           "nonlinear_reached", "contradictions"), plots=plots)
+           "nonlinear_reached", "contradictions"), plots=plots,
+          sections=frozenset({"robot", "reach", "output"}))

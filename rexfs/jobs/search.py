@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..config import RunConfig, config_echo, parse_config
+from ..config import SECTIONS, RunConfig, config_echo, parse_config
 from ..errors import InputError
 from ..io import write_json_atomic, write_text_atomic
 from ..resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
@@ -187,4 +187,4 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 
 JOB = Job("search", parse, run, summary, row,
           ("method", "candidates", "fingers", "mu", "rho", "contacts", "socp", "lp", "subproblem1", "combinations"),
-          plots=plots, options=options)
+          plots=plots, options=options, sections=frozenset(SECTIONS - {"name", "job"}))
