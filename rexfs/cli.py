@@ -20,6 +20,7 @@ import json
 import os
 import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -94,6 +95,20 @@ def _run_one(args, path: Path) -> int:
         return _run_one_job(args, path, deadline)
 
 
+@contextmanager
+def _notice_if_slow(message: str, quiet: bool, after: float = 1.0):
+    """Print ``message`` on stderr if the block is still running ``after`` seconds in (reading a
+    100,000-candidate file): a long start is never silent."""
+    timer = threading.Timer(after, lambda: print(f"rexfs: {message} ...", file=sys.stderr, flush=True))
+    timer.daemon = True
+    if not quiet:
+        timer.start()
+    try:
+        yield
+    finally:
+        timer.cancel()
+
+
 def _run_one_job(args, path: Path, deadline: float | None) -> int:
     """The file read and parsed once by its job kind (:data:`rexfs.jobs.JOBS`), validated before
     anything is written; then run into a staged folder."""
@@ -105,7 +120,8 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
     refuse_sweep(doc, source)
     job = job_of(doc, source)
     try:
-        spec = job.parse(doc, source, path.parent)
+        with _notice_if_slow(f"reading {path} and building the problem", args.quiet):
+            spec = job.parse(doc, source, path.parent)
     except InputError as e:
         if e.source is None:
             raise InputError(e.detail, source=source, field=e.field) from None

@@ -75,8 +75,8 @@ def collect(root: Path) -> list[dict]:
     for res in sorted(root.rglob("result.json")):
         d = _read(res)
         folder = _folder(res, root)
-        job = d.get("job") or DEFAULT if d is not None else None
-        if d is not None and (not isinstance(job, str) or job not in JOBS):
+        job = (d.get("job") or DEFAULT) if d is not None else None
+        if d is not None and isinstance(job, str) and job not in JOBS:
             continue
         try:
             timings = _table(d, "timings")
