@@ -47,7 +47,7 @@ def row(d: dict) -> dict:
             "search_s": s.get("time")}
 
 
+# no report plot: each run folder has its own posture.png
 JOB = Job("grasp", parse, run, summary, row,
           ("rho", "rank", "contacts", "rejected", "search_status", "search_rho", "search_s"),
-          sections=frozenset(SECTIONS - {"name", "job"}) | {"robot", "pipeline"})  # no report plot: each run
-# folder has its posture.png
+          sections=frozenset(SECTIONS - {"name", "job"}) | {"robot", "pipeline"})
