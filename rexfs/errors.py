@@ -17,6 +17,7 @@ class InputError(ValueError):
         self.field = field
         self.detail = message
         where = ": ".join(_printable(x) for x in (source, field) if x)
+        message = _printable(message)  # quoted user data (a CSV header, a key) may hold line breaks too
         super().__init__(f"{where}: {message}" if where else message)
 
 

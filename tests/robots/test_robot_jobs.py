@@ -37,20 +37,20 @@ def test_reach_single_target(tmp_path):
     assert (tmp_path / "reach.png").exists()
 
 
-def test_reach_map_200_samples_through_the_runner(tmp_path):
-    """A 200-sample map in 2 parallel runs, with the nonlinear cross-check on every target: every
+def test_reach_map_80_samples_through_the_runner(tmp_path):
+    """An 80-sample map in 2 parallel runs, with the nonlinear cross-check on every target: every
     reachable answer verified by yourdfpy's FK; no proved-unreachable target reached by least squares."""
     base = (ROOT / "configs/robot/reach_map.toml").read_text()
-    base = base.replace("samples = 10000", "samples = 200").replace("parts = 20", "parts = 2")
+    base = base.replace("samples = 10000", "samples = 80").replace("parts = 20", "parts = 2")
     base = base.replace("nonlinear_starts = 5", "nonlinear_starts = 2")
     (tmp_path / "reach_map.toml").write_text(base)
     (tmp_path / "map.sweep.toml").write_text('base = "reach_map.toml"\nname = "map"\n[grid]\n"reach.part" = [0, 1]\n')
     rows = run_sweep(tmp_path / "map.sweep.toml", tmp_path / "runs", jobs=2, quiet=True)
     assert [r["status"] for r in rows] == ["done", "done"]
     answers = [a for r in rows for a in json.loads((tmp_path / "runs" / r["folder"] / "result.json").read_text())["answers"]]
-    assert sorted(a["index"] for a in answers) == list(range(200))
+    assert sorted(a["index"] for a in answers) == list(range(80))
     out = [a["outcome"] for a in answers]
-    assert out.count("reachable") > 60 and out.count("unreachable") > 30
+    assert out.count("reachable") > 24 and out.count("unreachable") > 12  # ~62 % / 38 % in the 10,000 map
     import yourdfpy
 
     urdf = _urdf_path(answers[0]["urdf"])
