@@ -8,14 +8,27 @@ Quick use::
     ev = rexfs.evaluate(problem, [5, 100, 250])
 """
 
-from ._version import __version__
-from .candidates import Candidates
-from .contact import ContactModel
-from .errors import InputError
-from .problem import GraspProblem
-from .search import solve
-from .search.common import evaluate
-from . import wrench_set
+import importlib
 
-__all__ = ["Candidates", "ContactModel", "GraspProblem", "InputError", "solve", "evaluate", "wrench_set",
-           "__version__"]
+from ._version import __version__
+
+# name -> module; imported on first use (PEP 562), so that ``rexfs`` on the command line starts
+# without loading the search and its solvers (a run prints its first line sooner)
+_PUBLIC = {"Candidates": ".candidates", "ContactModel": ".contact", "InputError": ".errors",
+           "GraspProblem": ".problem", "solve": ".search", "evaluate": ".search.common",
+           "load_problem": ".config", "wrench_set": ".wrench_set"}
+
+__all__ = [*_PUBLIC, "__version__"]
+
+
+def __getattr__(name: str):
+    if name not in _PUBLIC:
+        raise AttributeError(f"module 'rexfs' has no attribute {name!r}")
+    module = importlib.import_module(_PUBLIC[name], __name__)
+    value = module if name == "wrench_set" else getattr(module, name)
+    globals()[name] = value
+    return value
+
+
+def __dir__():
+    return sorted(__all__)
