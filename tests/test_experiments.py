@@ -147,7 +147,7 @@ def test_killed_sweep_completes_on_rerun(tmp_path):
 
 
 def test_dask_local_cluster_matches_joblib(tmp_path):
-    pytest.importorskip("dask.distributed")
+    import dask.distributed  # noqa: F401 -- the test extra installs it: a missing Dask fails, never skips
     sw = make_sweep(tmp_path)
     a = run_sweep(sw, tmp_path / "joblib", jobs=2, quiet=True)
     b = run_sweep(sw, tmp_path / "dask", dask_local=2, quiet=True)
@@ -295,7 +295,7 @@ def test_killing_the_sweep_stops_its_workers(tmp_path):
 
 
 def test_dask_address_errors_are_one_line(tmp_path, capsys):
-    pytest.importorskip("dask.distributed")
+    import dask.distributed  # noqa: F401 -- the test extra installs it: a missing Dask fails, never skips
     sw = make_sweep(tmp_path)
     assert main(["sweep", str(sw), "--out", str(tmp_path / "a"), "--dask", "not a url", "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
