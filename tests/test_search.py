@@ -51,12 +51,14 @@ def _case1_small(mu=0.3, every=3):
 
 
 def test_frame_invariance_2d():
+    """A rigid move of the object and W_R changes nothing (the certified search; the paper method's
+    own invariance is the 3D test below)."""
     obj, c, W = _case1_small()
-    base = solve(GraspProblem(c, W, 3), "paper")
+    base = solve(GraspProblem(c, W, 3), "fast")
     th = 0.7
     R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
     t = np.array([3.0, -1.5])
-    moved = solve(GraspProblem(c.transformed(R, t), W.transformed(R, t), 3), "paper")
+    moved = solve(GraspProblem(c.transformed(R, t), W.transformed(R, t), 3), "fast")
     assert moved.rho == pytest.approx(base.rho, rel=1e-6)
     assert moved.contacts == base.contacts
 
