@@ -1,0 +1,150 @@
+"""Every bundled config, run by two source trees side by side: the behavior table of a redesign.
+
+    python scripts/config_table.py --before /path/to/old/checkout --out results
+
+runs each file under ``configs/`` (``*.sweep.toml`` with ``rexfs sweep``, the others with
+``rexfs run``) once with the package of ``--before`` and once with this checkout's, and compares
+what each result says: the status, rho (relative 1e-9), the contacts (search: candidate indices;
+closure: contact points to 1e-6) and, for reachability, the per-target answers. It writes
+``config_table.md`` (a row per result file, sweeps expanded) and exits 1 when any row differs.
+``--only SUBSTRING`` restricts the configs (a quick check; refused for ``results/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _outputs import ROOT, RESULTS, fail, output_dir  # noqa: E402
+
+SCRIPT = "config_table.py"
+RHO_RTOL = 1e-9
+POINT_ATOL = 1e-6
+
+
+def run_tree(tree: Path, config: Path, out: Path) -> tuple[int, float]:
+    """Run ``config`` with the rexfs package found in ``tree``; return (exit code, seconds)."""
+    verb = "sweep" if config.name.endswith(".sweep.toml") else "run"
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    t0 = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "rexfs", verb, str(config), "--out", str(out), "--quiet"],
+                          cwd=ROOT, env=env, capture_output=True, text=True)
+    if proc.returncode not in (0, 1, 3, 4):
+        print(proc.stderr[-2000:], file=sys.stderr)
+    return proc.returncode, time.perf_counter() - t0
+
+
+def summary(result: dict) -> dict:
+    """What must not change: status, rho, contacts, per-target reach answers."""
+    row = {"job": result.get("job"), "status": result.get("status"), "rho": result.get("rho")}
+    if "contacts" in result:
+        row["contacts"] = result["contacts"]
+    elif "chosen" in result and isinstance(result["chosen"], dict):
+        row["contacts"] = result["chosen"].get("contacts")
+    elif "contact_points" in result:
+        row["points"] = result["contact_points"]
+    if "answers" in result:
+        row["answers"] = [a.get("status") for a in result["answers"]]
+    return row
+
+
+def collect(out: Path) -> dict[str, dict]:
+    """Every result.json under ``out``, keyed by its path relative to ``out``."""
+    return {str(p.parent.relative_to(out)) or ".": summary(json.loads(p.read_text()))
+            for p in sorted(out.rglob("result.json"))}
+
+
+def same(a: dict | None, b: dict | None) -> tuple[bool, str]:
+    if a is None or b is None:
+        return False, "missing"
+    if a["status"] != b["status"]:
+        return False, f"status {a['status']} -> {b['status']}"
+    ra, rb = a.get("rho"), b.get("rho")
+    if (ra is None) != (rb is None):
+        return False, f"rho {ra} -> {rb}"
+    if ra is not None and not math.isclose(ra, rb, rel_tol=RHO_RTOL, abs_tol=0.0):
+        return False, f"rho {ra:.12g} -> {rb:.12g}"
+    if a.get("contacts") != b.get("contacts"):
+        return False, f"contacts {a.get('contacts')} -> {b.get('contacts')}"
+    pa, pb = a.get("points"), b.get("points")
+    if (pa is None) != (pb is None) or (pa is not None and (len(pa) != len(pb) or any(
+            abs(x - y) > POINT_ATOL for p, q in zip(pa, pb) for x, y in zip(p, q)))):
+        return False, "contact points differ"
+    if a.get("answers") != b.get("answers"):
+        return False, "reach answers differ"
+    return True, ""
+
+
+def shown(row: dict) -> tuple[str, str]:
+    rho = "" if row.get("rho") is None else f"{row['rho']:.10g}"
+    if row.get("contacts") is not None:
+        return rho, ",".join(map(str, row["contacts"]))
+    if row.get("points") is not None:
+        return rho, f"{len(row['points'])} points"
+    if row.get("answers") is not None:
+        ans = row["answers"]
+        return rho, f"{ans.count('reachable')}/{len(ans)} reachable"
+    return rho, ""
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--before", required=True, help="a checkout (folder holding rexfs/) of the old version")
+    ap.add_argument("--only", default="", help="only configs whose path contains this")
+    ap.add_argument("--out", help="folder for config_table.md (default: a new temporary folder)")
+    args = ap.parse_args(argv)
+    before = Path(args.before).resolve()
+    if not (before / "rexfs" / "__init__.py").is_file():
+        fail(SCRIPT, f"--before {before}: no rexfs package there", 2)
+    out = output_dir(SCRIPT, args.out, RESULTS, canonical=not args.only, settings="--only")
+    configs = sorted(p for p in (ROOT / "configs").rglob("*.toml")
+                     if args.only in str(p.relative_to(ROOT)))
+    rows, bad = [], 0
+    with tempfile.TemporaryDirectory(prefix="rexfs-config-table-") as tmp:
+        for config in configs:
+            rel = config.relative_to(ROOT)
+            res = {}
+            for side, tree in (("before", before), ("after", ROOT)):
+                folder = Path(tmp) / side / str(rel).replace("/", "__")
+                code, secs = run_tree(tree, config, folder)
+                res[side] = (code, secs, collect(folder) if folder.exists() else {})
+            keys = sorted(set(res["before"][2]) | set(res["after"][2]))
+            if not keys:
+                keys = ["."]
+            for key in keys:
+                a, b = res["before"][2].get(key), res["after"][2].get(key)
+                ok, why = same(a, b)
+                ok = ok and res["before"][0] == res["after"][0]
+                why = why or ("" if ok else f"exit {res['before'][0]} -> {res['after'][0]}")
+                bad += not ok
+                rho, what = shown(b or a or {})
+                name = str(rel) if key == "." else f"{rel} : {key}"
+                rows.append((name, (b or a or {}).get("job", ""), (b or a or {}).get("status", ""), rho, what,
+                             "same" if ok else f"**differs**: {why}"))
+            print(f"{rel}: {len(keys)} result(s), before {res['before'][1]:.1f} s, after {res['after'][1]:.1f} s",
+                  flush=True)
+    lines = ["# Every bundled config, before and after the redesign of issue 11", "",
+             f"`python scripts/config_table.py --before <checkout of the old version> --out results`; "
+             f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}.", "",
+             f"{len(rows) - bad} of {len(rows)} results the same.", "",
+             "| config : run | job | status | rho | contacts | before vs after |",
+             "|---|---|---|---|---|---|"]
+    lines += [f"| {' | '.join(r)} |" for r in rows]
+    if bad:
+        fail(SCRIPT, f"{bad} of {len(rows)} results differ:\n" + "\n".join(
+            f"  {r[0]}: {r[5]}" for r in rows if r[5] != "same"))
+    (out / "config_table.md").write_text("\n".join(lines) + "\n")
+    print(f"{len(rows)} results the same; wrote {out / 'config_table.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
