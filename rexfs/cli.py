@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
-from .config import load_config
+from .config.search import load_config
 from . import exit_codes
 from .errors import InputError
 from .exit_codes import BAD_INPUT, INTERNAL
@@ -78,7 +78,7 @@ def cmd_run(args) -> int:
     batch = len(paths) > 1 or any(p.is_dir() for p in paths) or _runner_options(args)
     if not batch:
         return _run_one(args, paths[0])
-    from .experiments import run_specs, specs_from_configs
+    from .experiments.runner import run_specs, specs_from_configs
 
     out = check_output_folder(Path(args.out) if args.out else Path("results") / "batch")
     specs = specs_from_configs(paths)
@@ -112,7 +112,7 @@ def _notice_if_slow(message: str, quiet: bool, after: float = 1.0):
 def _run_one_job(args, path: Path, deadline: float | None) -> int:
     """The file read and parsed once by its job kind (:data:`rexfs.jobs.JOBS`), validated before
     anything is written; then run into a staged folder."""
-    from .config import read_toml, refuse_sweep
+    from .config.search import read_toml, refuse_sweep
     from .jobs import job_of
 
     source = str(path)
@@ -150,7 +150,7 @@ def _runner_kwargs(args) -> dict:
 def _override(spec, args):
     from dataclasses import replace
 
-    from .experiments import set_dotted
+    from .experiments.runner import set_dotted
 
     if args.method is None and args.top is None:
         return spec
@@ -163,7 +163,7 @@ def _override(spec, args):
 
 
 def _summarize(rows, quiet) -> int:
-    from .experiments import FAILED
+    from .experiments.runner import FAILED
 
     bad = [r for r in rows if r["status"] in FAILED]
     if not quiet:
@@ -174,8 +174,8 @@ def _summarize(rows, quiet) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .config import is_sweep, read_toml
-    from .experiments import expand_sweep, run_specs
+    from .config.search import is_sweep, read_toml
+    from .experiments.runner import expand_sweep, run_specs
     from .jobs import is_config
 
     doc = read_toml(args.sweep)
@@ -193,7 +193,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report import write_report
+    from .experiments.report import write_report
 
     paths = write_report(Path(args.dir), out=Path(args.out) if args.out else None)
     for p in paths:
@@ -204,7 +204,7 @@ def cmd_report(args) -> int:
 def cmd_evaluate(args) -> int:
     from dataclasses import replace
 
-    from .candidates import Candidates
+    from .problem.candidates import Candidates
     from .jobs.search import write_plot
     from .search.common import evaluate
 
@@ -249,7 +249,7 @@ def cmd_evaluate(args) -> int:
 
 def cmd_verify(args) -> int:
     from .exit_codes import BAD_INPUT, FAILED, OK
-    from .verify import verify_dir
+    from .search.verify import verify_dir
 
     worst = OK
     for d in args.dirs:
@@ -328,7 +328,7 @@ def main(argv=None) -> int:
         if getattr(args, "top", None) is not None and args.top < 1:
             raise InputError(f"--top must be >= 1, got {args.top}", field="--top")
         if getattr(args, "dask", None) is not None:
-            from .experiments import check_dask_address
+            from .experiments.runner import check_dask_address
             check_dask_address(args.dask)
         if getattr(args, "method", None) is not None:
             from .search import method_names

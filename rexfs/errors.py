@@ -1,7 +1,7 @@
 """Exceptions raised for bad *input*.
 
 Hard instances never raise: an infeasible grasp or a solver failure is a result with a status
-(see :mod:`rexfs.result`). Bad input -- a malformed config, a missing file, NaN in the data -- raises
+(see :mod:`rexfs.search.result`). Bad input -- a malformed config, a missing file, NaN in the data -- raises
 :class:`InputError`, whose message names the file and the field so that the CLI can print one line
 and exit with status 2.
 """

@@ -136,7 +136,7 @@ def c_problem_deleted(d):
 
 PLANT = """
 import csv, json, sys
-from rexfs.resolved import load_resolved, problem_digest
+from rexfs.problem.resolved import load_resolved, problem_digest
 d = sys.argv[1]
 with open(d + "/candidates.csv") as fh:
     rows = list(csv.DictReader(fh))
@@ -282,7 +282,7 @@ def c_dask_not_url(d):
 
 def _api(line):
     """One API call; an InputError / TypeError is the wanted refusal (printed), anything else a traceback."""
-    return [PY, "-c", "import rexfs\nfrom rexfs.config import load_config\ntry:\n    " + line +
+    return [PY, "-c", "import rexfs\nfrom rexfs.config.search import load_config\ntry:\n    " + line +
             "\nexcept (rexfs.InputError, TypeError) as e:\n    print('refused:', type(e).__name__, e)"]
 
 

@@ -2,7 +2,7 @@
 number of contacts (30-facet polyhedron) and the number of facets (4 contacts), plus a comparison
 with gradient-based nonlinear optimization (scipy SLSQP) on the same constraint set.
 
-Polyhedra: regular n-gonal bipyramids ("diamonds", :func:`rexfs.closure.bipyramid`, 2n facets),
+Polyhedra: regular n-gonal bipyramids ("diamonds", :func:`rexfs.closure.synthesis.bipyramid`, 2n facets),
 shrink 0.2, mu = 0.5, nonlinear friction cones, eps = margin = 1e-2. Each instance runs with
 ``--seeds`` seeds (the SDP's randomization seed; SLSQP: that many random starts). "success" = the
 independent check passed. Times are wall-clock on this machine (single process).
@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from rexfs.closure import (Polyhedron, Sphere, bipyramid, build_closure_program, independent_check,
+from rexfs.closure.synthesis import (Polyhedron, Sphere, bipyramid, build_closure_program, independent_check,
                            synthesize_closure)
 from rexfs.io import write_text_atomic
 from _outputs import RESULTS, output_dir

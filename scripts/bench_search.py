@@ -77,7 +77,7 @@ def _child(conn, instance, method, mesh):
     if r.rho is not None:
         # the bare cost of certifying the optimum: its l SOCPs, (a) on our reusable clarabel
         # template, (b) each built afresh (the per-call cost of a plain clarabel SOCP)
-        from rexfs.subproblems import Subproblem2, subproblem1
+        from rexfs.search.subproblems import Subproblem2, subproblem1
 
         idx = np.array(r.contacts)
         reuse, fresh = [], []
@@ -253,7 +253,7 @@ def _fmt(x, nd=3):
 
 def write(rows, out: Path, ref_limit, repeat, quick):
     from rexfs.io import write_text_atomic
-    from rexfs.plotting import plot_scaling
+    from rexfs.viz.plots import plot_scaling
 
     keys = ["object", "size", "n", "fingers", "method", "status", "rho", "contacts", "wall", "socp", "lp", "exact",
             "tuples", "pool", "combinations", "certify_reuse", "certify_fresh", "peak_mb"]

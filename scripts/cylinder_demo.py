@@ -20,10 +20,10 @@ from dataclasses import replace
 import numpy as np
 import trimesh
 
-from rexfs.candidates import Candidates
+from rexfs.problem.candidates import Candidates
 from rexfs.io import write_json_atomic, write_text_atomic
 from rexfs.robots.pipeline import check_reachable, parse_grasp, run_grasp
-from rexfs.robots.plot import plot_posture
+from rexfs.viz.robot import plot_posture
 from rexfs.search.common import evaluate
 
 from _outputs import RESULTS, ROOT, fail, output_dir

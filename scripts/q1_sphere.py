@@ -1,7 +1,7 @@
 """Grasp-quality optimization on a sphere (sec. 4.3 / Fig. 15-17 of Dai-Majumdar-Tedrake).
 
 Three contacts on the unit sphere (mu = 0.5, 4-edge linearized cones, Q_w = I) start at 0, 60 and 150
-degrees on the equator; rexfs.q1_sos.optimize_sphere_grasp spreads them, once by joint trust-region
+degrees on the equator; rexfs.closure.q1_sos.optimize_sphere_grasp spreads them, once by joint trust-region
 steps (default) and once by Algorithm 2 (bilinear alternation), side by side. Writes
 q1_sphere.md and q1_sphere.png (SOS bound and exact Q1 per iteration) into ``--out`` (default: a
 new temporary folder; ``results`` only with the committed study's 60 outer iterations, see
@@ -25,7 +25,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from rexfs.io import write_text_atomic
-from rexfs.q1_sos import exact_q1, optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
+from rexfs.closure.q1_sos import exact_q1, optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
 from _outputs import RESULTS, output_dir
 
 SCRIPT = "q1_sphere.py"
@@ -41,7 +41,7 @@ def equator(deg):
 
 def even_reference():
     """The 120-degree arrangement on the equator with the default cone frames (one cone phase)."""
-    from rexfs.q1_sos import _tangent_frame  # noqa: PLC0415 (private helper, same package)
+    from rexfs.closure.q1_sos import _tangent_frame  # noqa: PLC0415 (private helper, same package)
     P = equator([0.0, 120.0, 240.0])
     U, W = map(np.array, zip(*(_tangent_frame(p) for p in P)))
     V = sphere_wrenches(P, U, W, MU, N_EDGES)

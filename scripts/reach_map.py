@@ -25,10 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-from rexfs.experiments import run_sweep
+from rexfs.experiments.runner import run_sweep
 from rexfs.io import write_json_atomic, write_text_atomic
 from rexfs.robots.ik import POS_TOL
-from rexfs.robots.plot import plot_reach_map
+from rexfs.viz.robot import plot_reach_map
 from _outputs import RESULTS, ROOT, fail, output_dir
 
 SCRIPT = "reach_map.py"

@@ -47,13 +47,13 @@ def _load(out, row):
 def main(argv=None) -> int:
     from rexfs import GraspProblem, evaluate
     from rexfs import wrench_set as ws
-    from rexfs.candidates import Candidates
+    from rexfs.problem.candidates import Candidates
     from rexfs.jobs.search import run_search
-    from rexfs.config import load_config
-    from rexfs.experiments import run_sweep
+    from rexfs.config.search import load_config
+    from rexfs.experiments.runner import run_sweep
     from rexfs.geometry import paper_prism
     from rexfs.io import write_json_atomic, write_text_atomic
-    from rexfs.report import write_report
+    from rexfs.experiments.report import write_report
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="output folder (default: a new temporary folder)")

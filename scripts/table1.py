@@ -25,7 +25,7 @@ from rexfs import wrench_set as ws
 from rexfs.exit_codes import BAD_INPUT
 from rexfs.geometry import paper_case1, paper_case2
 from rexfs.io import write_text_atomic
-from rexfs.plotting import plot_table_trend
+from rexfs.viz.plots import plot_table_trend
 from _outputs import RESULTS, fail, output_dir
 
 SCRIPT = "table1.py"

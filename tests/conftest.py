@@ -38,7 +38,7 @@ def make_problem(rng, n, dim, m, l=4, mu=0.4, contact="point", torsional_mu=0.0,
 
 def balanced_wrench(p, idx, rng):
     """A wrench the combination ``idx`` balances by pushing along its normals (feasible by construction)."""
-    from rexfs.grasp_map import grasp_matrices
+    from rexfs.problem.grasp_map import grasp_matrices
 
     Gn = np.einsum("mDd,md->mD", grasp_matrices(p.candidates.points[idx], p.wrench_set.origin),
                    -p.candidates.normals[idx])

@@ -16,7 +16,7 @@ import pytest
 import rexfs.bmi.sequential_sdp as sequential_sdp
 import rexfs.search.progress as progress_mod
 from rexfs.cli import main
-from rexfs.config import load_config
+from rexfs.config.search import load_config
 from rexfs.exit_codes import INTERRUPTED, TIMEOUT
 from rexfs.search import solve
 from rexfs.search.common import evaluate
@@ -195,12 +195,12 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
 def _startup_s() -> float:
     """Seconds to start Python and import rexfs here (the CLI's start before the search)."""
     t0 = time.monotonic()
-    subprocess.run([sys.executable, "-c", "import rexfs.cli, rexfs.search, rexfs.config"], env=ENV, check=True)
+    subprocess.run([sys.executable, "-c", "import rexfs.cli, rexfs.search, rexfs.config.search"], env=ENV, check=True)
     return time.monotonic() - t0
 
 
 def test_closure_and_reach_honour_the_deadline(tmp_path):
-    from rexfs.closure_job import run_closure
+    from rexfs.closure.job import run_closure
     from rexfs.robots.reach_job import run_reach
 
     doc = {"job": "closure", "name": "sph", "closure": {"shape": "sphere", "contacts": 3}}

@@ -18,9 +18,9 @@ PKG = ROOT / "rexfs"
 # issue 11: to move behind rexfs/solvers -- the modules outside rexfs/solvers/ that still import clarabel.
 # Remove a line when its module stops importing it; never add one (put the code in rexfs/solvers/).
 CLARABEL_ALLOWED = {
-    "rexfs.subproblems",
-    "rexfs.verify",
-    "rexfs.polish",
+    "rexfs.search.subproblems",
+    "rexfs.search.verify",
+    "rexfs.refine.polish",
 }
 
 

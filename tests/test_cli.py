@@ -8,7 +8,7 @@ import pytest
 
 import rexfs
 from rexfs.cli import main
-from rexfs.config import load_config
+from rexfs.config.search import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -99,8 +99,8 @@ def test_unreadable_mesh(tmp_path, capsys):
 
 
 def test_bundled_configs_load():
-    from rexfs.config import read_toml
-    from rexfs.experiments import expand_sweep
+    from rexfs.config.search import read_toml
+    from rexfs.experiments.runner import expand_sweep
     from rexfs.jobs import job_of
 
     for cfg in sorted((ROOT / "configs").rglob("*.toml")):

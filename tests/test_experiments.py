@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from rexfs.cli import main
-from rexfs.experiments import expand_sweep, run_sweep, specs_from_configs
+from rexfs.experiments.runner import expand_sweep, run_sweep, specs_from_configs
 
 CASE = """
 name = "c1"
@@ -231,11 +231,11 @@ def test_two_sweeps_into_one_folder_keep_each_others_rows(tmp_path):
 
 
 def test_concurrent_index_writes_are_merged(tmp_path):
-    from rexfs.experiments import write_index
+    from rexfs.experiments.runner import write_index
 
     out = tmp_path / "out"
     out.mkdir()
-    code = ("import sys; from pathlib import Path; from rexfs.experiments import write_index\n"
+    code = ("import sys; from pathlib import Path; from rexfs.experiments.runner import write_index\n"
             "k = sys.argv[1]\n"
             "for i in range(40):\n"
             "    write_index(Path(sys.argv[2]), [{'run_id': f'{k}{i}', 'status': 'optimal', 'folder': f'{k}{i}'}], [])\n")

@@ -13,8 +13,8 @@ from rexfs import wrench_set as ws
 from rexfs.cli import main
 from rexfs.geometry import paper_case2, paper_prism
 from rexfs.search.fast import CandidateTree, FastSearch
-from rexfs.resolved import problem_digest
-from rexfs.verify import verify as _verify
+from rexfs.problem.resolved import problem_digest
+from rexfs.search.verify import verify as _verify
 
 from conftest import make_problem
 

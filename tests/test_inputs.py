@@ -12,10 +12,10 @@ import trimesh
 import rexfs
 from rexfs import Candidates, ContactModel, GraspProblem, InputError
 from rexfs import wrench_set as ws
-from rexfs.candidates import orientation_score
+from rexfs.problem.candidates import orientation_score
 from rexfs.cli import main
 from rexfs.data import shared_meshes
-from rexfs.config import load_config
+from rexfs.config.search import load_config
 from rexfs.exit_codes import BAD_INPUT, INTERNAL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -178,7 +178,7 @@ def _mesh_config(path: Path, extra: str = "") -> str:
 @pytest.fixture(scope="module")
 def ycb_samples():
     """(name, points, outward normals) of 300 candidates on each YCB mesh, sampled by the config path."""
-    from rexfs.config import parse_config
+    from rexfs.config.search import parse_config
 
     out = []
     for f in YCB:
@@ -252,7 +252,7 @@ def test_flipped_csv_through_the_cli_exits_2_and_inward_flips_it(tmp_path, capsy
 
 
 def test_inverted_mesh_is_refused_unless_told(tmp_path, capsys):
-    from rexfs.config import parse_config
+    from rexfs.config.search import parse_config
     import tomllib
 
     for f in YCB[:2]:
@@ -319,7 +319,7 @@ def test_run_on_a_folder_runs_the_configs_and_skips_the_sweeps(tmp_path, capsys)
 
 
 def test_the_readme_folder_example_skips_its_sweeps(capsys):
-    from rexfs.experiments import specs_from_configs
+    from rexfs.experiments.runner import specs_from_configs
 
     specs = specs_from_configs([ROOT / "configs" / "paper"])
     assert sorted(s.name for s in specs) == ["case2d", "prism"]

@@ -1,4 +1,4 @@
-"""Smoke tests for rexfs.plotting: PNGs are written atomically, decode, and show the contacts."""
+"""Smoke tests for rexfs.viz.plots: PNGs are written atomically, decode, and show the contacts."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import pytest
 import trimesh
 from matplotlib.image import imread
 
-from rexfs.candidates import Candidates
-from rexfs.plotting import plot_grasp, plot_scaling, plot_table_trend
+from rexfs.problem.candidates import Candidates
+from rexfs.viz.plots import plot_grasp, plot_scaling, plot_table_trend
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -10,7 +10,7 @@ from rexfs import Candidates, GraspProblem, evaluate, solve
 from rexfs import wrench_set as ws
 from rexfs.cli import main
 from rexfs.geometry import paper_prism
-from rexfs.polish import polish
+from rexfs.refine.polish import polish
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -7,7 +7,7 @@ import csv
 from pathlib import Path
 
 from rexfs.cli import main
-from rexfs.experiments import run_sweep
+from rexfs.experiments.runner import run_sweep
 from rexfs.jobs import JOBS
 
 ROOT = Path(__file__).resolve().parents[1]

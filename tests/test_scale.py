@@ -1,4 +1,4 @@
-"""Scale invariance (rexfs.scaling): the same answer whatever the units, no hidden absolute caps;
+"""Scale invariance (rexfs.problem.scaling): the same answer whatever the units, no hidden absolute caps;
 W_R = {0}; tolerances whose results verify."""
 
 import numpy as np
@@ -7,8 +7,8 @@ import pytest
 from rexfs import Candidates, GraspProblem, solve
 from rexfs import wrench_set as ws
 from rexfs.geometry import paper_case1
-from rexfs.resolved import problem_digest
-from rexfs.verify import verify
+from rexfs.problem.resolved import problem_digest
+from rexfs.search.verify import verify
 
 from conftest import make_problem
 

@@ -4,11 +4,11 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from rexfs.contact import local_frames
-from rexfs.grasp_map import grasp_matrices
+from rexfs.problem.contact import local_frames
+from rexfs.problem.grasp_map import grasp_matrices
 from rexfs.search.common import evaluate
 from rexfs.solvers.status import INFEASIBLE, OPTIMAL
-from rexfs.subproblems import RelaxedLP, Subproblem2
+from rexfs.search.subproblems import RelaxedLP, Subproblem2
 
 from conftest import balanced_wrench, make_problem
 
@@ -159,7 +159,7 @@ def test_relaxed_lp_sandwiches_socp(rng, dim):
 @pytest.mark.parametrize("dim,contact", [(2, "point"), (3, "point"), (3, "frictionless"), (3, "soft")])
 def test_support_values_match_brute_force(rng, dim, contact):
     """sigma_i(y) = max g.f over cone and unit ball, checked by sampling the cone densely."""
-    from rexfs.support import support_values
+    from rexfs.search.support import support_values
 
     p = make_problem(rng, 6, dim, 2, contact=contact, torsional_mu=0.05)
     Y = rng.normal(size=(40, p.data.D))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rexfs.cli import main
-from rexfs.resolved import load_resolved, problem_digest
+from rexfs.problem.resolved import load_resolved, problem_digest
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "paper_prism3d_coarse.toml"  # n = 105, 3 fingers, 64 W_R vertices

@@ -35,7 +35,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Mapping, Union
 
-from ..candidates import Candidates
+from ..problem.candidates import Candidates
 from ..errors import InputError
 from .mesh import MeshObject
 from .outline import SAMPLING_KEYS, Outline

@@ -26,7 +26,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from ..candidates import Candidates
+from ..problem.candidates import Candidates
 from ..errors import InputError
 from .outline import _freeze_mapping, merge_defaults, read_spec, spec_count, spec_float, spec_int
 

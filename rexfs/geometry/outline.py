@@ -23,7 +23,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..candidates import Candidates
+from ..problem.candidates import Candidates
 from ..errors import InputError
 from ..validate import check_candidate_count
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from .outline import Outline
 from .primitives import Prism
-from ..candidates import Candidates
+from ..problem.candidates import Candidates
 
 PAPER_PRISM_VERTICES = ((-4 / 3, -4 / 3), (8 / 3, -4 / 3), (-4 / 3, 8 / 3))
 PAPER_PRISM_HEIGHT = 2.0

@@ -37,7 +37,7 @@ from typing import Callable, Mapping
 import numpy as np
 import trimesh
 
-from ..candidates import Candidates
+from ..problem.candidates import Candidates
 from ..errors import InputError
 from ..validate import check_candidate_count
 from .outline import (Outline, _cross, _freeze_mapping, distance_to_segments, ear_clip, grid_in_polygon,

@@ -7,7 +7,10 @@ here defining ``JOB = Job(name, parse, run, summary, row, columns, ...)`` plus o
 from __future__ import annotations
 
 from ..errors import InputError
-from . import closure, grasp, reach, search
+from . import closure
+from . import grasp
+from . import reach
+from . import search
 from .base import Job, status_exit_code
 
 DEFAULT = "search"  # the job of a config without a ``job`` key

@@ -1,7 +1,7 @@
 """What every job kind provides (:class:`Job`) and how a finished run's status becomes an exit code.
 
 A job kind is one module of :mod:`rexfs.jobs` defining ``JOB = Job(...)``, registered by one line in
-:data:`rexfs.jobs.JOBS`. The CLI (``rexfs run``), the runner (:mod:`rexfs.experiments`) and
+:data:`rexfs.jobs.JOBS`. The CLI (``rexfs run``), the runner (:mod:`rexfs.experiments.runner`) and
 ``rexfs report`` only look kinds up there.
 """
 

@@ -1,5 +1,5 @@
 """``job = "closure"``: force-closure synthesis (Dai-Majumdar-Tedrake section 3.1); the config format
-and the files written are those of :mod:`rexfs.closure_job`."""
+and the files written are those of :mod:`rexfs.closure.job`."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ class ClosureSpec:
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ClosureSpec:
-    from ..closure_job import parse_closure
+    from ..closure.job import parse_closure
 
     shape, opts, plot = parse_closure(doc, source)
     return ClosureSpec(str(doc.get("name", default_name(source, name))), source, doc, shape, opts, plot)
@@ -31,7 +31,7 @@ def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) ->
 
 def run(spec: ClosureSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
         extra: dict | None = None) -> dict:
-    from ..closure_job import run_parsed
+    from ..closure.job import run_parsed
 
     return run_parsed(spec.shape, spec.options, spec.plot, spec.document, spec.source, out_dir, spec.name,
                       extra=extra, deadline=deadline)
@@ -51,7 +51,7 @@ def row(d: dict) -> dict:
 
 def plots(out: Path, rows: list[dict]) -> list[Path]:
     """SDP calls and time against the number of contacts per shape (Dai-Majumdar-Tedrake Fig. 10-11)."""
-    from ..plotting import plot_table_trend
+    from ..viz.plots import plot_table_trend
 
     pts = [r | {"series": f"{r['shape']}, {r['cone']} cones"} for r in rows
            if isinstance(r.get("contacts"), int) and isinstance(r.get("sdp_calls"), int)]

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import SECTIONS
+from ..config.search import SECTIONS
 from .base import Job, default_name, stderr_counter
 from .reach import summary
 

@@ -60,7 +60,7 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
                if isinstance(a, dict) and {"target", "outcome", "sdp_calls"} <= set(a)]
     if len(rows) < 2 or not answers:
         return []  # one run's map is its own reach.png
-    from ..robots.plot import plot_reach_map
+    from ..viz.robot import plot_reach_map
 
     return [plot_reach_map(out / "reach_map.png", [a["target"] for a in answers], [a["outcome"] for a in answers],
                            [a["sdp_calls"] for a in answers], title=f"{len(answers)} targets of {len(rows)} runs")]

@@ -1,7 +1,7 @@
 """``job = "search"`` (the default): the certified search of one config, its plots and its polishing.
 
 Writes ``result.json``, the resolved problem (``config.toml`` + ``candidates.csv``, see
-:mod:`rexfs.resolved`), ``certificate.json`` and ``grasp.png`` (+ ``refined.png`` when polishing moved
+:mod:`rexfs.problem.resolved`), ``certificate.json`` and ``grasp.png`` (+ ``refined.png`` when polishing moved
 the contacts).
 """
 
@@ -14,10 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from ..config import SECTIONS, RunConfig, config_echo, parse_config
+from ..config.search import SECTIONS, RunConfig, config_echo, parse_config
 from ..errors import InputError
 from ..io import write_json_atomic, write_text_atomic
-from ..resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
+from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
 from ..solvers.status import INTERRUPTED, TIMEOUT
 from .base import Job, default_name
 
@@ -63,7 +63,7 @@ def _geometry_for_plot(problem):
 
 def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
     """``grasp.png`` of one grasp; returns the error message when plotting failed (a plot never fails a run)."""
-    from ..plotting import plot_grasp
+    from ..viz.plots import plot_grasp
 
     outline, mesh = _geometry_for_plot(problem)
     try:
@@ -122,8 +122,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
 
 def _refine(cfg: RunConfig, problem, res, out_dir: Path, doc: dict) -> None:
     """Polish the optimum on its faces (``doc["refined"]``) and plot it when the contacts moved."""
-    from ..candidates import Candidates
-    from ..polish import polish
+    from ..problem.candidates import Candidates
+    from ..refine.polish import polish
     from ..search.common import evaluate
 
     pr = polish(problem, res.contacts, **cfg.refine)
@@ -163,7 +163,7 @@ def row(d: dict) -> dict:
 def plots(out: Path, rows: list[dict]) -> list[Path]:
     """Time, N_s2 and N_r against the candidates per finger count and method (REFS Fig. 13-16), rho
     against mu per finger count (Table I), where the runs vary them."""
-    from ..plotting import plot_table_trend
+    from ..viz.plots import plot_table_trend
 
     written = []
     ok = [r | {"series": f"{r['method']}, {r['fingers']} fingers"} for r in rows

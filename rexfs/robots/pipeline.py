@@ -73,7 +73,7 @@ def _rpy_deg(rpy):
 def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str | None = None):
     """A validated :class:`GraspJob`; relative paths against ``base_dir`` (default: the folder of
     ``source``); ``name``: the default name (else the stem of ``source``)."""
-    from ..config import _Reader, parse_config
+    from ..config.search import _Reader, parse_config
     from ..errors import InputError
     from .models import builtin_faces
     from .reach_job import parse_robot
@@ -118,7 +118,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
         keep = np.isin(c.labels, labels) if c.labels is not None else np.zeros(c.n, bool)
         if keep.sum() < problem.fingers:
             raise r.err("candidate_labels", f"keeps {int(keep.sum())} candidates, fewer than the fingers")
-        from ..candidates import Candidates
+        from ..problem.candidates import Candidates
 
         problem = replace(problem, candidates=Candidates(c.points[keep], c.normals[keep], c.mu[keep],
                                                          c.labels[keep], source=c.source))
@@ -197,7 +197,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     """The pipeline (module docstring) of ``job`` (:func:`parse_grasp` of ``doc``); ``deadline``
     (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it in the search or
     between reachability BMIs."""
-    from ..polish import polish
+    from ..refine.polish import polish
     from ..search import solve
     from ..search.progress import SearchStopped, time_limit
     from ..solvers.status import INTERRUPTED, TIMEOUT
@@ -267,7 +267,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
         try:
             import trimesh
 
-            from .plot import plot_posture
+            from ..viz.robot import plot_posture
 
             geo = problem.geometry
             mesh = geo.to_trimesh() if hasattr(geo, "to_trimesh") else None

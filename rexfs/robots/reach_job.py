@@ -45,7 +45,7 @@ KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "grid", "sampl
 def parse_robot(doc: dict, source: str, r_top, base_dir: Path | None = None):
     """(chain, palm_link, urdf path) from the ``[robot]`` table; a relative ``urdf`` is against
     ``base_dir`` (default: the folder of ``source``)."""
-    from ..config import _Reader
+    from ..config.search import _Reader
     from ..errors import InputError
     from .chain import load_urdf
     from .models import BUILTIN_URDF, PALM_LINK
@@ -77,7 +77,7 @@ def _too_many(n: float) -> str:
 
 
 def parse_reach(doc: dict, source: str, base_dir: Path | None = None):
-    from ..config import _Reader
+    from ..config.search import _Reader
     from ..validate import check_document_numbers
 
     check_document_numbers(doc, source)
@@ -183,7 +183,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
     out_dir.mkdir(parents=True, exist_ok=True)
     if plot and answers:
         try:
-            from .plot import plot_posture, plot_reach_map
+            from ..viz.robot import plot_posture, plot_reach_map
 
             if len(answers) <= 3:
                 postures = [(a["joint_angles"], f"target {j}", c) for j, (a, c) in

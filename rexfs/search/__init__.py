@@ -10,10 +10,10 @@
   fast sub-optimal search whose value bounds its contacts' true rho from above;
 * ``fast``       -- the certified search with dual support bounds over candidate-cluster tuples
   (:mod:`.fast`): the same optimum as ``paper`` and ``exhaustive``, orders of magnitude sooner, with
-  a certificate (:mod:`rexfs.certificate`) and the ``top`` K combinations ranked;
+  a certificate (:mod:`rexfs.search.certificate`) and the ``top`` K combinations ranked;
 * ``auto``       -- the best available method (``fast``).
 
-and returns a :class:`rexfs.result.SearchResult`.
+and returns a :class:`rexfs.search.result.SearchResult`.
 
 Stopped early -- ``deadline`` passed or an interrupt requested (:mod:`.progress`) -- every method
 returns its anytime answer instead of raising: status ``timeout`` or ``interrupted``, the incumbent
@@ -28,15 +28,17 @@ import time
 
 import numpy as np
 
-from ..problem import GraspProblem
-from ..result import GraspEvaluation, SearchResult
+from ..problem.grasp_problem import GraspProblem
+from .result import GraspEvaluation, SearchResult
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
-from ..subproblems import RelaxedLP
-from . import exhaustive, fast, paper
-from ..scaling import UnitScaling
+from .subproblems import RelaxedLP
+from . import exhaustive
+from . import fast
+from . import paper
+from ..problem.scaling import UnitScaling
 from .common import DEFAULT_TOL, break_ties, evaluate, evaluate_scaled, tie_order, within
 from .progress import Progress
-from ..certificate import build_certificate
+from .certificate import build_certificate
 from .arguments import check_search_args
 
 METHODS = {
@@ -78,7 +80,7 @@ def _dismiss_unresolved(problem, unresolved, best, tol, counters):
 def _stopped_result(problem, name: str, out: dict, unresolved: list, counters: dict, timings: dict,
                     t0: float, force: float) -> SearchResult:
     """The anytime answer of a search stopped early (see the module docstring); ``out`` is in the
-    search's internal units, ``force`` their scale (:mod:`rexfs.scaling`)."""
+    search's internal units, ``force`` their scale (:mod:`rexfs.problem.scaling`)."""
     lower = 0.0 if unresolved else float(out["lower_bound"]) * force  # a failed combination may be below anything
     extra = {"lower_bound": lower, "gap": None, "stopped_after_s": time.perf_counter() - t0}
     if not out["ties"] or not np.isfinite(out["best"]):
@@ -102,7 +104,7 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     ``fast``) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads the fast
     search over worker processes.
 
-    The search runs in the unit scaling of :mod:`rexfs.scaling` (the answer does not depend on the
+    The search runs in the unit scaling of :mod:`rexfs.problem.scaling` (the answer does not depend on the
     units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,
     values within ``tol`` are ties, broken by the total-force criterion (rank 1, section IV-A), then
     by the smallest index tuple."""

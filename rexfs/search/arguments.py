@@ -11,7 +11,7 @@ import numbers
 import numpy as np
 
 from ..errors import InputError
-from ..problem import GraspProblem
+from ..problem.grasp_problem import GraspProblem
 from ..validate import check_int
 
 # The relative tolerances a search accepts: below TOL_MIN the solvers' own accuracy (~1e-8) cannot
@@ -20,7 +20,7 @@ TOL_MIN, TOL_MAX = 1e-7, 1e-2
 
 
 def check_problem(problem) -> None:
-    """``problem`` is a :class:`~rexfs.problem.GraspProblem` (TypeError otherwise)."""
+    """``problem`` is a :class:`~rexfs.problem.grasp_problem.GraspProblem` (TypeError otherwise)."""
     if not isinstance(problem, GraspProblem):
         raise TypeError(f"problem must be a GraspProblem, got {type(problem).__name__}")
 

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..problem import GraspProblem
-from ..result import GraspEvaluation
-from ..scaling import UnitScaling
+from ..problem.grasp_problem import GraspProblem
+from .result import GraspEvaluation
+from ..problem.scaling import UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
-from ..subproblems import Subproblem2, subproblem1
+from .subproblems import Subproblem2, subproblem1
 from .arguments import TOL_MAX, TOL_MIN, check_contacts  # noqa: F401 (TOL_*: re-exported)
 
 DEFAULT_TOL = 1e-6
@@ -30,7 +30,7 @@ def within(value: float, best: float, tol: float) -> bool:
 
 def evaluate(problem: GraspProblem, contacts, *, total: bool = True) -> GraspEvaluation:
     """Subproblem 1 (eq. 7) at one combination, every vertex solved, forces kept; solved in the unit
-    scaling of :mod:`rexfs.scaling` and reported in the problem's own units."""
+    scaling of :mod:`rexfs.problem.scaling` and reported in the problem's own units."""
     check_contacts(problem, contacts)
     scaling = UnitScaling.of(problem)
     return scaling.evaluation(evaluate_scaled(scaling.problem(problem), contacts, total=total))

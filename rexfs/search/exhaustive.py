@@ -13,9 +13,9 @@ import time
 
 import numpy as np
 
-from ..problem import GraspProblem
+from ..problem.grasp_problem import GraspProblem
 from ..solvers.status import NUMERICAL_FAILURE, OPTIMAL
-from ..subproblems import Subproblem2, subproblem1
+from .subproblems import Subproblem2, subproblem1
 from .combinations import combination_blocks
 from .common import within
 from .progress import Progress, SearchStopped

@@ -1,6 +1,6 @@
 """Certified global search with dual support bounds over a tree of candidate clusters.
 
-The bound (:mod:`rexfs.support`): for any dual vector y, every combination N satisfies
+The bound (:mod:`rexfs.search.support`): for any dual vector y, every combination N satisfies
 ``rho_N >= h(y) / S_N(y)`` with ``S_N(y) = sum_{i in N} sigma_i(y)``. A *pool* of duals -- a
 deterministic spread of directions, then the duals and infeasibility rays of every Subproblem 2 the
 search solves -- bounds every combination at the cost of additions.
@@ -43,11 +43,11 @@ from math import comb
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..problem import GraspProblem
-from ..scaling import INFEASIBLE_RATIO, UnitScaling
+from ..problem.grasp_problem import GraspProblem
+from ..problem.scaling import INFEASIBLE_RATIO, UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
-from ..subproblems import Subproblem2
-from ..support import support_values
+from .subproblems import Subproblem2
+from .support import support_values
 from .common import margin, within
 from .progress import Progress, SearchStopped, SearchTimeout
 

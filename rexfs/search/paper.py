@@ -26,9 +26,9 @@ import time
 
 import numpy as np
 
-from ..problem import GraspProblem
+from ..problem.grasp_problem import GraspProblem
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
-from ..subproblems import RelaxedLP, Subproblem2, linearized_subproblem1, subproblem1
+from .subproblems import RelaxedLP, Subproblem2, linearized_subproblem1, subproblem1
 from .combinations import all_combinations
 from .common import margin, within
 from .progress import Progress, SearchStopped

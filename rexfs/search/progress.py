@@ -89,7 +89,7 @@ class Progress:
         self.label, self.enabled, self.interval = label, enabled, interval
         self.stream = stream or sys.stderr
         self.deadline = deadline if deadline is not None else _scoped_deadline
-        self.value_scale = 1.0  # internal units -> the problem's (rexfs.scaling), for messages
+        self.value_scale = 1.0  # internal units -> the problem's (rexfs.problem.scaling), for messages
         self._start = time.perf_counter()
         self._last = self._start - interval  # the first call prints at once
 

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from rexfs.closure import Cylinder, Ellipsoid, Sphere, closure_to_result_dict, synthesize_closure
-from rexfs.quality import contact_wrenches, q1_metric
+from rexfs.closure.synthesis import Cylinder, Ellipsoid, Sphere, closure_to_result_dict, synthesize_closure
+from rexfs.closure.quality import contact_wrenches, q1_metric
 
 
 def _equator(angles_deg, r=1.0):
@@ -136,7 +136,7 @@ def test_sphere_force_closure_both_cones(cone, m):
 
 
 def test_quaternion_rotation_is_a_rotation():
-    from rexfs.closure import C0, quaternion_rotation, template_cone_edges
+    from rexfs.closure.synthesis import C0, quaternion_rotation, template_cone_edges
     rng = np.random.default_rng(1)
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)

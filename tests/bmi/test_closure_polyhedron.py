@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rexfs.closure import Polyhedron, bipyramid, independent_check, synthesize_closure
+from rexfs.closure.synthesis import Polyhedron, bipyramid, independent_check, synthesize_closure
 from rexfs.errors import InputError
 
 CUBE = 0.5 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)

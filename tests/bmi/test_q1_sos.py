@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from rexfs.errors import InputError
-from rexfs.q1_sos import (build_contact_bmi, exact_q1, grasp_plane_angles, optimize_sphere_grasp, sos_q1_bound,
+from rexfs.closure.q1_sos import (build_contact_bmi, exact_q1, grasp_plane_angles, optimize_sphere_grasp, sos_q1_bound,
                           sphere_wrenches)
-from rexfs.quality import contact_wrenches, q1_metric
+from rexfs.closure.quality import contact_wrenches, q1_metric
 
 
 def _equator(deg):
@@ -56,7 +56,7 @@ def test_bad_inputs():
 def test_contact_bmi_raises_r_from_step1():
     """Step 2 (L2 fixed, contacts free) finds a point with a larger r than step 1."""
     p, _ = _equator([0, 60, 150])
-    from rexfs.q1_sos import _tangent_frame
+    from rexfs.closure.q1_sos import _tangent_frame
     U, W = map(np.array, zip(*(_tangent_frame(c) for c in p)))
     V = sphere_wrenches(p, U, W, 0.5, 4)
     s = sos_q1_bound(V)
@@ -85,7 +85,7 @@ def test_sphere_three_contacts_spread_to_120_degrees():
     sos = _check_history(res)
     ang = grasp_plane_angles(res.points)
     assert np.all(np.abs(ang - 120.0) < 0.5), ang
-    from rexfs.q1_sos import _tangent_frame
+    from rexfs.closure.q1_sos import _tangent_frame
     even, _ = _equator([0, 120, 240])
     U, W = map(np.array, zip(*(_tangent_frame(c) for c in even)))
     V = sphere_wrenches(even, U, W, 0.5, 4)

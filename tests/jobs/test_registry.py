@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-import rexfs.config
+import rexfs.config.search
 import rexfs.jobs
 from rexfs.cli import main
 from rexfs.jobs import JOBS, Job, job_of
@@ -65,7 +65,7 @@ def test_every_kind_registered_under_its_name():
     for name, job in JOBS.items():
         assert job.name == name and callable(job.parse) and callable(job.run) and job.columns
     assert job_of({}) is JOBS["search"]
-    assert not hasattr(rexfs.config, "ALL_JOBS") and not hasattr(rexfs.config, "read_job")
+    assert not hasattr(rexfs.config.search, "ALL_JOBS") and not hasattr(rexfs.config.search, "read_job")
 
 
 def test_unknown_job_names_the_registered_kinds(tmp_path, capsys):
@@ -113,8 +113,8 @@ def test_a_file_is_read_and_parsed_once(tmp_path, monkeypatch):
     cfg = tmp_path / "square.toml"
     cfg.write_text(CASE)
     reads, parses = [], []
-    real_read, real_parse = rexfs.config.read_toml, rexfs.config.parse_config
-    monkeypatch.setattr(rexfs.config, "read_toml", lambda p: reads.append(p) or real_read(p))
+    real_read, real_parse = rexfs.config.search.read_toml, rexfs.config.search.parse_config
+    monkeypatch.setattr(rexfs.config.search, "read_toml", lambda p: reads.append(p) or real_read(p))
     monkeypatch.setattr(rexfs.jobs.search, "parse_config", lambda *a, **k: parses.append(1) or real_parse(*a, **k))
     assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     assert reads.count(cfg) == 1 and len(parses) == 1  # (the resolved config.toml is re-read for its digest)

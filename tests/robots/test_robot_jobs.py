@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rexfs.cli import main
-from rexfs.experiments import run_sweep
+from rexfs.experiments.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parents[2]
 

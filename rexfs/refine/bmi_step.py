@@ -1,7 +1,7 @@
 """Polishing with the BMI engine: each round is one BMI solved by Algorithm 1 (sequential SDP).
 
 Unknowns: the face coordinates ``s_i`` of the moving contacts (``p_i = p_i0 + T_i s_i``, as in
-:mod:`rexfs.polish`), the forces ``f_ij`` at the *active* vertices ``j`` of W_R (those whose rho is
+:mod:`rexfs.refine.polish`), the forces ``f_ij`` at the *active* vertices ``j`` of W_R (those whose rho is
 within ``active`` of the worst, at most ``max_active``; an active set keeps the SDPs small) and ``phi``. Constraints:
 
     sum_i f_ij = -F_j,   sum_i (p_i0 + T_i s_i - o) x f_ij = -M_j     (bilinear in s_i, f_ij)
@@ -21,9 +21,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bmi import Program, solve_bmi
+from ..bmi import Program, solve_bmi
 from .trust_region import PolishResult, descend
-from .problem import GraspProblem
+from ..problem.grasp_problem import GraspProblem
 
 __all__ = ["polish_bmi"]
 

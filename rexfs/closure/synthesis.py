@@ -40,7 +40,7 @@ Polyhedra (:class:`Polyhedron`, eq. 15-17): per contact the outward unit normal 
 
 Only a point that passes an *independent* check is ``feasible``: points on the surface, the surface
 normals recomputed from the points, every force strictly inside its friction cone, and the origin
-strictly inside the hull of the linearized-cone wrenches (:func:`rexfs.quality.q1_metric` > 0).
+strictly inside the hull of the linearized-cone wrenches (:func:`rexfs.closure.quality.q1_metric` > 0).
 For polyhedra also: each point inside the shrunk facet of the facet it lies on, and the solver's
 normal equal to that facet's outward normal (``NORMAL_TOL``); for linearized cones also: each force
 strictly inside the solver's rotated cone (edges recomputed as ``R(z_i / |z_i|) e_0^j``; its
@@ -61,9 +61,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import ConvexHull
 
-from .bmi import Expr, Program, solve_bmi
-from .bmi.sequential_sdp import FEASIBLE, UNKNOWN, BMIResult
-from .errors import InputError
+from ..bmi import Expr, Program, solve_bmi
+from ..bmi.sequential_sdp import FEASIBLE, UNKNOWN, BMIResult
+from ..errors import InputError
 from .quality import q1_metric
 
 __all__ = ["Sphere", "Ellipsoid", "Cylinder", "Polyhedron", "ClosureResult", "synthesize_closure",
@@ -360,7 +360,7 @@ class ClosureResult:
 
 def _q1_of_edges(points, edges, tol=1e-10):
     """Q1 (unit weight) of the wrench hull of given unit edges ``(m, n_e, 3)``, as in
-    :func:`rexfs.quality.q1_metric` but with the solver's own cone edges; 0 unless the origin is
+    :func:`rexfs.closure.quality.q1_metric` but with the solver's own cone edges; 0 unless the origin is
     strictly inside."""
     V = np.vstack([np.hstack([e, np.cross(p, e)]) for p, e in zip(points, edges)])
     scale = max(1.0, float(np.abs(V).max()))
@@ -381,7 +381,7 @@ def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, sol
     ``solver_normals``: the solver's ``c_i`` (polyhedra: must equal the facet normals).
     ``cone_edges``: the solver's linearized cones ``(m, n_e, 3)``; then each force must be strictly
     inside its cone, each cone's axis must be the recomputed normal, and Q1 is computed from these
-    edges (``q1_linearized``) instead of ``n_edges``-edge cones of :func:`rexfs.quality.q1_metric`."""
+    edges (``q1_linearized``) instead of ``n_edges``-edge cones of :func:`rexfs.closure.quality.q1_metric`."""
     if np.any(np.linalg.norm(points, axis=1) < 1e-12):  # no surface normal at the centre
         return {"surface_residual": float(shape.residual(points).max()), "passed": False}
     normals = shape.normals(points)

@@ -1,4 +1,4 @@
-"""The trust-region loop both polishers share (:mod:`rexfs.polish`, SCP steps; :mod:`rexfs.polish_bmi`,
+"""The trust-region loop both polishers share (:mod:`rexfs.refine.polish`, SCP steps; :mod:`rexfs.refine.bmi_step`,
 BMI rounds), the face patches the contacts slide on, and :class:`PolishResult`.
 
 Contact i stays on the plane of its face, ``p_i = p_i0 + T_i s_i`` (``T_i`` an orthonormal basis of the
@@ -15,9 +15,9 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .candidates import Candidates
-from .problem import GraspProblem
-from .search.common import evaluate
+from ..problem.candidates import Candidates
+from ..problem.grasp_problem import GraspProblem
+from ..search.common import evaluate
 
 
 @dataclass

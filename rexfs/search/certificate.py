@@ -2,11 +2,11 @@
 
 A certificate is **evidence only**; it states no claim and no problem. The claim (status, rho,
 contacts, the ranked top K) is ``result.json``'s, and the problem (candidates, mu, contact model,
-fingers, W_R, tolerance) is rebuilt by :mod:`rexfs.verify` from the run folder's ``config.toml``. The
+fingers, W_R, tolerance) is rebuilt by :mod:`rexfs.search.verify` from the run folder's ``config.toml``. The
 evidence, all in the problem's own units:
 
 * ``duals``: dual vectors y whose support bounds ``rho_N >= max_k h(y_k) / S_N(y_k)`` (REFS eq. 8's
-  dual, :mod:`rexfs.support`) prove that no other combination beats the claim;
+  dual, :mod:`rexfs.search.support`) prove that no other combination beats the claim;
 * ``incumbents``: for each claimed combination and each vertex of W_R, in vertex order, the primal
   forces (an upper bound: they balance the vertex inside the cones) and Subproblem 2's dual (the
   matching lower bound), plus the torsions of soft fingers;
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._version import __version__
+from .._version import __version__
 
 FORMAT = "rexfs-certificate/2"
 

@@ -2,7 +2,7 @@
 Dai-Majumdar-Tedrake, eq. 22-28, Algorithm 2).
 
 Wrench set (eq. 22): ``W = conv{V_ij}``, ``V_ij = (e_ij, x_i x e_ij)`` with unit cone edges ``e_ij``
-(outward normals; forces push into the object, as in :mod:`rexfs.quality`). ``Q1 >= r`` iff (27)
+(outward normals; forces push into the object, as in :mod:`rexfs.closure.quality`). ``Q1 >= r`` iff (27)
 
     ``V_ij' a + b >= 0 for all i, j  and  a' Q_w^{-1} a = 1   =>   b >= r``,
 
@@ -58,12 +58,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import ConvexHull, QhullError
 
-from .bmi import Program, solve_bmi
-from .bmi.program import Expr
-from .errors import InputError
-from .solvers import clarabel_sdp
-from .solvers.clarabel_sdp import psd_triangle_index, svec_dim
-from .solvers.status import OPTIMAL
+from ..bmi import Program, solve_bmi
+from ..bmi.program import Expr
+from ..errors import InputError
+from ..solvers import clarabel_sdp
+from ..solvers.clarabel_sdp import psd_triangle_index, svec_dim
+from ..solvers.status import OPTIMAL
 
 __all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
            "SphereGraspIteration", "SphereGraspResult", "optimize_sphere_grasp", "grasp_plane_angles",
@@ -315,7 +315,7 @@ def _skew(v):
 
 def exact_q1(V, Q_w=None, tol: float = 1e-10) -> float:
     """Exact Q1 of ``conv(V)`` (Appendix): ``min_k b_k / sqrt(a_k' Q_w^{-1} a_k)`` over qhull's facets;
-    0 when the origin is not strictly inside (same rule as :func:`rexfs.quality.q1_metric`)."""
+    0 when the origin is not strictly inside (same rule as :func:`rexfs.closure.quality.q1_metric`)."""
     V = np.asarray(V, float)
     Q = _weight(Q_w)
     scale = max(1.0, float(np.abs(V).max()))

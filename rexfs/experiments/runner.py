@@ -45,8 +45,8 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
-from .io import staged_folder, write_json_atomic, write_text_atomic
+from ..errors import InputError
+from ..io import staged_folder, write_json_atomic, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "grid", "cases"}
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
@@ -83,7 +83,7 @@ def run_id(document: dict) -> str:
 
 
 def _load_toml(path: Path, source: str | None = None) -> dict:
-    from .config import read_toml
+    from ..config.search import read_toml
 
     try:
         return read_toml(path)
@@ -117,7 +117,7 @@ def set_dotted(document: dict, dotted: str, value, *, source: str) -> None:
 def specs_from_configs(paths) -> list[RunSpec]:
     """Config files and folders (every ``*.toml`` below, sorted) -> run specs. Sweep files found in a
     folder are skipped (and counted on stderr); a sweep file named explicitly is an error."""
-    from .config import is_sweep, refuse_sweep
+    from ..config.search import is_sweep, refuse_sweep
 
     files = []
     for p in map(Path, paths):
@@ -193,7 +193,7 @@ def _toml_text(doc: dict) -> str:
 
 def _parse(spec: RunSpec, source: str | None = None, base_dir: Path | None = None):
     """(job kind, the spec's document through its parser: what a run consumes); InputError when invalid."""
-    from .jobs import job_of
+    from ..jobs import job_of
 
     source = source or spec.source
     job = job_of(spec.document, source)
@@ -202,7 +202,7 @@ def _parse(spec: RunSpec, source: str | None = None, base_dir: Path | None = Non
 
 def validate_specs(specs: list[RunSpec]) -> None:
     """Before any run: every run name is a plain folder name, every document parses."""
-    from .io import check_folder_name
+    from ..io import check_folder_name
 
     for s in specs:
         check_folder_name(s.name, source=s.source)
@@ -243,7 +243,7 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None, parent_pi
     """Run one spec into ``out_dir/<folder>`` (staged, replaced as a whole); never raises for a
     failed run (writes error.json). ``timeout``: the run's anytime result is written at the deadline.
     ``parent_pid``: in a worker process, the main process; the worker exits if it died."""
-    from .search.progress import time_limit
+    from ..search.progress import time_limit
 
     _exit_if_orphaned(parent_pid)
     final = Path(out_dir) / spec.folder_name
@@ -403,7 +403,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
     """Run every spec (skipping finished ones) and return one index row per spec, in spec order."""
     import joblib
 
-    from .io import check_output_folder
+    from ..io import check_output_folder
 
     out = check_output_folder(out)
     if dask and not dask_local:

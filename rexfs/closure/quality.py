@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .errors import InputError
+from ..errors import InputError
 
 __all__ = ["Q1Result", "friction_cone_edges", "contact_wrenches", "q1_metric"]
 

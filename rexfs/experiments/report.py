@@ -25,9 +25,9 @@ import io
 import json
 from pathlib import Path
 
-from .errors import InputError
-from .io import write_text_atomic
-from .jobs import DEFAULT, JOBS
+from ..errors import InputError
+from ..io import write_text_atomic
+from ..jobs import DEFAULT, JOBS
 
 COMMON = ["folder", "name", "job", "status"]
 TAIL = ["wall_s", "message"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..plotting import _new_figure, _save_atomic
+from .plots import _new_figure, _save_atomic
 
 __all__ = ["plot_posture", "plot_reach_map", "OUTCOME_COLORS"]
 

@@ -9,7 +9,7 @@ Summing ``g_i . f_i = -w . y`` over the contacts of a combination N that balance
 every y, ``rho_{N,w} >= (-w . y) / S_N(y)`` with ``S_N(y) = sum_{i in N} sigma_i(y)``, and
 ``rho_N >= h(y) / S_N(y)`` with ``h(y) = max_j (-w_j . y)``; when ``S_N(y) = 0 < h(y)`` no force
 balances the worst vertex (an infeasibility certificate). Strong duality makes the bound exact at
-Subproblem 2's dual (see :mod:`rexfs.subproblems` for the sign of ``y``).
+Subproblem 2's dual (see :mod:`rexfs.search.subproblems` for the sign of ``y``).
 
 Closed forms (``g_n = g . n_in``, ``g_t = |g - g_n n_in|``):
 
@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grasp_map import ContactData
+from ..problem.grasp_map import ContactData
 
 
 def support_values(data: ContactData, Y: np.ndarray) -> np.ndarray:

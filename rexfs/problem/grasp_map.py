@@ -11,7 +11,7 @@ normal) and moments are taken about the wrench set's ``origin`` ``p_o``:
 A soft-finger contact adds the torsion ``tau`` about the inward normal: ``(0, tau n_in)``.
 
 :class:`ContactData` holds, per candidate, the local frame and the block ``W_i = G_i [R_i | tau]``
-that maps the contact's local variables (see :mod:`rexfs.contact`) to a wrench, plus the world
+that maps the contact's local variables (see :mod:`rexfs.problem.contact`) to a wrench, plus the world
 force map and the generator blocks used by the linear programs. Search loops only index these
 arrays (the Model/Data split of pinocchio).
 """

@@ -1,4 +1,4 @@
-"""TOML run configurations -> :class:`rexfs.problem.GraspProblem`.
+"""TOML run configurations -> :class:`rexfs.problem.grasp_problem.GraspProblem`.
 
 Every error names the file and the dotted field (``InputError``); unknown keys are errors, so a
 typo never silently falls back to a default. Layout (all sections but ``[grasp]`` optional)::
@@ -40,9 +40,9 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
     [output]
     plot = true
 
-    [refine]                    # continuous polishing of the optimum on its faces (rexfs.polish)
+    [refine]                    # continuous polishing of the optimum on its faces (rexfs.refine.polish)
     enabled = false
-    method = "scp"              # scp (trust-region SOCPs, fast) | bmi (Algorithm 1 rounds, rexfs.polish_bmi)
+    method = "scp"              # scp (trust-region SOCPs, fast) | bmi (Algorithm 1 rounds, rexfs.refine.bmi_step)
     max_steps = 30
     time_limit = 60.0
 """
@@ -57,12 +57,12 @@ from typing import Any
 
 import numpy as np
 
-from . import wrench_set as ws
-from .candidates import Candidates, check_outward
-from .contact import MODELS, ContactModel
-from .errors import InputError
-from .problem import GraspProblem
-from .validate import check_cone_edges, check_document_numbers
+from ..problem import wrench_set as ws
+from ..problem.candidates import Candidates, check_outward
+from ..problem.contact import MODELS, ContactModel
+from ..errors import InputError
+from ..problem.grasp_problem import GraspProblem
+from ..validate import check_cone_edges, check_document_numbers
 
 SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output", "refine"}
 REFINE_KEYS = {"enabled", "max_steps", "time_limit", "method"}
@@ -249,7 +249,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     cand_spec.allow(CANDIDATE_KEYS)
     normals = cand_spec.string("normals", "auto", NORMALS)
     if obj_spec:
-        from .geometry import build_object  # geometry is needed only when an object is given
+        from ..geometry import build_object  # geometry is needed only when an object is given
         geometry = build_object(obj_spec, base_dir=base_dir, source=source, normals=normals)
     if "file" in cand_spec.t:
         f = cand_spec.string("file")
@@ -259,7 +259,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
             raise InputError(e.detail, source=f"{source} -> {base_dir / f}",
                              field=e.field if e.field != "candidates.file" else "candidates.file") from None
     elif geometry is not None:
-        from .geometry import MeshObject, sample_candidates
+        from ..geometry import MeshObject, sample_candidates
         if normals == "inward" and not isinstance(geometry, MeshObject):
             raise cand_spec.err("normals", "inward applies to a [candidates] file or an [object] mesh (the other "
                                            "objects' normals are outward by construction)")
@@ -276,10 +276,10 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     W = _wrench_set(top.table("task"), candidates.dim, geometry, source)
     s = _Reader(top.table("search"), "search", source)
     s.allow(SEARCH_KEYS)
-    from .search import method_names
+    from ..search import method_names
     method = s.string("method", "auto", method_names())
     tol = s.number("tol", 1e-6, positive=True)
-    from .search.common import TOL_MAX, TOL_MIN
+    from ..search.common import TOL_MAX, TOL_MIN
     if not TOL_MIN <= tol <= TOL_MAX:
         raise s.err("tol", f"must lie in [{TOL_MIN:g}, {TOL_MAX:g}] (relative; below, the solvers cannot certify "
                            f"it; above, 'optimal' would stop meaning the optimum), got {tol!r}")

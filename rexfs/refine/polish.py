@@ -13,7 +13,7 @@ the *exact* rho at the new points (Subproblem 1, every vertex) decreases, and th
 or shrinks accordingly (sequential convex programming). The returned rho is that exact value, never
 worse than the discrete one.
 
-``method = "bmi"`` (:mod:`rexfs.polish_bmi`) solves each round with the BMI engine instead
+``method = "bmi"`` (:mod:`rexfs.refine.bmi_step`) solves each round with the BMI engine instead
 (Algorithm 1 on the bilinear balance over an active set of vertices): the same optimum on the paper
 prism, about 30x slower (``scripts/polish_prism.py`` runs both).
 
@@ -29,8 +29,8 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from .problem import GraspProblem
-from .solvers.clarabel_socp import default_settings
+from ..problem.grasp_problem import GraspProblem
+from ..solvers.clarabel_socp import default_settings
 from .trust_region import PolishResult, descend, face_patch  # noqa: F401 (re-exported)
 
 
@@ -108,9 +108,9 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
 def polish(problem: GraspProblem, contacts, *, max_steps: int = 30, delta: float | None = None,
            time_limit: float = 60.0, method: str = "scp") -> PolishResult:
     """Polish a discrete 3D point-contact grasp (see the module docstring); ``method = "bmi"`` runs
-    :func:`rexfs.polish_bmi.polish_bmi` (the BMI engine, ``max_steps`` rounds) instead."""
+    :func:`rexfs.refine.bmi_step.polish_bmi` (the BMI engine, ``max_steps`` rounds) instead."""
     if method == "bmi":
-        from .polish_bmi import polish_bmi
+        from .bmi_step import polish_bmi
 
         return polish_bmi(problem, contacts, rounds=max_steps, delta=delta, time_limit=time_limit)
     if method != "scp":

@@ -1,7 +1,7 @@
 """``rexfs verify DIR``: check a fast search's claim with independent code.
 
 What defines the claim is never taken from the certificate. The verifier rebuilds the problem from
-the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.resolved`) -- or from the
+the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.problem.resolved`) -- or from the
 user's own config with ``--config`` -- and requires its digest to equal the one ``result.json``
 names; it reads the claim (status, rho, contacts, the ranked top K) from ``result.json``; the
 tolerance is its own (``--tol``, default the ``search.tol`` of that config). ``certificate.json``
@@ -17,7 +17,7 @@ Nothing here imports the search, the support-value code or the Subproblem 2 buil
 2. every other combination: an enumeration over the verifier's own cluster tree, bounding tuples of
    clusters with its own support values of the certificate's duals, proves
    ``rho_N >= rho_K (1 - tol)`` (for an infeasible claim, ``rho_N > INFEASIBLE_RATIO F``, F the task's
-   scale of :mod:`rexfs.scaling`, computed here); a combination left unproved passes only if the
+   scale of :mod:`rexfs.problem.scaling`, computed here); a combination left unproved passes only if the
    certificate lists it as decided by the solver at one vertex and the SOCP here agrees. The first
    combination that is neither proved nor so listed ends the check (work bounded by the evidence).
 """
@@ -34,9 +34,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from .certificate import FORMAT
-from .errors import InputError
-from .resolved import CONFIG, problem_digest
-from .scaling import INFEASIBLE_RATIO
+from ..errors import InputError
+from ..problem.resolved import CONFIG, problem_digest
+from ..problem.scaling import INFEASIBLE_RATIO
 
 VALUE_TOL = 1e-6  # relative accuracy of a claimed combination's value (the solvers' accuracy is ~1e-8)
 FEAS_TOL = 1e-6  # residual of balance and cones, relative to the task's scale
@@ -127,7 +127,7 @@ def _table(value, where: str) -> dict:
 
 
 def _scales(points, origin, vertices):
-    """(L, F): the task's length and force scales (rexfs.scaling's definition, computed afresh)."""
+    """(L, F): the task's length and force scales (rexfs.problem.scaling's definition, computed afresh)."""
     r = points - origin
     L = float(np.linalg.norm(r, axis=1).max())
     L = L if L > 0 else 1.0
@@ -524,8 +524,8 @@ def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F) ->
 def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
     """Verify a result folder (see the module docstring); ``config`` rebuilds the problem from the
     user's own config instead of the folder's ``config.toml``."""
-    from .config import load_config
-    from .search.common import TOL_MAX, TOL_MIN
+    from ..config.search import load_config
+    from .common import TOL_MAX, TOL_MIN
 
     path = Path(path)
     rep = Report()

@@ -5,7 +5,7 @@ global state, no display needed. Every function writes its PNG atomically (a tem
 target folder, then :func:`os.replace`), so a failing call never leaves a half-written picture, and
 input is checked before anything is written.
 
-Conventions follow :mod:`rexfs.candidates`: normals are *outward*; contact forces push *into* the
+Conventions follow :mod:`rexfs.problem.candidates`: normals are *outward*; contact forces push *into* the
 object, so friction cones open around the inward normal ``-n`` with half-angle ``atan(mu)`` and a
 force arrow ends (head) at its contact point with its tail outside the object.
 """

@@ -82,7 +82,7 @@ class SearchResult:
     message: str = ""
     unresolved: list = field(default_factory=list)
     extra: dict = field(default_factory=dict)
-    certificate: dict | None = field(default=None, repr=False)  # method fast: see rexfs.certificate
+    certificate: dict | None = field(default=None, repr=False)  # method fast: see rexfs.search.certificate
 
     def to_dict(self, candidates=None) -> dict:
         out = {"status": self.status, "method": self.method, "rho": _num(self.rho),

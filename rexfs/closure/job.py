@@ -29,9 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ._version import __version__
-from .closure import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
-from .io import write_json_atomic
+from .._version import __version__
+from .synthesis import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
+from ..io import write_json_atomic
 
 KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",
         "seed", "max_iter", "force_balance_cuts", "restarts"}
@@ -42,8 +42,8 @@ SHAPE_KEYS = {"sphere": {"radius"}, "cylinder": {"radius", "height"}, "ellipsoid
 
 def parse_closure(doc: dict, source: str):
     """(shape, options) from a config document; InputError names the file and the field."""
-    from .config import _Reader
-    from .validate import check_cone_edges, check_document_numbers
+    from ..config.search import _Reader
+    from ..validate import check_cone_edges, check_document_numbers
 
     check_document_numbers(doc, source)
     top = _Reader(doc, "", source)
@@ -115,9 +115,9 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
     """Synthesize (``obj``, ``opts``, ``plot``: what :func:`parse_closure` returned for ``doc``), write
     result.json and closure.png; returns the result document. ``deadline`` (``time.monotonic()``, or
     the enclosing ``time_limit`` scope's) stops it between SDP calls."""
-    from .candidates import Candidates
-    from .plotting import plot_grasp
-    from .search.progress import SearchStopped, time_limit
+    from ..problem.candidates import Candidates
+    from ..viz.plots import plot_grasp
+    from ..search.progress import SearchStopped, time_limit
 
     t0 = time.perf_counter()
     opts = dict(opts)

@@ -15,7 +15,7 @@ from typing import Any
 
 from .candidates import Candidates
 from .contact import ContactModel
-from .errors import InputError
+from ..errors import InputError
 from .grasp_map import ContactData
 from .wrench_set import WrenchSet
 

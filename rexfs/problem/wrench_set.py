@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arrays import frozen as _frozen
-from .errors import InputError
-from .validate import check_array
+from ..arrays import frozen as _frozen
+from ..errors import InputError
+from ..validate import check_array
 
 
 @dataclass(frozen=True, eq=False)

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .arrays import frozen as _frozen
-from .errors import InputError
-from .validate import MAX_ABS, check_array
+from ..arrays import frozen as _frozen
+from ..errors import InputError
+from ..validate import MAX_ABS, check_array
 
 #: ``score`` of :func:`orientation_score` below which normals count as pointing into the object
 INWARD_SCORE = -0.2

@@ -22,7 +22,7 @@ CANDIDATES = "candidates.csv"
 
 
 def candidates_csv(c) -> str:
-    """CSV text of :class:`rexfs.candidates.Candidates` (``repr`` floats: exact round trip)."""
+    """CSV text of :class:`rexfs.problem.candidates.Candidates` (``repr`` floats: exact round trip)."""
     cols = ["x", "y", "z"][: c.dim] + ["nx", "ny", "nz"][: c.dim] + ["mu", "label"]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
@@ -33,7 +33,7 @@ def candidates_csv(c) -> str:
 
 
 def resolved_document(cfg) -> dict:
-    """The explicit config of a :class:`rexfs.config.RunConfig` (module docstring)."""
+    """The explicit config of a :class:`rexfs.config.search.RunConfig` (module docstring)."""
     p = cfg.problem
     W = p.wrench_set
     grasp = {"fingers": p.fingers, "contact": p.contact.kind, "cone_edges": p.contact.edges}
@@ -70,8 +70,8 @@ def problem_digest(problem) -> str:
 
 
 def load_resolved(folder):
-    """The :class:`rexfs.config.RunConfig` of a result folder's ``config.toml`` (InputError if absent
+    """The :class:`rexfs.config.search.RunConfig` of a result folder's ``config.toml`` (InputError if absent
     or invalid)."""
-    from .config import load_config
+    from ..config.search import load_config
 
     return load_config(Path(folder) / CONFIG)

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
-from .validate import check_cone_edges, check_number
+from ..errors import InputError
+from ..validate import check_cone_edges, check_number
 
 MODELS = ("point", "frictionless", "soft")
 

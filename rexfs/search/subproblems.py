@@ -27,10 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 import clarabel
 
-from .grasp_map import ContactData
-from .solvers.clarabel_socp import ConicTemplate
-from .solvers.highs_lp import solve_lp
-from .solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..problem.grasp_map import ContactData
+from ..solvers.clarabel_socp import ConicTemplate
+from ..solvers.highs_lp import solve_lp
+from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
 
 @dataclass
@@ -48,7 +48,7 @@ class Subproblem2:
     """Reusable SOCP for Subproblem 2 with m contacts of one :class:`ContactData`.
 
     Variables ``x = (phi, c_1, ..., c_m)`` with ``c_i`` the local contact variables
-    (:mod:`rexfs.contact`). Only the coefficients change from one combination to the next, so one
+    (:mod:`rexfs.problem.contact`). Only the coefficients change from one combination to the next, so one
     clarabel solver is built per (structure, criterion) and updated in place.
     """
 

@@ -62,7 +62,7 @@ class UnitScaling:
     def problem(self, problem):
         """The unit-scaled copy of ``problem`` (same candidate indices, same contact model)."""
         from .candidates import Candidates
-        from .problem import GraspProblem
+        from .grasp_problem import GraspProblem
         from .wrench_set import WrenchSet
 
         c, W = problem.candidates, problem.wrench_set
@@ -80,7 +80,7 @@ class UnitScaling:
         return Y
 
     def evaluation(self, ev):
-        """An internal :class:`rexfs.result.GraspEvaluation` in physical units."""
+        """An internal :class:`rexfs.search.result.GraspEvaluation` in physical units."""
         F, L = self.force, self.length
 
         def times(x, k):

@@ -1,0 +1,1 @@
+"""Config files: TOML documents read once into the frozen specs of the jobs."""

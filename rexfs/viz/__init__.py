@@ -1,0 +1,1 @@
+"""Pictures: grasps, closures, reachability maps and postures (matplotlib)."""
