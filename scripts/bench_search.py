@@ -10,6 +10,12 @@ Fast-search times are the median of ``--repeat`` runs.
     python scripts/bench_search.py --out results   # full run (about an hour on 2 cores): the committed table
     python scripts/bench_search.py --quick         # minutes: small sizes, short limits (a temporary folder)
     python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv --out results   # redo one part
+    python scripts/bench_search.py --quick --before /path/to/old/checkout   # a change's speed, before vs after
+
+``--before TREE`` measures every run twice, alternating, once with the rexfs package of ``TREE`` (an
+older checkout) and once with this one's, and adds ``before_after.md``: both times and their ratio
+per run (and the certificate's template re-solve), their median, and whether both found the same
+optimum (a difference fails the benchmark).
 
 Writes ``bench_search.md``, ``bench_search.csv`` and ``bench_search.png`` into ``--out`` (default: a
 new temporary folder; ``results`` only for the full run, see scripts/_outputs.py). The YCB mesh is
@@ -63,7 +69,16 @@ def build(instance, mesh=None):
     return GraspProblem(cands, W, fingers, name=f"{kind}{size}")
 
 
-def _child(conn, instance, method, mesh):
+def _use_tree(tree: str) -> None:
+    """Import rexfs from ``tree`` in this (forked) measuring process instead of this checkout."""
+    for name in [m for m in sys.modules if m == "rexfs" or m.startswith("rexfs.")]:
+        del sys.modules[name]
+    sys.path.insert(0, tree)
+
+
+def _child(conn, instance, method, mesh, tree=None):
+    if tree:
+        _use_tree(tree)
     from rexfs import solve
 
     p = build(instance, mesh)
@@ -77,7 +92,10 @@ def _child(conn, instance, method, mesh):
     if r.rho is not None:
         # the bare cost of certifying the optimum: its l SOCPs, (a) on our reusable clarabel
         # template, (b) each built afresh (the per-call cost of a plain clarabel SOCP)
-        from rexfs.search.subproblems import Subproblem2, subproblem1
+        try:
+            from rexfs.search.subproblems import Subproblem2, subproblem1
+        except ImportError:  # a checkout from before issue 11's layout (--before)
+            from rexfs.subproblems import Subproblem2, subproblem1
 
         idx = np.array(r.contacts)
         reuse, fresh = [], []
@@ -97,10 +115,10 @@ def _child(conn, instance, method, mesh):
     conn.send(out)
 
 
-def measure(instance, method, limit, mesh=None):
+def measure(instance, method, limit, mesh=None, tree=None):
     ctx = mp.get_context("fork")
     a, b = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(b, instance, method, mesh))
+    proc = ctx.Process(target=_child, args=(b, instance, method, mesh, tree))
     t = time.perf_counter()
     proc.start()
     proc.join(limit)
@@ -127,12 +145,15 @@ def main(argv=None) -> int:
     ap.add_argument("--parts", default="prism,mesh", help="what to measure now: prism, mesh or both")
     ap.add_argument("--reuse", action="append", default=[],
                     help="earlier bench_search.csv file(s) whose rows stand in for the parts not run now")
+    ap.add_argument("--before", help="an older checkout: every run measured with its rexfs too (before_after.md)")
     args = ap.parse_args(argv)
+    if args.before and not (Path(args.before) / "rexfs" / "__init__.py").is_file():
+        fail(SCRIPT, f"--before {args.before}: no rexfs package there", BAD_INPUT)
     parts = set(args.parts.split(","))
     if not parts or not parts <= {"prism", "mesh"}:
         fail(SCRIPT, f"--parts {args.parts}: give prism, mesh or prism,mesh", BAD_INPUT)
     full = parts == {"prism", "mesh"} or bool(args.reuse)
-    canonical = (not args.quick and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
+    canonical = (not args.quick and not args.before and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
                  and full)
     out = output_dir(SCRIPT, args.out, RESULTS, canonical,
                      "--quick" if args.quick else "limits, repeats or parts other than the full run's")
@@ -154,13 +175,25 @@ def main(argv=None) -> int:
     mesh4 = [250, 500] if args.quick else [250, 500, 1000, 1500, 2000]
     rows = []
 
+    def run(instance, method, limit):
+        """One measurement; with --before, the older checkout's first, then this one's."""
+        if not args.before:
+            return measure(instance, method, limit, mesh)
+        old = measure(instance, method, limit, mesh, str(Path(args.before).resolve()))
+        new = measure(instance, method, limit, mesh)
+        return {**new, **{f"before_{k}": old.get(k) for k in BEFORE_KEYS}}
+
     def fast_row(instance):
-        runs = [measure(instance, "fast", args.fast_limit, mesh) for _ in range(repeat)]
+        runs = [run(instance, "fast", args.fast_limit) for _ in range(repeat)]
         ok = [r for r in runs if "rho" in r]
         if not ok:
             return runs[0]
         best = dict(ok[0])
         best["wall"] = statistics.median(r["wall"] for r in ok)
+        if args.before:
+            for k in ("before_wall", "before_certify_reuse", "certify_reuse"):
+                vals = [r[k] for r in ok if r.get(k) is not None]
+                best[k] = statistics.median(vals) if vals else None
         best["peak_mb"] = max(r["peak_mb"] for r in ok)
         return best
 
@@ -179,7 +212,7 @@ def main(argv=None) -> int:
         for method in ("paper", "exhaustive"):
             for size in prism:
                 inst = ("prism", size, fingers)
-                r = measure(inst, method, ref_limit)
+                r = run(inst, method, ref_limit)
                 rows.append({"object": "prism", "size": f"{size[0]}x{size[1]}", "fingers": fingers,
                              "method": method, **r})
                 log(f"prism {size} m={fingers} {method}: {r['status']} {r['wall']:.1f}s")
@@ -187,7 +220,7 @@ def main(argv=None) -> int:
                     break
     for fingers, sizes, limit in ((3, mesh3, args.fast_limit), (4, mesh4, 120.0)) if "mesh" in parts else ():
         for n in sizes:
-            r = fast_row(("mesh", n, fingers)) if fingers == 3 else measure(("mesh", n, fingers), "fast", limit, mesh)
+            r = fast_row(("mesh", n, fingers)) if fingers == 3 else run(("mesh", n, fingers), "fast", limit)
             rows.append({"object": "mustard_bottle", "size": str(n), "fingers": fingers, "method": "fast", **r})
             log(f"mesh n={n} m={fingers} fast: {r['status']} {r['wall']:.1f}s")
             if r["status"] == "timeout":
@@ -199,7 +232,53 @@ def main(argv=None) -> int:
         fail(SCRIPT, f"{len(bad)} failed measurement(s) or disagreement(s); nothing written")
     write(rows, out, ref_limit, repeat, args.quick)
     print(f"wrote {out / 'bench_search.md'}")
+    if args.before:
+        print(write_before_after(rows, out, args))
     return 0
+
+
+BEFORE_KEYS = ("status", "rho", "contacts", "wall", "certify_reuse")
+
+
+def _same_as_before(r) -> bool:
+    """Whether the older checkout found what this one found (status; rho to 1e-9; contacts)."""
+    if r["status"] == "timeout" or r.get("before_status") == "timeout":
+        return True
+    return r.get("before_status") == r["status"] and (r.get("rho") is None or (
+        abs(r["rho"] - r["before_rho"]) <= 1e-9 * abs(r["before_rho"]) and r["contacts"] == r["before_contacts"]))
+
+
+def write_before_after(rows, out: Path, args) -> str:
+    """``before_after.md``: each run's time with the older checkout and with this one, and the ratio."""
+    from rexfs.io import write_text_atomic
+
+    md = ["# Before and after: the certified search's speed", "",
+          f"`python scripts/bench_search.py{' --quick' if args.quick else ''} --before <older checkout>` on "
+          f"{platform.machine()} ({mp.cpu_count()} cores), {time.strftime('%Y-%m-%d')}: each run measured with the "
+          "older checkout's rexfs and then with this one's, alternating, each in its own process. Ratio = after / "
+          "before (below 1: faster now). Certify: the optimum's own SOCPs on the reused clarabel template (the hot "
+          "path's re-solve).", "",
+          "| object | size | m | method | status | before (s) | after (s) | after / before | certify before (ms) | "
+          "certify after (ms) | certify after / before | same optimum |", "|" + "---|" * 12]
+    ratios, cert = [], []
+    for r in rows:
+        if r.get("before_wall") is None or r["status"] == "timeout" or r.get("before_status") == "timeout":
+            continue
+        ratio = r["wall"] / r["before_wall"]
+        ratios.append(ratio)
+        c0, c1 = r.get("before_certify_reuse"), r.get("certify_reuse")
+        cr = c1 / c0 if c0 and c1 else None
+        if cr:
+            cert.append(cr)
+        md.append("| " + " | ".join([r["object"], r["size"], str(r["fingers"]), r["method"], r["status"],
+                                      _fmt(r["before_wall"]), _fmt(r["wall"]), _fmt(ratio),
+                                      _fmt(c0 * 1e3 if c0 else None), _fmt(c1 * 1e3 if c1 else None), _fmt(cr),
+                                      "yes" if _same_as_before(r) else "NO"]) + " |")
+    line = (f"median after / before: runs {statistics.median(ratios):.3f} ({len(ratios)} runs)"
+            + (f", certify re-solve {statistics.median(cert):.3f} ({len(cert)} runs)" if cert else ""))
+    md += ["", line + "."]
+    write_text_atomic(out / "before_after.md", "\n".join(md) + "\n")
+    return line
 
 
 def _same(f, r) -> bool:
@@ -214,6 +293,8 @@ def failures(rows) -> list[str]:
     (paper, exhaustive) that disagrees with fast."""
     by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
     out = [f"{k}: {r['status']}" for k, r in by.items() if r["status"] not in ("optimal", "infeasible", "timeout")]
+    out += [f"{k}: before {r.get('before_status')} rho {r.get('before_rho')}, after {r['status']} rho {r.get('rho')}"
+            for k, r in by.items() if "before_status" in r and not _same_as_before(r)]
     for (obj, size, m, method), r in by.items():
         if method != "fast" and r["status"] != "timeout" and not _same(by.get((obj, size, m, "fast")), r):
             out.append(f"{(obj, size, m, method)}: {r['status']} rho {r.get('rho')} differs from fast")

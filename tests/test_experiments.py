@@ -190,6 +190,18 @@ def test_sweep_over_closure_configs(tmp_path):
     assert [r["status"] for r in again] == ["feasible", "feasible"]
 
 
+def test_sweep_resolves_a_relative_urdf_against_the_sweep_file(tmp_path):
+    """A base config's ``robot.urdf`` is relative to its own folder, not to the run folder."""
+    from rexfs.robots.models import BUILTIN_URDF
+
+    (tmp_path / "hand.urdf").write_text(Path(BUILTIN_URDF).read_text())
+    (tmp_path / "reach.toml").write_text('job = "reach"\nname = "r"\n[robot]\nurdf = "hand.urdf"\n'
+                                         "[reach]\ntarget = [0.5, -0.2, 0.4]\n")
+    (tmp_path / "s.sweep.toml").write_text('base = "reach.toml"\nname = "s"\n[grid]\n"reach.max_iter" = [50, 60]\n')
+    rows = run_sweep(tmp_path / "s.sweep.toml", tmp_path / "out", jobs=1, quiet=True)
+    assert [r["status"] for r in rows] != [] and all(r["status"] not in ("error",) for r in rows), rows
+
+
 def test_unknown_grid_key_exits_2_before_any_run(tmp_path, capsys):
     sw = make_sweep(tmp_path, SWEEP.replace('"grasp.fingers"', '"grasp.muu"'))
     out = tmp_path / "out"

@@ -51,7 +51,7 @@ from ..io import staged_folder, write_json_atomic, write_text_atomic
 SWEEP_KEYS = {"base", "name", "grid", "cases"}
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 DASK_CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before giving up
-PATH_FIELDS = (("candidates", "file"), ("object", "file"))
+PATH_FIELDS = (("candidates", "file"), ("object", "file"), ("robot", "urdf"))
 FAILED = ("error", "timeout", "numerical_failure", "unknown")  # statuses a sweep reports as failed
 
 
