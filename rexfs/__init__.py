@@ -14,7 +14,7 @@ from ._version import __version__
 
 # name -> module; imported on first use (PEP 562), so that ``rexfs`` on the command line starts
 # without loading the search and its solvers (a run prints its first line sooner)
-_PUBLIC = {"Candidates": ".problem.candidates", "ContactModel": ".problem.contact", "InputError": ".errors",
+_PUBLIC = {"Candidates": ".problem.candidates", "ContactModel": ".problem.contacts", "InputError": ".errors",
            "GraspProblem": ".problem.grasp_problem", "solve": ".search", "evaluate": ".search.common",
            "load_problem": ".config.search", "wrench_set": ".problem.wrench_set"}
 

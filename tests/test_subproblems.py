@@ -4,8 +4,7 @@ import cvxpy as cp
 import numpy as np
 import pytest
 
-from rexfs.problem.contact import local_frames
-from rexfs.problem.grasp_map import grasp_matrices
+from rexfs.problem.grasp_map import grasp_matrices, local_frames
 from rexfs.search.common import evaluate
 from rexfs.solvers.status import INFEASIBLE, OPTIMAL
 from rexfs.search.subproblems import RelaxedLP, Subproblem2

@@ -25,7 +25,7 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
     [grasp]
     fingers = 3
     mu = 0.3                    # used where candidates carry no mu
-    contact = "point"           # point | frictionless | soft
+    contact = "point"           # point | frictionless | soft (rexfs.problem.contacts.CONTACT_MODELS)
     torsional_mu = 0.0          # soft finger only (metres)
     cone_edges = 16             # L, sides of the LPs' polyhedral cones
 
@@ -59,7 +59,7 @@ import numpy as np
 
 from ..problem import wrench_set as ws
 from ..problem.candidates import Candidates, check_outward
-from ..problem.contact import MODELS, ContactModel
+from ..problem.contacts import CONTACT_MODELS, ContactModel
 from ..errors import InputError
 from ..problem.grasp_problem import GraspProblem
 from ..validate import check_cone_edges, check_document_numbers
@@ -239,7 +239,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
         raise grasp.err("mu", f"must be >= 0, got {mu!r}")
     edges = grasp.number("cone_edges", 16, integer=True)
     check_cone_edges(edges, source=source)
-    contact = ContactModel(grasp.string("contact", "point", MODELS),
+    contact = ContactModel(grasp.string("contact", "point", tuple(CONTACT_MODELS)),
                            grasp.number("torsional_mu", 0.0, nonneg=True), edges)
 
     geometry = None
@@ -296,7 +296,7 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     rf.allow(REFINE_KEYS)
     refine = {}
     if rf.boolean("enabled", False):
-        if candidates.dim != 3 or contact.kind != "point":
+        if candidates.dim != 3 or not contact.polishable:
             raise rf.err("enabled", "polishing needs 3D candidates and point contacts")
         refine = {"max_steps": rf.number("max_steps", 30, integer=True, positive=True),
                   "time_limit": rf.number("time_limit", 60.0, positive=True),

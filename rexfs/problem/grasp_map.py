@@ -10,10 +10,10 @@ normal) and moments are taken about the wrench set's ``origin`` ``p_o``:
 
 A soft-finger contact adds the torsion ``tau`` about the inward normal: ``(0, tau n_in)``.
 
-:class:`ContactData` holds, per candidate, the local frame and the block ``W_i = G_i [R_i | tau]``
-that maps the contact's local variables (see :mod:`rexfs.problem.contact`) to a wrench, plus the world
+:class:`GraspMap` holds, per candidate, the local frame and the block ``W_i = G_i [R_i | tau]``
+that maps the contact's local variables (see :mod:`rexfs.problem.contacts`) to a wrench, plus the world
 force map and the generator blocks used by the linear programs. Search loops only index these
-arrays (the Model/Data split of pinocchio).
+constant arrays (what pinocchio calls the Model; the solvers' buffers are its Data).
 """
 
 from __future__ import annotations
@@ -24,11 +24,30 @@ from functools import cached_property
 import numpy as np
 
 from .candidates import Candidates
-from .contact import ContactModel, local_frames
+from .contacts import ContactModel
+from .contacts.base import FITS
 
 
 def wrench_dim(dim: int) -> int:
     return 3 if dim == 2 else 6
+
+
+def local_frames(normals: np.ndarray) -> np.ndarray:
+    """Orthonormal contact frames (n, d, d), columns ``[n_in, t1, (t2)]`` with ``n_in = -normal``.
+
+    In 2D ``t = (-n_in_y, n_in_x)`` (n_in rotated by +90 degrees); in 3D ``t1`` is the normalized
+    projection of the world axis least aligned with ``n_in`` and ``t2 = n_in x t1`` (right-handed).
+    """
+    n_in = -np.asarray(normals, dtype=float)
+    if n_in.shape[1] == 2:
+        t = np.column_stack([-n_in[:, 1], n_in[:, 0]])
+        return np.stack([n_in, t], axis=2)
+    axis = np.zeros_like(n_in)
+    axis[np.arange(len(n_in)), np.argmin(np.abs(n_in), axis=1)] = 1.0
+    t1 = axis - (axis * n_in).sum(1, keepdims=True) * n_in
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(n_in, t1)
+    return np.stack([n_in, t1, t2], axis=2)
 
 
 def grasp_matrices(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
@@ -50,8 +69,8 @@ def grasp_matrices(points: np.ndarray, origin: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class ContactData:
-    """Per-candidate arrays for one (candidates, contact model, moment origin)."""
+class GraspMap:
+    """Per-candidate constant arrays for one (candidates, contact model, moment origin)."""
 
     candidates: Candidates
     model: ContactModel
@@ -88,28 +107,24 @@ class ContactData:
     @cached_property
     def blocks(self) -> np.ndarray:
         """(n, D, k): wrench applied to the object = blocks[i] @ c."""
-        G = grasp_matrices(self.candidates.points, self.origin)
-        W = G @ self.force_map
-        if self.model.kind == "soft":
-            tau = np.zeros((len(W), self.D, 1))
-            tau[:, 3:, 0] = self.frames[:, :, 0]
-            W = np.concatenate([W, tau], axis=2)
+        W = self.model.wrench_blocks(grasp_matrices(self.candidates.points, self.origin), self.frames)
         W.setflags(write=False)
         return W
 
-    def generator_blocks(self, kind: str) -> tuple[np.ndarray, np.ndarray]:
-        """Polyhedral-cone blocks for the LPs: (wrench (n, D, L'), world force (n, d, L')).
+    def generator_blocks(self, fit: str) -> tuple[np.ndarray, np.ndarray]:
+        """Polyhedral-cone blocks for the LPs: (wrench (n, D, L'), world force (n, d, L')) of the
+        ``circumscribed`` or ``inscribed`` cones.
 
         A contact force of the LP is ``sum_l u_l * gen_l`` with ``u >= 0`` (eq. 10)."""
-        return self._generator_blocks[kind]
+        return self._generator_blocks[fit]
 
     @cached_property
     def _generator_blocks(self) -> dict:
         out = {}
         mu = self.candidates.mu
         uniq, inverse = np.unique(mu, return_inverse=True)
-        for kind in ("circumscribed", "inscribed"):
-            gens = [self.model.generators(m, self.dim, kind) for m in uniq]
+        for fit in FITS:
+            gens = [self.model.generators(m, self.dim, fit) for m in uniq]
             gen = np.stack(gens)[inverse]  # (n, k, L')
-            out[kind] = (self.blocks @ gen, self.force_map @ gen[:, : self.kf, :])
+            out[fit] = (self.blocks @ gen, self.force_map @ gen[:, : self.kf, :])
         return out

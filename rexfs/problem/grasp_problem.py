@@ -2,7 +2,8 @@
 
 ``GraspProblem`` only describes and validates the data (REFS eq. 5): choose ``fingers`` of the
 ``candidates`` so that every wrench of ``wrench_set`` is balanced with the smallest largest contact
-force. Searches read :attr:`GraspProblem.data`, the precomputed per-candidate arrays.
+force. Searches read :attr:`GraspProblem.data`, the precomputed per-candidate arrays (a
+:class:`rexfs.problem.grasp_map.GraspMap`).
 """
 
 from __future__ import annotations
@@ -14,9 +15,9 @@ from math import comb
 from typing import Any
 
 from .candidates import Candidates
-from .contact import ContactModel
+from .contacts import ContactModel
 from ..errors import InputError
-from .grasp_map import ContactData
+from .grasp_map import GraspMap
 from .wrench_set import WrenchSet
 
 
@@ -58,5 +59,6 @@ class GraspProblem:
         return comb(self.candidates.n, self.fingers)
 
     @cached_property
-    def data(self) -> ContactData:
-        return ContactData(self.candidates, self.contact, self.wrench_set.origin)
+    def data(self) -> GraspMap:
+        """The constant per-candidate arrays the searches index (:mod:`rexfs.problem.grasp_map`)."""
+        return GraspMap(self.candidates, self.contact, self.wrench_set.origin)

@@ -36,9 +36,7 @@ def resolved_document(cfg) -> dict:
     """The explicit config of a :class:`rexfs.config.search.RunConfig` (module docstring)."""
     p = cfg.problem
     W = p.wrench_set
-    grasp = {"fingers": p.fingers, "contact": p.contact.kind, "cone_edges": p.contact.edges}
-    if p.contact.kind == "soft":
-        grasp["torsional_mu"] = p.contact.torsional_mu
+    grasp = {"fingers": p.fingers, **p.contact.to_config()}
     doc = {"name": cfg.name, "job": "search",
            "candidates": {"file": CANDIDATES, "normals": "outward"},  # as the run used them
            "task": {"type": "vertices", "vertices": W.vertices.tolist(), "origin": W.origin.tolist()},

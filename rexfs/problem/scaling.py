@@ -68,10 +68,7 @@ class UnitScaling:
         c, W = problem.candidates, problem.wrench_set
         cands = Candidates((c.points - W.origin) / self.length, c.normals, c.mu, c.labels, c.source)
         Wn = WrenchSet(W.vertices * self.wrench_factors, np.zeros(self.dim), W.description)
-        contact = problem.contact
-        if contact.kind == "soft":
-            contact = replace(contact, torsional_mu=contact.torsional_mu / self.length)
-        return GraspProblem(cands, Wn, problem.fingers, contact, problem.name)
+        return GraspProblem(cands, Wn, problem.fingers, problem.contact.scaled(self.length), problem.name)
 
     def dual(self, Y) -> np.ndarray:
         """Internal duals (rows) -> physical duals ``(y_f, y_m / L)``."""

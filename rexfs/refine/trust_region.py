@@ -71,7 +71,7 @@ def descend(problem: GraspProblem, contacts, propose, *, max_steps: int, delta: 
     vertex) is lower; the region then grows by 1.5, else halves. ``ev`` is the current exact
     evaluation (forces, per-vertex rho)."""
     t0 = time.perf_counter()
-    if problem.dim != 3 or problem.contact.kind != "point":
+    if problem.dim != 3 or not problem.contact.polishable:
         raise ValueError("polishing is implemented for 3D point contacts with Coulomb friction")
     c = problem.candidates
     idx = tuple(sorted(int(k) for k in contacts))

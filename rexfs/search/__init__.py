@@ -187,7 +187,7 @@ def _zero_wrench_set(problem: GraspProblem, name: str, top: int, t0: float) -> S
 
     def zero(c):  # f = 0 (and tau = 0, y = 0) at every vertex, exactly
         return GraspEvaluation(OPTIMAL, tuple(c), 0.0, np.zeros(l), 0, np.zeros((l, m, d)),
-                               np.zeros((l, m)) if problem.contact.kind == "soft" else None,
+                               np.zeros((l, m)) if problem.contact.torsion else None,
                                np.zeros((l, problem.data.D)), 0.0)
 
     ev = zero(ranked[0])

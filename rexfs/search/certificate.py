@@ -9,7 +9,7 @@ evidence, all in the problem's own units:
   dual, :mod:`rexfs.search.support`) prove that no other combination beats the claim;
 * ``incumbents``: for each claimed combination and each vertex of W_R, in vertex order, the primal
   forces (an upper bound: they balance the vertex inside the cones) and Subproblem 2's dual (the
-  matching lower bound), plus the torsions of soft fingers;
+  matching lower bound), plus the torsions of contact models that have one (soft fingers);
 * ``solver_decided``: combinations that an exact Subproblem 2 ruled out (infeasible, or above the
   incumbent) at one vertex where the pool's bound alone does not (an inexact Farkas ray; the soft
   finger's support is an upper bound); the verifier re-solves those with its own SOCP.

@@ -49,7 +49,7 @@ def evaluate_scaled(problem: GraspProblem, contacts, *, total: bool = True) -> G
     per = np.full(l, np.nan)
     forces = np.full((l, m, d), np.nan)
     duals = np.full((l, problem.data.D), np.nan)
-    torsions = np.full((l, m), np.nan) if problem.contact.kind == "soft" else None
+    torsions = np.full((l, m), np.nan) if problem.contact.torsion else None
     status = OPTIMAL
     for j in range(l):
         s = sp2.solve(idx, V[j])

@@ -27,10 +27,13 @@ from dataclasses import dataclass
 import numpy as np
 import clarabel
 
-from ..problem.grasp_map import ContactData
+from ..problem.grasp_map import GraspMap
 from ..solvers.clarabel_socp import ConicTemplate
 from ..solvers.highs_lp import solve_lp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+
+
+CONES = {"nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}  # ConeRows.cone -> clarabel
 
 
 @dataclass
@@ -45,19 +48,18 @@ class VertexSolution:
 
 
 class Subproblem2:
-    """Reusable SOCP for Subproblem 2 with m contacts of one :class:`ContactData`.
+    """Reusable SOCP for Subproblem 2 with m contacts of one :class:`GraspMap`.
 
-    Variables ``x = (phi, c_1, ..., c_m)`` with ``c_i`` the local contact variables
-    (:mod:`rexfs.problem.contact`). Only the coefficients change from one combination to the next, so one
+    Variables ``x = (phi, c_1, ..., c_m)`` with ``c_i`` the local contact variables; each contact's
+    cones are its model's ``norm_rows`` and ``cone_rows`` (:mod:`rexfs.problem.contacts`). Only the coefficients change from one combination to the next, so one
     clarabel solver is built per (structure, criterion) and updated in place.
     """
 
-    def __init__(self, data: ContactData, m: int, criterion: str = "max"):
+    def __init__(self, data: GraspMap, m: int, criterion: str = "max"):
         if criterion not in ("max", "total"):
             raise ValueError(criterion)
         self.data, self.m, self.criterion = data, m, criterion
-        D, k, kf, d = data.D, data.k, data.kf, data.dim
-        kind = data.model.kind
+        D, k, kf = data.D, data.k, data.kf
         entries = []  # (row, col, const, slot, src, a, b): src 'W' -> W[idx[slot], a, b]; 'mu' -> const*mu
         cones = [clarabel.ZeroConeT(D)]
         col = lambda i, j: 1 + i * k + j  # noqa: E731
@@ -73,30 +75,17 @@ class Subproblem2:
                     entries.append((row + 1 + i * kf + j, col(i, j), -1.0, -1, "c", 0, 0))
             cones.append(clarabel.SecondOrderConeT(1 + m * kf))
             row += 1 + m * kf
+        model = data.model
+        per_contact = ([model.norm_rows(data.dim)] if criterion == "max" else []) + [model.cone_rows(data.dim)]
         for i in range(m):
-            if criterion == "max":
-                if kind == "frictionless":  # phi - c_n >= 0
-                    entries += [(row, 0, -1.0, -1, "c", 0, 0), (row, col(i, 0), 1.0, -1, "c", 0, 0)]
-                    cones.append(clarabel.NonnegativeConeT(1))
-                    row += 1
-                else:  # (phi, c_force) in SOC
-                    entries.append((row, 0, -1.0, -1, "c", 0, 0))
-                    for j in range(kf):
-                        entries.append((row + 1 + j, col(i, j), -1.0, -1, "c", 0, 0))
-                    cones.append(clarabel.SecondOrderConeT(1 + kf))
-                    row += 1 + kf
-            if kind == "frictionless":  # c_n >= 0
-                entries.append((row, col(i, 0), -1.0, -1, "c", 0, 0))
-                cones.append(clarabel.NonnegativeConeT(1))
-                row += 1
-            else:  # (mu c_n, c_t, [mu/mu_t tau]) in SOC
-                entries.append((row, col(i, 0), -1.0, i, "mu", 0, 0))
-                for j in range(1, d):
-                    entries.append((row + j, col(i, j), -1.0, -1, "c", 0, 0))
-                if kind == "soft":
-                    entries.append((row + d, col(i, d), -1.0 / data.model.torsional_mu, i, "mu", 0, 0))
-                cones.append(clarabel.SecondOrderConeT(k))
-                row += k
+            for cr in per_contact:  # s = (const + mu per_mu) (phi, c_i) in the cone, i.e. A x = -s
+                for (r, v), a in np.ndenumerate(cr.const):
+                    if a:
+                        entries.append((row + r, 0 if v == 0 else col(i, v - 1), -a, -1, "c", 0, 0))
+                for r, v in zip(*np.nonzero(cr.per_mu)):
+                    entries.append((row + r, 0 if v == 0 else col(i, v - 1), -cr.per_mu[r, v], i, "mu", 0, 0))
+                cones.append(CONES[cr.cone](len(cr.const)))
+                row += len(cr.const)
         rows = np.array([e[0] for e in entries])
         cols = np.array([e[1] for e in entries])
         self._const = np.array([e[2] for e in entries])
@@ -200,7 +189,7 @@ class RelaxedLP:
     box ``|e_k' f_i| <= phi`` (relaxed) or ``<= phi / sqrt(d)`` (modified; see module docstring).
     """
 
-    def __init__(self, data: ContactData, m: int, modified: bool = False):
+    def __init__(self, data: GraspMap, m: int, modified: bool = False):
         self.data, self.m, self.modified = data, m, modified
         self.Wg, self.Fg = data.generator_blocks("inscribed" if modified else "circumscribed")
         self.L = self.Wg.shape[2]

@@ -11,23 +11,19 @@ every y, ``rho_{N,w} >= (-w . y) / S_N(y)`` with ``S_N(y) = sum_{i in N} sigma_i
 balances the worst vertex (an infeasibility certificate). Strong duality makes the bound exact at
 Subproblem 2's dual (see :mod:`rexfs.search.subproblems` for the sign of ``y``).
 
-Closed forms (``g_n = g . n_in``, ``g_t = |g - g_n n_in|``):
-
-* Coulomb point contact: ``|g|`` if ``g_t <= mu g_n`` (g inside the cone), else
-  ``max(0, (g_n + mu g_t) / sqrt(1 + mu^2))`` (``|g| cos(angle - atan mu)``).
-* frictionless: ``max(0, g_n)``.
-* soft finger: ``sigma_point(g) + |n_in . y_m| mu_t`` -- an upper bound (the torsion term is at
-  most ``mu_t f_n <= mu_t``), so the bound stays valid, if not exact.
+Each contact model gives sigma in closed form (``ContactModel.support``, :mod:`rexfs.problem.contacts`):
+for Coulomb point contacts ``|g|`` inside the cone, else ``|g| cos(angle - atan mu)`` floored at 0;
+a model whose value is only an upper bound (the soft finger's) keeps the bound valid, if not exact.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..problem.grasp_map import ContactData
+from ..problem.grasp_map import GraspMap
 
 
-def support_values(data: ContactData, Y: np.ndarray) -> np.ndarray:
+def support_values(data: GraspMap, Y: np.ndarray) -> np.ndarray:
     """sigma (n, K) for every candidate of ``data`` and every row of ``Y`` (K, D)."""
     Y = np.atleast_2d(np.asarray(Y, dtype=float))
     c = data.candidates
@@ -41,19 +37,7 @@ def support_values(data: ContactData, Y: np.ndarray) -> np.ndarray:
     else:
         yf, ym = Y[:, :3], Y[:, 3:]
         g = yf[None, :, :] + np.cross(ym[None, :, :], r[:, None, :])  # y_m x r, (n, K, 3)
-    n_in = -c.normals
-    gn = np.einsum("nkd,nd->nk", g, n_in)
-    gsq = np.einsum("nkd,nkd->nk", g, g)
-    gnorm = np.sqrt(gsq)
-    kind = data.model.kind
-    if kind == "frictionless":
-        return np.maximum(gn, 0.0)
-    gt = np.sqrt(np.maximum(gsq - gn * gn, 0.0))
-    mu = c.mu[:, None]
-    sig = np.where(gt <= mu * gn, gnorm, np.maximum(0.0, (gn + mu * gt) / np.sqrt(1.0 + mu * mu)))
-    if kind == "soft":
-        sig = sig + np.abs(np.einsum("kd,nd->nk", ym, n_in)) * data.model.torsional_mu
-    return sig
+    return data.model.support(g, -c.normals, c.mu, Y[:, d:])
 
 
 def wrench_heights(vertices: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -8,7 +8,9 @@ tolerance is its own (``--tol``, default the ``search.tol`` of that config). ``c
 supplies evidence only (duals, per-vertex forces, solver-decided combinations), parsed strictly:
 any NaN, infinity, wrong shape or type rejects it.
 
-Nothing here imports the search, the support-value code or the Subproblem 2 builder. The checks:
+Nothing here imports the search, the support-value code or the Subproblem 2 builder; what a contact
+model allows is its ``verifier_*`` methods (:mod:`rexfs.problem.contacts`: object-frame forces,
+sharing no code with the search's rows and support values). The checks:
 
 1. every claimed combination: at every vertex of W_R (one entry each, in order) the stored forces
    balance the vertex inside the friction cones (so rho is an *upper* bound), the stored dual gives
@@ -136,6 +138,9 @@ def _scales(points, origin, vertices):
     return L, (F if F > 0 else 1.0)
 
 
+CONES = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}
+
+
 def _grasp_wrench(points, origin, forces, normals=None, torsions=None):
     """sum_i (f_i, (p_i - o) x f_i [+ tau_i n_in]) with the REFS sign convention (balance: = -w)."""
     r = points - origin
@@ -148,8 +153,8 @@ def _grasp_wrench(points, origin, forces, normals=None, torsions=None):
     return np.concatenate([forces.sum(0), m])
 
 
-def _sigma(points, normals, mu, origin, Y, kind, torsional_mu):
-    """sigma_i(y) = max (G_i^T y).f over the cone and the unit ball, from the angle to the axis."""
+def _sigma(points, normals, mu, origin, Y, model):
+    """sigma_i(y) = max (G_i^T y).f over the cone and the unit ball (the model's own formula)."""
     r = points - origin
     d = points.shape[1]
     out = np.empty((len(points), len(Y)))
@@ -158,22 +163,13 @@ def _sigma(points, normals, mu, origin, Y, kind, torsional_mu):
             g = np.column_stack([Y[:, 0] - r[i, 1] * Y[:, 2], Y[:, 1] + r[i, 0] * Y[:, 2]])
         else:
             g = Y[:, :3] + np.cross(Y[:, 3:], r[i])
-        axis = -normals[i]
-        gl = np.linalg.norm(g, axis=1)
-        cosang = np.clip((g @ axis) / np.where(gl > 0, gl, 1.0), -1.0, 1.0)
-        if kind == "frictionless":
-            out[i] = np.maximum(g @ axis, 0.0)
-            continue
-        excess = np.arccos(cosang) - np.arctan(mu[i])
-        out[i] = gl * np.maximum(np.cos(np.maximum(excess, 0.0)), 0.0)
-        if kind == "soft":
-            out[i] += np.abs(Y[:, 3:] @ axis) * torsional_mu
+        out[i] = model.verifier_support(g, -normals[i], mu[i], Y[:, d:])
     return out
 
 
-def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
-    """Subproblem 2 written afresh: variables (phi, f_1..f_m [, tau_1..tau_m]) in the task's units
-    (positions / L about the origin, wrench / its largest component)."""
+def _socp_value(points, normals, mu, origin, w, model):
+    """Subproblem 2 written afresh: variables (phi, f_1..f_m [, tau_1 / L..tau_m / L]) in the task's
+    units (positions / L about the origin, wrench / its largest component)."""
     m, d = points.shape
     L = max(float(np.linalg.norm(points - origin, axis=1).max()), 1e-300)
     P = (points - origin) / L
@@ -182,9 +178,8 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
     wn[d:] /= L
     scale = float(np.abs(wn).max()) or 1.0
     wn /= scale
-    tmu = torsional_mu / L
-    soft = kind == "soft"
-    nv = 1 + m * d + (m if soft else 0)
+    torsion = model.torsion
+    nv = 1 + m * d + (m if torsion else 0)
     rows, b, cones = [], [], []
     A = np.zeros((Dw, nv))
     for i in range(m):
@@ -196,42 +191,27 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
         else:
             Gi[3:] = np.array([[0, -ri[2], ri[1]], [ri[2], 0, -ri[0]], [-ri[1], ri[0], 0]])
         A[:, 1 + i * d: 1 + (i + 1) * d] = Gi
-        if soft:
+        if torsion:
             A[3:, 1 + m * d + i] = -normals[i]
     rows.append(A)
     b.append(-wn)
     cones.append(clarabel.ZeroConeT(Dw))
     for i in range(m):
         fcols = slice(1 + i * d, 1 + (i + 1) * d)
-        n_in = -normals[i]
-        Pt = np.eye(d) - np.outer(n_in, n_in)
         R = np.zeros((1 + d, nv))  # ||f|| <= phi
         R[0, 0] = -1
         R[1:, fcols] = -np.eye(d)
         rows.append(R)
         b.append(np.zeros(1 + d))
         cones.append(clarabel.SecondOrderConeT(1 + d))
-        if kind == "frictionless":
-            Z = np.zeros((d, nv))
-            Z[:, fcols] = Pt  # tangential part zero
-            rows.append(Z)
-            b.append(np.zeros(d))
-            cones.append(clarabel.ZeroConeT(d))
-            N = np.zeros((1, nv))
-            N[0, fcols] = -n_in
-            rows.append(N)
-            b.append(np.zeros(1))
-            cones.append(clarabel.NonnegativeConeT(1))
-        else:  # ||(P f [, mu/mu_t tau])|| <= mu n_in.f
-            k = 1 + d + (1 if soft else 0)
-            C = np.zeros((k, nv))
-            C[0, fcols] = -mu[i] * n_in
-            C[1:1 + d, fcols] = -Pt
-            if soft:
-                C[1 + d, 1 + m * d + i] = -mu[i] / tmu
+        for cone, Fc, Tc in model.verifier_cones(-normals[i], mu[i]):  # s = F f + T tau in the cone
+            C = np.zeros((len(Fc), nv))
+            C[:, fcols] = -Fc
+            if torsion:
+                C[:, 1 + m * d + i] = -Tc * L  # the variable is tau / L
             rows.append(C)
-            b.append(np.zeros(k))
-            cones.append(clarabel.SecondOrderConeT(k))
+            b.append(np.zeros(len(Fc)))
+            cones.append(CONES[cone](len(Fc)))
     q = np.zeros(nv)
     q[0] = 1
     st = clarabel.DefaultSettings()
@@ -370,7 +350,7 @@ def _claims(result: dict, top_k: int, n: int, m: int, tol: float) -> tuple[str, 
     return status, ranked
 
 
-def _evidence(cert, l: int, D: int, m: int, d: int, n: int, soft: bool) -> tuple:
+def _evidence(cert, l: int, D: int, m: int, d: int, n: int, torsion: bool) -> tuple:
     cert = _table(cert, "certificate.json")
     if cert.get("format") != FORMAT:
         raise Rejected(f"certificate.json: format: {cert.get('format')!r}, expected {FORMAT!r}")
@@ -392,7 +372,7 @@ def _evidence(cert, l: int, D: int, m: int, d: int, n: int, soft: bool) -> tuple
             pv = _table(pv, f"{where}.per_vertex[{j}]")
             rows.append((_array(pv.get("forces"), (m, d), f"{where}.per_vertex[{j}].forces"),
                          _array(pv.get("dual"), (D,), f"{where}.per_vertex[{j}].dual"),
-                         _array(pv.get("torsions"), (m,), f"{where}.per_vertex[{j}].torsions") if soft else None))
+                         _array(pv.get("torsions"), (m,), f"{where}.per_vertex[{j}].torsions") if torsion else None))
         incumbents[combo] = rows
     decided = {}
     sd = cert.get("solver_decided")
@@ -417,12 +397,12 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
     V, O = np.asarray(prob.wrench_set.vertices), np.asarray(prob.wrench_set.origin)
     n, d = P.shape
     m, l, D = prob.fingers, len(V), V.shape[1]
-    kind, tmu = prob.contact.kind, float(prob.contact.torsional_mu)
+    model = prob.contact
     rp = _table(result.get("problem"), "result.json: problem")
     if rp.get("digest") != problem_digest(prob):
         return rep.fail("result.json: problem.digest: the run names another problem than the config rebuilt here")
     status, ranked = _claims(result, top, n, m, tol)
-    Y, incumbents, decided = _evidence(cert, l, D, m, d, n, kind == "soft")
+    Y, incumbents, decided = _evidence(cert, l, D, m, d, n, model.torsion)
     L, F = _scales(P, O, V)
     factors = np.concatenate([np.full(d, 1 / F), np.full(D - d, 1 / (F * L))])
     # 1. the claimed combinations: evidence first, the verifier's own SOCPs last (after step 2)
@@ -439,25 +419,17 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
             if np.abs(res).max() > FEAS_TOL * max(1.0, fmax / F):
                 rep.fail(f"{list(combo)} vertex {j}: forces do not balance the wrench "
                          f"(relative residual {np.abs(res).max():.3g})")
-            n_in = -Nrm[idx]
-            fn = (f * n_in).sum(1)
-            ft = np.linalg.norm(f - fn[:, None] * n_in, axis=1)
-            if kind == "frictionless":
-                violation = max(ft.max(), -fn.min())
-            elif kind == "soft":
-                violation = (np.sqrt(ft ** 2 + (mu[idx] / tmu * tau) ** 2) - mu[idx] * fn).max()
-            else:
-                violation = (ft - mu[idx] * fn).max()
+            violation = model.verifier_violation(f, tau, Nrm[idx], mu[idx]).max()
             if violation > FEAS_TOL * max(fmax, F):
                 rep.fail(f"{list(combo)} vertex {j}: a force leaves its friction cone by {violation:.3g}")
             uppers.append(fmax)
-            s = _sigma(P[idx], Nrm[idx], mu[idx], O, y[None, :], kind, tmu)[:, 0].sum()
+            s = _sigma(P[idx], Nrm[idx], mu[idx], O, y[None, :], model)[:, 0].sum()
             hy = float(-V[j] @ y)
             lowers.append(hy / s if s > 0 else (np.inf if hy > 0 else 0.0))
         up, lo = max(uppers), max(lowers)
         if up > rho * (1 + VALUE_TOL):
             rep.fail(f"{list(combo)}: its forces need {up:.8g} > claimed rho {rho:.8g}")
-        if lo < rho * (1 - VALUE_TOL) and kind != "soft":  # soft: the support bound is loose, the SOCP decides
+        if lo < rho * (1 - VALUE_TOL) and model.exact_support:  # else the bound is loose, the SOCP decides
             rep.fail(f"{list(combo)}: its duals prove only {lo:.8g} < claimed rho {rho:.8g}")
     rep.checked.update({"claimed": len(ranked), "duals": len(Y), "tol": tol})
     if not rep.ok:
@@ -475,7 +447,7 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
     keep = h > 0
     Y, h = Y[keep], h[keep]
     tree = _Tree(P, Nrm)
-    nodemax = tree.node_max(_sigma(P, Nrm, mu, O, Y, kind, tmu)) if len(Y) else np.zeros((len(tree.size), 0))
+    nodemax = tree.node_max(_sigma(P, Nrm, mu, O, Y, model)) if len(Y) else np.zeros((len(tree.size), 0))
     rechecked = [0]
 
     def covered(combo) -> bool:
@@ -487,7 +459,7 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
                      + (" and is not listed as decided by the solver" if decided else ""))
             return False
         idx = np.array(combo)
-        st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
+        st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], model)
         rechecked[0] += 1
         if st == "PrimalInfeasible" or (st == "Solved" and val >= threshold):
             return True
@@ -498,21 +470,21 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
     visited, _ = _enumerate(tree, nodemax, h, m, threshold, covered)
     rep.checked.update({"tuples": visited, "solver_rechecked": rechecked[0]})
     if rep.ok and solve_socp:
-        _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F)
+        _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, model, F)
     return rep
 
 
-def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F) -> None:
+def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, model, F) -> None:
     """Each claimed combination's value at every vertex by the verifier's own SOCP."""
     for rho, combo in ranked:
         idx = np.array(combo)
         vals = []
         for j, (f, _, _) in enumerate(incumbents[combo]):
             fmax = float(np.linalg.norm(f, axis=1).max())
-            st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
-            # reduced accuracy is a cross-check, not a proof: it will do beside the point-contact
-            # bounds proved above, never as the soft finger's only lower bound
-            usable = st == "Solved" or (st == "AlmostSolved" and kind != "soft")
+            st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], model)
+            # reduced accuracy is a cross-check, not a proof: it will do beside the exact support
+            # bounds proved above, never as the only lower bound (an inexact support: the soft finger's)
+            usable = st == "Solved" or (st == "AlmostSolved" and model.exact_support)
             if not usable or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
                 rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
                          f"the certificate's forces {fmax:.8g}")

@@ -1,0 +1,69 @@
+"""Point contact with Coulomb friction: ``c = (c_n, c_t1, c_t2)`` (3D) or ``(c_n, c_t)`` (2D),
+exact cone ``||c_t|| <= mu c_n`` (REFS eq. 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .base import FITS, ConeRows, ContactModel, normal_tangential, register
+
+
+@register
+@dataclass(frozen=True)
+class PointContact(ContactModel):
+    kind: str = "point"
+    polishable = True
+
+    def cone_rows(self, dim: int) -> ConeRows:
+        """``(mu c_n, c_t[, ...]) in SOC``; the rows after ``c_t`` (a torsion) are the subclass's."""
+        k = self.size(dim)
+        const, per_mu = np.zeros((k, 1 + k)), np.zeros((k, 1 + k))
+        per_mu[0, 1] = 1.0
+        const[np.arange(1, dim), np.arange(2, dim + 1)] = 1.0
+        return ConeRows("soc", const, per_mu)
+
+    def _radius(self, mu: float, fit: str) -> float:
+        """The L-gon's radius: circumscribed about the circle of radius mu, or inscribed in it."""
+        return mu / np.cos(np.pi / self.edges) if fit == "circumscribed" else mu
+
+    def generators(self, mu: float, dim: int, fit: str) -> np.ndarray:
+        """In 2D the Coulomb cone is exactly the cone of its two edges (both fits coincide); in 3D the
+        cone over the L-gon of :meth:`_radius` (eq. 10)."""
+        if fit not in FITS:
+            raise ValueError(fit)
+        if dim == 2:
+            g = np.array([[1.0, 1.0], [mu, -mu]])
+            return g / np.linalg.norm(g, axis=0)
+        L = self.edges
+        theta = 2 * np.pi * np.arange(L) / L
+        r = self._radius(mu, fit)
+        g = np.vstack([np.ones(L), r * np.cos(theta), r * np.sin(theta)])
+        return g / np.linalg.norm(g, axis=0)
+
+    def support(self, g, n_in, mu, y_moment):
+        """``|g|`` if ``g_t <= mu g_n`` (g inside the cone), else ``max(0, (g_n + mu g_t) / sqrt(1 + mu^2))``
+        (``|g| cos(angle - atan mu)``), with ``g_n = g . n_in``, ``g_t = |g - g_n n_in|``."""
+        gn = np.einsum("nkd,nd->nk", g, n_in)
+        gsq = np.einsum("nkd,nkd->nk", g, g)
+        gt = np.sqrt(np.maximum(gsq - gn * gn, 0.0))
+        mu = mu[:, None]
+        return np.where(gt <= mu * gn, np.sqrt(gsq), np.maximum(0.0, (gn + mu * gt) / np.sqrt(1.0 + mu * mu)))
+
+    def verifier_violation(self, forces, torsions, normals, mu):
+        fn, ft = normal_tangential(forces, normals)
+        return ft - mu * fn
+
+    def verifier_support(self, g, axis, mu, y_moment):
+        """From the angle between g and the cone's axis: ``|g| cos(max(angle - atan mu, 0))``, floored at 0."""
+        gl = np.linalg.norm(g, axis=1)
+        cosang = np.clip((g @ axis) / np.where(gl > 0, gl, 1.0), -1.0, 1.0)
+        excess = np.arccos(cosang) - np.arctan(mu)
+        return gl * np.maximum(np.cos(np.maximum(excess, 0.0)), 0.0)
+
+    def verifier_cones(self, n_in, mu):
+        """``||P f|| <= mu n_in . f`` with ``P`` the projection on the tangent plane."""
+        d = len(n_in)
+        F = np.vstack([mu * n_in, np.eye(d) - np.outer(n_in, n_in)])
+        return [("soc", F, np.zeros(1 + d))]
