@@ -1,8 +1,8 @@
-"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``.
+"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``schema``.
 
 Exit status (:mod:`rexfs.exit_codes`): 0 when the run ends with an answer (``optimal``,
-``infeasible``, ...); 2 on bad input (one line on stderr naming the file and the field; nothing is
-written) -- output locations included, checked before any work; 3 when a solver failure leaves the
+``infeasible``, ...); 2 on bad input (one line on stderr per problem, each naming the file and the
+field -- every problem of a config at once; nothing is written) -- output locations included, checked before any work; 3 when a solver failure leaves the
 result uncertified (``numerical_failure``; the result is still written); 4 when a single run passed
 ``--timeout`` and 130 when SIGINT / SIGTERM stopped it (its anytime result is written; a second
 signal aborts at once, writing nothing). ``rexfs verify`` exits 1 when a certificate fails. Batches
@@ -112,7 +112,8 @@ def _notice_if_slow(message: str, quiet: bool, after: float = 1.0):
 def _run_one_job(args, path: Path, deadline: float | None) -> int:
     """The file read and parsed once by its job kind (:data:`rexfs.jobs.JOBS`), validated before
     anything is written; then run into a staged folder."""
-    from .config.search import read_toml, refuse_sweep
+    from .config.common import read_toml
+    from .config.sweep import refuse_sweep
     from .jobs import job_of
 
     source = str(path)
@@ -123,9 +124,7 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
         with _notice_if_slow(f"reading {path} and building the problem", args.quiet):
             spec = job.parse(doc, source, path.parent)
     except InputError as e:
-        if e.source is None:
-            raise InputError(e.detail, source=source, field=e.field) from None
-        raise
+        raise e.located(source) from None
     if job.options is not None:
         spec = job.options(spec, method=args.method, top=args.top)
     name = check_folder_name(spec.name, source=source)
@@ -174,7 +173,8 @@ def _summarize(rows, quiet) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from .config.search import is_sweep, read_toml
+    from .config.common import read_toml
+    from .config.sweep import is_sweep
     from .experiments.runner import expand_sweep, run_specs
     from .jobs import is_config
 
@@ -270,6 +270,21 @@ def cmd_verify(args) -> int:
     return worst
 
 
+def schemas() -> dict:
+    """The config models by job kind (:data:`rexfs.jobs.JOBS`), and ``sweep`` for sweep files."""
+    from .config.sweep import SweepFile
+    from .jobs import JOBS
+
+    return {**{name: job.schema for name, job in JOBS.items()}, "sweep": SweepFile}
+
+
+def cmd_schema(args) -> int:
+    from .config.common import json_schema
+
+    print(json.dumps(json_schema(schemas()[args.job]), indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rexfs", description="Globally optimal grasps for a required external force set.")
     p.add_argument("--version", action="version", version=f"rexfs {__version__}")
@@ -310,6 +325,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--points", help="explicit points 'x,y,z;x,y,z;...' (normal and mu of the nearest candidate)")
     e.add_argument("--out", help="folder for evaluation.json and grasp.png")
     e.set_defaults(func=cmd_evaluate)
+    s = sub.add_parser("schema", help="print the JSON Schema of a job kind's config files (or of sweep files), "
+                       "for editors to complete and check them")
+    s.add_argument("job", choices=tuple(schemas()))
+    s.set_defaults(func=cmd_schema)
     return p
 
 
@@ -335,8 +354,8 @@ def main(argv=None) -> int:
             if args.method not in method_names():
                 raise InputError(f"unknown method {args.method!r} ({', '.join(method_names())})", field="--method")
         return args.func(args)
-    except InputError as e:
-        print(f"rexfs: error: {e}", file=sys.stderr)
+    except InputError as e:  # one line per problem
+        print("\n".join(f"rexfs: error: {p}" for p in e.problems), file=sys.stderr)
         return BAD_INPUT
     except KeyboardInterrupt:  # a second Ctrl-C, or one during a batch: stop now, no traceback
         print("rexfs: interrupted", file=sys.stderr)

@@ -42,17 +42,27 @@ def check_candidate_count(count: float, *, source: str | None, field: str, what:
                          "accepts (each takes ~1 kB of search arrays)", source=source, field=field)
 
 
-def check_document_numbers(doc, source: str | None, prefix: str = "") -> None:
+def check_document_numbers(doc, source: str | None) -> None:
     """Every number in a parsed TOML / JSON document is finite and of magnitude <= :data:`MAX_ABS`;
-    else an InputError naming ``source`` and the dotted field (``task.vertices[0][2]``)."""
+    else an InputError naming ``source`` and the dotted field (``task.vertices[0][2]``) of each bad one."""
+    bad = document_number_problems(doc, source)
+    if bad:
+        raise InputError.every(bad)
+
+
+def document_number_problems(doc, source: str | None, prefix: str = "") -> list[InputError]:
+    """The problems :func:`check_document_numbers` reports, one InputError each."""
     if isinstance(doc, dict):
-        for k, v in doc.items():
-            check_document_numbers(v, source, f"{prefix}.{k}" if prefix else str(k))
-    elif isinstance(doc, (list, tuple)):
-        for i, v in enumerate(doc):
-            check_document_numbers(v, source, f"{prefix}[{i}]")
-    elif isinstance(doc, numbers.Real) and not isinstance(doc, bool):
-        check_number(doc, source=source, field=prefix or None)
+        return [e for k, v in doc.items() for e in document_number_problems(v, source, f"{prefix}.{k}" if prefix
+                                                                            else str(k))]
+    if isinstance(doc, (list, tuple)):
+        return [e for i, v in enumerate(doc) for e in document_number_problems(v, source, f"{prefix}[{i}]")]
+    if isinstance(doc, numbers.Real) and not isinstance(doc, bool):
+        try:
+            check_number(doc, source=source, field=prefix or None)
+        except InputError as e:
+            return [e]
+    return []
 
 
 def check_number(value, *, source: str | None = None, field: str | None = None) -> None:

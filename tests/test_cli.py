@@ -99,7 +99,7 @@ def test_unreadable_mesh(tmp_path, capsys):
 
 
 def test_bundled_configs_load():
-    from rexfs.config.search import read_toml
+    from rexfs.config.common import read_toml
     from rexfs.experiments.runner import expand_sweep
     from rexfs.jobs import job_of
 

@@ -136,7 +136,7 @@ def check(code, out, err, out_dir=None):
     assert code in ALLOWED, f"exit {code}: {err[-2000:]}"
     assert "Traceback" not in err and "Traceback" not in out, err[-2000:]
     if code == 2:
-        assert len(err.strip().splitlines()) == 1 and err.startswith("rexfs: error: "), err
+        assert all(line.startswith("rexfs: error: ") for line in err.strip().splitlines()), err  # one per problem
         if out_dir is not None:
             assert not Path(out_dir).exists(), f"exit 2 but {out_dir} was written"
 

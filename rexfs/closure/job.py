@@ -1,21 +1,5 @@
-"""``job = "closure"``: force-closure synthesis from a TOML config (Dai-Majumdar-Tedrake section 3.1).
-
-    job = "closure"
-    name = "sphere3"
-    [closure]
-    shape = "sphere"          # sphere | ellipsoid | cylinder | polyhedron
-    radius = 1.0              # sphere, cylinder
-    height = 2.0              # cylinder (side surface, |z| <= height / 2)
-    semi_axes = [1.0, 0.8, 0.6]   # ellipsoid
-    vertices = [[...], ...]   # polyhedron (convex hull); shrink = 0.2 keeps contacts off edges
-    contacts = 3              # 1 ... 64
-    mu = 0.5                  # > 0 (force closure needs friction)
-    cone = "nonlinear"        # nonlinear (eq. 10-11) | linearized (eq. 12-14, cone_edges edges)
-    cone_edges = 8            # 3 ... 1024
-    seed = 0
-    max_iter = 50
-    force_balance_cuts = false
-    restarts = 3              # attempts: randomized, then once deterministic, then randomized seeds
+"""``job = "closure"``: force-closure synthesis from a TOML config (Dai-Majumdar-Tedrake section 3.1;
+the config: :mod:`rexfs.config.closure`).
 
 Writes ``result.json`` (status, contact points, outward normals, mu, forces, SDP calls, time and
 the independent check) and ``closure.png``. Past the run's deadline (or on SIGINT / SIGTERM) the
@@ -30,63 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from .synthesis import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
+from .synthesis import Cylinder, Ellipsoid, Sphere, closure_to_result_dict, synthesize_closure
+from ..config.closure import parse_closure
 from ..io import write_json_atomic
-
-KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",
-        "seed", "max_iter", "force_balance_cuts", "restarts"}
-MAX_CONTACTS = 64
-SHAPE_KEYS = {"sphere": {"radius"}, "cylinder": {"radius", "height"}, "ellipsoid": {"semi_axes"},
-              "polyhedron": {"vertices", "shrink"}}
-
-
-def parse_closure(doc: dict, source: str):
-    """(shape, options) from a config document; InputError names the file and the field."""
-    from ..config.search import _Reader
-    from ..validate import check_cone_edges, check_document_numbers
-
-    check_document_numbers(doc, source)
-    top = _Reader(doc, "", source)
-    top.allow({"name", "job", "closure", "output"})
-    r = _Reader(top.table("closure"), "closure", source)
-    r.allow(KEYS)
-    shape = r.string("shape", None, tuple(SHAPE_KEYS))
-    for k in r.t:
-        if k in {"radius", "height", "semi_axes", "vertices", "shrink"} and k not in SHAPE_KEYS[shape]:
-            raise r.err(k, f"not used by shape {shape!r}")
-    if shape == "sphere":
-        obj = Sphere(r.number("radius", 1.0, positive=True))
-    elif shape == "cylinder":
-        obj = Cylinder(r.number("radius", 1.0, positive=True), r.number("height", 2.0, positive=True))
-    elif shape == "ellipsoid":
-        axes = r.array("semi_axes", ndim=1, width=3, default=np.array([1.0, 0.8, 0.6]))
-        if (axes <= 0).any():
-            raise r.err("semi_axes", "must be positive")
-        obj = Ellipsoid(tuple(float(a) for a in axes))
-    else:
-        V = r.array("vertices", ndim=2, width=3)
-        shrink = r.number("shrink", 0.2, positive=True)
-        if shrink >= 1:
-            raise r.err("shrink", "must be < 1")
-        try:
-            obj = Polyhedron(V, shrink)
-        except Exception as e:  # qhull: degenerate vertex sets
-            raise r.err("vertices", f"not a 3D convex polyhedron: {e}") from None
-    opts = {"m": r.number("contacts", 3, integer=True, positive=True), "mu": r.number("mu", 0.5, positive=True),
-            "cone": r.string("cone", "nonlinear", ("nonlinear", "linearized")),
-            "n_edges": r.number("cone_edges", 8, integer=True, positive=True),
-            "seed": r.number("seed", 0, integer=True, nonneg=True),
-            "max_iter": r.number("max_iter", 50, integer=True, nonneg=True),
-            "force_balance_cuts": r.boolean("force_balance_cuts", False)}
-    check_cone_edges(opts["n_edges"], source=source, field="closure.cone_edges")
-    if opts["m"] > MAX_CONTACTS:
-        raise r.err("contacts", f"must be <= {MAX_CONTACTS} (the BMI lifts every pair of contact variables: its "
-                                f"size grows as contacts^2), got {opts['m']}")
-    opts["restarts"] = r.number("restarts", 3, integer=True, positive=True)
-    plot = _Reader(top.table("output"), "output", source)
-    plot.allow({"plot"})
-    return obj, opts, plot.boolean("plot", True)
-
 
 def _mesh(obj):
     import trimesh

@@ -1,7 +1,9 @@
-"""TOML run configurations -> :class:`rexfs.problem.grasp_problem.GraspProblem`.
+"""The search job's config (``job = "search"``, the default): its schema and the frozen
+:class:`RunConfig` it parses into (the problem built once).
 
-Every error names the file and the dotted field (``InputError``); unknown keys are errors, so a
-typo never silently falls back to a default. Layout (all sections but ``[grasp]`` optional)::
+Every problem is reported at once, naming the file and the dotted field (:mod:`rexfs.config.common`);
+unknown keys are errors, so a typo never silently falls back to a default. Layout (all sections but
+``[grasp]`` optional)::
 
     name = "example"            # default: the file's stem
     job = "search"              # what the config runs (rexfs.jobs.JOBS: search, closure, reach, grasp)
@@ -47,25 +49,26 @@ typo never silently falls back to a default. Layout (all sections but ``[grasp]`
     time_limit = 60.0
 """
 
-from __future__ import annotations
-
-import math
-import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import model_validator
 
+from ..errors import InputError
+from ..geometry import OBJECT_KEYS
 from ..problem import wrench_set as ws
 from ..problem.candidates import Candidates, check_outward
 from ..problem.contact import MODELS, ContactModel
-from ..errors import InputError
 from ..problem.grasp_problem import GraspProblem
-from ..validate import check_cone_edges, check_document_numbers
+from ..search import method_names
+from ..search.arguments import TOL_MAX, TOL_MIN
+from ..validate import check_cone_edges
+from .common import (Boolean, Integer, NonNegative, Number, OutputSection, Positive, PositiveInt, PositiveOrVector,
+                     Problems, Section, String, checked, choice, read_toml, refuse, table, validate, vector,
+                     vectors)
 
-SECTIONS = {"name", "job", "object", "sampling", "candidates", "task", "grasp", "search", "output", "refine"}
-REFINE_KEYS = {"enabled", "max_steps", "time_limit", "method"}
 TASK_KEYS = {
     "vertices": {"type", "vertices", "origin", "scale"},
     "hull": {"type", "points", "origin", "scale"},
@@ -73,12 +76,151 @@ TASK_KEYS = {
     "paper_box": {"type", "s", "gamma", "g", "moment_ratio", "origin", "scale"},
     "gravity": {"type", "weight", "com", "region", "size", "sides", "origin", "scale"},
 }
-GRASP_KEYS = {"fingers", "mu", "contact", "torsional_mu", "cone_edges"}
-SEARCH_KEYS = {"method", "tol", "criterion", "progress", "top", "jobs"}
-OUTPUT_KEYS = {"plot"}
-CANDIDATE_KEYS = {"file", "normals"}
 NORMALS = ("auto", "outward", "inward")  # [candidates] normals: check | trust | flip on load
-SWEEP_ONLY_KEYS = {"base", "grid", "cases"}  # a document with one of these is a sweep file
+Region = choice("point", "segment", "box", "ball")  # the com region of a gravity task
+Criterion = choice("max", "total")  # eq. 5 | section IV-A
+RefineMethod = choice("scp", "bmi")
+SearchJob = choice("search")
+
+
+def _tol(tol: float) -> None:
+    if not TOL_MIN <= tol <= TOL_MAX:
+        raise InputError(f"must lie in [{TOL_MIN:g}, {TOL_MAX:g}] (relative; below, the solvers cannot certify "
+                         f"it; above, 'optimal' would stop meaning the optimum), got {tol!r}")
+
+
+def _sides(sides: int) -> None:
+    if not 3 <= sides <= 1024:
+        raise InputError(f"must be between 3 and 1024 (the polygon circumscribing the moment disc), got {sides}")
+
+
+class ObjectSection(Section):
+    """The geometry (rexfs.geometry.build_object, which checks the keys each type takes)."""
+
+    type: choice(*OBJECT_KEYS)
+    vertices: list[list[Number]] | None = None
+    extents: list[Number] | None = None
+    height: Number | None = None
+    radius: Number | None = None
+    semi_axes: list[Number] | None = None
+    file: String | None = None
+    scale: Number | None = None
+    centre: Boolean | None = None
+
+
+class SamplingSection(Section):
+    """How candidates are sampled on the object (rexfs.geometry.sample_candidates: the keys each method takes)."""
+
+    method: String | None = None
+    count: Integer | None = None
+    spacing: Number | None = None
+    margin: Number | None = None
+    corner_margin: Number | None = None
+    seed: Integer | None = None
+    cells: list[Integer] | None = None
+    cap_pitch: Number | None = None
+    sharp_angle_deg: Number | None = None
+
+
+class CandidatesSection(Section):
+    """An explicit candidate file (CSV, relative to the config), instead of sampling an object."""
+
+    file: String | None = None
+    normals: choice(*NORMALS) = "auto"
+
+
+class TaskSection(Section):
+    """The required external force set W_R (rexfs.problem.wrench_set); the keys by type: TASK_KEYS."""
+
+    type: choice(*TASK_KEYS) | None = None  # default: vertices when given, else paper_planar / paper_box
+    vertices: vectors() | None = None
+    points: vectors() | None = None
+    origin: vector() | None = None
+    scale: Positive = 1.0
+    s: Positive | None = None
+    gamma: Positive | None = None
+    g: Positive = 0.01
+    moment_ratio: NonNegative = 0.8
+    weight: vector() | None = None
+    com: vector() | None = None
+    region: Region = "point"
+    size: PositiveOrVector | None = None  # ball: the radius; segment, box: the extents
+    sides: checked(Integer, _sides) = 8
+
+    @model_validator(mode="after")
+    def _keys(self):
+        kind = self.kind(None)
+        allowed = TASK_KEYS[kind] if kind else TASK_KEYS["paper_planar"]
+        found = [(key, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+                 for key in sorted(self.model_fields_set - allowed)]
+        need = {"vertices": "vertices", "hull": "points", "gravity": "weight"}.get(kind)
+        refuse(found + ([(need, "required")] if need and getattr(self, need) is None else []))
+        return self
+
+    def kind(self, dim: int | None) -> str | None:
+        """The type (its default by the presence of vertices and the dimension; None: 2D or 3D paper set)."""
+        if self.type is not None or self.vertices is not None:
+            return self.type or "vertices"
+        return None if dim is None else ("paper_planar" if dim == 2 else "paper_box")
+
+
+class GraspSection(Section):
+    """The grasp: fingers and the contact model."""
+
+    fingers: PositiveInt
+    mu: NonNegative | None = None  # used where candidates carry no mu
+    contact: choice(*MODELS) = "point"
+    torsional_mu: NonNegative = 0.0
+    cone_edges: checked(Integer, check_cone_edges) = 16
+
+
+class SearchSection(Section):
+    """How the certified search runs (rexfs.search.solve)."""
+
+    method: choice(*method_names()) = "auto"
+    top: PositiveInt = 1
+    jobs: PositiveInt = 1
+    tol: checked(Positive, _tol) = 1e-6
+    criterion: Criterion = "max"
+    progress: Boolean = True
+
+    @model_validator(mode="after")
+    def _top(self):
+        if self.top > 1 and self.method not in ("auto", "fast"):
+            refuse([("top", f"top > 1 needs method fast or auto, not {self.method!r}")])
+        return self
+
+
+class RefineSection(Section):
+    """Continuous polishing of the optimum on its faces (rexfs.refine.polish)."""
+
+    enabled: Boolean = False
+    method: RefineMethod = "scp"
+    max_steps: PositiveInt = 30
+    time_limit: Positive = 60.0
+
+
+class SearchSections(Section):
+    """The sections of a search config (a grasp config has them too)."""
+
+    object: ObjectSection | None = None
+    sampling: SamplingSection = table()
+    candidates: CandidatesSection = table()
+    task: TaskSection = table()
+    grasp: GraspSection = table()
+    search: SearchSection = table()
+    output: OutputSection = table()
+    refine: RefineSection = table()
+
+
+class SearchConfig(SearchSections):
+    """A search config file (``job = "search"``, the default)."""
+
+    name: String | None = None
+    job: SearchJob = "search"
+
+
+SECTIONS = frozenset(SearchConfig.model_fields)
 
 
 @dataclass(frozen=True)
@@ -100,264 +242,155 @@ class RunConfig:
     raw: dict = field(default_factory=dict)
 
 
-class _Reader:
-    """Typed access to a TOML table that reports errors with file and dotted field."""
+@dataclass(frozen=True)
+class SearchSpec:
+    """A parsed search config; ``method`` / ``top``: the ``--method`` / ``--top`` overrides (None: the config's)."""
 
-    def __init__(self, table: dict, section: str, source: str):
-        self.t, self.section, self.source = table, section, source
-
-    def err(self, key, msg):
-        return InputError(msg, source=self.source, field=f"{self.section}.{key}" if self.section else key)
-
-    def allow(self, keys):
-        for k in self.t:
-            if k not in keys:
-                raise self.err(k, f"unknown key (allowed: {', '.join(sorted(keys))})")
-
-    def number(self, key, default=None, *, positive=False, nonneg=False, integer=False):
-        if key not in self.t:
-            if default is None:
-                raise self.err(key, "required")
-            return default
-        v = self.t[key]
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.err(key, f"must be a number, got {v!r}")
-        if not math.isfinite(v):
-            raise self.err(key, f"must be finite, got {v!r}")
-        if integer and not float(v).is_integer():
-            raise self.err(key, f"must be an integer, got {v!r}")
-        if positive and not v > 0:
-            raise self.err(key, f"must be > 0, got {v!r}")
-        if nonneg and v < 0:
-            raise self.err(key, f"must be >= 0, got {v!r}")
-        return int(v) if integer else float(v)
-
-    def string(self, key, default=None, choices=None):
-        if key not in self.t:
-            if default is None:
-                raise self.err(key, "required")
-            return default
-        v = self.t[key]
-        if not isinstance(v, str):
-            raise self.err(key, f"must be a string, got {v!r}")
-        if choices is not None and v not in choices:
-            raise self.err(key, f"must be one of {', '.join(choices)}, got {v!r}")
-        return v
-
-    def boolean(self, key, default):
-        v = self.t.get(key, default)
-        if not isinstance(v, bool):
-            raise self.err(key, f"must be true or false, got {v!r}")
-        return v
-
-    def array(self, key, *, ndim=None, width=None, default=None):
-        if key not in self.t:
-            if default is None:
-                raise self.err(key, "required")
-            return default
-        v = self.t[key]
-        try:
-            a = np.array(v, dtype=float)
-        except (TypeError, ValueError):
-            raise self.err(key, "must be an array of numbers") from None
-        if ndim == 2 and a.ndim == 1 and width is not None and a.size == width:
-            a = a[None, :]
-        if ndim is not None and a.ndim != ndim:
-            raise self.err(key, f"must be a {'list of vectors' if ndim == 2 else 'vector'}, got shape {a.shape}")
-        if width is not None and a.shape[-1] != width:
-            raise self.err(key, f"must have {width} components per entry, got {a.shape[-1]}")
-        if a.size == 0:
-            raise self.err(key, "must not be empty")
-        if not np.isfinite(a).all():
-            raise self.err(key, "contains a non-finite value")
-        return a
-
-    def table(self, key):
-        v = self.t.get(key, {})
-        if not isinstance(v, dict):
-            raise InputError("must be a table", source=self.source, field=key)
-        return v
+    name: str
+    config: RunConfig
+    method: str | None = None
+    top: int | None = None
 
 
-def _wrench_set(task: dict, dim: int, geometry, source: str) -> ws.WrenchSet:
-    r = _Reader(task, "task", source)
+def _width(problems: Problems, field: str, values, width: int):
+    """``values`` as an array when its vectors have ``width`` components (else a problem, None)."""
+    a = np.asarray(values, dtype=float)
+    if a.shape[-1] != width:
+        problems.add(field, f"must have {width} components per entry, got {a.shape[-1]}")
+        return None
+    return a
+
+
+def _wrench_set(task: TaskSection, dim: int, geometry, problems: Problems) -> ws.WrenchSet | None:
+    """W_R of a validated ``[task]`` for ``dim``-D candidates (None: the problems are recorded)."""
+    found = len(problems.found)
     D = 3 if dim == 2 else 6
-    default_type = "vertices" if "vertices" in task else ("paper_planar" if dim == 2 else "paper_box")
-    kind = r.string("type", default_type, tuple(TASK_KEYS))
-    r.allow(TASK_KEYS[kind])
-    origin = r.array("origin", ndim=1, width=dim, default=np.zeros(dim))
+    kind = task.kind(dim)
+    origin = np.zeros(dim) if task.origin is None else _width(problems, "task.origin", task.origin, dim)
+    if kind == "paper_planar" and dim != 2:
+        problems.add("task.type", "paper_planar is the 2D set of eq. (11); use paper_box in 3D")
+    if kind == "paper_box" and dim != 3:
+        problems.add("task.type", "paper_box is the 3D set of eq. (12); use paper_planar in 2D")
     if kind == "vertices":
-        W = ws.from_vertices(r.array("vertices", ndim=2, width=D), origin)
+        V = _width(problems, "task.vertices", task.vertices, D)
     elif kind == "hull":
-        W = ws.convex_hull(r.array("points", ndim=2, width=D), origin)
+        V = _width(problems, "task.points", task.points, D)
     elif kind in ("paper_planar", "paper_box"):
-        if kind == "paper_planar" and dim != 2:
-            raise r.err("type", "paper_planar is the 2D set of eq. (11); use paper_box in 3D")
-        if kind == "paper_box" and dim != 3:
-            raise r.err("type", "paper_box is the 3D set of eq. (12); use paper_planar in 2D")
-        s = task.get("s", getattr(geometry, "measure", None))
-        gamma = task.get("gamma", getattr(geometry, "gamma", None))
+        s = getattr(geometry, "measure", None) if task.s is None else task.s
+        gamma = getattr(geometry, "gamma", None) if task.gamma is None else task.gamma
         if s is None or gamma is None:
-            raise r.err("s", "give s and gamma, or an [object] to compute them from")
-        r2 = _Reader({"s": s, "gamma": gamma}, "task", source)
-        s, gamma = r2.number("s", positive=True), r2.number("gamma", positive=True)
-        g = r.number("g", 0.01, positive=True)
-        ratio = r.number("moment_ratio", 0.8, nonneg=True)
-        build = ws.paper_planar if kind == "paper_planar" else ws.paper_box
-        W = build(s, gamma, g=g, moment_ratio=ratio, origin=origin)
+            problems.add("task.s", "give s and gamma, or an [object] to compute them from")
     else:  # gravity
-        weight = r.array("weight", ndim=1, width=dim)
-        com = r.array("com", ndim=1, width=dim, default=np.zeros(dim))
-        region = r.string("region", "point", ("point", "segment", "box", "ball"))
-        size = None
-        if region == "ball":
-            size = r.number("size", positive=True)
-        elif region in ("segment", "box"):
-            size = r.array("size", ndim=1, width=dim)
-        sides = r.number("sides", 8, integer=True)
-        if not 3 <= sides <= 1024:
-            raise r.err("sides", f"must be between 3 and 1024 (the polygon circumscribing the moment disc), got {sides}")
-        W = ws.gravity(weight, com, region=region, size=size, origin=origin, sides=sides)
-    scale = r.number("scale", 1.0, positive=True)
-    return W if scale == 1.0 else W.scaled(scale)
+        weight = _width(problems, "task.weight", task.weight, dim)
+        com = np.zeros(dim) if task.com is None else _width(problems, "task.com", task.com, dim)
+        size = task.size
+        if task.region == "point":
+            size = None
+        elif size is None:
+            problems.add("task.size", "required: the ball's radius" if task.region == "ball" else
+                         f"required: the {task.region}'s {dim} extents")
+        elif task.region == "ball" and not isinstance(size, float):
+            problems.add("task.size", f"must be a number, got {size!r}")
+        elif task.region != "ball":
+            size = (_width(problems, "task.size", size, dim) if isinstance(size, list) else
+                    problems.add("task.size", f"must be a vector of {dim} extents, got {size!r}"))
+    if len(problems.found) > found:
+        return None
+    if kind == "vertices":
+        W = ws.from_vertices(V, origin)
+    elif kind == "hull":
+        W = ws.convex_hull(V, origin)
+    elif kind in ("paper_planar", "paper_box"):
+        build = ws.paper_planar if kind == "paper_planar" else ws.paper_box
+        W = build(float(s), float(gamma), g=task.g, moment_ratio=task.moment_ratio, origin=origin)
+    else:
+        W = ws.gravity(weight, com, region=task.region, size=size, origin=origin, sides=task.sides)
+    return W if task.scale == 1.0 else W.scaled(task.scale)
+
+
+def _candidates(m: SearchSections, doc: dict, geometry, base_dir: Path, source: str) -> Candidates:
+    """The candidates of a validated config: its file, or sampled on its object."""
+    normals, mu = m.candidates.normals, m.grasp.mu
+    if m.candidates.file is not None:
+        f = base_dir / m.candidates.file
+        try:
+            return Candidates.from_csv(f, default_mu=mu, normals=normals)
+        except InputError as e:
+            raise InputError(e.detail, source=f"{source} -> {f}", field=e.field) from None
+    if m.object is None:
+        raise InputError("give [candidates] file = ... or an [object]", field="candidates")
+    from ..geometry import MeshObject, sample_candidates
+    if normals == "inward" and not isinstance(geometry, MeshObject):
+        raise InputError("inward applies to a [candidates] file or an [object] mesh (the other objects' normals "
+                         "are outward by construction)", field="candidates.normals")
+    if mu is None:
+        raise InputError("required (sampled candidates carry no friction coefficient)", field="grasp.mu")
+    candidates = sample_candidates(geometry, doc.get("sampling", {}), mu, source=source)
+    if normals == "auto":
+        check_outward(candidates.points, candidates.normals, source=source, field="candidates.normals")
+    return candidates
+
+
+def build_problem(m: SearchSections, doc: dict, source: str, base_dir: Path, name: str,
+                  problems: Problems) -> GraspProblem | None:
+    """The problem of a validated config (None: the problems found are in ``problems``): the checks
+    that need its values -- the object built, the candidates read or sampled, W_R of their dimension."""
+    g = m.grasp
+    contact = problems.attempt(ContactModel, g.contact, g.torsional_mu, g.cone_edges)
+    geometry = None
+    if m.object is not None:
+        from ..geometry import build_object  # geometry is needed only when an object is given
+        geometry = problems.attempt(build_object, doc["object"], base_dir=base_dir, source=source,
+                                    normals=m.candidates.normals)
+    if m.object is None or geometry is not None:
+        candidates = problems.attempt(_candidates, m, doc, geometry, base_dir, source)
+    else:
+        candidates = None
+    if "sampling" in m.model_fields_set and m.candidates.file is not None:
+        problems.add("sampling", "[sampling] has no effect with [candidates] file")
+    W = None if candidates is None else _wrench_set(m.task, candidates.dim, geometry, problems)
+    if m.refine.enabled and candidates is not None and contact is not None and (candidates.dim != 3 or
+                                                                                 contact.kind != "point"):
+        problems.add("refine.enabled", "polishing needs 3D candidates and point contacts")
+    if problems.found:
+        return None
+    return problems.attempt(GraspProblem, candidates, W, g.fingers, contact, name, geometry)
+
+
+def run_config(m: SearchSections, name: str, job: str, problem: GraspProblem, doc: dict) -> RunConfig:
+    """The RunConfig of a validated config and its problem."""
+    s, rf = m.search, m.refine
+    refine = {"max_steps": rf.max_steps, "time_limit": rf.time_limit, "method": rf.method} if rf.enabled else {}
+    return RunConfig(name, job, problem, s.method, s.top, s.tol, s.jobs, refine, s.criterion, s.progress,
+                     m.output.plot, None, doc)
 
 
 def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str = "run") -> RunConfig:
-    """Validate a parsed TOML document and build the problem."""
-    check_document_numbers(data, source)
-    top = _Reader(data, "", source)
-    top.allow(SECTIONS)
-    name = top.string("name", name_default)
-    job = top.string("job", "search")
-    if job != "search":  # the other job kinds have their own parsers (rexfs.jobs.JOBS)
-        raise top.err("job", f"job {job!r} is not a search config (rexfs.jobs dispatches by job)")
-    grasp = _Reader(top.table("grasp"), "grasp", source)
-    grasp.allow(GRASP_KEYS)
-    fingers = grasp.number("fingers", integer=True, positive=True)
-    mu = grasp.number("mu", -1.0) if "mu" in grasp.t else None
-    if mu is not None and mu < 0:
-        raise grasp.err("mu", f"must be >= 0, got {mu!r}")
-    edges = grasp.number("cone_edges", 16, integer=True)
-    check_cone_edges(edges, source=source)
-    contact = ContactModel(grasp.string("contact", "point", MODELS),
-                           grasp.number("torsional_mu", 0.0, nonneg=True), edges)
-
-    geometry = None
-    obj_spec = top.table("object")
-    sampling = top.table("sampling")
-    cand_spec = _Reader(top.table("candidates"), "candidates", source)
-    cand_spec.allow(CANDIDATE_KEYS)
-    normals = cand_spec.string("normals", "auto", NORMALS)
-    if obj_spec:
-        from ..geometry import build_object  # geometry is needed only when an object is given
-        geometry = build_object(obj_spec, base_dir=base_dir, source=source, normals=normals)
-    if "file" in cand_spec.t:
-        f = cand_spec.string("file")
-        try:
-            candidates = Candidates.from_csv(base_dir / f, default_mu=mu, normals=normals)
-        except InputError as e:
-            raise InputError(e.detail, source=f"{source} -> {base_dir / f}",
-                             field=e.field if e.field != "candidates.file" else "candidates.file") from None
-    elif geometry is not None:
-        from ..geometry import MeshObject, sample_candidates
-        if normals == "inward" and not isinstance(geometry, MeshObject):
-            raise cand_spec.err("normals", "inward applies to a [candidates] file or an [object] mesh (the other "
-                                           "objects' normals are outward by construction)")
-        if mu is None:
-            raise grasp.err("mu", "required (sampled candidates carry no friction coefficient)")
-        candidates = sample_candidates(geometry, sampling, mu, source=source)
-        if normals == "auto":
-            check_outward(candidates.points, candidates.normals, source=source, field="candidates.normals")
-    else:
-        raise InputError("give [candidates] file = ... or an [object]", source=source, field="candidates")
-    if sampling and "file" in cand_spec.t:
-        raise InputError("[sampling] has no effect with [candidates] file", source=source, field="sampling")
-
-    W = _wrench_set(top.table("task"), candidates.dim, geometry, source)
-    s = _Reader(top.table("search"), "search", source)
-    s.allow(SEARCH_KEYS)
-    from ..search import method_names
-    method = s.string("method", "auto", method_names())
-    tol = s.number("tol", 1e-6, positive=True)
-    from ..search.common import TOL_MAX, TOL_MIN
-    if not TOL_MIN <= tol <= TOL_MAX:
-        raise s.err("tol", f"must lie in [{TOL_MIN:g}, {TOL_MAX:g}] (relative; below, the solvers cannot certify "
-                           f"it; above, 'optimal' would stop meaning the optimum), got {tol!r}")
-    criterion = s.string("criterion", "max", ("max", "total"))
-    progress = s.boolean("progress", True)
-    top_k = s.number("top", 1, integer=True, positive=True)
-    search_jobs = s.number("jobs", 1, integer=True, positive=True)
-    if top_k > 1 and method not in ("auto", "fast"):
-        raise s.err("top", f"top > 1 needs method fast or auto, not {method!r}")
-    out = _Reader(top.table("output"), "output", source)
-    out.allow(OUTPUT_KEYS)
-    plot = out.boolean("plot", True)
-    rf = _Reader(top.table("refine"), "refine", source)
-    rf.allow(REFINE_KEYS)
-    refine = {}
-    if rf.boolean("enabled", False):
-        if candidates.dim != 3 or contact.kind != "point":
-            raise rf.err("enabled", "polishing needs 3D candidates and point contacts")
-        refine = {"max_steps": rf.number("max_steps", 30, integer=True, positive=True),
-                  "time_limit": rf.number("time_limit", 60.0, positive=True),
-                  "method": rf.string("method", "scp", ("scp", "bmi"))}
-    try:
-        problem = GraspProblem(candidates, W, fingers, contact, name, geometry)
-    except InputError as e:
-        raise InputError(e.detail, source=source, field=e.field) from None
-    return RunConfig(name, job, problem, method, top_k, tol, search_jobs, refine, criterion, progress, plot, None,
-                     data)
+    """Validate a parsed TOML document and build the problem; one InputError lists every problem."""
+    m = validate(SearchConfig, data, source)
+    name = m.name if m.name is not None else name_default
+    problems = Problems(source)
+    problem = build_problem(m, data, source, Path(base_dir), name, problems)
+    problems.report()
+    return run_config(m, name, m.job, problem, data)
 
 
-def read_toml(path) -> dict:
-    """A TOML file's document; a missing, non-UTF-8 or malformed file, or a number that is not finite
-    or too large (:func:`rexfs.validate.check_document_numbers`), is an InputError naming it."""
-    path = Path(path)
-    if not path.is_file():
-        raise InputError("config file not found" if not path.is_dir() else "is a folder, not a config file",
-                         source=str(path))
-    try:
-        raw = path.read_bytes()
-    except OSError as e:
-        raise InputError(f"cannot read: {e.strerror or e}", source=str(path)) from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise InputError(f"not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start}); TOML files must be "
-                         "UTF-8", source=str(path)) from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise InputError(f"invalid TOML: {e}", source=str(path)) from None
-    except RecursionError:
-        raise InputError("invalid TOML: nested too deeply", source=str(path)) from None
-    check_document_numbers(data, str(path))
-    return data
-
-
-def is_sweep(doc: dict) -> bool:
-    """Whether a TOML document is a sweep file (it has base, grid or cases), not a config."""
-    return bool(SWEEP_ONLY_KEYS & set(doc))
-
-
-def refuse_sweep(doc: dict, source: str) -> None:
-    """A config reader's guard: a sweep file handed to ``rexfs run`` says which subcommand it needs."""
-    if is_sweep(doc):
-        raise InputError("this is a sweep file (it has base/grid/cases): use rexfs sweep", source=source)
+def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> SearchSpec:
+    """The :class:`SearchSpec` of a search config (``name``: the default name, else the stem of ``source``)."""
+    cfg = parse_config(doc, source=source, base_dir=Path(base_dir), name_default=Path(source).stem if name is None
+                       else name)
+    return SearchSpec(cfg.name, replace(cfg, path=Path(source)))
 
 
 def load_config(path) -> RunConfig:
+    from .sweep import refuse_sweep
+
     path = Path(path)
     source = str(path)
     data = read_toml(path)
     refuse_sweep(data, source)
-    try:
-        cfg = parse_config(data, source=source, base_dir=path.parent, name_default=path.stem)
-    except InputError as e:
-        if e.source is None:
-            raise InputError(e.detail, source=source, field=e.field) from None
-        raise
-    return RunConfig(**{**cfg.__dict__, "path": path})
+    cfg = parse_config(data, source=source, base_dir=path.parent, name_default=path.stem)
+    return replace(cfg, path=path)
 
 
 def load_problem(path) -> GraspProblem:

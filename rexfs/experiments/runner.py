@@ -48,7 +48,6 @@ from pathlib import Path
 from ..errors import InputError
 from ..io import staged_folder, write_json_atomic, write_text_atomic
 
-SWEEP_KEYS = {"base", "name", "grid", "cases"}
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 DASK_CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before giving up
 PATH_FIELDS = (("candidates", "file"), ("object", "file"))
@@ -83,12 +82,13 @@ def run_id(document: dict) -> str:
 
 
 def _load_toml(path: Path, source: str | None = None) -> dict:
-    from ..config.search import read_toml
+    from ..config.common import read_toml
 
     try:
         return read_toml(path)
     except InputError as e:
-        raise InputError(e.detail, source=source or str(path)) from None
+        raise InputError.every(InputError(p.detail, source=source or str(path), field=p.field)
+                               for p in e.problems) from None
 
 
 def resolve_paths(document: dict, base_dir: Path) -> dict:
@@ -117,7 +117,7 @@ def set_dotted(document: dict, dotted: str, value, *, source: str) -> None:
 def specs_from_configs(paths) -> list[RunSpec]:
     """Config files and folders (every ``*.toml`` below, sorted) -> run specs. Sweep files found in a
     folder are skipped (and counted on stderr); a sweep file named explicitly is an error."""
-    from ..config.search import is_sweep, refuse_sweep
+    from ..config.sweep import is_sweep, refuse_sweep
 
     files = []
     for p in map(Path, paths):
@@ -146,27 +146,16 @@ def specs_from_configs(paths) -> list[RunSpec]:
 
 
 def expand_sweep(path) -> tuple[str, list[RunSpec]]:
-    """A sweep file -> (sweep name, run specs in grid order)."""
+    """A sweep file (:mod:`rexfs.config.sweep`) -> (sweep name, run specs in grid order)."""
+    from ..config.sweep import parse_sweep
+
     path = Path(path)
     src = str(path)
-    data = _load_toml(path)
-    unknown = set(data) - SWEEP_KEYS
-    if unknown:
-        raise InputError(f"unknown key(s) {', '.join(sorted(unknown))}", source=src, field=sorted(unknown)[0])
-    if not isinstance(data.get("base"), str):
-        raise InputError("required: the base config file", source=src, field="base")
-    base_path = path.parent / data["base"]
+    sweep = parse_sweep(_load_toml(path), src)
+    base_path = path.parent / sweep.base
     base = resolve_paths(_load_toml(base_path, source=f"{src}: base"), base_path.parent)
-    grid = data.get("grid", {})
-    if not isinstance(grid, dict):
-        raise InputError("must be a table of dotted field = [values]", source=src, field="grid")
-    for k, v in grid.items():
-        if not isinstance(v, list) or not v:
-            raise InputError("must be a non-empty list of values", source=src, field=f"grid.{k}")
-    cases = data.get("cases", [{}])
-    if not isinstance(cases, list) or not all(isinstance(c, dict) for c in cases):
-        raise InputError("must be an array of tables", source=src, field="cases")
-    name = str(data.get("name", path.stem))
+    grid, cases = sweep.grid, sweep.cases
+    name = sweep.name if sweep.name is not None else path.stem
     keys = list(grid)
     specs = []
     for case in cases:
@@ -210,7 +199,7 @@ def validate_specs(specs: list[RunSpec]) -> None:
             _parse(s)
         except InputError as e:
             fields = "" if not s.fields else " (run " + ", ".join(f"{k} = {v!r}" for k, v in s.fields.items()) + ")"
-            raise InputError(e.detail + fields, source=e.source or s.source, field=e.field) from None
+            raise e.located(s.source, fields) from None
 
 
 _parent_watch = {"started": False, "staged": None}

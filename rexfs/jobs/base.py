@@ -44,6 +44,8 @@ class Job:
       ``--top`` applied (None: the kind takes none, they are ignored).
     * ``sections``: the top-level tables of its configs (besides ``name`` and ``job``): how
       ``rexfs sweep`` tells a config handed to it by mistake.
+    * ``schema``: the pydantic model of its config files (:mod:`rexfs.config`), printed as JSON Schema
+      by ``rexfs schema``.
     """
 
     name: str
@@ -55,11 +57,7 @@ class Job:
     plots: Callable[[Path, list], list] | None = None
     options: Callable[..., Any] | None = None
     sections: frozenset[str] = frozenset()
-
-
-def default_name(source: str, name: str | None) -> str:
-    """The name a run gets when its document has none."""
-    return Path(source).stem if name is None else name
+    schema: type | None = None
 
 
 def stderr_counter(name: str, what: str):

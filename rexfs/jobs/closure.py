@@ -1,32 +1,12 @@
 """``job = "closure"``: force-closure synthesis (Dai-Majumdar-Tedrake section 3.1); the config format
-and the files written are those of :mod:`rexfs.closure.job`."""
+is :mod:`rexfs.config.closure`, the files written those of :mod:`rexfs.closure.job`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
-from .base import Job, default_name
-
-
-@dataclass(frozen=True)
-class ClosureSpec:
-    """A parsed closure config: the shape, the synthesis options, whether to plot, and the document
-    (echoed into ``result.json``)."""
-
-    name: str
-    source: str
-    document: dict
-    shape: object
-    options: dict
-    plot: bool
-
-
-def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ClosureSpec:
-    from ..closure.job import parse_closure
-
-    shape, opts, plot = parse_closure(doc, source)
-    return ClosureSpec(str(doc.get("name", default_name(source, name))), source, doc, shape, opts, plot)
+from ..config.closure import ClosureConfig, ClosureSpec, parse
+from .base import Job
 
 
 def run(spec: ClosureSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
@@ -65,4 +45,4 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 
 JOB = Job("closure", parse, run, summary, row,
           ("shape", "contacts", "mu", "cone", "sdp_calls", "inexact_sdp_calls", "attempts", "check_passed", "q1"),
-          plots=plots, sections=frozenset({"closure", "output"}))
+          plots=plots, sections=frozenset({"closure", "output"}), schema=ClosureConfig)

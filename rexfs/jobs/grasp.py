@@ -1,32 +1,13 @@
 """``job = "grasp"``: candidates -> certified search (top K) -> polish -> reachability with an arm and
-a hand; the config format and the files written are those of :mod:`rexfs.robots.pipeline`."""
+a hand; the config format is :mod:`rexfs.config.grasp`, the files written those of :mod:`rexfs.robots.pipeline`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
-from ..config.search import SECTIONS
-from .base import Job, default_name, stderr_counter
+from ..config.grasp import GraspConfig, GraspSpec, parse
+from .base import Job, stderr_counter
 from .reach import summary
-
-
-@dataclass(frozen=True)
-class GraspSpec:
-    """A parsed grasp config: the :class:`rexfs.robots.pipeline.GraspJob` (search problem sampled and
-    robot loaded once) and the document (echoed into ``result.json``)."""
-
-    name: str
-    source: str
-    document: dict
-    job: object
-
-
-def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:
-    from ..robots.pipeline import parse_grasp
-
-    return GraspSpec(str(doc.get("name", default_name(source, name))), source, doc,
-                     parse_grasp(doc, source, base_dir, name=name))
 
 
 def run(spec: GraspSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
@@ -50,4 +31,4 @@ def row(d: dict) -> dict:
 # no report plot: each run folder has its own posture.png
 JOB = Job("grasp", parse, run, summary, row,
           ("rho", "rank", "contacts", "rejected", "search_status", "search_rho", "search_s"),
-          sections=frozenset(SECTIONS - {"name", "job"}) | {"robot", "pipeline"})
+          sections=frozenset(GraspConfig.model_fields) - {"name", "job"}, schema=GraspConfig)

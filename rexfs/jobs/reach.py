@@ -1,30 +1,12 @@
 """``job = "reach"``: palm-centre reachability of a robot (sec. 3.2 / 4.2 of Dai-Majumdar-Tedrake);
-the config format and the files written are those of :mod:`rexfs.robots.reach_job`."""
+the config format is :mod:`rexfs.config.reach`, the files written those of :mod:`rexfs.robots.reach_job`."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
-from .base import Job, default_name, stderr_counter
-
-
-@dataclass(frozen=True)
-class ReachSpec:
-    """A parsed reach config: what :func:`rexfs.robots.reach_job.parse_reach` returns (the robot,
-    loaded once, the targets of this part, the IK options) and the document (echoed into ``result.json``)."""
-
-    name: str
-    source: str
-    document: dict
-    parsed: tuple
-
-
-def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ReachSpec:
-    from ..robots.reach_job import parse_reach
-
-    return ReachSpec(str(doc.get("name", default_name(source, name))), source, doc,
-                     parse_reach(doc, source, base_dir))
+from ..config.reach import ReachConfig, ReachSpec, parse
+from .base import Job, stderr_counter
 
 
 def run(spec: ReachSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
@@ -69,4 +51,4 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 JOB = Job("reach", parse, run, summary, row,
           ("targets", "reachable", "unreachable", "unknown", "numerical_failure", "sdp_calls", "mean_time_s",
            "nonlinear_reached", "contradictions"), plots=plots,
-          sections=frozenset({"robot", "reach", "output"}))
+          sections=frozenset({"robot", "reach", "output"}), schema=ReachConfig)

@@ -8,34 +8,18 @@ the contacts).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from .._version import __version__
-from ..config.search import SECTIONS, RunConfig, config_echo, parse_config
+from ..config.search import SECTIONS, RunConfig, SearchConfig, SearchSpec, config_echo, parse
 from ..errors import InputError
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
 from ..solvers.status import INTERRUPTED, TIMEOUT
-from .base import Job, default_name
-
-
-@dataclass(frozen=True)
-class SearchSpec:
-    """A parsed search config; ``method`` / ``top``: the ``--method`` / ``--top`` overrides (None: the config's)."""
-
-    name: str
-    config: RunConfig
-    method: str | None = None
-    top: int | None = None
-
-
-def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> SearchSpec:
-    cfg = parse_config(doc, source=source, base_dir=Path(base_dir), name_default=default_name(source, name))
-    cfg = replace(cfg, path=Path(source))
-    return SearchSpec(cfg.name, cfg)
+from .base import Job
 
 
 def options(spec: SearchSpec, *, method: str | None = None, top: int | None = None) -> SearchSpec:
@@ -187,4 +171,4 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 
 JOB = Job("search", parse, run, summary, row,
           ("method", "candidates", "fingers", "mu", "rho", "contacts", "socp", "lp", "subproblem1", "combinations"),
-          plots=plots, options=options, sections=frozenset(SECTIONS - {"name", "job"}))
+          plots=plots, options=options, sections=frozenset(SECTIONS - {"name", "job"}), schema=SearchConfig)

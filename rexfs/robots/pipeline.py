@@ -1,20 +1,6 @@
 """``job = "grasp"``: the whole pipeline -- candidates -> certified search (top K) -> polish ->
-reachability with an arm and a hand -> the best grasp the robot can make.
-
-    job = "grasp"
-    name = "cylinder"
-    [object] / [sampling] / [task] / [grasp] / [search] / [refine]   # as for a search config
-    [robot]
-    urdf = "..."                      # default: the built-in IRB140 + 3-finger hand
-    palm_link = "palm"
-    [pipeline]
-    object_position = [0.5, 0.0, 0.08]    # object frame origin in the robot base frame (m)
-    object_rpy = [0.0, 0.0, 0.0]          # object frame orientation (deg, URDF roll-pitch-yaw)
-    candidate_labels = [0]                # keep only these faces (e.g. the cylinder's side)
-    top = 10                              # combinations checked, best first (default: search.top, else 10)
-    palm_halfspaces = [[0, 0, 1, 0.2]]    # h' p_palm >= d (world): e.g. the palm above the object
-    hand_attempts = 3                     # palm poses tried per finger assignment
-    finger_links = ["finger_a_distal", ...]   # default: the built-in hand's faces
+reachability with an arm and a hand -> the best grasp the robot can make (the config:
+:mod:`rexfs.config.grasp`).
 
 Reachability of one combination (a decomposition of eq. 18-21 into two BMIs, each solved by
 Algorithm 1): (A) the hand alone with a floating palm, each fingertip face on its contact point with
@@ -32,100 +18,13 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .._version import __version__
+from ..config.grasp import GraspJob, parse_grasp
 from ..io import write_json_atomic
-
-PIPE_KEYS = {"object_position", "object_rpy", "candidate_labels", "top", "palm_halfspaces", "hand_attempts",
-             "finger_links", "max_iter", "restarts"}
-
-
-@dataclass(frozen=True)
-class GraspJob:
-    """A validated ``job = "grasp"`` config: the search config and problem (candidates filtered),
-    the robot, the object pose ``(position, rotation)``, ``top`` K, palm half-spaces ``(k, 4)``,
-    hand attempts per assignment, the finger faces and the BMI options."""
-
-    cfg: object
-    problem: object
-    chain: object
-    palm: str
-    urdf: Path
-    position: np.ndarray
-    rotation: np.ndarray
-    top: int
-    halfspaces: np.ndarray
-    attempts: int
-    faces: tuple
-    ik_options: dict
-
-
-def _rpy_deg(rpy):
-    from .chain import _rpy
-
-    return _rpy(*np.radians(np.asarray(rpy, float)))
-
-
-def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str | None = None):
-    """A validated :class:`GraspJob`; relative paths against ``base_dir`` (default: the folder of
-    ``source``); ``name``: the default name (else the stem of ``source``)."""
-    from ..config.search import _Reader, parse_config
-    from ..errors import InputError
-    from .models import builtin_faces
-    from .reach_job import parse_robot
-
-    top = _Reader(doc, "", source)
-    search_doc = {k: v for k, v in doc.items() if k not in ("job", "robot", "pipeline")}
-    base_dir = Path(source).parent if base_dir is None else Path(base_dir)
-    cfg = parse_config(search_doc, source=source, base_dir=base_dir, name_default=name or Path(source).stem)
-    if cfg.problem.dim != 3 or cfg.problem.contact.kind != "point":
-        raise InputError("the grasp pipeline needs a 3D object and point contacts", source=source, field="grasp")
-    chain, palm, path = parse_robot(doc, source, top, base_dir)
-    r = _Reader(top.table("pipeline"), "pipeline", source)
-    r.allow(PIPE_KEYS)
-    pos = r.array("object_position", ndim=1, width=3, default=np.zeros(3))
-    rpy = r.array("object_rpy", ndim=1, width=3, default=np.zeros(3))
-    labels = r.t.get("candidate_labels")
-    if labels is not None and (not isinstance(labels, list) or not all(isinstance(v, int) for v in labels)):
-        raise r.err("candidate_labels", "must be a list of integer face labels")
-    search_top = (doc.get("search") or {}).get("top")
-    K = r.number("top", cfg.top if search_top is not None else 10, integer=True, positive=True)
-    hs = r.array("palm_halfspaces", ndim=2, width=4, default=np.zeros((0, 4)))
-    attempts = r.number("hand_attempts", 3, integer=True, positive=True)
-    links = r.t.get("finger_links")
-    faces = builtin_faces()
-    if links is not None:
-        if not isinstance(links, list) or not all(isinstance(v, str) for v in links):
-            raise r.err("finger_links", "must be a list of link names")
-        by = {f.link: f for f in faces}
-        bad = [v for v in links if v not in by]
-        if bad:
-            raise r.err("finger_links", f"no contact face known for {bad} (faces: {', '.join(by)})")
-        faces = tuple(by[v] for v in links)
-    for f in faces:
-        if f.link not in chain.links:
-            raise r.err("finger_links", f"link {f.link!r} is not in {path}")
-    if len(faces) != cfg.problem.fingers:
-        raise InputError(f"{len(faces)} finger faces but grasp.fingers = {cfg.problem.fingers}", source=source,
-                         field="grasp.fingers")
-    problem = cfg.problem
-    if labels is not None:
-        c = problem.candidates
-        keep = np.isin(c.labels, labels) if c.labels is not None else np.zeros(c.n, bool)
-        if keep.sum() < problem.fingers:
-            raise r.err("candidate_labels", f"keeps {int(keep.sum())} candidates, fewer than the fingers")
-        from ..problem.candidates import Candidates
-
-        problem = replace(problem, candidates=Candidates(c.points[keep], c.normals[keep], c.mu[keep],
-                                                         c.labels[keep], source=c.source))
-    opts = {"max_iter": r.number("max_iter", 20, integer=True, positive=True),
-            "restarts": r.number("restarts", 4, integer=True, positive=True)}
-    return GraspJob(cfg, problem, chain, palm, path, pos, _rpy_deg(rpy), K, hs, attempts, faces, opts)
-
 
 def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts: int = 3, seed: int = 0,
                     max_iter: int = 20, restarts: int = 4):

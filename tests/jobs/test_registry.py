@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import rexfs.config.common
 import rexfs.config.search
 import rexfs.jobs
 from rexfs.cli import main
@@ -113,11 +114,12 @@ def test_a_file_is_read_and_parsed_once(tmp_path, monkeypatch):
     cfg = tmp_path / "square.toml"
     cfg.write_text(CASE)
     reads, parses = [], []
-    real_read, real_parse = rexfs.config.search.read_toml, rexfs.config.search.parse_config
-    monkeypatch.setattr(rexfs.config.search, "read_toml", lambda p: reads.append(p) or real_read(p))
-    monkeypatch.setattr(rexfs.jobs.search, "parse_config", lambda *a, **k: parses.append(1) or real_parse(*a, **k))
+    real_read, real_parse = rexfs.config.common.read_toml, rexfs.config.search.parse_config
+    monkeypatch.setattr(rexfs.config.common, "read_toml", lambda p: reads.append(p) or real_read(p))
+    monkeypatch.setattr(rexfs.config.search, "parse_config",
+                        lambda *a, **k: parses.append(k["source"]) or real_parse(*a, **k))
     assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
-    assert reads.count(cfg) == 1 and len(parses) == 1  # (the resolved config.toml is re-read for its digest)
+    assert reads.count(cfg) == 1 and parses.count(str(cfg)) == 1  # (the resolved config.toml is re-read for its digest)
 
 
 def test_reach_loads_its_urdf_once(tmp_path, monkeypatch):

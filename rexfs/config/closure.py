@@ -1,0 +1,133 @@
+"""The closure job's config (``job = "closure"``: force-closure synthesis, Dai-Majumdar-Tedrake
+section 3.1) and the frozen :class:`ClosureSpec` it parses into::
+
+    job = "closure"
+    name = "sphere3"
+    [closure]
+    shape = "sphere"          # sphere | ellipsoid | cylinder | polyhedron
+    radius = 1.0              # sphere, cylinder
+    height = 2.0              # cylinder (side surface, |z| <= height / 2)
+    semi_axes = [1.0, 0.8, 0.6]   # ellipsoid
+    vertices = [[...], ...]   # polyhedron (convex hull); shrink = 0.2 keeps contacts off edges
+    contacts = 3              # 1 ... 64
+    mu = 0.5                  # > 0 (force closure needs friction)
+    cone = "nonlinear"        # nonlinear (eq. 10-11) | linearized (eq. 12-14, cone_edges edges)
+    cone_edges = 8            # 3 ... 1024
+    seed = 0
+    max_iter = 50
+    force_balance_cuts = false
+    restarts = 3              # attempts: randomized, then once deterministic, then randomized seeds
+    [output]
+    plot = true
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydantic import model_validator
+
+from ..errors import InputError
+from ..validate import check_cone_edges
+from .common import (Boolean, Integer, NonNegativeInt, OutputSection, Positive, PositiveInt, Section,
+                     String, checked, choice, default_name, refuse, table, validate, vector, vectors)
+
+MAX_CONTACTS = 64
+SHAPE_KEYS = {"sphere": {"radius"}, "cylinder": {"radius", "height"}, "ellipsoid": {"semi_axes"},
+              "polyhedron": {"vertices", "shrink"}}
+Shape = choice(*SHAPE_KEYS)
+Cone = choice("nonlinear", "linearized")
+ClosureJob = choice("closure")
+
+
+def _contacts(m: int) -> None:
+    if m > MAX_CONTACTS:
+        raise InputError(f"must be <= {MAX_CONTACTS} (the BMI lifts every pair of contact variables: its size grows "
+                         f"as contacts^2), got {m}")
+
+
+class ClosureSection(Section):
+    """The shape and the synthesis options (rexfs.closure.synthesis.synthesize_closure)."""
+
+    shape: Shape
+    radius: Positive | None = None  # sphere, cylinder (default 1)
+    height: Positive | None = None  # cylinder (default 2)
+    semi_axes: vector(3) | None = None  # ellipsoid (default [1, 0.8, 0.6])
+    vertices: vectors(3) | None = None  # polyhedron: their convex hull
+    shrink: Positive | None = None  # polyhedron (default 0.2, < 1): keeps contacts off the edges
+    contacts: checked(PositiveInt, _contacts) = 3
+    mu: Positive = 0.5
+    cone: Cone = "nonlinear"
+    cone_edges: checked(Integer, check_cone_edges) = 8
+    seed: NonNegativeInt = 0
+    max_iter: NonNegativeInt = 50
+    force_balance_cuts: Boolean = False
+    restarts: PositiveInt = 3
+
+    @model_validator(mode="after")
+    def _shape_keys(self):
+        geometric = {"radius", "height", "semi_axes", "vertices", "shrink"}
+        found = [(k, f"not used by shape {self.shape!r}") for k in sorted(self.model_fields_set & geometric)
+                 if k not in SHAPE_KEYS[self.shape]]
+        if self.semi_axes is not None and min(self.semi_axes) <= 0:
+            found.append(("semi_axes", "must be positive"))
+        if self.shrink is not None and self.shrink >= 1:
+            found.append(("shrink", "must be < 1"))
+        if self.shape == "polyhedron" and self.vertices is None:
+            found.append(("vertices", "required"))
+        refuse(found)
+        return self
+
+
+class ClosureConfig(Section):
+    """A closure config file (``job = "closure"``)."""
+
+    name: String | None = None
+    job: ClosureJob
+    closure: ClosureSection = table()
+    output: OutputSection = table()
+
+
+@dataclass(frozen=True)
+class ClosureSpec:
+    """A parsed closure config: the shape, the synthesis options, whether to plot, and the document
+    (echoed into ``result.json``)."""
+
+    name: str
+    source: str
+    document: dict
+    shape: object
+    options: dict
+    plot: bool
+
+
+def _shape(c: ClosureSection, source: str):
+    from ..closure.synthesis import Cylinder, Ellipsoid, Polyhedron, Sphere
+
+    if c.shape == "sphere":
+        return Sphere(1.0 if c.radius is None else c.radius)
+    if c.shape == "cylinder":
+        return Cylinder(1.0 if c.radius is None else c.radius, 2.0 if c.height is None else c.height)
+    if c.shape == "ellipsoid":
+        return Ellipsoid((1.0, 0.8, 0.6) if c.semi_axes is None else tuple(c.semi_axes))
+    import numpy as np
+
+    try:
+        return Polyhedron(np.array(c.vertices, dtype=float), 0.2 if c.shrink is None else c.shrink)
+    except Exception as e:  # qhull: degenerate vertex sets
+        raise InputError(f"not a 3D convex polyhedron: {e}", source=source, field="closure.vertices") from None
+
+
+def parse_closure(doc: dict, source: str):
+    """(shape, options, plot) of a closure config document; one InputError lists every problem."""
+    m = validate(ClosureConfig, doc, source)
+    shape = _shape(m.closure, source)
+    c = m.closure
+    opts = {"m": c.contacts, "mu": c.mu, "cone": c.cone, "n_edges": c.cone_edges, "seed": c.seed,
+            "max_iter": c.max_iter, "force_balance_cuts": c.force_balance_cuts, "restarts": c.restarts}
+    return shape, opts, m.output.plot
+
+
+def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ClosureSpec:
+    """The :class:`ClosureSpec` of a closure config (``name``: the default name, else the stem of ``source``)."""
+    shape, opts, plot = parse_closure(doc, source)
+    return ClosureSpec(doc.get("name", default_name(source, name)), source, doc, shape, opts, plot)

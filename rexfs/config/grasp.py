@@ -1,0 +1,154 @@
+"""The grasp job's config (``job = "grasp"``: candidates -> certified search (top K) -> polish ->
+reachability with an arm and a hand, :mod:`rexfs.robots.pipeline`) and the frozen
+:class:`GraspSpec` it parses into::
+
+    job = "grasp"
+    name = "cylinder"
+    [object] / [sampling] / [task] / [grasp] / [search] / [refine]   # as for a search config
+    [robot]                               # as for a reach config
+    urdf = "..."                          # default: the built-in IRB140 + 3-finger hand
+    palm_link = "palm"
+    [pipeline]
+    object_position = [0.5, 0.0, 0.08]    # object frame origin in the robot base frame (m)
+    object_rpy = [0.0, 0.0, 0.0]          # object frame orientation (deg, URDF roll-pitch-yaw)
+    candidate_labels = [0]                # keep only these faces (e.g. the cylinder's side)
+    top = 10                              # combinations checked, best first (default: search.top, else 10)
+    palm_halfspaces = [[0, 0, 1, 0.2]]    # h' p_palm >= d (world): e.g. the palm above the object
+    hand_attempts = 3                     # palm poses tried per finger assignment
+    finger_links = ["finger_a_distal", ...]   # default: the built-in hand's faces
+    max_iter = 20                         # sequential-SDP iterations of each reachability BMI
+    restarts = 4
+"""
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from .common import (Integer, PositiveInt, Problems, Section, String, choice, default_name, table, validate, vector,
+                     vectors)
+from .reach import RobotSection, load_robot
+from .search import RunConfig, SearchSections, build_problem, run_config
+
+GraspJobKind = choice("grasp")
+
+
+class PipelineSection(Section):
+    """Where the object is for the robot, and how reachability is tried (rexfs.robots.pipeline)."""
+
+    object_position: vector(3) | None = None
+    object_rpy: vector(3) | None = None
+    candidate_labels: list[Integer] | None = None
+    top: PositiveInt | None = None
+    palm_halfspaces: vectors(4) | None = None
+    hand_attempts: PositiveInt = 3
+    finger_links: list[String] | None = None
+    max_iter: PositiveInt = 20
+    restarts: PositiveInt = 4
+
+
+class GraspConfig(SearchSections):
+    """A grasp config file (``job = "grasp"``): a search config plus the robot and the pipeline."""
+
+    name: String | None = None
+    job: GraspJobKind
+    robot: RobotSection = table()
+    pipeline: PipelineSection = table()
+
+
+@dataclass(frozen=True)
+class GraspJob:
+    """A validated ``job = "grasp"`` config: the search config and problem (candidates filtered),
+    the robot, the object pose ``(position, rotation)``, ``top`` K, palm half-spaces ``(k, 4)``,
+    hand attempts per assignment, the finger faces and the BMI options."""
+
+    cfg: RunConfig
+    problem: object
+    chain: object
+    palm: str
+    urdf: Path
+    position: np.ndarray
+    rotation: np.ndarray
+    top: int
+    halfspaces: np.ndarray
+    attempts: int
+    faces: tuple
+    ik_options: dict
+
+
+@dataclass(frozen=True)
+class GraspSpec:
+    """A parsed grasp config: the :class:`GraspJob` (search problem sampled and robot loaded once)
+    and the document (echoed into ``result.json``)."""
+
+    name: str
+    source: str
+    document: dict
+    job: GraspJob
+
+
+def _rpy_deg(rpy):
+    from ..robots.chain import _rpy
+
+    return _rpy(*np.radians(np.asarray(rpy, float)))
+
+
+def _faces(links, chain, path, problems: Problems):
+    """The finger faces named by ``links`` (None: the built-in hand's), each on a link of ``chain``."""
+    from ..robots.models import builtin_faces
+
+    faces = builtin_faces()
+    if links is not None:
+        by = {f.link: f for f in faces}
+        bad = [v for v in links if v not in by]
+        if bad:
+            problems.add("pipeline.finger_links", f"no contact face known for {bad} (faces: {', '.join(by)})")
+            return None
+        faces = tuple(by[v] for v in links)
+    missing = [f.link for f in faces if chain is not None and f.link not in chain.links]
+    if missing:
+        problems.add("pipeline.finger_links", f"link {missing[0]!r} is not in {path}")
+        return None
+    return faces
+
+
+def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str | None = None) -> GraspJob:
+    """A validated :class:`GraspJob`; relative paths against ``base_dir`` (default: the folder of
+    ``source``); ``name``: the default name (else the stem of ``source``). One InputError lists every problem."""
+    m = validate(GraspConfig, doc, source)
+    base_dir = Path(source).parent if base_dir is None else Path(base_dir)
+    name = m.name if m.name is not None else default_name(source, name)
+    problems = Problems(source)
+    problem = whole = build_problem(m, doc, source, base_dir, name, problems)
+    if problem is not None and (problem.dim != 3 or problem.contact.kind != "point"):
+        problems.add("grasp", "the grasp pipeline needs a 3D object and point contacts")
+    chain, palm, path = problems.attempt(load_robot, m.robot, source, base_dir) or (None, None, None)
+    p = m.pipeline
+    faces = _faces(p.finger_links, chain, path, problems)
+    if faces is not None and len(faces) != m.grasp.fingers:
+        problems.add("grasp.fingers", f"{len(faces)} finger faces but grasp.fingers = {m.grasp.fingers}")
+    if problem is not None and p.candidate_labels is not None:
+        from ..problem.candidates import Candidates
+
+        c = problem.candidates
+        keep = np.isin(c.labels, p.candidate_labels) if c.labels is not None else np.zeros(c.n, bool)
+        if keep.sum() < problem.fingers:
+            problems.add("pipeline.candidate_labels", f"keeps {int(keep.sum())} candidates, fewer than the fingers")
+        else:
+            problem = replace(problem, candidates=Candidates(c.points[keep], c.normals[keep], c.mu[keep],
+                                                             c.labels[keep], source=c.source))
+    problems.report()
+    search_doc = {k: v for k, v in doc.items() if k not in ("job", "robot", "pipeline")}
+    cfg = run_config(m, name, "search", whole, search_doc)
+    K = p.top if p.top is not None else (cfg.top if "top" in m.search.model_fields_set else 10)
+    position = np.zeros(3) if p.object_position is None else np.array(p.object_position, dtype=float)
+    rpy = np.zeros(3) if p.object_rpy is None else np.array(p.object_rpy, dtype=float)
+    hs = np.zeros((0, 4)) if p.palm_halfspaces is None else np.array(p.palm_halfspaces, dtype=float)
+    return GraspJob(cfg, problem, chain, palm, path, position, _rpy_deg(rpy), K, hs, p.hand_attempts, faces,
+                    {"max_iter": p.max_iter, "restarts": p.restarts})
+
+
+def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:
+    """The :class:`GraspSpec` of a grasp config (``name``: the default name, else the stem of ``source``)."""
+    return GraspSpec(doc.get("name", default_name(source, name)), source, doc,
+                     parse_grasp(doc, source, base_dir, name=name))

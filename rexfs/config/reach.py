@@ -1,0 +1,169 @@
+"""The reach job's config (``job = "reach"``: palm-centre reachability of a robot, sec. 3.2 / 4.2 of
+Dai-Majumdar-Tedrake) and the frozen :class:`ReachSpec` it parses into::
+
+    job = "reach"
+    name = "irb140_map"
+    [robot]
+    urdf = "arm.urdf"          # relative to this file; default: the built-in IRB140 + hand
+    palm_link = "palm"         # the link whose frame origin is the palm centre
+    [reach]
+    target = [0.5, 0.0, 0.4]   # one target (m, URDF base frame), or
+    targets = [[...], ...]     # a list, or
+    box_lower = [0.2, -0.3, 0.1]   # uniform samples in a box
+    box_upper = [0.8, 0.3, 0.7]
+    samples = 10000            # (at most 1,000,000 per run) or grid = [nx, ny, nz]: a regular grid over the box
+    sample_seed = 0
+    part = 0                   # this run answers samples part, part + parts, ... (sweeps split maps)
+    parts = 1
+    max_iter = 15              # sequential-SDP iterations per attempt
+    restarts = 4               # attempts (new randomization seeds) after an `unknown`
+    nonlinear_starts = 0       # > 0: also run scipy least-squares IK from this many random starts
+    seed = 0
+    [output]
+    plot = true
+"""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydantic import model_validator
+
+from ..errors import InputError
+from .common import (NonNegativeInt, OutputSection, PositiveInt, Section, String, checked, choice,
+                     default_name, refuse, table, validate, vector, vectors)
+
+MAX_TARGETS = 1_000_000  # per run: the targets alone take 24 B each, and every one is an IK solve (~0.1-1 s)
+ReachJob = choice("reach")
+
+
+def _too_many(n: float) -> str:
+    return (f"{n:.3g} targets: at most {MAX_TARGETS:,} per run ({n * 24 / 1e9:.3g} GB for the targets alone, and "
+            "each is an IK solve of ~0.1-1 s); split a map over runs with part/parts or a sweep")
+
+
+def _samples(n: int) -> None:
+    if n > MAX_TARGETS:
+        raise InputError(_too_many(n))
+
+
+class RobotSection(Section):
+    """The robot: a URDF and its palm link (default: the built-in IRB140 + 3-finger hand)."""
+
+    urdf: String | None = None  # relative to the config file
+    palm_link: String | None = None
+
+
+class ReachSection(Section):
+    """The targets (one of target, targets, box_lower/box_upper) and the IK options (rexfs.robots.ik)."""
+
+    target: vector(3) | None = None
+    targets: vectors(3) | None = None
+    box_lower: vector(3) | None = None
+    box_upper: vector(3) | None = None
+    samples: checked(PositiveInt, _samples) | None = None  # default 1000
+    grid: vector(3) | None = None  # [nx, ny, nz]: a regular grid over the box, instead of samples
+    sample_seed: NonNegativeInt = 0
+    part: NonNegativeInt = 0
+    parts: PositiveInt = 1
+    max_iter: PositiveInt = 15
+    restarts: PositiveInt = 4
+    nonlinear_starts: NonNegativeInt = 0
+    seed: NonNegativeInt = 0
+
+    @model_validator(mode="after")
+    def _targets(self):
+        found = []
+        if sum(x is not None for x in (self.target, self.targets, self.box_lower)) != 1:
+            found.append(("target", "give exactly one of target, targets, or box_lower/box_upper + samples"))
+        elif self.box_lower is not None:
+            if self.box_upper is None:
+                found.append(("box_upper", "required with box_lower"))
+            elif not np.all(np.array(self.box_upper) > np.array(self.box_lower)):
+                found.append(("box_upper", "must exceed box_lower in every coordinate"))
+            if self.grid is not None and self.samples is not None:
+                found.append(("grid", "give samples or grid, not both"))
+            elif self.grid is not None:
+                g = np.array(self.grid)
+                if not np.all((g >= 1) & (g == np.round(g))):
+                    found.append(("grid", "must be three positive integers"))
+                elif float(np.prod(g)) > MAX_TARGETS:
+                    found.append(("grid", _too_many(float(np.prod(g)))))
+        if self.part >= self.parts:
+            found.append(("part", f"must be < parts = {self.parts}"))
+        refuse(found)
+        return self
+
+    def points(self) -> np.ndarray:
+        """Every target of the section ``(n, 3)`` (before splitting into parts)."""
+        if self.target is not None:
+            return np.array(self.target, dtype=float)[None, :]
+        if self.targets is not None:
+            return np.array(self.targets, dtype=float)
+        lo, hi = np.array(self.box_lower, dtype=float), np.array(self.box_upper, dtype=float)
+        if self.grid is not None:
+            axes = [np.linspace(a, b, int(k)) if k > 1 else np.array([(a + b) / 2]) for a, b, k in zip(lo, hi, self.grid)]
+            return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        rng = np.random.default_rng(self.sample_seed)
+        return rng.uniform(lo, hi, size=(1000 if self.samples is None else self.samples, 3))
+
+
+class ReachConfig(Section):
+    """A reach config file (``job = "reach"``)."""
+
+    name: String | None = None
+    job: ReachJob
+    robot: RobotSection = table()
+    reach: ReachSection = table()
+    output: OutputSection = table()
+
+
+@dataclass(frozen=True)
+class ReachSpec:
+    """A parsed reach config: what :func:`parse_reach` returns (the robot, loaded once, the targets of
+    this part, the IK options) and the document (echoed into ``result.json``)."""
+
+    name: str
+    source: str
+    document: dict
+    parsed: tuple
+
+
+def load_robot(robot: RobotSection, source: str, base_dir: Path | None = None):
+    """(chain, palm_link, urdf path) of a validated ``[robot]`` table; a relative ``urdf`` is against
+    ``base_dir`` (default: the folder of ``source``)."""
+    from ..robots.chain import load_urdf
+    from ..robots.models import BUILTIN_URDF, PALM_LINK
+
+    if robot.urdf is None:
+        path = BUILTIN_URDF
+    else:
+        path = Path(robot.urdf)
+        if not path.is_absolute():
+            path = (Path(source).parent if base_dir is None else Path(base_dir)) / path
+    try:
+        chain = load_urdf(path)
+    except InputError as e:
+        raise InputError(e.detail, source=source, field="robot.urdf") from None
+    palm = PALM_LINK if robot.palm_link is None else robot.palm_link
+    if palm not in chain.links:
+        raise InputError(f"no link {palm!r} in {path} (links: {', '.join(chain.links)})", source=source,
+                         field="robot.palm_link")
+    return chain, palm, path
+
+
+def parse_reach(doc: dict, source: str, base_dir: Path | None = None):
+    """(chain, palm, urdf path, targets of this part, their indices, IK options, nonlinear starts, plot)
+    of a reach config document; one InputError lists every problem."""
+    m = validate(ReachConfig, doc, source)
+    robot = load_robot(m.robot, source, base_dir)
+    r = m.reach
+    T = r.points()
+    idx = np.arange(len(T))[r.part::r.parts]
+    opts = {"max_iter": r.max_iter, "restarts": r.restarts, "seed": r.seed}
+    return (*robot, T[idx], idx, opts, r.nonlinear_starts, m.output.plot)
+
+
+def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ReachSpec:
+    """The :class:`ReachSpec` of a reach config (``name``: the default name, else the stem of ``source``)."""
+    return ReachSpec(doc.get("name", default_name(source, name)), source, doc, parse_reach(doc, source, base_dir))
