@@ -42,16 +42,9 @@ def check_candidate_count(count: float, *, source: str | None, field: str, what:
                          "accepts (each takes ~1 kB of search arrays)", source=source, field=field)
 
 
-def check_document_numbers(doc, source: str | None) -> None:
-    """Every number in a parsed TOML / JSON document is finite and of magnitude <= :data:`MAX_ABS`;
-    else an InputError naming ``source`` and the dotted field (``task.vertices[0][2]``) of each bad one."""
-    bad = document_number_problems(doc, source)
-    if bad:
-        raise InputError.every(bad)
-
-
 def document_number_problems(doc, source: str | None, prefix: str = "") -> list[InputError]:
-    """The problems :func:`check_document_numbers` reports, one InputError each."""
+    """Every number in a parsed TOML / JSON document that is not finite or of magnitude above
+    :data:`MAX_ABS`: an InputError each, naming ``source`` and the dotted field (``task.vertices[0][2]``)."""
     if isinstance(doc, dict):
         return [e for k, v in doc.items() for e in document_number_problems(v, source, f"{prefix}.{k}" if prefix
                                                                             else str(k))]

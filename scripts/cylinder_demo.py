@@ -22,7 +22,8 @@ import trimesh
 
 from rexfs.problem.candidates import Candidates
 from rexfs.io import write_json_atomic, write_text_atomic
-from rexfs.robots.pipeline import check_reachable, parse_grasp, run_grasp
+from rexfs.config.grasp import parse_grasp
+from rexfs.robots.pipeline import check_reachable, run_grasp
 from rexfs.viz.robot import plot_posture
 from rexfs.search.common import evaluate
 

@@ -4,11 +4,11 @@ against its pydantic model, and reporting every problem at once.
 A job kind's config is a tree of :class:`Section` models (unknown keys are errors). :func:`validate`
 checks a document against it in one pass and raises one :class:`~rexfs.errors.InputError` listing
 every problem, one line each, ``file: field.dotted.path: message``: the numbers that are not finite
-or too large (:func:`rexfs.validate.check_document_numbers`), then every structural error (unknown
-key, wrong type, value out of range, a rule between fields of one section). The checks that need a
-validated value (a file to read, the dimension of the candidates) run after it, collected by a
-:class:`Problems` and reported together. :func:`json_schema` is the model as JSON Schema (TOML terms:
-an optional key is one left out, never null), which ``rexfs schema JOB`` prints.
+or too large (:func:`rexfs.validate.document_number_problems`), then every structural error (unknown
+key, wrong type, value out of range; a rule between fields of one section once they are valid). The
+checks that need a validated value (a file to read, the dimension of the candidates) run after it,
+collected by a :class:`Problems` and reported together. :func:`json_schema` is the model as JSON
+Schema (TOML terms: an optional key is one left out, never null), which ``rexfs schema JOB`` prints.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fie
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from ..errors import InputError
-from ..validate import check_document_numbers, document_number_problems
+from ..validate import document_number_problems
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -112,9 +112,10 @@ def choice(*values: str):
     return Annotated[Literal[values], BeforeValidator(check)]
 
 
-def checked(kind, check: Callable):
-    """``kind`` further checked by ``check`` (a function of :mod:`rexfs.validate` raising InputError)."""
-    return Annotated[kind, AfterValidator(_checked(check))]
+def checked(kind, check: Callable, **schema):
+    """``kind`` further checked by ``check`` (a function of :mod:`rexfs.validate` raising InputError);
+    ``schema``: what JSON Schema says of it (``minimum=3``)."""
+    return Annotated[kind, AfterValidator(_checked(check)), Field(json_schema_extra=schema or None)]
 
 
 def _array(ndim: int, width: int | None):
@@ -218,7 +219,7 @@ def _message(err: dict, model, doc) -> str:
     if kind == "list_type":
         return f"must be a list, got {_value_at(doc, loc)!r}"
     if kind == "too_short":
-        return f"must have at least {ctx['min_length']} entries" if ctx.get("min_length") else "must not be empty"
+        return "must not be empty" if ctx.get("min_length", 1) == 1 else f"must have at least {ctx['min_length']} entries"
     msg = err["msg"]
     return msg[:1].lower() + msg[1:]
 
@@ -285,8 +286,7 @@ def json_schema(model: type[BaseModel]) -> dict[str, Any]:
         node = {names.get(k, k): toml(v) for k, v in node.items()}
         if "anyOf" in node:  # X | None: the key left out
             some = [s for s in node["anyOf"] if s != {"type": "null"}]
-            if len(some) == 1:
-                node = {**{k: v for k, v in node.items() if k != "anyOf"}, **some[0]}
+            node = {k: v for k, v in node.items() if k != "anyOf"} | (some[0] if len(some) == 1 else {"anyOf": some})
         if node.get("default", 0) is None:
             del node["default"]
         return node
@@ -299,8 +299,8 @@ def json_schema(model: type[BaseModel]) -> dict[str, Any]:
 
 
 def read_toml(path) -> dict:
-    """A TOML file's document; a missing, non-UTF-8 or malformed file, or a number that is not finite
-    or too large (:func:`rexfs.validate.check_document_numbers`), is an InputError naming it."""
+    """A TOML file's document; a missing, non-UTF-8 or malformed file is an InputError naming it (its
+    values are checked by its schema, :func:`validate`)."""
     path = Path(path)
     if not path.is_file():
         raise InputError("config file not found" if not path.is_dir() else "is a folder, not a config file",
@@ -320,5 +320,4 @@ def read_toml(path) -> dict:
         raise InputError(f"invalid TOML: {e}", source=str(path)) from None
     except RecursionError:
         raise InputError("invalid TOML: nested too deeply", source=str(path)) from None
-    check_document_numbers(data, str(path))
     return data

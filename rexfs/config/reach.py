@@ -61,7 +61,7 @@ class ReachSection(Section):
     targets: vectors(3) | None = None
     box_lower: vector(3) | None = None
     box_upper: vector(3) | None = None
-    samples: checked(PositiveInt, _samples) | None = None  # default 1000
+    samples: checked(PositiveInt, _samples, maximum=MAX_TARGETS) | None = None  # default 1000
     grid: vector(3) | None = None  # [nx, ny, nz]: a regular grid over the box, instead of samples
     sample_seed: NonNegativeInt = 0
     part: NonNegativeInt = 0

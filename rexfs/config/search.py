@@ -64,7 +64,7 @@ from ..problem.contact import MODELS, ContactModel
 from ..problem.grasp_problem import GraspProblem
 from ..search import method_names
 from ..search.arguments import TOL_MAX, TOL_MIN
-from ..validate import check_cone_edges
+from ..validate import MAX_CONE_EDGES, MIN_CONE_EDGES, check_cone_edges
 from .common import (Boolean, Integer, NonNegative, Number, OutputSection, Positive, PositiveInt, PositiveOrVector,
                      Problems, Section, String, checked, choice, read_toml, refuse, table, validate, vector,
                      vectors)
@@ -145,7 +145,7 @@ class TaskSection(Section):
     com: vector() | None = None
     region: Region = "point"
     size: PositiveOrVector | None = None  # ball: the radius; segment, box: the extents
-    sides: checked(Integer, _sides) = 8
+    sides: checked(Integer, _sides, minimum=3, maximum=1024) = 8
 
     @model_validator(mode="after")
     def _keys(self):
@@ -171,7 +171,7 @@ class GraspSection(Section):
     mu: NonNegative | None = None  # used where candidates carry no mu
     contact: choice(*MODELS) = "point"
     torsional_mu: NonNegative = 0.0
-    cone_edges: checked(Integer, check_cone_edges) = 16
+    cone_edges: checked(Integer, check_cone_edges, minimum=MIN_CONE_EDGES, maximum=MAX_CONE_EDGES) = 16
 
 
 class SearchSection(Section):
@@ -180,7 +180,7 @@ class SearchSection(Section):
     method: choice(*method_names()) = "auto"
     top: PositiveInt = 1
     jobs: PositiveInt = 1
-    tol: checked(Positive, _tol) = 1e-6
+    tol: checked(Positive, _tol, minimum=TOL_MIN, maximum=TOL_MAX) = 1e-6
     criterion: Criterion = "max"
     progress: Boolean = True
 
