@@ -2,11 +2,13 @@
 
 Exit status (:mod:`rexfs.exit_codes`): 0 when the run ends with an answer (``optimal``,
 ``infeasible``, ...); 2 on bad input (one line on stderr per problem, each naming the file and the
-field -- every problem of a config at once; nothing is written) -- output locations included, checked before any work; 3 when a solver failure leaves the
-result uncertified (``numerical_failure``; the result is still written); 4 when a single run passed
-``--timeout`` and 130 when SIGINT / SIGTERM stopped it (its anytime result is written; a second
-signal aborts at once, writing nothing). ``rexfs verify`` exits 1 when a certificate fails. Batches
-and sweeps exit 1 when some run failed (each failure is in index.csv and its folder's error.json).
+field: every problem of a config at once; nothing is written) -- output locations included, checked
+before any work; 3 when a solver failure leaves the result uncertified (``numerical_failure``; the
+result is still written); 4 when a single run passed ``--timeout`` and 130 when SIGINT / SIGTERM
+stopped it (its anytime result is written; a second signal aborts at once, writing nothing).
+``rexfs verify`` exits 1 when a certificate fails. Batches and sweeps exit 1 when some run failed
+(each failure is in index.csv and its folder's error.json). ``rexfs schema JOB`` prints the JSON
+Schema of a job kind's config files.
 
 Every file of a single run is written into a temporary sibling folder that replaces ``--out`` as a
 whole at the end (:func:`rexfs.io.staged_folder`).

@@ -27,8 +27,7 @@ from pathlib import Path
 from pydantic import model_validator
 
 from ..errors import InputError
-from ..validate import MAX_CONE_EDGES, MIN_CONE_EDGES, check_cone_edges
-from .common import (Boolean, Integer, NonNegativeInt, OutputSection, Positive, PositiveInt, Section,
+from .common import (Boolean, ConeEdges, NonNegativeInt, OutputSection, Positive, PositiveInt, Section,
                      String, checked, choice, default_name, refuse, table, validate, vector, vectors)
 
 MAX_CONTACTS = 64
@@ -45,6 +44,9 @@ def _contacts(m: int) -> None:
                          f"as contacts^2), got {m}")
 
 
+Contacts = checked(PositiveInt, _contacts, {"maximum": MAX_CONTACTS})
+
+
 class ClosureSection(Section):
     """The shape and the synthesis options (rexfs.closure.synthesis.synthesize_closure)."""
 
@@ -54,10 +56,10 @@ class ClosureSection(Section):
     semi_axes: vector(3) | None = None  # ellipsoid (default [1, 0.8, 0.6])
     vertices: vectors(3) | None = None  # polyhedron: their convex hull
     shrink: Positive | None = None  # polyhedron (default 0.2, < 1): keeps contacts off the edges
-    contacts: checked(PositiveInt, _contacts, maximum=MAX_CONTACTS) = 3
+    contacts: Contacts = 3
     mu: Positive = 0.5
     cone: Cone = "nonlinear"
-    cone_edges: checked(Integer, check_cone_edges, minimum=MIN_CONE_EDGES, maximum=MAX_CONE_EDGES) = 8
+    cone_edges: ConeEdges = 8
     seed: NonNegativeInt = 0
     max_iter: NonNegativeInt = 50
     force_balance_cuts: Boolean = False

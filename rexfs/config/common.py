@@ -22,7 +22,7 @@ from pydantic import AfterValidator, BaseModel, BeforeValidator, ConfigDict, Fie
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from ..errors import InputError
-from ..validate import document_number_problems
+from ..validate import MAX_CONE_EDGES, MIN_CONE_EDGES, check_cone_edges, document_number_problems
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -51,8 +51,8 @@ def problem(message: str) -> PydanticCustomError:
 def refuse(found: list[tuple[str, str]]) -> None:
     """In a section's validator (rules between its fields): raise every ``(field, message)`` of ``found``."""
     if found:
-        raise ValidationError.from_exception_data("rules", [InitErrorDetails(type=problem(msg), loc=(field,), input=None)
-                                                            for field, msg in found])
+        raise ValidationError.from_exception_data(
+            "rules", [InitErrorDetails(type=problem(msg), loc=(field,), input=None) for field, msg in found])
 
 
 def _checked(check: Callable) -> Callable:
@@ -103,19 +103,36 @@ String = Annotated[str, BeforeValidator(_typed(str, "a string"))]
 
 def choice(*values: str):
     """One of the strings ``values`` (``must be one of a, b, got 'c'``)."""
+    return Annotated[Literal[values], BeforeValidator(_one_of(lambda: values))]
+
+
+def choice_of(values: Callable[[], tuple[str, ...]]):
+    """One of the strings ``values()``: a registry asked only when a value is checked or a schema
+    written (importing it would slow every start of the CLI)."""
+    return Annotated[str, BeforeValidator(_one_of(values)), Field(json_schema_extra=_later(lambda: {"enum":
+                                                                                              list(values())}))]
+
+
+def _one_of(values: Callable[[], tuple[str, ...]]):
     def check(v):
         if not isinstance(v, str):
             raise problem(f"must be a string, got {v!r}")
-        if v not in values:
-            raise problem(f"must be one of {', '.join(values)}, got {v!r}")
+        if v not in values():
+            raise problem(f"must be one of {', '.join(values())}, got {v!r}")
         return v
-    return Annotated[Literal[values], BeforeValidator(check)]
+    return check
 
 
-def checked(kind, check: Callable, **schema):
+def _later(schema: Callable[[], dict]):
+    """A ``json_schema_extra`` adding what ``schema()`` gives when the schema is written."""
+    return lambda js: js.update(schema())
+
+
+def checked(kind, check: Callable, schema: dict | Callable[[], dict] | None = None):
     """``kind`` further checked by ``check`` (a function of :mod:`rexfs.validate` raising InputError);
-    ``schema``: what JSON Schema says of it (``minimum=3``)."""
-    return Annotated[kind, AfterValidator(_checked(check)), Field(json_schema_extra=schema or None)]
+    ``schema``: what JSON Schema says of it (``{"minimum": 3}``, or a function giving it)."""
+    extra = _later(schema) if callable(schema) else schema
+    return Annotated[kind, AfterValidator(_checked(check)), Field(json_schema_extra=extra)]
 
 
 def _array(ndim: int, width: int | None):
@@ -158,6 +175,9 @@ def _positive_or_vector(v):
 
 
 PositiveOrVector = Annotated[float | list[float], BeforeValidator(_positive_or_vector)]  # a radius or extents
+
+
+ConeEdges = checked(Integer, check_cone_edges, {"minimum": MIN_CONE_EDGES, "maximum": MAX_CONE_EDGES})  # L
 
 
 class OutputSection(Section):
@@ -219,7 +239,8 @@ def _message(err: dict, model, doc) -> str:
     if kind == "list_type":
         return f"must be a list, got {_value_at(doc, loc)!r}"
     if kind == "too_short":
-        return "must not be empty" if ctx.get("min_length", 1) == 1 else f"must have at least {ctx['min_length']} entries"
+        n = ctx.get("min_length", 1)
+        return "must not be empty" if n == 1 else f"must have at least {n} entries"
     msg = err["msg"]
     return msg[:1].lower() + msg[1:]
 

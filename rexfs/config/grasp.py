@@ -25,8 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (Integer, PositiveInt, Problems, Section, String, choice, default_name, table, validate, vector,
-                     vectors)
+from .common import (Integer, PositiveInt, Problems, Section, String, choice, default_name, table, validate,
+                     vector, vectors)
 from .reach import RobotSection, load_robot
 from .search import RunConfig, SearchSections, build_problem, run_config
 

@@ -47,6 +47,9 @@ def _samples(n: int) -> None:
         raise InputError(_too_many(n))
 
 
+Samples = checked(PositiveInt, _samples, {"maximum": MAX_TARGETS})
+
+
 class RobotSection(Section):
     """The robot: a URDF and its palm link (default: the built-in IRB140 + 3-finger hand)."""
 
@@ -61,7 +64,7 @@ class ReachSection(Section):
     targets: vectors(3) | None = None
     box_lower: vector(3) | None = None
     box_upper: vector(3) | None = None
-    samples: checked(PositiveInt, _samples, maximum=MAX_TARGETS) | None = None  # default 1000
+    samples: Samples | None = None  # default 1000
     grid: vector(3) | None = None  # [nx, ny, nz]: a regular grid over the box, instead of samples
     sample_seed: NonNegativeInt = 0
     part: NonNegativeInt = 0
@@ -102,7 +105,8 @@ class ReachSection(Section):
             return np.array(self.targets, dtype=float)
         lo, hi = np.array(self.box_lower, dtype=float), np.array(self.box_upper, dtype=float)
         if self.grid is not None:
-            axes = [np.linspace(a, b, int(k)) if k > 1 else np.array([(a + b) / 2]) for a, b, k in zip(lo, hi, self.grid)]
+            axes = [np.linspace(a, b, int(k)) if k > 1 else np.array([(a + b) / 2])
+                    for a, b, k in zip(lo, hi, self.grid)]
             return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         rng = np.random.default_rng(self.sample_seed)
         return rng.uniform(lo, hi, size=(1000 if self.samples is None else self.samples, 3))

@@ -57,17 +57,13 @@ import numpy as np
 from pydantic import model_validator
 
 from ..errors import InputError
-from ..geometry import OBJECT_KEYS
 from ..problem import wrench_set as ws
 from ..problem.candidates import Candidates, check_outward
 from ..problem.contact import MODELS, ContactModel
 from ..problem.grasp_problem import GraspProblem
-from ..search import method_names
-from ..search.arguments import TOL_MAX, TOL_MIN
-from ..validate import MAX_CONE_EDGES, MIN_CONE_EDGES, check_cone_edges
-from .common import (Boolean, Integer, NonNegative, Number, OutputSection, Positive, PositiveInt, PositiveOrVector,
-                     Problems, Section, String, checked, choice, read_toml, refuse, table, validate, vector,
-                     vectors)
+from .common import (Boolean, ConeEdges, Integer, NonNegative, Number, OutputSection, Positive, PositiveInt,
+                     PositiveOrVector, Problems, Section, String, checked, choice, choice_of, read_toml, refuse,
+                     table, validate, vector, vectors)
 
 TASK_KEYS = {
     "vertices": {"type", "vertices", "origin", "scale"},
@@ -83,7 +79,31 @@ RefineMethod = choice("scp", "bmi")
 SearchJob = choice("search")
 
 
+def _object_types() -> tuple[str, ...]:
+    from ..geometry import OBJECT_KEYS
+
+    return tuple(OBJECT_KEYS)
+
+
+def _method_names() -> tuple[str, ...]:
+    from ..search import method_names
+
+    return method_names()
+
+
+ObjectType = choice_of(_object_types)
+Method = choice_of(_method_names)
+
+
+def _tol_range() -> dict:
+    from ..search.arguments import TOL_MAX, TOL_MIN
+
+    return {"minimum": TOL_MIN, "maximum": TOL_MAX}
+
+
 def _tol(tol: float) -> None:
+    from ..search.arguments import TOL_MAX, TOL_MIN
+
     if not TOL_MIN <= tol <= TOL_MAX:
         raise InputError(f"must lie in [{TOL_MIN:g}, {TOL_MAX:g}] (relative; below, the solvers cannot certify "
                          f"it; above, 'optimal' would stop meaning the optimum), got {tol!r}")
@@ -94,10 +114,14 @@ def _sides(sides: int) -> None:
         raise InputError(f"must be between 3 and 1024 (the polygon circumscribing the moment disc), got {sides}")
 
 
+Sides = checked(Integer, _sides, {"minimum": 3, "maximum": 1024})
+Tol = checked(Positive, _tol, _tol_range)
+
+
 class ObjectSection(Section):
     """The geometry (rexfs.geometry.build_object, which checks the keys each type takes)."""
 
-    type: choice(*OBJECT_KEYS)
+    type: ObjectType
     vertices: list[list[Number]] | None = None
     extents: list[Number] | None = None
     height: Number | None = None
@@ -145,7 +169,7 @@ class TaskSection(Section):
     com: vector() | None = None
     region: Region = "point"
     size: PositiveOrVector | None = None  # ball: the radius; segment, box: the extents
-    sides: checked(Integer, _sides, minimum=3, maximum=1024) = 8
+    sides: Sides = 8
 
     @model_validator(mode="after")
     def _keys(self):
@@ -171,16 +195,16 @@ class GraspSection(Section):
     mu: NonNegative | None = None  # used where candidates carry no mu
     contact: choice(*MODELS) = "point"
     torsional_mu: NonNegative = 0.0
-    cone_edges: checked(Integer, check_cone_edges, minimum=MIN_CONE_EDGES, maximum=MAX_CONE_EDGES) = 16
+    cone_edges: ConeEdges = 16
 
 
 class SearchSection(Section):
     """How the certified search runs (rexfs.search.solve)."""
 
-    method: choice(*method_names()) = "auto"
+    method: Method = "auto"
     top: PositiveInt = 1
     jobs: PositiveInt = 1
-    tol: checked(Positive, _tol, minimum=TOL_MIN, maximum=TOL_MAX) = 1e-6
+    tol: Tol = 1e-6
     criterion: Criterion = "max"
     progress: Boolean = True
 
