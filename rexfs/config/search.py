@@ -2,8 +2,8 @@
 :class:`RunConfig` it parses into (the problem built once).
 
 Every problem is reported at once, naming the file and the dotted field (:mod:`rexfs.config.common`);
-unknown keys are errors, so a typo never silently falls back to a default. Layout (all sections but
-``[grasp]`` optional)::
+unknown keys are errors, so a typo never silently falls back to a default; ``rexfs schema search``
+prints the schema as JSON Schema. Layout (all sections but ``[grasp]`` optional)::
 
     name = "example"            # default: the file's stem
     job = "search"              # what the config runs (rexfs.jobs.JOBS: search, closure, reach, grasp)
