@@ -56,13 +56,13 @@ def refuse(found: list[tuple[str, str]]) -> None:
 
 
 def _checked(check: Callable) -> Callable:
-    """A pydantic validator from a function that raises InputError (its message) or returns the value."""
+    """A pydantic validator from a check that raises InputError (its message is the problem's)."""
     def validator(value):
         try:
-            out = check(value)
+            check(value)
         except InputError as e:
             raise problem(e.detail) from None
-        return value if out is None else out
+        return value
     return validator
 
 
@@ -109,8 +109,8 @@ def choice(*values: str):
 def choice_of(values: Callable[[], tuple[str, ...]]):
     """One of the strings ``values()``: a registry asked only when a value is checked or a schema
     written (importing it would slow every start of the CLI)."""
-    return Annotated[str, BeforeValidator(_one_of(values)), Field(json_schema_extra=_later(lambda: {"enum":
-                                                                                              list(values())}))]
+    enum = _later(lambda: {"enum": list(values())})
+    return Annotated[str, BeforeValidator(_one_of(values)), Field(json_schema_extra=enum)]
 
 
 def _one_of(values: Callable[[], tuple[str, ...]]):

@@ -307,17 +307,16 @@ def _wrench_set(task: TaskSection, dim: int, geometry, problems: Problems) -> ws
     else:  # gravity
         weight = _width(problems, "task.weight", task.weight, dim)
         com = np.zeros(dim) if task.com is None else _width(problems, "task.com", task.com, dim)
-        size = task.size
-        if task.region == "point":
-            size = None
-        elif size is None:
+        size = None if task.region == "point" else task.size  # ball: the radius; segment, box: the extents
+        if task.region != "point" and size is None:
             problems.add("task.size", "required: the ball's radius" if task.region == "ball" else
                          f"required: the {task.region}'s {dim} extents")
         elif task.region == "ball" and not isinstance(size, float):
             problems.add("task.size", f"must be a number, got {size!r}")
-        elif task.region != "ball":
-            size = (_width(problems, "task.size", size, dim) if isinstance(size, list) else
-                    problems.add("task.size", f"must be a vector of {dim} extents, got {size!r}"))
+        elif task.region in ("segment", "box") and not isinstance(size, list):
+            problems.add("task.size", f"must be a vector of {dim} extents, got {size!r}")
+        elif task.region in ("segment", "box"):
+            size = _width(problems, "task.size", size, dim)
     if len(problems.found) > found:
         return None
     if kind == "vertices":
@@ -366,10 +365,8 @@ def build_problem(m: SearchSections, doc: dict, source: str, base_dir: Path, nam
         from ..geometry import build_object  # geometry is needed only when an object is given
         geometry = problems.attempt(build_object, doc["object"], base_dir=base_dir, source=source,
                                     normals=m.candidates.normals)
-    if m.object is None or geometry is not None:
-        candidates = problems.attempt(_candidates, m, doc, geometry, base_dir, source)
-    else:
-        candidates = None
+    failed = m.object is not None and geometry is None
+    candidates = None if failed else problems.attempt(_candidates, m, doc, geometry, base_dir, source)
     if "sampling" in m.model_fields_set and m.candidates.file is not None:
         problems.add("sampling", "[sampling] has no effect with [candidates] file")
     W = None if candidates is None else _wrench_set(m.task, candidates.dim, geometry, problems)
