@@ -11,6 +11,7 @@ import pytest
 from rexfs.cli import main
 from rexfs.config.common import read_toml
 from rexfs.errors import InputError
+from rexfs.experiments.runner import expand_sweep
 from rexfs.jobs import JOBS, job_of
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -145,6 +146,9 @@ def test_bundled_configs_satisfy_their_schema_and_a_typo_does_not(capsys):
         doc = read_toml(path)
         job = "sweep" if path.name.endswith(".sweep.toml") else job_of(doc).name
         jsonschema.validate(doc, schemas[job])  # raises on a mismatch
+        if job == "sweep":  # and every run of it
+            for run in expand_sweep(path)[1]:
+                jsonschema.validate(run.document, schemas[job_of(run.document).name])
         typo = {**doc, "speling": 1}
         with pytest.raises(jsonschema.ValidationError, match="speling"):
             jsonschema.validate(typo, schemas[job])
