@@ -65,7 +65,7 @@ def test_every_mistake_is_reported_by_the_cli_in_one_run(tmp_path, capsys, job):
     text, fields = MISTAKES[job]
     cfg = _write(tmp_path, text)
     out = tmp_path / "out"
-    assert main(["run", str(cfg), "--out", str(out)]) == 2
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == len(fields), lines
     named = {}
@@ -99,21 +99,21 @@ def test_checks_that_need_values_are_collected_too(tmp_path, capsys):
                  .replace("[object]\ntype = \"cylinder\"\nradius = 0.04\nheight = 0.1\n",
                           "[candidates]\nfile = \"missing.csv\"\n")
                  + '[robot]\npalm_link = "no_such_link"\n')
-    assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "candidates.file" in err and "robot.palm_link" in err and len(err.strip().splitlines()) == 2
 
 
 def test_a_number_refused_is_not_also_of_the_wrong_type(tmp_path, capsys):
     cfg = _write(tmp_path, SEARCH.replace("mu = -0.3", "mu = nan").replace('tol = "small"', "tol = 1e-6"))
-    assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 2 and "grasp.mu: must be finite" in lines[0] and "grasp.friction" in lines[1]
 
 
 def test_a_sweep_reports_every_mistake(tmp_path, capsys):
     sweep = _write(tmp_path, 'bogus = 1\n[grid]\n"grasp.mu" = []\n', "s.sweep.toml")
-    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out")]) == 2
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "base: required" in err and "bogus: unknown key" in err and "grid.grasp.mu: must not be empty" in err
 
