@@ -48,21 +48,22 @@ def balanced_wrench(p, idx, rng):
 @pytest.fixture
 def solver_status(monkeypatch):
     """``solver_status(raw, from_call=1)``: from that SDP call on, clarabel's answer is reported as
-    ``raw`` (status numerical_failure), the solution itself kept -- a solver that fails or stalls."""
-    from rexfs.solvers import clarabel_sdp
+    ``raw`` (translated by the adapter's status map: numerical_failure, or inexact for AlmostSolved),
+    the solution itself kept -- a solver that fails or stalls."""
+    from rexfs.solvers import clarabel_conic
 
     def install(raw: str, from_call: int = 1):
-        real = clarabel_sdp.solve_conic
+        real = clarabel_conic.solve
         calls = []
 
         def fake(*args, **kwargs):
             calls.append(1)
             sol = real(*args, **kwargs)
             if len(calls) >= from_call:
-                sol.status, sol.raw_status = "numerical_failure", raw
+                sol.status, sol.raw_status = clarabel_conic.STATUS.get(raw, "numerical_failure"), raw
             return sol
 
-        monkeypatch.setattr(clarabel_sdp, "solve_conic", fake)
+        monkeypatch.setattr(clarabel_conic, "solve", fake)
 
     return install
 

@@ -1,4 +1,5 @@
-"""The package's shape: no import circle anywhere in ``rexfs/``, and clarabel only behind ``rexfs/solvers/``.
+"""The package's shape: no import circle anywhere in ``rexfs/``, and the solver backends (clarabel, scipy's
+HiGHS entry points ``linprog`` / ``milp``, ``highspy``) only behind ``rexfs/solvers/``.
 
 Imports are read from the source (``ast``), every one of them: module-level and function-local,
 relative (``from .x import y``) and absolute (``import rexfs.x``). ``from . import name`` counts as
@@ -15,13 +16,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PKG = ROOT / "rexfs"
 
-# issue 11: to move behind rexfs/solvers -- the modules outside rexfs/solvers/ that still import clarabel.
-# Remove a line when its module stops importing it; never add one (put the code in rexfs/solvers/).
-CLARABEL_ALLOWED = {
-    "rexfs.search.subproblems",
-    "rexfs.search.verify",
-    "rexfs.refine.polish",
-}
+HIGHS_ENTRY_POINTS = {"linprog", "milp"}  # scipy.optimize's HiGHS front ends
 
 
 def _modules() -> dict[str, Path]:
@@ -70,6 +65,18 @@ def _third_party(path: Path) -> set[str]:
         elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
             names.add(node.module.split(".")[0])
     return names
+
+
+def _highs_uses(path: Path) -> set[str]:
+    """scipy's HiGHS entry points (and ``highspy``) that a module imports or calls as attributes."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    uses = {"highspy"} & _third_party(path)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("scipy"):
+            uses |= {a.name for a in node.names} & HIGHS_ENTRY_POINTS
+        elif isinstance(node, ast.Attribute) and node.attr in HIGHS_ENTRY_POINTS:
+            uses.add(node.attr)
+    return uses
 
 
 def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -139,8 +146,16 @@ def test_no_import_cycle():
     assert not cycles, "import cycles in rexfs/:\n" + "\n".join("  " + " -> ".join(c) for c in cycles)
 
 
+def _outside_the_seam():
+    return {m: p for m, p in _modules().items() if m != "rexfs.solvers" and not m.startswith("rexfs.solvers.")}
+
+
 def test_clarabel_only_behind_the_solver_seam():
-    users = {m for m, p in _modules().items() if "clarabel" in _third_party(p) and not m.startswith("rexfs.solvers")}
-    assert users <= CLARABEL_ALLOWED, f"new clarabel imports outside rexfs/solvers/: {sorted(users - CLARABEL_ALLOWED)}"
-    assert CLARABEL_ALLOWED <= users, f"stale allow-list entries (they no longer import clarabel): " \
-                                      f"{sorted(CLARABEL_ALLOWED - users)}"
+    users = sorted(m for m, p in _outside_the_seam().items() if "clarabel" in _third_party(p))
+    assert not users, f"clarabel imported outside rexfs/solvers/: {users}"
+
+
+def test_highs_only_behind_the_solver_seam():
+    users = {m: sorted(u) for m, p in _outside_the_seam().items() if (u := _highs_uses(p))}
+    assert not users, f"scipy's HiGHS (linprog / milp / highspy) used outside rexfs/solvers/: {users}"
+    assert _highs_uses(PKG / "solvers" / "highs_lp.py") == {"linprog"}  # the check sees the adapter's own call

@@ -147,19 +147,19 @@ def test_equilibrium_grasp_single_wrench():
 
 def test_numerical_failure_is_not_infeasible(monkeypatch):
     """A solver failure is reported as such, never counted as infeasible."""
-    from rexfs.solvers import clarabel_socp
+    from rexfs.solvers import clarabel_conic
     from rexfs.solvers.status import NUMERICAL_FAILURE
 
     obj, c, W = _case1_small(every=6)
     p = GraspProblem(c, W, 2)
-    real = clarabel_socp.ConicTemplate.solve
+    real = clarabel_conic.ClarabelTemplate.solve
 
-    def flaky(self, A_values=None, b=None):
-        sol = real(self, A_values, b)
+    def flaky(self):
+        sol = real(self)
         sol.status, sol.value, sol.raw_status = NUMERICAL_FAILURE, np.nan, "MaxIterations"
         return sol
 
-    monkeypatch.setattr(clarabel_socp.ConicTemplate, "solve", flaky)
+    monkeypatch.setattr(clarabel_conic.ClarabelTemplate, "solve", flaky)
     r = solve(p, "exhaustive")
     assert r.status == "numerical_failure"
     assert r.status != "infeasible"

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
-from ..solvers.clarabel_sdp import psd_triangle_index, svec_dim
+from ..solvers.conic import Nonnegative, PSDTriangle, SecondOrder, Zero, psd_triangle_index
 
 __all__ = ["Expr", "Inequality", "Program", "LiftedProgram"]
 
@@ -258,7 +258,7 @@ class LiftedProgram:
     n_z: int
     A: sp.csc_matrix
     b: np.ndarray
-    cones: list
+    cones: list  # neutral cones of rexfs.solvers.conic, in row order
     blocks: list
     block_X: list
     trace_cost: np.ndarray
@@ -298,26 +298,26 @@ class LiftedProgram:
             return coef, e.const
 
         # each cone: list of affine rows (coef dict, const, scale); s = scale * (coef'z + const)
-        groups = [("zero", [row(e) for e in prog.equalities]), ("nonneg", [row(e) for e in prog.inequalities])]
-        groups += [("soc", [row(e) for e in s]) for s in prog.socs]
+        groups = [(Zero, [row(e) for e in prog.equalities]), (Nonnegative, [row(e) for e in prog.inequalities])]
+        groups += [(SecondOrder, [row(e) for e in s]) for s in prog.socs]
         for rows in prog.lmis:
             r, c, scale = psd_triangle_index(len(rows))
-            groups.append(("psd", [(*row(rows[a][bb]), sc) for a, bb, sc in zip(r, c, scale)]))
+            groups.append((PSDTriangle, [(*row(rows[a][bb]), sc) for a, bb, sc in zip(r, c, scale)]))
         for I, idx in zip(blocks, block_X):
             k = len(I)
             entries = [[({int(idx[a, bb]): 1.0}, 0.0) for bb in range(k)] + [({int(I[a]): 1.0}, 0.0)]
                        for a in range(k)]
             entries.append([({int(I[bb]): 1.0}, 0.0) for bb in range(k)] + [({}, 1.0)])
             r, c, scale = psd_triangle_index(k + 1)
-            groups.append(("psd", [(*entries[a][bb], sc) for a, bb, sc in zip(r, c, scale)]))
+            groups.append((PSDTriangle, [(*entries[a][bb], sc) for a, bb, sc in zip(r, c, scale)]))
 
         ri, ci, vals, b, cones = [], [], [], [], []
         m = 0
         for kind, rows in groups:
             if not rows:
                 continue
-            cones.append((kind, len(rows) if kind != "psd" else int(round((np.sqrt(8 * len(rows) + 1) - 1) / 2))))
-            assert kind != "psd" or svec_dim(cones[-1][1]) == len(rows)
+            cones.append(kind(len(rows) if kind is not PSDTriangle else int(round((np.sqrt(8 * len(rows) + 1) - 1) / 2))))
+            assert cones[-1].rows == len(rows)
             for entry in rows:
                 coef, const = entry[0], entry[1]
                 scale = entry[2] if len(entry) > 2 else 1.0

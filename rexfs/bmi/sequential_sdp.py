@@ -2,7 +2,7 @@
 
 (a) Trace heuristic: minimize the sum of the block traces ``trace(X_{I_k I_k})`` (eq. 7), plus
     ``objective_weight`` times the program's objective, subject to the lifted constraints (4)-(5).
-    If this SDP is infeasible, the BMI is infeasible; clarabel's Farkas ray is kept as the
+    If this SDP is infeasible, the BMI is infeasible; the solver's Farkas ray is kept as the
     certificate.
 (b) For ``k = 1, 2, ...`` minimize ``sum_k trace(X_k) - 2 x_prev' x`` (over the block variables; same
     objective term) where ``x_prev`` is a sample of ``N(x, X - x x')`` of the previous solution
@@ -18,13 +18,13 @@
 Strict inequalities (a force in the *interior* of a friction cone, ``G G' > 0``) are not handled here:
 the caller writes them with a margin of its choice (``g(x) >= margin``), which makes them closed.
 
-Inexact iterates (``accept_inexact``): clarabel's ``AlmostSolved`` (converged to its reduced
-tolerances only; typical when the lifted feasible set has no strict interior, e.g. facet planes
+Inexact iterates (``accept_inexact``): an SDP solved to the solver's reduced tolerances only
+(status ``inexact``; typical when the lifted feasible set has no strict interior, e.g. facet planes
 pinned by vertex inequalities) is used as the next proposal instead of aborting, and counted in
 ``inexact_sdp_calls``. It can never make an outcome: ``feasible`` still needs ``t_k < tol`` and the
-direct check of the original constraints, and an inexact trace heuristic proves nothing (only a
-``PrimalInfeasible`` one gives ``infeasible``, or an ``AlmostPrimalInfeasible`` one whose ray passes
-our own Farkas check with a caller-given bound on the variables). Any other failure ends
+direct check of the original constraints, and an inexact trace heuristic proves nothing (only an
+``infeasible`` one gives ``infeasible``, or an ``inexact_infeasible`` one whose ray passes our own
+Farkas check with a caller-given bound on the variables). Any other failure ends
 ``numerical_failure``.
 
 A run's deadline and interrupt requests (:func:`rexfs.search.progress.check_stop`, the deadline of the
@@ -33,7 +33,7 @@ enclosing ``time_limit`` scope) are checked before every SDP call: past them, :f
 
 Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
 ``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
-failed after its retry; ``iteration`` says where).
+failed after its retries, :mod:`rexfs.solvers.clarabel_conic`; ``iteration`` says where).
 """
 
 from __future__ import annotations
@@ -45,8 +45,9 @@ import numpy as np
 
 from ..errors import InputError
 from ..search.progress import check_stop
-from ..solvers import clarabel_sdp
-from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..solvers import clarabel_conic
+from ..solvers.conic import ConicProblem, infeasibility_proof
+from ..solvers.status import INEXACT, INEXACT_INFEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from .program import LiftedProgram, Program
 
 __all__ = ["BMIResult", "solve_bmi", "FEASIBLE", "UNKNOWN"]
@@ -59,7 +60,7 @@ UNKNOWN = "unknown"
 class BMIResult:
     """``status`` in feasible / infeasible / unknown / numerical_failure; ``x`` the last point (None
     when infeasible); ``t_history`` the Lemma-1 values ``t_k`` (k >= 1); ``iteration`` the last
-    iteration run (0 = trace heuristic); ``certificate`` clarabel's dual ray when infeasible;
+    iteration run (0 = trace heuristic); ``certificate`` the solver's dual ray when infeasible;
     ``violation`` the max violation of the original constraints at ``x``."""
 
     status: str
@@ -104,8 +105,8 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
     """Run Algorithm 1 on ``program`` (see the module docstring). ``lifted``: its lifting, when the
     caller keeps one (e.g. only the right-hand side changed); default ``program.lift()``.
     ``x_bound``: a bound on ``|z|_inf`` over the *relaxation's* feasible set, if the caller knows one;
-    with it an ``AlmostPrimalInfeasible`` trace heuristic is checked by
-    :func:`rexfs.solvers.clarabel_sdp.infeasibility_proof` and, if the check passes, is a proof.
+    with it an ``inexact_infeasible`` trace heuristic is checked by
+    :func:`rexfs.solvers.conic.infeasibility_proof` and, if the check passes, is a proof.
     ``x_start``: a known point (original variables) to linearize the rank penalty at first, instead
     of the trace heuristic's solution (which is then not solved: no infeasibility proof is possible).
     ``lemma1``: also wait for ``t_k < tol`` before stopping (the paper's rule) instead of stopping at
@@ -130,11 +131,15 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
         return BMIResult(status, x, history, calls, time.perf_counter() - start, message, it, cert, viol,
                          inexact_sdp_calls=inexact)
 
+    def sdp(q):
+        return clarabel_conic.solve(ConicProblem(q, lifted.A, lifted.b, lifted.cones), settings=solver_settings,
+                                    accept_inexact=accept_inexact)
+
     def usable(sol):
         nonlocal inexact
         if sol.status == OPTIMAL:
             return True
-        if accept_inexact and sol.raw_status == "AlmostSolved" and np.all(np.isfinite(sol.x)):
+        if accept_inexact and sol.status == INEXACT and np.all(np.isfinite(sol.x)):
             inexact += 1
             return True
         return False
@@ -146,16 +151,15 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
             z[idx] = np.outer(z[I], z[I])
     else:
         check_stop("sequential SDP")
-        sol = clarabel_sdp.solve_conic(base, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
-                                       keep_almost=accept_inexact)
+        sol = sdp(base)
         calls += 1
         if sol.status == INFEASIBLE:
             return done(INFEASIBLE, None, 0, "SDP relaxation (trace heuristic) infeasible: the BMI is infeasible",
                         cert=sol.z)
-        if sol.raw_status == "AlmostPrimalInfeasible" and x_bound is not None:
-            margin = clarabel_sdp.infeasibility_proof(lifted.A, lifted.b, lifted.cones, sol.z, x_bound)
+        if sol.status == INEXACT_INFEASIBLE and x_bound is not None:
+            margin = infeasibility_proof(lifted.A, lifted.b, lifted.cones, sol.z, x_bound)
             if margin is not None:
-                return done(INFEASIBLE, None, 0, "SDP relaxation infeasible: clarabel's reduced-accuracy Farkas "
+                return done(INFEASIBLE, None, 0, "SDP relaxation infeasible: the solver's reduced-accuracy Farkas "
                             f"ray checked here (margin {margin:.1e} for |z|_inf <= {x_bound:g}): the BMI is "
                             "infeasible", cert=sol.z)
         if not usable(sol):
@@ -171,12 +175,11 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
             x_prev[I] = _sample(rng, xI, XI) if randomize else xI
         q = base - 2.0 * x_prev
         check_stop("sequential SDP")
-        sol = clarabel_sdp.solve_conic(q, lifted.A, lifted.b, lifted.cones, settings=solver_settings,
-                                       keep_almost=accept_inexact)
+        sol = sdp(q)
         calls += 1
         if not usable(sol):
             return done(NUMERICAL_FAILURE, lifted.x_of(z), it,
-                        f"SDP solver returned {sol.status} ({sol.raw_status}) at iteration {it}")
+                        f"SDP solver returned {sol.exact_status} ({sol.raw_status}) at iteration {it}")
         z = sol.x
         t = float(lifted.trace_cost @ z - 2.0 * x_prev @ z + x_prev @ x_prev)
         history.append(t)

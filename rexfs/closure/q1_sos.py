@@ -25,7 +25,7 @@ imposed coefficient by coefficient (210 + 28 equations). Constant multipliers ca
 ``r > 0`` (a single linear function of ``a`` is not ``>= r`` on the whole ellipsoid).
 
 * :func:`sos_q1_bound` -- fixed ``V`` (fixed contacts and linearized cones): one SDP (step 1 of
-  Algorithm 2), built directly as sparse clarabel data. Any ``r`` it returns is a lower bound of the
+  Algorithm 2), built directly as a sparse conic program. Any ``r`` it returns is a lower bound of the
   exact Q1 up to the solver's tolerance; :func:`exact_q1` (qhull H-representation, Appendix) is the
   reference.
 * :func:`optimize_sphere_grasp` -- Algorithm 2 on a sphere: alternate step 1 with step 2, a BMI in the
@@ -61,8 +61,8 @@ from scipy.spatial import ConvexHull, QhullError
 from ..bmi import Program, solve_bmi
 from ..bmi.program import Expr
 from ..errors import InputError
-from ..solvers import clarabel_sdp
-from ..solvers.clarabel_sdp import psd_triangle_index, svec_dim
+from ..solvers import clarabel_conic
+from ..solvers.conic import ConicProblem, Nonnegative, PSDTriangle, Zero, psd_triangle_index, smat, svec, svec_dim
 from ..solvers.status import OPTIMAL
 
 __all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
@@ -190,10 +190,9 @@ def sos_q1_bound(V, Q_w=None, *, settings: dict | None = None) -> SOSBound:
     if V.ndim != 2 or V.shape[1] != 6 or len(V) == 0 or not np.all(np.isfinite(V)):
         raise InputError(f"V must be a finite (n, 6) array, got shape {V.shape}")
     Aeq, beq, i_g = _certificate_rows(V, np.linalg.inv(_weight(Q_w)))
-    A, b, cones, q = _certificate_sdp(Aeq, beq, len(V))
-    sol = clarabel_sdp.solve_conic(q, A, b, cones, settings=settings)
+    sol = clarabel_conic.solve(_certificate_sdp(Aeq, beq, len(V)), settings=settings)
     if sol.status != OPTIMAL:
-        return SOSBound(float("nan"), sol.status, None, time.perf_counter() - start)
+        return SOSBound(float("nan"), sol.exact_status, None, time.perf_counter() - start)
     z = sol.x
     G = _grams(z, i_g, len(V))
     res = float(np.abs(Aeq @ z - beq).max())
@@ -225,7 +224,7 @@ def _certificate_rows(V, Qinv):
 
 
 def _certificate_sdp(Aeq, beq, nV):
-    """Clarabel data ``(A, b, cones, q)`` maximizing ``r = z[0]``: the equalities, then ``H >= 0`` and
+    """The conic program maximizing ``r = z[0]``: the equalities, then ``H >= 0`` and
     ``G_j >= 0`` on the trailing svec entries of ``z``."""
     T = _tables()
     n_psd = svec_dim(len(T.phi2)) + nV * svec_dim(len(T.phi1))  # s = (svec H, svec G_1, ...)
@@ -233,15 +232,15 @@ def _certificate_sdp(Aeq, beq, nV):
     psd = sp.hstack([sp.csc_matrix((n_psd, nz - n_psd)), -sp.identity(n_psd)])
     A = sp.vstack([Aeq, psd]).tocsc()
     b = np.concatenate([beq, np.zeros(n_psd)])
-    cones = [("zero", Aeq.shape[0]), ("psd", len(T.phi2))] + [("psd", len(T.phi1))] * nV
+    cones = [Zero(Aeq.shape[0]), PSDTriangle(len(T.phi2))] + [PSDTriangle(len(T.phi1))] * nV
     q = np.zeros(nz)
     q[0] = -1.0
-    return A, b, cones, q
+    return ConicProblem(q, A, b, cones)
 
 
 def _grams(z, i_g, nV):
     n1 = svec_dim(len(_tables().phi1))
-    return np.array([clarabel_sdp.smat(z[i_g + j * n1: i_g + (j + 1) * n1]) for j in range(nV)])
+    return np.array([smat(z[i_g + j * n1: i_g + (j + 1) * n1]) for j in range(nV)])
 
 
 def _rotation(w):
@@ -280,7 +279,7 @@ def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict 
         e, tau = V[j, :3], V[j, 3:]
         # dV_j = M_j omega_i with omega x v = -[v]x omega
         M = np.vstack([-_skew(e), -_skew(tau)])  # (6, 3)
-        g0 = T.g_mult * clarabel_sdp.svec(G0[j])  # coefficients of Phi1_k Phi1_l in L2^0_j
+        g0 = T.g_mult * svec(G0[j])  # coefficients of Phi1_k Phi1_l in L2^0_j
         for kl in range(n1):
             if g0[kl] == 0:
                 continue
@@ -300,12 +299,12 @@ def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict 
     psd = sp.hstack([sp.csc_matrix((n_psd, nz - n_psd)), -sp.identity(n_psd), sp.csc_matrix((n_psd, n_w))])
     A = sp.vstack([Aeq2, box, -box, psd]).tocsc()
     b = np.concatenate([beq, np.full(2 * n_w, step), np.zeros(n_psd)])
-    cones = [("zero", Aeq.shape[0]), ("nonneg", 2 * n_w), ("psd", len(T.phi2))] + [("psd", len(T.phi1))] * nV
+    cones = [Zero(Aeq.shape[0]), Nonnegative(2 * n_w), PSDTriangle(len(T.phi2))] + [PSDTriangle(len(T.phi1))] * nV
     q = np.zeros(ntot)
     q[0] = -1.0
-    sol = clarabel_sdp.solve_conic(q, A, b, cones, settings=settings)
+    sol = clarabel_conic.solve(ConicProblem(q, A, b, cones), settings=settings)
     if sol.status != OPTIMAL:
-        return None, float("nan"), sol.status
+        return None, float("nan"), sol.exact_status
     return sol.x[nz:].reshape(n_contacts, 3), float(sol.x[0]), sol.status
 
 

@@ -20,7 +20,7 @@ Constraints (all degree <= 2):
   force balance with the forces. They tighten the relaxation (a rank-one point satisfies them anyway)
   and make it prove that one contact cannot balance a nonzero force -- the plain relaxation does not.
   They are off by default: they couple all forces into one PSD block whose relaxation has no strict
-  interior, and clarabel then stops at ``AlmostSolved`` (numerical_failure) for m >= 3.
+  interior, and the SDP solver then stops at reduced accuracy (``inexact``) for m >= 3.
   Neither variant proves two contacts infeasible (G always has rank <= 5 then, but the relaxation is
   feasible): such instances end ``unknown``.
 
@@ -48,7 +48,7 @@ rotation about the normal is the solver's choice), the cone's axis equal to the 
 and Q1 > 0 computed from those edges.
 
 Linearized cones on polyhedra: the facet planes pinned by the vertex inequalities leave the lifted
-feasible set without a strict interior, and clarabel stops most SDPs at ``AlmostSolved``. Those
+feasible set without a strict interior, and most SDPs end at reduced accuracy (``inexact``). Those
 iterates are used as proposals (``accept_inexact``, counted in ``inexact_sdp_calls``); the outcome
 still rests on the direct and independent checks. Some seeds stall (``unknown``): the jobs reseed.
 """
@@ -431,7 +431,7 @@ def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: f
     """Search ``m`` force-closure contacts on ``shape`` (``Sphere``, ``Cylinder``, ``Ellipsoid``,
     ``Polyhedron``). ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14, ``n_edges``
     edges; then Q1 in the check uses these edges). With nonlinear cones ``n_edges`` is only the
-    check's Q1 cone. ``accept_inexact``: use clarabel ``AlmostSolved`` iterates as proposals (see
+    check's Q1 cone. ``accept_inexact``: use ``inexact`` SDP iterates as proposals (see
     :func:`rexfs.bmi.solve_bmi`); outcomes still need the direct and the independent checks.
     ``randomize``: Algorithm 1's randomization step (``False``: linearize at the last iterate; ``seed``
     then plays no role)."""

@@ -8,7 +8,7 @@ sampled region) with its face normal fixed. For every vertex ``w_j`` of W_R the 
 
 bilinear in (s_i, f_ij) through the moment balance. Each step linearizes the product around the
 current forces (``(T_i ds_i) x f_ij ~ (T_i ds_i) x f_ij^k``), keeps ``|ds_i|_inf <= delta`` (a trust
-region), and solves the resulting SOCP over (ds, f, phi) with clarabel; the step is accepted only if
+region), and solves the resulting SOCP over (ds, f, phi); the step is accepted only if
 the *exact* rho at the new points (Subproblem 1, every vertex) decreases, and the trust region grows
 or shrinks accordingly (sequential convex programming). The returned rho is that exact value, never
 worse than the discrete one.
@@ -25,12 +25,13 @@ from __future__ import annotations
 
 import time
 
-import clarabel
 import numpy as np
 import scipy.sparse as sp
 
 from ..problem.grasp_problem import GraspProblem
-from ..solvers.clarabel_socp import default_settings
+from ..solvers import clarabel_conic
+from ..solvers.conic import ConicProblem, Nonnegative, SecondOrder, Zero
+from ..solvers.status import OPTIMAL
 from .trust_region import PolishResult, descend, face_patch  # noqa: F401 (re-exported)
 
 
@@ -60,7 +61,7 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
                 E[6 * j + 3: 6 * j + 6, col_s(i): col_s(i) + 2] = -_skew(forces[j, i] / scale) @ patches[i][1]
     blocks.append(E.tocsc())
     rhs.append(-V.reshape(-1))
-    cones.append(clarabel.ZeroConeT(6 * l))
+    cones.append(Zero(6 * l))
     # trust region and face polygons (nonnegative cone): b - A x >= 0 written as A x + s = b
     rows, b = [], []
     for i, patch in enumerate(patches):
@@ -69,7 +70,7 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
             R[0, col_s(i)] = R[1, col_s(i) + 1] = 1.0
             blocks.append(sp.csc_matrix(R))
             rhs.append(np.zeros(2))
-            cones.append(clarabel.ZeroConeT(2))
+            cones.append(Zero(2))
             continue
         _, _, A, bb = patch
         R = np.zeros((4 + len(A), nv))
@@ -80,7 +81,7 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
     if rows:
         blocks.append(sp.csc_matrix(np.vstack(rows)))
         rhs.append(np.concatenate(b))
-        cones.append(clarabel.NonnegativeConeT(sum(len(x) for x in b)))
+        cones.append(Nonnegative(sum(len(x) for x in b)))
     # cones: |f| <= phi and friction, per (vertex, contact)
     for j in range(l):
         for i in range(m):
@@ -94,14 +95,14 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
             Fm[1:, cf: cf + 3] = -(np.eye(3) - np.outer(n_in, n_in))
             blocks += [sp.csc_matrix(N), sp.csc_matrix(Fm)]
             rhs += [np.zeros(4), np.zeros(4)]
-            cones += [clarabel.SecondOrderConeT(4), clarabel.SecondOrderConeT(4)]
+            cones += [SecondOrder(4), SecondOrder(4)]
     A = sp.vstack(blocks).tocsc()
     q = np.zeros(nv)
     q[0] = 1.0
-    sol = clarabel.DefaultSolver(sp.csc_matrix((nv, nv)), q, A, np.concatenate(rhs), cones, default_settings()).solve()
-    if str(sol.status) != "Solved":
+    sol = clarabel_conic.solve(ConicProblem(q, A, np.concatenate(rhs), cones))
+    if sol.status != OPTIMAL:
         return None
-    x = np.asarray(sol.x)
+    x = sol.x
     return x[0] * scale, x[1: 1 + 2 * m].reshape(m, 2)
 
 

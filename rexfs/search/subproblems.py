@@ -15,8 +15,8 @@
   ``phi / sqrt(d)`` (equal to the paper's in 2D): then every Modified Relaxed solution is feasible
   for Subproblem 2 and its value is an upper bound of the exact one, as section IV-C intends.
 
-Dual convention: for Subproblem 2 at ``(N, w)`` we report ``y = -z_balance`` (clarabel's multiplier
-of the balance rows, negated). Weak duality then reads ``rho_{N,w} >= -w.y / sum_i sigma_i(y)``
+Dual convention: for Subproblem 2 at ``(N, w)`` we report ``y = -z_balance`` (the solver's dual
+multiplier of the balance rows, negated). Weak duality then reads ``rho_{N,w} >= -w.y / sum_i sigma_i(y)``
 with equality at the optimum, where ``sigma_i(y) = max{(G_i' y).f : f in F_i, |f| <= 1}``.
 """
 
@@ -25,10 +25,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import clarabel
 
 from ..problem.grasp_map import ContactData
-from ..solvers.clarabel_socp import ConicTemplate
+from ..solvers.clarabel_conic import ClarabelTemplate
+from ..solvers.conic import Nonnegative, SecondOrder, Zero
 from ..solvers.highs_lp import solve_lp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
@@ -59,7 +59,7 @@ class Subproblem2:
         D, k, kf, d = data.D, data.k, data.kf, data.dim
         kind = data.model.kind
         entries = []  # (row, col, const, slot, src, a, b): src 'W' -> W[idx[slot], a, b]; 'mu' -> const*mu
-        cones = [clarabel.ZeroConeT(D)]
+        cones = [Zero(D)]
         col = lambda i, j: 1 + i * k + j  # noqa: E731
         for i in range(m):
             for j in range(k):
@@ -71,23 +71,23 @@ class Subproblem2:
             for i in range(m):
                 for j in range(kf):
                     entries.append((row + 1 + i * kf + j, col(i, j), -1.0, -1, "c", 0, 0))
-            cones.append(clarabel.SecondOrderConeT(1 + m * kf))
+            cones.append(SecondOrder(1 + m * kf))
             row += 1 + m * kf
         for i in range(m):
             if criterion == "max":
                 if kind == "frictionless":  # phi - c_n >= 0
                     entries += [(row, 0, -1.0, -1, "c", 0, 0), (row, col(i, 0), 1.0, -1, "c", 0, 0)]
-                    cones.append(clarabel.NonnegativeConeT(1))
+                    cones.append(Nonnegative(1))
                     row += 1
                 else:  # (phi, c_force) in SOC
                     entries.append((row, 0, -1.0, -1, "c", 0, 0))
                     for j in range(kf):
                         entries.append((row + 1 + j, col(i, j), -1.0, -1, "c", 0, 0))
-                    cones.append(clarabel.SecondOrderConeT(1 + kf))
+                    cones.append(SecondOrder(1 + kf))
                     row += 1 + kf
             if kind == "frictionless":  # c_n >= 0
                 entries.append((row, col(i, 0), -1.0, -1, "c", 0, 0))
-                cones.append(clarabel.NonnegativeConeT(1))
+                cones.append(Nonnegative(1))
                 row += 1
             else:  # (mu c_n, c_t, [mu/mu_t tau]) in SOC
                 entries.append((row, col(i, 0), -1.0, i, "mu", 0, 0))
@@ -95,7 +95,7 @@ class Subproblem2:
                     entries.append((row + j, col(i, j), -1.0, -1, "c", 0, 0))
                 if kind == "soft":
                     entries.append((row + d, col(i, d), -1.0 / data.model.torsional_mu, i, "mu", 0, 0))
-                cones.append(clarabel.SecondOrderConeT(k))
+                cones.append(SecondOrder(k))
                 row += k
         rows = np.array([e[0] for e in entries])
         cols = np.array([e[1] for e in entries])
@@ -114,7 +114,7 @@ class Subproblem2:
         q = np.zeros(1 + m * k)
         q[0] = 1.0
         self._b = np.zeros(row)
-        self._template = ConicTemplate(q, rows, cols, self._values(np.arange(m) % data.candidates.n),
+        self._template = ClarabelTemplate(q, rows, cols, self._values(np.arange(m) % data.candidates.n),
                                        (row, 1 + m * k), self._b, cones)
         self._current = None
 
@@ -135,13 +135,12 @@ class Subproblem2:
         # relative ones whatever the units (a YCB object's W_R in newtons is ~1e-5)
         scale = float(np.abs(w).max()) or 1.0
         self._b[: self.data.D] = -w / scale
-        sol = self._template.solve(A_values=A_values, b=self._b)
-        if sol.retried:
-            self._current = None
+        self._template.update(A=A_values, b=self._b)
+        sol = self._template.solve()
         if sol.status == INFEASIBLE:  # keep the Farkas ray: -w.y > 0 = sigma_i(y) for i in idx
             return VertexSolution(sol.status, sol.value, None, -sol.z[: self.data.D], sol.raw_status)
-        if sol.status != OPTIMAL:
-            return VertexSolution(sol.status, sol.value, raw_status=sol.raw_status)
+        if sol.status != OPTIMAL:  # reduced accuracy included: the search needs exact answers
+            return VertexSolution(NUMERICAL_FAILURE, np.nan, raw_status=sol.raw_status)
         c = sol.x[1:].reshape(self.m, self.data.k) * scale
         return VertexSolution(OPTIMAL, sol.value * scale, c, -sol.z[: self.data.D], sol.raw_status)
 

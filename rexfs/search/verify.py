@@ -13,7 +13,8 @@ Nothing here imports the search, the support-value code or the Subproblem 2 buil
 1. every claimed combination: at every vertex of W_R (one entry each, in order) the stored forces
    balance the vertex inside the friction cones (so rho is an *upper* bound), the stored dual gives
    the matching *lower* bound through the verifier's own support values (soft fingers: its own
-   SOCP), and a fresh clarabel SOCP written here gives the same value (to ``VALUE_TOL``);
+   SOCP), and a fresh SOCP written here (solved through :mod:`rexfs.solvers.clarabel_conic`) gives the
+   same value (to ``VALUE_TOL``);
 2. every other combination: an enumeration over the verifier's own cluster tree, bounding tuples of
    clusters with its own support values of the certificate's duals, proves
    ``rho_N >= rho_K (1 - tol)`` (for an infeasible claim, ``rho_N > INFEASIBLE_RATIO F``, F the task's
@@ -29,14 +30,15 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import clarabel
 import numpy as np
-import scipy.sparse as sp
 
 from .certificate import FORMAT
 from ..errors import InputError
 from ..problem.resolved import CONFIG, problem_digest
 from ..problem.scaling import INFEASIBLE_RATIO
+from ..solvers import clarabel_conic
+from ..solvers.conic import ConicProblem, Nonnegative, SecondOrder, Zero
+from ..solvers.status import INEXACT, INFEASIBLE, OPTIMAL
 
 VALUE_TOL = 1e-6  # relative accuracy of a claimed combination's value (the solvers' accuracy is ~1e-8)
 FEAS_TOL = 1e-6  # residual of balance and cones, relative to the task's scale
@@ -200,7 +202,7 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
             A[3:, 1 + m * d + i] = -normals[i]
     rows.append(A)
     b.append(-wn)
-    cones.append(clarabel.ZeroConeT(Dw))
+    cones.append(Zero(Dw))
     for i in range(m):
         fcols = slice(1 + i * d, 1 + (i + 1) * d)
         n_in = -normals[i]
@@ -210,18 +212,18 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
         R[1:, fcols] = -np.eye(d)
         rows.append(R)
         b.append(np.zeros(1 + d))
-        cones.append(clarabel.SecondOrderConeT(1 + d))
+        cones.append(SecondOrder(1 + d))
         if kind == "frictionless":
             Z = np.zeros((d, nv))
             Z[:, fcols] = Pt  # tangential part zero
             rows.append(Z)
             b.append(np.zeros(d))
-            cones.append(clarabel.ZeroConeT(d))
+            cones.append(Zero(d))
             N = np.zeros((1, nv))
             N[0, fcols] = -n_in
             rows.append(N)
             b.append(np.zeros(1))
-            cones.append(clarabel.NonnegativeConeT(1))
+            cones.append(Nonnegative(1))
         else:  # ||(P f [, mu/mu_t tau])|| <= mu n_in.f
             k = 1 + d + (1 if soft else 0)
             C = np.zeros((k, nv))
@@ -231,17 +233,11 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
                 C[1 + d, 1 + m * d + i] = -mu[i] / tmu
             rows.append(C)
             b.append(np.zeros(k))
-            cones.append(clarabel.SecondOrderConeT(k))
+            cones.append(SecondOrder(k))
     q = np.zeros(nv)
     q[0] = 1
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    args = (sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), np.concatenate(b), cones)
-    sol = clarabel.DefaultSolver(*args, st).solve()
-    if str(sol.status) not in ("Solved", "PrimalInfeasible"):  # once more without equilibration
-        st.equilibrate_enable = False
-        sol = clarabel.DefaultSolver(*args, st).solve()
-    return str(sol.status), float(sol.obj_val) * scale
+    sol = clarabel_conic.solve(ConicProblem(q, np.vstack(rows), np.concatenate(b), cones))
+    return sol.status, sol.value * scale
 
 
 # ---- independent enumeration ----------------------------------------------------------------------
@@ -489,7 +485,7 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
         idx = np.array(combo)
         st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
         rechecked[0] += 1
-        if st == "PrimalInfeasible" or (st == "Solved" and val >= threshold):
+        if st == INFEASIBLE or (st == OPTIMAL and val >= threshold):
             return True
         rep.fail(f"combination {list(combo)}: listed as decided by the solver at vertex {j}, but the verifier's "
                  f"SOCP gives {val:.8g} ({st}) < {threshold:.8g}")
@@ -512,7 +508,7 @@ def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, kind, tmu, F) ->
             st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], kind, tmu)
             # reduced accuracy is a cross-check, not a proof: it will do beside the point-contact
             # bounds proved above, never as the soft finger's only lower bound
-            usable = st == "Solved" or (st == "AlmostSolved" and kind != "soft")
+            usable = st == OPTIMAL or (st == INEXACT and kind != "soft")
             if not usable or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
                 rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
                          f"the certificate's forces {fmax:.8g}")

@@ -1,8 +1,10 @@
-"""HiGHS adapter (through ``scipy.optimize.linprog``) for the REFS paper's linear programs.
+"""HiGHS adapter (through ``scipy.optimize.linprog``) for the REFS paper's linear programs; the only
+module that calls linprog.
 
 Statuses: linprog status 0 -> optimal, 2 -> infeasible; anything else (iteration limit, numerical
-trouble, unbounded -- impossible for our bounded-below objectives) is retried once with the
-interior-point variant and then reported as ``numerical_failure``.
+trouble, unbounded -- impossible for our bounded-below objectives) is retried once with HiGHS's
+interior-point method (``highs-ipm``; the first attempt, ``highs``, lets HiGHS choose)
+and then reported as ``numerical_failure``.
 """
 
 from __future__ import annotations

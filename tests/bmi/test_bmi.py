@@ -8,7 +8,8 @@ import scipy.sparse as sp
 
 from rexfs.bmi import Program, solve_bmi
 from rexfs.errors import InputError
-from rexfs.solvers.clarabel_sdp import psd_triangle_index, smat, solve_conic, svec
+from rexfs.solvers.clarabel_conic import solve
+from rexfs.solvers.conic import ConicProblem, Nonnegative, PSDTriangle, Zero, psd_triangle_index, smat, svec
 
 
 def _in_cone(v):
@@ -16,7 +17,7 @@ def _in_cone(v):
     d = v.size
     n = int(round((np.sqrt(8 * d + 1) - 1) / 2))
     A = sp.vstack([sp.eye(d), -sp.eye(d)]).tocsc()
-    return solve_conic(np.zeros(d), A, np.concatenate([v, np.zeros(d)]), [("zero", d), ("psd", n)])
+    return solve(ConicProblem(np.zeros(d), A, np.concatenate([v, np.zeros(d)]), [Zero(d), PSDTriangle(n)]))
 
 
 def test_svec_order_scale_and_roundtrip():
@@ -57,7 +58,7 @@ def test_solved_sdp_slack_is_psd_and_value_is_min_eigenvalue():
     trace_row = svec(np.eye(n))
     A = sp.vstack([sp.csr_matrix(trace_row), -sp.eye(d)]).tocsc()
     b = np.concatenate([[1.0], np.zeros(d)])
-    sol = solve_conic(svec(C), A, b, [("zero", 1), ("psd", n)])
+    sol = solve(ConicProblem(svec(C), A, b, [Zero(1), PSDTriangle(n)]))
     assert sol.status == "optimal"
     assert np.isclose(sol.value, np.linalg.eigvalsh(C)[0], atol=1e-7)
     S = smat(sol.s[1:])
@@ -66,8 +67,8 @@ def test_solved_sdp_slack_is_psd_and_value_is_min_eigenvalue():
 
 
 def test_adapter_retries_once_with_more_iterations():
-    sol = solve_conic(np.array([1.0]), sp.csc_matrix([[-1.0]]), np.array([-1.0]), [("nonneg", 1)],
-                      settings={"max_iter": 1})
+    sol = solve(ConicProblem(np.array([1.0]), sp.csc_matrix([[-1.0]]), np.array([-1.0]), [Nonnegative(1)]),
+                settings={"max_iter": 1})
     assert sol.retried and sol.status == "optimal" and np.isclose(sol.x[0], 1.0, atol=1e-7)
 
 
@@ -96,7 +97,7 @@ def test_lifting_blocks_are_connected_components():
     assert sorted(map(list, L.blocks)) == [[0, 1, 2], [3]]
     # every entry of each block is created, including the unused X_ac, X_aa, ... (free variables)
     assert L.n_z == 5 + 6 + 1
-    assert L.cones[-2:] == [("psd", 4), ("psd", 2)]
+    assert L.cones[-2:] == [PSDTriangle(4), PSDTriangle(2)]
 
 
 def _xy_program():
@@ -145,7 +146,7 @@ def test_infeasible_relaxation_and_its_certificate():
     # Farkas: A'z = 0, b'z < 0, z in the dual cone (zero cone: free; PSD: self-dual)
     assert np.abs(L.A.T @ z).max() < 1e-6 * np.abs(z).max()
     assert L.b @ z < 0
-    assert L.cones[-2:] == [("psd", 2), ("psd", 2)]  # x*x and y*y: two components
+    assert L.cones[-2:] == [PSDTriangle(2), PSDTriangle(2)]  # x*x and y*y: two components
     for k in (1, 2):
         zk = z[len(z) - 3 * k: len(z) - 3 * (k - 1)]
         assert np.linalg.eigvalsh(smat(zk))[0] >= -1e-7 * np.abs(z).max()

@@ -120,12 +120,12 @@ def test_reduced_accuracy_farkas_ray_checked_independently():
     """infeasibility_proof: a valid ray passes, a perturbed or wrong-sign one does not."""
     import scipy.sparse as sp
 
-    from rexfs.solvers.clarabel_sdp import infeasibility_proof
+    from rexfs.solvers.conic import Nonnegative, infeasibility_proof
 
     # x >= 1 and x <= 0 (|x| <= 2): rows -x + s1 = -1, x + s2 = 0, s in R+^2; ray y = (1, 1)
     A = sp.csc_matrix(np.array([[-1.0], [1.0]]))
     b = np.array([-1.0, 0.0])
-    cones = [("nonneg", 2)]
+    cones = [Nonnegative(2)]
     assert infeasibility_proof(A, b, cones, np.array([1.0, 1.0]), 2.0) is not None
     assert infeasibility_proof(A, b, cones, np.array([1.0, 0.5]), 2.0) is None      # A'y != 0 eats the margin
     assert infeasibility_proof(A, b, cones, np.array([-1.0, -1.0]), 2.0) is None    # projected to 0
