@@ -23,8 +23,6 @@ curved surface stays where it is.
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import scipy.sparse as sp
 

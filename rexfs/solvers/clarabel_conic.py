@@ -41,6 +41,8 @@ RETRIES = ({"equilibrate_enable": False, "max_iter": 500}, {"max_iter": 500})
 TEMPLATE_RETRIES = ({}, {"max_iter": 400, "static_regularization_constant": 1e-7, "tol_gap_abs": 1e-9,
                          "tol_gap_rel": 1e-9})
 TEMPLATE_SETTINGS = {"presolve_enable": False, "input_sparse_dropzeros": False}
+_FINAL = (OPTIMAL, INFEASIBLE)  # statuses that end the retries
+_FINAL_INEXACT = (OPTIMAL, INFEASIBLE, INEXACT)
 
 _CONES = {Zero: lambda c: clarabel.ZeroConeT(c.dim), Nonnegative: lambda c: clarabel.NonnegativeConeT(c.dim),
           SecondOrder: lambda c: clarabel.SecondOrderConeT(c.dim), PSDTriangle: lambda c: clarabel.PSDTriangleConeT(c.n)}
@@ -63,7 +65,7 @@ def _settings(overrides: dict) -> "clarabel.DefaultSettings":
 
 def _attempts(sol, build, retries, accept_inexact: bool) -> Solution:
     """Translate clarabel's answer ``sol``; retry on ``build(overrides)`` solvers while it is unsolved."""
-    final = (OPTIMAL, INFEASIBLE, INEXACT) if accept_inexact else (OPTIMAL, INFEASIBLE)
+    final = _FINAL_INEXACT if accept_inexact else _FINAL
     raw = str(sol.status)
     status = STATUS.get(raw, NUMERICAL_FAILURE)
     retried = False
@@ -75,8 +77,7 @@ def _attempts(sol, build, retries, accept_inexact: bool) -> Solution:
         raw = str(sol.status)
         status = STATUS.get(raw, NUMERICAL_FAILURE)
     value = float(sol.obj_val) if status in (OPTIMAL, INEXACT) else (np.inf if status == INFEASIBLE else np.nan)
-    return Solution(status, value, np.asarray(sol.x), np.asarray(sol.s), np.asarray(sol.z), int(sol.iterations),
-                    float(sol.solve_time), raw, retried)
+    return Solution(status, value, sol.iterations, sol.solve_time, raw, retried, sol)
 
 
 def solve(problem: ConicProblem, *, settings: dict | None = None, accept_inexact: bool = False) -> Solution:

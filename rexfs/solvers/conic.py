@@ -16,8 +16,9 @@ PSD vectorization: the upper triangle, column by column, ``(0,0), (0,1), (1,1), 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -133,22 +134,42 @@ class ConicProblem:
             object.__setattr__(self, name, value)
 
 
+class _Vector:
+    """A float array read from the backend's answer on first use, then kept in the instance (like
+    ``functools.cached_property``, without its lock: this is on the search's hot path)."""
+
+    def __set_name__(self, owner, name):
+        self.name = name
+
+    def __get__(self, solution, owner=None):
+        if solution is None:
+            return self
+        v = solution.__dict__[self.name] = np.array(getattr(solution.answer, self.name), dtype=float)
+        return v
+
+
 @dataclass
 class Solution:
     """What came back: primal ``x``, slack ``s``, dual ``z`` (the Farkas ray ``A'z = 0, b'z < 0,
     z in K*`` when infeasible); ``value`` the objective (``inf`` when infeasible, ``nan`` when not
-    solved); ``raw_status`` the backend's own word (for messages only); ``retried``: the adapter
-    needed more than one attempt."""
+    solved, the reduced-accuracy objective when inexact); ``iterations``; ``solve_time`` (s, the
+    backend's own clock); ``raw_status`` the backend's own word (for messages only); ``retried``:
+    the adapter needed more than one attempt.
+
+    ``x``, ``s`` and ``z`` are float arrays read from ``answer`` (the backend's result, any object
+    with the sequences ``x``, ``s``, ``z``) on first use: the search's hot path reads only two of them.
+    """
 
     status: str
     value: float
-    x: np.ndarray
-    s: np.ndarray
-    z: np.ndarray
     iterations: int
     solve_time: float
     raw_status: str
-    retried: bool = False
+    retried: bool
+    answer: Any = field(repr=False)
+    x = _Vector()
+    s = _Vector()
+    z = _Vector()
 
     @property
     def exact_status(self) -> str:
