@@ -297,27 +297,28 @@ class LiftedProgram:
                     coef[lifted[key]] = coef.get(lifted[key], 0.0) + c
             return coef, e.const
 
-        # each cone: list of affine rows (coef dict, const, scale); s = scale * (coef'z + const)
+        # each cone with its list of affine rows (coef dict, const, scale); s = scale * (coef'z + const)
         groups = [(Zero, [row(e) for e in prog.equalities]), (Nonnegative, [row(e) for e in prog.inequalities])]
-        groups += [(SecondOrder, [row(e) for e in s]) for s in prog.socs]
+        groups = [(cone(len(rows)), rows) for cone, rows in groups]
+        groups += [(SecondOrder(len(s)), [row(e) for e in s]) for s in prog.socs]
         for rows in prog.lmis:
             r, c, scale = psd_triangle_index(len(rows))
-            groups.append((PSDTriangle, [(*row(rows[a][bb]), sc) for a, bb, sc in zip(r, c, scale)]))
+            groups.append((PSDTriangle(len(rows)), [(*row(rows[a][bb]), sc) for a, bb, sc in zip(r, c, scale)]))
         for I, idx in zip(blocks, block_X):
             k = len(I)
             entries = [[({int(idx[a, bb]): 1.0}, 0.0) for bb in range(k)] + [({int(I[a]): 1.0}, 0.0)]
                        for a in range(k)]
             entries.append([({int(I[bb]): 1.0}, 0.0) for bb in range(k)] + [({}, 1.0)])
             r, c, scale = psd_triangle_index(k + 1)
-            groups.append((PSDTriangle, [(*entries[a][bb], sc) for a, bb, sc in zip(r, c, scale)]))
+            groups.append((PSDTriangle(k + 1), [(*entries[a][bb], sc) for a, bb, sc in zip(r, c, scale)]))
 
         ri, ci, vals, b, cones = [], [], [], [], []
         m = 0
-        for kind, rows in groups:
+        for cone, rows in groups:
             if not rows:
                 continue
-            cones.append(kind(len(rows) if kind is not PSDTriangle else int(round((np.sqrt(8 * len(rows) + 1) - 1) / 2))))
-            assert cones[-1].rows == len(rows)
+            assert cone.rows == len(rows)
+            cones.append(cone)
             for entry in rows:
                 coef, const = entry[0], entry[1]
                 scale = entry[2] if len(entry) > 2 else 1.0

@@ -40,12 +40,16 @@ STATUS = {"Solved": OPTIMAL, "PrimalInfeasible": INFEASIBLE, "AlmostSolved": INE
 RETRIES = ({"equilibrate_enable": False, "max_iter": 500}, {"max_iter": 500})
 TEMPLATE_RETRIES = ({}, {"max_iter": 400, "static_regularization_constant": 1e-7, "tol_gap_abs": 1e-9,
                          "tol_gap_rel": 1e-9})
-TEMPLATE_SETTINGS = {"presolve_enable": False, "input_sparse_dropzeros": False}
+TEMPLATE_SETTINGS = {"presolve_enable": False, "input_sparse_dropzeros": False}  # required for data updates
 _FINAL = (OPTIMAL, INFEASIBLE)  # statuses that end the retries
 _FINAL_INEXACT = (OPTIMAL, INFEASIBLE, INEXACT)
 
-_CONES = {Zero: lambda c: clarabel.ZeroConeT(c.dim), Nonnegative: lambda c: clarabel.NonnegativeConeT(c.dim),
-          SecondOrder: lambda c: clarabel.SecondOrderConeT(c.dim), PSDTriangle: lambda c: clarabel.PSDTriangleConeT(c.n)}
+_CONES = {
+    Zero: lambda c: clarabel.ZeroConeT(c.dim),
+    Nonnegative: lambda c: clarabel.NonnegativeConeT(c.dim),
+    SecondOrder: lambda c: clarabel.SecondOrderConeT(c.dim),
+    PSDTriangle: lambda c: clarabel.PSDTriangleConeT(c.n),
+}
 
 
 def _cones(cones) -> list:
