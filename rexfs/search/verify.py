@@ -15,7 +15,8 @@ sharing no code with the search's rows and support values). The checks:
 1. every claimed combination: at every vertex of W_R (one entry each, in order) the stored forces
    balance the vertex inside the friction cones (so rho is an *upper* bound), the stored dual gives
    the matching *lower* bound through the verifier's own support values (soft fingers: its own
-   SOCP), and a fresh clarabel SOCP written here gives the same value (to ``VALUE_TOL``);
+   SOCP), and a fresh SOCP written here (solved through :mod:`rexfs.solvers.clarabel_conic`) gives the
+   same value (to ``VALUE_TOL``);
 2. every other combination: an enumeration over the verifier's own cluster tree, bounding tuples of
    clusters with its own support values of the certificate's duals, proves
    ``rho_N >= rho_K (1 - tol)`` (for an infeasible claim, ``rho_N > INFEASIBLE_RATIO F``, F the task's
@@ -31,14 +32,15 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import clarabel
 import numpy as np
-import scipy.sparse as sp
 
 from .certificate import FORMAT
 from ..errors import InputError
 from ..problem.resolved import CONFIG, problem_digest
 from ..problem.scaling import INFEASIBLE_RATIO
+from ..solvers import clarabel_conic
+from ..solvers.conic import NAMED_CONES, ConicProblem, SecondOrder, Zero
+from ..solvers.status import INEXACT, INFEASIBLE, OPTIMAL
 
 VALUE_TOL = 1e-6  # relative accuracy of a claimed combination's value (the solvers' accuracy is ~1e-8)
 FEAS_TOL = 1e-6  # residual of balance and cones, relative to the task's scale
@@ -138,7 +140,6 @@ def _scales(points, origin, vertices):
     return L, (F if F > 0 else 1.0)
 
 
-CONES = {"zero": clarabel.ZeroConeT, "nonneg": clarabel.NonnegativeConeT, "soc": clarabel.SecondOrderConeT}
 
 
 def _grasp_wrench(points, origin, forces, normals=None, torsions=None):
@@ -195,7 +196,7 @@ def _socp_value(points, normals, mu, origin, w, model):
             A[3:, 1 + m * d + i] = -normals[i]
     rows.append(A)
     b.append(-wn)
-    cones.append(clarabel.ZeroConeT(Dw))
+    cones.append(Zero(Dw))
     for i in range(m):
         fcols = slice(1 + i * d, 1 + (i + 1) * d)
         R = np.zeros((1 + d, nv))  # ||f|| <= phi
@@ -203,7 +204,7 @@ def _socp_value(points, normals, mu, origin, w, model):
         R[1:, fcols] = -np.eye(d)
         rows.append(R)
         b.append(np.zeros(1 + d))
-        cones.append(clarabel.SecondOrderConeT(1 + d))
+        cones.append(SecondOrder(1 + d))
         for cone, Fc, Tc in model.verifier_cones(-normals[i], mu[i]):  # s = F f + T tau in the cone
             C = np.zeros((len(Fc), nv))
             C[:, fcols] = -Fc
@@ -211,17 +212,11 @@ def _socp_value(points, normals, mu, origin, w, model):
                 C[:, 1 + m * d + i] = -Tc * L  # the variable is tau / L
             rows.append(C)
             b.append(np.zeros(len(Fc)))
-            cones.append(CONES[cone](len(Fc)))
+            cones.append(NAMED_CONES[cone](len(Fc)))
     q = np.zeros(nv)
     q[0] = 1
-    st = clarabel.DefaultSettings()
-    st.verbose = False
-    args = (sp.csc_matrix((nv, nv)), q, sp.csc_matrix(np.vstack(rows)), np.concatenate(b), cones)
-    sol = clarabel.DefaultSolver(*args, st).solve()
-    if str(sol.status) not in ("Solved", "PrimalInfeasible"):  # once more without equilibration
-        st.equilibrate_enable = False
-        sol = clarabel.DefaultSolver(*args, st).solve()
-    return str(sol.status), float(sol.obj_val) * scale
+    sol = clarabel_conic.solve(ConicProblem(q, np.vstack(rows), np.concatenate(b), cones))
+    return sol.status, sol.value * scale
 
 
 # ---- independent enumeration ----------------------------------------------------------------------
@@ -461,7 +456,7 @@ def verify(result: dict, cert, problem, *, tol: float = 1e-6, top: int = 1, solv
         idx = np.array(combo)
         st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], model)
         rechecked[0] += 1
-        if st == "PrimalInfeasible" or (st == "Solved" and val >= threshold):
+        if st == INFEASIBLE or (st == OPTIMAL and val >= threshold):
             return True
         rep.fail(f"combination {list(combo)}: listed as decided by the solver at vertex {j}, but the verifier's "
                  f"SOCP gives {val:.8g} ({st}) < {threshold:.8g}")
@@ -484,7 +479,7 @@ def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, model, F) -> Non
             st, val = _socp_value(P[idx], Nrm[idx], mu[idx], O, V[j], model)
             # reduced accuracy is a cross-check, not a proof: it will do beside the exact support
             # bounds proved above, never as the only lower bound (an inexact support: the soft finger's)
-            usable = st == "Solved" or (st == "AlmostSolved" and model.exact_support)
+            usable = st == OPTIMAL or (st == INEXACT and model.exact_support)
             if not usable or abs(val - fmax) > VALUE_TOL * max(fmax, F * 1e-12):
                 rep.fail(f"{list(combo)} vertex {j}: the verifier's SOCP gives {val:.8g} ({st}), "
                          f"the certificate's forces {fmax:.8g}")
