@@ -33,7 +33,7 @@ from . import exit_codes
 from .errors import InputError
 from .exit_codes import BAD_INPUT, INTERNAL
 from .io import check_folder_name, check_output_folder, staged_folder, write_json_atomic
-from .jobs.base import status_exit_code
+from .status import exit_code
 
 @contextmanager
 def stop_on_signals():
@@ -134,7 +134,7 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
         res = job.run(spec, tmp, progress=not args.quiet, deadline=deadline)
     if not args.quiet:
         print(f"{job.summary(res)} -> {out / 'result.json'}")
-    return status_exit_code(res["status"])
+    return exit_code(res["status"])
 
 
 def _runner_options(args) -> bool:
@@ -163,7 +163,7 @@ def _override(spec, args):
 
 
 def _summarize(rows, quiet) -> int:
-    from .experiments.runner import FAILED
+    from .status import FAILED
 
     bad = [r for r in rows if r["status"] in FAILED]
     if not quiet:
@@ -244,7 +244,7 @@ def cmd_evaluate(args) -> int:
             write_json_atomic(tmp / "evaluation.json", doc)
     print(json.dumps({k: doc[k] for k in ("status", "rho", "contacts", "worst_vertex")} |
                      ({"nearest_candidates": extra["nearest_candidates"]} if extra else {})))
-    return status_exit_code(ev.status)
+    return exit_code(ev.status)
 
 
 def cmd_verify(args) -> int:

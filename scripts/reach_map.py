@@ -28,6 +28,7 @@ import numpy as np
 from rexfs.experiments.runner import run_sweep
 from rexfs.io import write_json_atomic, write_text_atomic
 from rexfs.robots.ik import POS_TOL
+from rexfs.status import ERROR, INTERRUPTED, TIMEOUT
 from rexfs.viz.robot import plot_reach_map
 from _outputs import RESULTS, ROOT, fail, output_dir
 
@@ -52,7 +53,7 @@ def main(argv=None) -> int:
         (tmp / "reach_map.sweep.toml").write_text(SWEEP.read_text())
         sweep = tmp / "reach_map.sweep.toml"
     rows = run_sweep(sweep, runs, jobs=args.jobs)
-    bad = [r for r in rows if r["status"] not in ("done",)]
+    bad = [r for r in rows if r["status"] in (TIMEOUT, INTERRUPTED, ERROR)]  # runs that did not finish
     answers = []
     for r in rows:
         f = runs / r["folder"] / "result.json"

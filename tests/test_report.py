@@ -106,7 +106,8 @@ def test_report_reach_runs(tmp_path):
     assert "2 runs: 2 reach." in md
     by_targets = sorted((r["reachable"], r["unreachable"], r["contradictions"]) for r in rows)
     assert by_targets == [("0", "1", "0"), ("1", "0", "0")]
-    assert all(r["status"] == "done" and int(r["sdp_calls"]) >= 1 and float(r["mean_time_s"]) > 0 for r in rows)
+    assert sorted(r["status"] for r in rows) == ["reachable", "unreachable"]  # one target per part
+    assert all(int(r["sdp_calls"]) >= 1 and float(r["mean_time_s"]) > 0 for r in rows)
     _no_empty_column(rows)
     assert (out / "reach_map.png").read_bytes()[:4] == b"\x89PNG"  # the parts merged into one map
 

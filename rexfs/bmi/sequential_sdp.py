@@ -47,12 +47,10 @@ from ..errors import InputError
 from ..search.progress import check_stop
 from ..solvers import clarabel_sdp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..status import FEASIBLE, UNKNOWN
 from .program import LiftedProgram, Program
 
 __all__ = ["BMIResult", "solve_bmi", "FEASIBLE", "UNKNOWN"]
-
-FEASIBLE = "feasible"
-UNKNOWN = "unknown"
 
 
 @dataclass

@@ -28,6 +28,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..io import write_text_atomic
 from ..jobs import DEFAULT, JOBS
+from ..status import ERROR
 
 COMMON = ["folder", "name", "job", "status"]
 TAIL = ["wall_s", "message"]
@@ -85,14 +86,14 @@ def collect(root: Path) -> list[dict]:
                    "message": d.get("message", ""), **{f"field:{k}": v for k, v in _table(d, "fields").items()},
                    "_doc": d}
         except (AttributeError, TypeError, ValueError, KeyError):  # None (unreadable) or fields of the wrong shape
-            row = {"folder": folder, "job": job or DEFAULT, "status": "error", "message": "unreadable result.json"}
+            row = {"folder": folder, "job": job or DEFAULT, "status": ERROR, "message": "unreadable result.json"}
         rows.append(_clean(row))
     for err in sorted(root.rglob("error.json")):
         if (err.parent / "result.json").exists():
             continue
         e = _read(err)
         if e is not None:
-            rows.append(_clean({"folder": _folder(err, root), "job": "failed", "status": e.get("status", "error"),
+            rows.append(_clean({"folder": _folder(err, root), "job": "failed", "status": e.get("status", ERROR),
                                 "message": e.get("message", "")}))
     return rows
 

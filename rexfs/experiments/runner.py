@@ -47,12 +47,12 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..io import staged_folder, write_json_atomic, write_text_atomic
+from ..status import ERROR, FAILED
 
 SWEEP_KEYS = {"base", "name", "grid", "cases"}
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 DASK_CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before giving up
 PATH_FIELDS = (("candidates", "file"), ("object", "file"))
-FAILED = ("error", "timeout", "numerical_failure", "unknown")  # statuses a sweep reports as failed
 
 
 # --------------------------------------------------------------------------------------------------
@@ -262,7 +262,7 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None, parent_pi
             row.update(status=doc["status"], rho=doc.get("rho"), wall_s=time.perf_counter() - t0,
                        contacts=" ".join(map(str, doc.get("contacts", []))), message=doc.get("message", ""))
         except Exception as e:  # a failed run never aborts the sweep
-            status = "error"
+            status = ERROR
             row.update(status=status, rho=None, wall_s=time.perf_counter() - t0, contacts="", message=str(e))
             write_json_atomic(folder / "error.json", {"run_id": spec.run_id, "status": status, "message": str(e),
                                                       "type": type(e).__name__, "traceback": traceback.format_exc()})
@@ -289,7 +289,7 @@ def _previous(spec: RunSpec, out: Path) -> dict | None:
             e = json.loads(err.read_text())
         except json.JSONDecodeError:
             return None
-        return row | {"status": e.get("status", "error"), "rho": None, "wall_s": None, "contacts": "",
+        return row | {"status": e.get("status", ERROR), "rho": None, "wall_s": None, "contacts": "",
                       "message": e.get("message", ""), "_failed": True}
     return None
 

@@ -11,7 +11,7 @@ from . import closure
 from . import grasp
 from . import reach
 from . import search
-from .base import Job, status_exit_code
+from .base import Job
 
 DEFAULT = "search"  # the job of a config without a ``job`` key
 
@@ -22,7 +22,7 @@ JOBS: dict[str, Job] = {
     "grasp": grasp.JOB,
 }
 
-__all__ = ["DEFAULT", "JOBS", "Job", "is_config", "job_of", "names", "status_exit_code"]
+__all__ = ["DEFAULT", "JOBS", "Job", "is_config", "job_of", "names"]
 
 
 def names() -> tuple[str, ...]:

@@ -1,4 +1,4 @@
-"""What every job kind provides (:class:`Job`) and how a finished run's status becomes an exit code.
+"""What every job kind provides (:class:`Job`).
 
 A job kind is one module of :mod:`rexfs.jobs` defining ``JOB = Job(...)``, registered by one line in
 :data:`rexfs.jobs.JOBS`. The CLI (``rexfs run``), the runner (:mod:`rexfs.experiments.runner`) and
@@ -10,19 +10,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
-
-from .. import exit_codes
-from ..solvers.status import INTERRUPTED, NUMERICAL_FAILURE, TIMEOUT
-
-# The exit code of a single run, by the status of its result.json -- the shared vocabulary of
-# rexfs.solvers.status; a job kind declares nothing else: every other status of a finished run is OK.
-STATUS_EXIT = {NUMERICAL_FAILURE: exit_codes.UNCERTIFIED, TIMEOUT: exit_codes.TIMEOUT,
-               INTERRUPTED: exit_codes.INTERRUPTED}
-
-
-def status_exit_code(status: str) -> int:
-    """The exit code of a single run that ended with ``status``."""
-    return STATUS_EXIT.get(status, exit_codes.OK)
 
 
 @dataclass(frozen=True)

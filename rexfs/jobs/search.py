@@ -18,7 +18,7 @@ from ..config.search import SECTIONS, RunConfig, config_echo, parse_config
 from ..errors import InputError
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
-from ..solvers.status import INTERRUPTED, TIMEOUT
+from ..status import INTERRUPTED, TIMEOUT
 from .base import Job, default_name
 
 

@@ -36,15 +36,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..bmi import Program, solve_bmi
-from ..bmi.sequential_sdp import FEASIBLE
 from ..errors import InputError
-from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE
+from ..status import FEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, REACHABLE, UNKNOWN, UNREACHABLE
 from .chain import Chain, matrix_from_quat, quat_from_matrix, quat_mul
 
 __all__ = ["FingerFace", "Contact", "IKResult", "IKProblem", "REACHABLE", "UNREACHABLE", "UNKNOWN",
            "POS_TOL", "ROT_TOL", "ROT_BALL", "half_angle_box"]
 
-REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
 POS_TOL, ROT_TOL = 1e-4, 1e-3  # m, rad: what "reachable" and "unreachable" are measured to
 ROT_BALL = float(2 * np.sqrt(2) * np.sin(ROT_TOL / 2))  # |R - R_t|_F at rotation angle ROT_TOL
 

@@ -200,7 +200,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     from ..refine.polish import polish
     from ..search import solve
     from ..search.progress import SearchStopped, time_limit
-    from ..solvers.status import INTERRUPTED, TIMEOUT
+    from ..status import INFEASIBLE, INTERRUPTED, TIMEOUT, UNREACHABLE
     from .ik import REACHABLE
     from .models import display_path
 
@@ -248,7 +248,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     if progress:
         progress(len(rejected) + (chosen is not None), len(rejected) + (chosen is not None))
     urdf = display_path(job.urdf)
-    status = "reachable" if chosen else ("infeasible" if res.status == "infeasible" else "none_reachable")
+    status = REACHABLE if chosen else (INFEASIBLE if res.status == INFEASIBLE else UNREACHABLE)
     if stopped and not chosen:
         status = stopped
     search = {"status": res.status, "rho": res.rho, "top": top, "time": t_search}

@@ -140,6 +140,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
     (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls,
     keeping the answers finished."""
     from ..search.progress import SearchStopped, time_limit
+    from ..status import aggregate
     from .ik import POS_TOL, IKProblem
     from .models import display_path
     from .nonlinear_ik import nonlinear_ik
@@ -172,7 +173,8 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
     if nl:  # a least-squares posture within the tolerance of a target proved unreachable: must be 0
         tolerance["contradictions"] = sum(a["outcome"] == "unreachable" and a["nonlinear"]["reached"] for a in answers)
     doc_out = {"rexfs_version": __version__, "name": name, "job": "reach", **(extra or {}),
-               "status": "done" if stopped is None else stopped.status, "urdf": urdf, "palm_link": palm,  # per-answer outcomes carry failures
+               "status": aggregate(a["outcome"] for a in answers) if stopped is None else stopped.status,
+               "urdf": urdf, "palm_link": palm,
                "n_targets": len(answers), "n_targets_asked": len(T), "counts": counts, "tolerance": tolerance,
                "mean_time": float(np.mean(times)) if times else None,
                "median_time": float(np.median(times)) if times else None,

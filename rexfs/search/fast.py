@@ -46,6 +46,7 @@ from scipy.spatial import cKDTree
 from ..problem.grasp_problem import GraspProblem
 from ..problem.scaling import INFEASIBLE_RATIO, UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..status import ABOVE_BOUND
 from .subproblems import Subproblem2
 from .support import support_values
 from .common import margin, within
@@ -272,7 +273,7 @@ def spread_directions(D: int, count: int, seed: int = 0) -> np.ndarray:
 class _State:
     incumbent: float = np.inf  # the K-th best value when looking for the top K
     best: list = field(default_factory=list)  # [(value, combo tuple)] sorted, at most top entries
-    solved: dict = field(default_factory=dict)  # combo tuple -> value (inf if infeasible / exceeded)
+    solved: dict = field(default_factory=dict)  # combo tuple -> value (inf if infeasible / above the bound)
     unresolved: list = field(default_factory=list)
     solver_decided: list = field(default_factory=list)  # [{"contacts", "vertex", "value"}] see solve_exact
     counters: dict = field(default_factory=lambda: {"socp": 0, "lp": 0, "subproblem1": 0, "tuples": 0,
@@ -354,13 +355,13 @@ class FastSearch:
                 continue
             best = max(best, s.value)
             if best > thr:
-                status = "exceeded"
+                status = ABOVE_BOUND
                 break
         if failed and status == OPTIMAL:
             status = NUMERICAL_FAILURE
         if duals:
             self.pool.add(np.array(duals))
-        if status in (INFEASIBLE, "exceeded") and not self._pool_proves(idx, thr):
+        if status in (INFEASIBLE, ABOVE_BOUND) and not self._pool_proves(idx, thr):
             # decided by the solver, not by the support bound (an inexact ray, or the soft finger's
             # upper-bound support): the verifier re-solves this vertex with its own SOCP
             self.st.solver_decided.append({"contacts": list(key), "vertex": int(j),

@@ -16,7 +16,7 @@ import sys
 import time
 from contextlib import contextmanager
 
-from ..solvers.status import INTERRUPTED, TIMEOUT
+from ..status import INTERRUPTED, TIMEOUT
 
 
 class SearchStopped(RuntimeError):

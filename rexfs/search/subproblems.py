@@ -31,6 +31,7 @@ from ..problem.grasp_map import ContactData
 from ..solvers.clarabel_socp import ConicTemplate
 from ..solvers.highs_lp import solve_lp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..status import ABOVE_BOUND
 
 
 @dataclass
@@ -155,7 +156,7 @@ class Subproblem2:
 class Subproblem1Result:
     """Subproblem 1 (eq. 7) for one combination: the max of Subproblem 2 over the vertices."""
 
-    status: str  # optimal | infeasible | numerical_failure | exceeded (early exit above the bound)
+    status: str  # optimal | infeasible | numerical_failure | above_bound (early exit above the bound)
     value: float
     per_vertex: np.ndarray  # (l,) values, nan where not solved, inf where infeasible
     worst: int = -1
@@ -167,7 +168,7 @@ def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf) ->
 
     Vertices are solved in ``order``; the loop stops early when one is infeasible (then Subproblem 1
     has no solution) or exceeds ``bound`` (the combination cannot beat the incumbent; status
-    ``exceeded``). A vertex that fails numerically does not stop the loop -- another vertex may
+    ``above_bound``). A vertex that fails numerically does not stop the loop -- another vertex may
     still prove the combination infeasible or above the bound -- but leaves the result
     ``numerical_failure`` otherwise."""
     l = len(vertices)
@@ -186,7 +187,7 @@ def subproblem1(sp2: Subproblem2, idx, vertices, *, order=None, bound=np.inf) ->
         if s.value > best:
             best, worst = s.value, j
         if best > bound:
-            return Subproblem1Result("exceeded", best, per, worst, solves)
+            return Subproblem1Result(ABOVE_BOUND, best, per, worst, solves)
     if failed >= 0:
         return Subproblem1Result(NUMERICAL_FAILURE, np.nan, per, failed, solves)
     return Subproblem1Result(OPTIMAL, best, per, worst, solves)
@@ -252,5 +253,5 @@ def linearized_subproblem1(lp: RelaxedLP, idx, vertices, *, order=None, bound=np
         if s.value > best:
             best, worst = s.value, j
         if best > bound:
-            return Subproblem1Result("exceeded", best, per, worst, solves)
+            return Subproblem1Result(ABOVE_BOUND, best, per, worst, solves)
     return Subproblem1Result(OPTIMAL, best, per, worst, solves)

@@ -1,15 +1,10 @@
-"""Solver statuses shared by every backend adapter.
+"""The statuses a solver adapter returns: a part of the vocabulary of :mod:`rexfs.status`.
 
 ``OPTIMAL``: solved to the backend's full tolerances. ``INFEASIBLE``: the backend proved the
 problem infeasible (a certificate exists). ``NUMERICAL_FAILURE``: anything else (iteration limit,
 stalled progress, reduced accuracy) after the adapter's retries -- never counted as infeasible.
 """
 
-OPTIMAL = "optimal"
-INFEASIBLE = "infeasible"
-NUMERICAL_FAILURE = "numerical_failure"
+from ..status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
-# Run-level outcomes every job shares (besides the solver statuses above): a run stopped by its
-# deadline (``--timeout``) or by SIGINT / SIGTERM still writes its best answer so far.
-TIMEOUT = "timeout"
-INTERRUPTED = "interrupted"
+__all__ = ["INFEASIBLE", "NUMERICAL_FAILURE", "OPTIMAL"]

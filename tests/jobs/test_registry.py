@@ -14,9 +14,9 @@ import rexfs.config.search
 import rexfs.jobs
 from rexfs.cli import main
 from rexfs.jobs import JOBS, Job, job_of
-from rexfs.jobs.base import status_exit_code
+from rexfs.status import exit_code as status_exit_code
 from rexfs.io import write_json_atomic
-from rexfs.solvers import status
+from rexfs import status
 
 SQUARE_CSV = "x,y,nx,ny\n-1,0,-1,0\n1,0,1,0\n0,1,0,1\n0,-1,0,-1\n1,0.5,1,0\n-1,-0.5,-1,0\n"
 CASE = """name = "square"

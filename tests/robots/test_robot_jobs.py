@@ -46,7 +46,7 @@ def test_reach_map_80_samples_through_the_runner(tmp_path):
     (tmp_path / "reach_map.toml").write_text(base)
     (tmp_path / "map.sweep.toml").write_text('base = "reach_map.toml"\nname = "map"\n[grid]\n"reach.part" = [0, 1]\n')
     rows = run_sweep(tmp_path / "map.sweep.toml", tmp_path / "runs", jobs=2, quiet=True)
-    assert [r["status"] for r in rows] == ["done", "done"]
+    assert [r["status"] for r in rows] == ["partial", "partial"]  # both outcomes in each part
     answers = [a for r in rows for a in json.loads((tmp_path / "runs" / r["folder"] / "result.json").read_text())["answers"]]
     assert sorted(a["index"] for a in answers) == list(range(80))
     out = [a["outcome"] for a in answers]
@@ -135,7 +135,7 @@ def test_pipeline_rejects_with_reasons(tmp_path):
     cfg.write_text(text)
     assert main(["run", str(cfg), "--out", str(tmp_path / "o"), "--quiet"]) == 0
     doc = json.loads((tmp_path / "o" / "result.json").read_text())
-    assert doc["status"] == "none_reachable" and doc["chosen"] is None and len(doc["rejected"]) == 2
+    assert doc["status"] == "unreachable" and doc["chosen"] is None and len(doc["rejected"]) == 2
     for r in doc["rejected"]:
         assert r["reason"].startswith(("the arm provably cannot reach", "no verified posture")), r["reason"]
         assert len(r["tries"]) == 6  # every finger assignment tried
