@@ -133,8 +133,8 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
     with staged_folder(out) as tmp:
         res = job.run(spec, tmp, progress=not args.quiet, deadline=deadline)
     if not args.quiet:
-        print(f"{job.summary(res)} -> {out / 'result.json'}")
-    return exit_code(res["status"])
+        print(f"{job.summary(res.to_dict())} -> {out / 'result.json'}")
+    return exit_code(res.status)
 
 
 def _runner_options(args) -> bool:

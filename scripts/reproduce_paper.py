@@ -102,7 +102,7 @@ def main(argv=None) -> int:
     if "prism" in only:
         print("== prism", file=sys.stderr, flush=True)
         cfg = load_config(CONFIGS / "prism.toml")
-        doc = run_search(cfg, out / "prism", quiet=True)
+        doc = run_search(cfg, out / "prism", quiet=True).to_dict()
         obj, cands = paper_prism()
         W = ws.paper_box(obj.measure, obj.gamma)
         pts = np.array(doc["contact_points"])

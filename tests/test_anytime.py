@@ -204,12 +204,12 @@ def test_closure_and_reach_honour_the_deadline(tmp_path):
     from rexfs.robots.reach_job import run_reach
 
     doc = {"job": "closure", "name": "sph", "closure": {"shape": "sphere", "contacts": 3}}
-    res = run_closure(doc, str(tmp_path / "c.toml"), tmp_path / "c", "sph", deadline=time.monotonic() - 1)
+    res = run_closure(doc, str(tmp_path / "c.toml"), tmp_path / "c", "sph", deadline=time.monotonic() - 1).to_dict()
     assert res["status"] == "timeout" and res["attempts"] == [] and res["sdp_calls"] == 0
     assert json.loads((tmp_path / "c" / "result.json").read_text())["status"] == "timeout"
     doc = {"job": "reach", "name": "r", "reach": {"targets": [[0.5, 0.0, 0.4], [0.4, 0.1, 0.5]]},
            "output": {"plot": False}}
-    res = run_reach(doc, str(tmp_path / "r.toml"), tmp_path / "r", "r", deadline=time.monotonic() - 1)
+    res = run_reach(doc, str(tmp_path / "r.toml"), tmp_path / "r", "r", deadline=time.monotonic() - 1).to_dict()
     assert res["status"] == "timeout" and res["answers"] == [] and res["n_targets_asked"] == 2
 
 
@@ -218,10 +218,10 @@ def test_reach_keeps_the_targets_it_finished(tmp_path, monkeypatch):
 
     doc = {"job": "reach", "name": "r", "reach": {"targets": [[0.5, 0.0, 0.4], [0.4, 0.1, 0.5]]},
            "output": {"plot": False}}
-    full = run_reach(doc, str(tmp_path / "r.toml"), tmp_path / "r", "r")
+    full = run_reach(doc, str(tmp_path / "r.toml"), tmp_path / "r", "r").to_dict()
     calls = sum(a["sdp_calls"] for a in full["answers"][:1])
     stop_after(monkeypatch, calls + 1)  # stop in the second target's first SDP
-    res = run_reach(doc, str(tmp_path / "r.toml"), tmp_path / "r2", "r")
+    res = run_reach(doc, str(tmp_path / "r.toml"), tmp_path / "r2", "r").to_dict()
     assert res["status"] == "timeout" and len(res["answers"]) == 1
     assert res["answers"][0]["outcome"] == full["answers"][0]["outcome"]
 

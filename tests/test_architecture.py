@@ -129,7 +129,7 @@ def test_the_graph_sees_every_kind_of_import():
     g = import_graph()
     assert "rexfs.jobs" in g["rexfs.cli"]  # function-local, relative
     assert "rexfs.jobs.search" in g["rexfs.jobs"]  # from . import search
-    assert "rexfs.search.progress" in g["rexfs.jobs.reach"]  # from ..search.progress import ..., in a function
+    assert "rexfs.search.progress" in g["rexfs.jobs.base"]  # from ..search.progress import ..., in a function
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c", "a"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
 

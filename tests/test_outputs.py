@@ -10,6 +10,7 @@ import pytest
 
 import rexfs.cli
 import rexfs.jobs.search
+import rexfs.result
 from rexfs.cli import main
 
 from conftest import SQUARE_CONFIG as BASE, SQUARE_CSV
@@ -123,7 +124,8 @@ def test_disk_full_is_one_line_and_nothing_half_written(case, tmp_path, capsys, 
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path))
         return real(path, obj)
 
-    monkeypatch.setattr(rexfs.jobs.search, "write_json_atomic", full)
+    for module in (rexfs.jobs.search, rexfs.result):  # certificate.json, result.json
+        monkeypatch.setattr(module, "write_json_atomic", full)
     assert main(["run", str(case), "--out", str(out), "--method", "fast", "--quiet"]) == 2
     one_error_line(capsys, "--out", "No space left on device")
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # the old result, untouched

@@ -25,13 +25,14 @@ attempt in progress is dropped: status ``timeout`` / ``interrupted`` with the at
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .._version import __version__
-from .synthesis import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
-from ..io import write_json_atomic
+from ..result import draw, header, with_files, write_result
+from ..status import FEASIBLE, INFEASIBLE
+from .synthesis import ClosureResult, Cylinder, Ellipsoid, Polyhedron, Sphere, synthesize_closure
 
 KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",
         "seed", "max_iter", "force_balance_cuts", "restarts"}
@@ -103,20 +104,54 @@ def _mesh(obj):
     return trimesh.convex.convex_hull(obj.vertices)
 
 
+@dataclass
+class ClosureRun:
+    """The result of a closure job (:mod:`rexfs.result`): the synthesis of its last finished attempt
+    (stopped: that synthesis with the stop's status, or an empty one when stopped in the first
+    attempt), every attempt, and the config it ran."""
+
+    name: str
+    shape: str
+    n_contacts: int
+    synthesis: ClosureResult
+    attempts: list
+    config: dict
+    timings: dict
+    run: dict | None = None
+    files: dict = field(default_factory=dict)
+    plot_error: str | None = None
+
+    @property
+    def status(self) -> str:
+        return self.synthesis.status
+
+    @property
+    def message(self) -> str:
+        return self.synthesis.message
+
+    @property
+    def counters(self) -> dict:
+        return {"sdp_calls": int(self.synthesis.sdp_calls), "attempts": len(self.attempts)}
+
+    def to_dict(self) -> dict:
+        out = {**header(self.name, "closure", self.run), "shape": self.shape, "n_contacts": self.n_contacts,
+               **self.synthesis.to_dict(), "attempts": self.attempts, "config": self.config,
+               "counters": self.counters, "timings": self.timings}
+        return with_files(out, self.files, self.plot_error)
+
+
 def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
-                deadline: float | None = None) -> dict:
+                deadline: float | None = None) -> ClosureRun:
     """Parse ``doc`` (:func:`parse_closure`) and run it (:func:`run_parsed`)."""
     obj, opts, plot = parse_closure(doc, source)
     return run_parsed(obj, opts, plot, doc, source, out_dir, name, extra=extra, deadline=deadline)
 
 
 def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Path, name: str,
-               extra: dict | None = None, deadline: float | None = None) -> dict:
+               extra: dict | None = None, deadline: float | None = None) -> ClosureRun:
     """Synthesize (``obj``, ``opts``, ``plot``: what :func:`parse_closure` returned for ``doc``), write
-    result.json and closure.png; returns the result document. ``deadline`` (``time.monotonic()``, or
-    the enclosing ``time_limit`` scope's) stops it between SDP calls."""
-    from ..problem.candidates import Candidates
-    from ..viz.plots import plot_grasp
+    result.json and closure.png; returns the result. ``deadline`` (``time.monotonic()``, or the
+    enclosing ``time_limit`` scope's) stops it between SDP calls."""
     from ..search.progress import SearchStopped, time_limit
 
     t0 = time.perf_counter()
@@ -136,30 +171,28 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
                 break
             attempts.append({"seed": opts["seed"] + k, "randomized": rnd, "status": res.status,
                              "sdp_calls": res.sdp_calls, "message": res.message})
-            if res.status in ("feasible", "infeasible"):
+            if res.status in (FEASIBLE, INFEASIBLE):
                 break
     if res is None:  # stopped in the first attempt
-        found = {"status": stopped.status, "contact_points": None, "contact_normals": None, "mu": opts["mu"],
-                 "forces": None, "sdp_calls": 0, "inexact_sdp_calls": 0, "time": time.perf_counter() - t0,
-                 "check": {}, "message": str(stopped), "cone": opts["cone"], "cone_edges": None}
+        found = ClosureResult(stopped.status, None, None, None, opts["mu"], 0, time.perf_counter() - t0, {},
+                              str(stopped), cone=opts["cone"])
+    elif stopped is not None:  # the finished attempts stay; their last answer was not certified
+        found = replace(res, status=stopped.status, message=f"{stopped}; last finished attempt: {res.message}",
+                        sdp_calls=sum(a["sdp_calls"] for a in attempts))
     else:
-        found = closure_to_result_dict(res)
-        if stopped is not None:  # the finished attempts stay; their last answer was not certified
-            found.update(status=stopped.status, message=f"{stopped}; last finished attempt: {res.message}",
-                         sdp_calls=sum(a["sdp_calls"] for a in attempts))
-    out = {"rexfs_version": __version__, "name": name, "job": "closure", **(extra or {}),
-           "shape": type(obj).__name__.lower(), "n_contacts": opts["m"], **found, "attempts": attempts,
-           "config": {"path": source, "document": doc}, "timings": {"wall": time.perf_counter() - t0}}
-    res = res if stopped is None else None  # no plot of an unfinished synthesis
-    out_dir.mkdir(parents=True, exist_ok=True)
-    if plot and res is not None and res.contact_points is not None and res.contact_normals is not None:
-        try:
-            pts = np.asarray(res.contact_points, float)
-            cands = Candidates(pts, np.asarray(res.contact_normals, float), opts["mu"])
-            plot_grasp(out_dir / "closure.png", cands, list(range(len(pts))), mesh=_mesh(obj),
-                       forces=np.asarray(res.forces, float), title=f"{name}: {res.status}")
-            out["files"] = {"plot": "closure.png"}
-        except Exception as exc:  # a plot never loses a result
-            out["plot_error"] = str(exc)
-    write_json_atomic(out_dir / "result.json", out)
-    return out
+        found = res
+    result = ClosureRun(name, type(obj).__name__.lower(), opts["m"], found, attempts,
+                        {"path": source, "document": doc}, {"wall": time.perf_counter() - t0}, extra)
+    if plot and stopped is None and res.contact_points is not None and res.contact_normals is not None:
+        pts = np.asarray(res.contact_points, float)
+
+        def draw_closure(path):
+            from ..problem.candidates import Candidates
+            from ..viz.plots import plot_grasp
+
+            plot_grasp(path, Candidates(pts, np.asarray(res.contact_normals, float), opts["mu"]),
+                       list(range(len(pts))), mesh=_mesh(obj), forces=np.asarray(res.forces, float),
+                       title=f"{name}: {res.status}")
+
+        result.files, result.plot_error = draw(out_dir / "closure.png", draw_closure)
+    return write_result(result, out_dir)

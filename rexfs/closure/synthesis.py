@@ -67,7 +67,7 @@ from ..errors import InputError
 from .quality import q1_metric
 
 __all__ = ["Sphere", "Ellipsoid", "Cylinder", "Polyhedron", "ClosureResult", "synthesize_closure",
-           "closure_to_result_dict", "quaternion_rotation", "bipyramid", "template_cone_edges", "C0"]
+           "quaternion_rotation", "bipyramid", "template_cone_edges", "C0"]
 
 SURFACE_TOL = 1e-6
 NORMAL_TOL = 1e-4  # max |c_solver - c_facet| (the plane constraints hold to feas_tol ~ 1e-6 only)
@@ -357,6 +357,24 @@ class ClosureResult:
     cone: str = "nonlinear"
     cone_edges: np.ndarray | None = None
 
+    def to_dict(self) -> dict:
+        """What ``result.json`` holds for a force-closure synthesis."""
+        lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
+        return {
+            "status": self.status,
+            "contact_points": lst(self.contact_points),
+            "contact_normals": lst(self.contact_normals),
+            "mu": float(self.mu),
+            "forces": lst(self.forces),
+            "sdp_calls": int(self.sdp_calls),
+            "inexact_sdp_calls": int(self.bmi.inexact_sdp_calls) if self.bmi is not None else 0,
+            "time": float(self.time),
+            "check": dict(self.check),
+            "message": self.message,
+            "cone": self.cone,
+            "cone_edges": lst(self.cone_edges),
+        }
+
 
 def _q1_of_edges(points, edges, tol=1e-10):
     """Q1 (unit weight) of the wrench hull of given unit edges ``(m, n_e, 3)``, as in
@@ -477,22 +495,3 @@ def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: f
     normals = shape.normals(points) if check else None
     return ClosureResult(status, points, normals, forces, float(mu), bmi.sdp_calls,
                          elapsed, check, message, bmi, cone, edges)
-
-
-def closure_to_result_dict(result: ClosureResult) -> dict:
-    """What ``result.json`` holds for a force-closure synthesis."""
-    lst = lambda a: None if a is None else np.asarray(a, float).tolist()  # noqa: E731
-    return {
-        "status": result.status,
-        "contact_points": lst(result.contact_points),
-        "contact_normals": lst(result.contact_normals),
-        "mu": float(result.mu),
-        "forces": lst(result.forces),
-        "sdp_calls": int(result.sdp_calls),
-        "inexact_sdp_calls": int(result.bmi.inexact_sdp_calls) if result.bmi is not None else 0,
-        "time": float(result.time),
-        "check": dict(result.check),
-        "message": result.message,
-        "cone": result.cone,
-        "cone_edges": lst(result.cone_edges),
-    }

@@ -258,7 +258,7 @@ def execute(spec: RunSpec, out_dir: str, timeout: float | None = None, parent_pi
         try:
             with time_limit(deadline):
                 job, parsed = _parse(spec, source, base_dir=final)
-                doc = job.run(parsed, folder, progress=False, deadline=deadline, extra=extra)
+                doc = job.run(parsed, folder, progress=False, deadline=deadline, extra=extra).to_dict()
             row.update(status=doc["status"], rho=doc.get("rho"), wall_s=time.perf_counter() - t0,
                        contacts=" ".join(map(str, doc.get("contacts", []))), message=doc.get("message", ""))
         except Exception as e:  # a failed run never aborts the sweep

@@ -11,6 +11,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from ..result import Result
+
 
 @dataclass(frozen=True)
 class Job:
@@ -20,12 +22,13 @@ class Job:
       ``source``; relative paths against ``base_dir``) into a frozen spec with at least ``name``
       (``name``: the default when the document has none; else the stem of ``source``), raising
       :class:`~rexfs.errors.InputError` naming the field. Nothing is written.
-    * ``run(spec, out_dir, *, progress, deadline, extra) -> dict``: run it, writing ``result.json``
-      (and the kind's other files) into ``out_dir`` (the caller stages it); returns the result
-      document. ``progress``: progress lines on stderr; ``deadline``: ``time.monotonic()`` past which
-      the run writes its anytime result (status timeout); ``extra``: keys added to ``result.json``.
-    * ``summary(result) -> str``: the line ``rexfs run`` prints.
-    * ``row(result) -> dict`` and ``columns``: the kind's row and its columns in ``rexfs report``;
+    * ``run(spec, out_dir, *, progress, deadline, extra) -> Result``: run it, writing ``result.json``
+      (its ``to_dict()``, see :mod:`rexfs.result`) and the kind's other files into ``out_dir`` (the
+      caller stages it); returns the result. ``progress``: progress lines on stderr; ``deadline``:
+      ``time.monotonic()`` past which the run writes its anytime result (status timeout); ``extra``:
+      the runner's keys (``run_id``, ``fields``) that ``result.json`` opens with.
+    * ``summary(doc) -> str``: the line ``rexfs run`` prints, from the ``result.json`` document.
+    * ``row(doc) -> dict`` and ``columns``: the kind's row and its columns in ``rexfs report``;
       ``plots(out, rows) -> [paths]``: the report's figures of this kind's rows (None: none).
     * ``options(spec, *, method, top) -> Spec``: the spec with the ``rexfs run`` options ``--method`` /
       ``--top`` applied (None: the kind takes none, they are ignored).
@@ -35,7 +38,7 @@ class Job:
 
     name: str
     parse: Callable[..., Any]
-    run: Callable[..., dict]
+    run: Callable[..., Result]
     summary: Callable[[dict], str]
     row: Callable[[dict], dict]
     columns: tuple[str, ...]
@@ -47,6 +50,19 @@ class Job:
 def default_name(source: str, name: str | None) -> str:
     """The name a run gets when its document has none."""
     return Path(source).stem if name is None else name
+
+
+def run_counted(run_parsed: Callable[..., Result], spec, parsed, what: str, out_dir: Path, *, progress: bool = True,
+                deadline: float | None = None, extra: dict | None = None) -> Result:
+    """The run of a kind whose work is counted in ``what`` (targets, combinations):
+    ``run_parsed(parsed, document, source, out_dir, name, *, extra, progress, deadline)`` within the
+    deadline, with a :func:`stderr_counter` as its progress hook."""
+    from ..search.progress import time_limit
+
+    hook = stderr_counter(spec.name, what) if progress else None
+    with time_limit(deadline):
+        return run_parsed(parsed, spec.document, spec.source, out_dir, spec.name, extra=extra, progress=hook,
+                          deadline=deadline)
 
 
 def stderr_counter(name: str, what: str):

@@ -30,7 +30,7 @@ def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) ->
 
 
 def run(spec: ClosureSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
-        extra: dict | None = None) -> dict:
+        extra: dict | None = None):
     from ..closure.job import run_parsed
 
     return run_parsed(spec.shape, spec.options, spec.plot, spec.document, spec.source, out_dir, spec.name,

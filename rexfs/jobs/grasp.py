@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..config.search import SECTIONS
-from .base import Job, default_name, stderr_counter
+from .base import Job, default_name, run_counted
 from .reach import summary
 
 
@@ -29,15 +29,10 @@ def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) ->
                      parse_grasp(doc, source, base_dir, name=name))
 
 
-def run(spec: GraspSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
-        extra: dict | None = None) -> dict:
+def run(spec: GraspSpec, out_dir: Path, **kw):
     from ..robots.pipeline import run_parsed
-    from ..search.progress import time_limit
 
-    hook = stderr_counter(spec.name, "combinations checked") if progress else None
-    with time_limit(deadline):
-        return run_parsed(spec.job, spec.document, spec.source, out_dir, spec.name, extra=extra, progress=hook,
-                          deadline=deadline)
+    return run_counted(run_parsed, spec, spec.job, "combinations checked", out_dir, **kw)
 
 
 def row(d: dict) -> dict:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .base import Job, default_name, stderr_counter
+from .base import Job, default_name, run_counted
 
 
 @dataclass(frozen=True)
@@ -27,15 +27,10 @@ def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) ->
                      parse_reach(doc, source, base_dir))
 
 
-def run(spec: ReachSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
-        extra: dict | None = None) -> dict:
+def run(spec: ReachSpec, out_dir: Path, **kw):
     from ..robots.reach_job import run_parsed
-    from ..search.progress import time_limit
 
-    hook = stderr_counter(spec.name, "targets") if progress else None
-    with time_limit(deadline):
-        return run_parsed(spec.parsed, spec.document, spec.source, out_dir, spec.name, extra=extra, progress=hook,
-                          deadline=deadline)
+    return run_counted(run_parsed, spec, spec.parsed, "targets", out_dir, **kw)
 
 
 def summary(res: dict) -> str:

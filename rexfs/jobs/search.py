@@ -8,17 +8,18 @@ the contacts).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .._version import __version__
 from ..config.search import SECTIONS, RunConfig, config_echo, parse_config
 from ..errors import InputError
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
-from ..status import INTERRUPTED, TIMEOUT
+from ..result import RESULT, draw, header, write_result
+from ..search.result import SearchResult
+from ..status import IMPROVED, INFEASIBLE, INTERRUPTED, OPTIMAL, TIMEOUT
 from .base import Job, default_name
 
 
@@ -43,7 +44,7 @@ def options(spec: SearchSpec, *, method: str | None = None, top: int | None = No
 
 
 def run(spec: SearchSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
-        extra: dict | None = None) -> dict:
+        extra: dict | None = None) -> SearchRun:
     cfg = spec.config if progress else replace(spec.config, progress=False)  # config.toml records a silent run
     return run_search(cfg, out_dir, method=spec.method, quiet=not progress, top=spec.top, deadline=deadline,
                       extra=extra)
@@ -66,16 +67,57 @@ def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
     from ..viz.plots import plot_grasp
 
     outline, mesh = _geometry_for_plot(problem)
-    try:
-        plot_grasp(path, problem.candidates, list(contacts), outline=outline, mesh=mesh, forces=forces,
-                   title=title, rho=rho)
-    except Exception as exc:  # report, do not fail the run
-        return f"plot failed: {exc}"
-    return None
+    _, err = draw(path, lambda p: plot_grasp(p, problem.candidates, list(contacts), outline=outline, mesh=mesh,
+                                             forces=forces, title=title, rho=rho))
+    return None if err is None else f"plot failed: {err}"
+
+
+@dataclass
+class SearchRun:
+    """The result of a search job (:mod:`rexfs.result`): the search's :class:`~rexfs.search.result.SearchResult`
+    (its contacts' points, normals and mu read from ``candidates``), the ``problem`` solved (sizes and
+    digests), the config that ran, the polished grasp (``refined``) and the files written."""
+
+    name: str
+    search: SearchResult
+    candidates: object
+    problem: dict
+    config: dict
+    wall: float
+    run: dict | None = None
+    files: dict = field(default_factory=dict)
+    refined: dict | None = None
+    plot_error: str | None = None
+
+    @property
+    def status(self) -> str:
+        return self.search.status
+
+    @property
+    def message(self) -> str:
+        return self.search.message
+
+    @property
+    def counters(self) -> dict:
+        return self.search.counters
+
+    @property
+    def timings(self) -> dict:
+        return {**self.search.timings, "wall": self.wall}
+
+    def to_dict(self) -> dict:
+        out = {**header(self.name, "search", self.run), **self.search.to_dict(self.candidates),
+               "problem": self.problem, "config": self.config, "files": self.files}
+        if self.plot_error is not None:
+            out["plot_error"] = self.plot_error
+        if self.refined is not None:
+            out["refined"] = self.refined
+        out["timings"] = {k: float(v) for k, v in self.timings.items()}
+        return out
 
 
 def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
-               top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> dict:
+               top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> SearchRun:
     """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``
     (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
     result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing)."""
@@ -91,44 +133,41 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
                 criterion=cfg.criterion, top=top, deadline=deadline,
                 jobs=cfg.jobs if method in ("auto", "fast") else 1)
-    doc = {"rexfs_version": __version__, "name": cfg.name, "job": cfg.job, **(extra or {})}
-    doc.update(res.to_dict(problem.candidates))
     out_dir.mkdir(parents=True, exist_ok=True)
     # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
     for fname, text in resolved_files(cfg).items():
         write_text_atomic(out_dir / fname, text)
-    doc["problem"] = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
-                      "contact_model": problem.contact.kind, "combinations": problem.combinations,
-                      "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
-                      "digest": problem_digest(load_resolved(out_dir).problem)}
-    doc["config"] = config_echo(cfg)
-    doc["files"] = {"result": "result.json", "config": CONFIG, "candidates": CANDIDATES}
+    info = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
+            "contact_model": problem.contact.kind, "combinations": problem.combinations,
+            "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
+            "digest": problem_digest(load_resolved(out_dir).problem)}
+    result = SearchRun(cfg.name, res, problem.candidates, info, config_echo(cfg), 0.0, extra,
+                       {"result": RESULT, "config": CONFIG, "candidates": CANDIDATES})
     if cfg.plot and res.evaluation is not None:
         err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
                          f"{cfg.name}: {problem.fingers} fingers, {res.method}")
         if err:
-            doc["plot_error"] = err
+            result.plot_error = err
         else:
-            doc["files"]["plot"] = "grasp.png"
+            result.files["plot"] = "grasp.png"
     if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
-        _refine(cfg, problem, res, out_dir, doc)
+        _refine(cfg, problem, res, out_dir, result)
     if res.certificate is not None:
         write_json_atomic(out_dir / "certificate.json", res.certificate)
-        doc["files"]["certificate"] = "certificate.json"
-    doc["timings"]["wall"] = time.perf_counter() - t0
-    write_json_atomic(out_dir / "result.json", doc)  # last: a result never points at missing files
-    return doc
+        result.files["certificate"] = "certificate.json"
+    result.wall = time.perf_counter() - t0
+    return write_result(result, out_dir)  # last: a result never points at missing files
 
 
-def _refine(cfg: RunConfig, problem, res, out_dir: Path, doc: dict) -> None:
-    """Polish the optimum on its faces (``doc["refined"]``) and plot it when the contacts moved."""
+def _refine(cfg: RunConfig, problem, res, out_dir: Path, result: SearchRun) -> None:
+    """Polish the optimum on its faces (``result.refined``) and plot it when the contacts moved."""
     from ..problem.candidates import Candidates
     from ..refine.polish import polish
     from ..search.common import evaluate
 
     pr = polish(problem, res.contacts, **cfg.refine)
-    doc["refined"] = pr.to_dict()
-    if cfg.plot and pr.status == "improved":
+    result.refined = pr.to_dict()
+    if cfg.plot and pr.status == IMPROVED:
         c = problem.candidates
         moved = Candidates(pr.points, c.normals[list(pr.contacts)], c.mu[list(pr.contacts)])
         both = Candidates(np.vstack([c.points, pr.points]), np.vstack([c.normals, moved.normals]),
@@ -139,7 +178,7 @@ def _refine(cfg: RunConfig, problem, res, out_dir: Path, doc: dict) -> None:
                          range(c.n, c.n + len(pr.contacts)), ev.worst_forces, pr.rho,
                          f"{cfg.name}: polished on the faces")
         if not err:
-            doc["files"]["refined_plot"] = "refined.png"
+            result.files["refined_plot"] = "refined.png"
 
 
 def summary(doc: dict) -> str:
@@ -167,7 +206,7 @@ def plots(out: Path, rows: list[dict]) -> list[Path]:
 
     written = []
     ok = [r | {"series": f"{r['method']}, {r['fingers']} fingers"} for r in rows
-          if r.get("status") in ("optimal", "infeasible") and r.get("candidates") is not None]
+          if r.get("status") in (OPTIMAL, INFEASIBLE) and r.get("candidates") is not None]
     if len({r["candidates"] for r in ok}) > 1:
         for key, label, fname in (("wall_s", "computation time T_c (s)", "time_vs_candidates.png"),
                                   ("socp", "Subproblem 2 solves N_s2", "n_s2_vs_candidates.png"),

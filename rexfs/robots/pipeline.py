@@ -32,13 +32,12 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from .._version import __version__
-from ..io import write_json_atomic
+from ..result import draw, header, with_files, write_result
 
 PIPE_KEYS = {"object_position", "object_rpy", "candidate_labels", "top", "palm_halfspaces", "hand_attempts",
              "finger_links", "max_iter", "restarts"}
@@ -185,15 +184,52 @@ def _reason(tries, n_faces: int) -> str:
     return "no verified posture found (unknown)"
 
 
+@dataclass
+class GraspRun:
+    """The result of a grasp job (:mod:`rexfs.result`): the ``search`` block (its status, rho, the top K
+    and, stopped in the search, its anytime answer), the ``chosen`` grasp (None: status unreachable,
+    infeasible, or the stop's), every combination ``rejected`` with its reason, the object pose."""
+
+    name: str
+    status: str
+    message: str
+    urdf: str
+    palm_link: str
+    search: dict
+    chosen: dict | None
+    rejected: list
+    object_pose: dict
+    config: dict
+    timings: dict
+    run: dict | None = None
+    files: dict = field(default_factory=dict)
+    plot_error: str | None = None
+
+    @property
+    def rho(self) -> float | None:
+        return self.chosen["rho"] if self.chosen else None
+
+    @property
+    def counters(self) -> dict:
+        return {"combinations_checked": len(self.rejected) + (self.chosen is not None), "rejected": len(self.rejected)}
+
+    def to_dict(self) -> dict:
+        out = {**header(self.name, "grasp", self.run), "status": self.status, "rho": self.rho, "urdf": self.urdf,
+               "palm_link": self.palm_link, "search": self.search, "chosen": self.chosen, "rejected": self.rejected,
+               "object_pose": self.object_pose, "message": self.message, "config": self.config,
+               "counters": self.counters, "timings": self.timings}
+        return with_files(out, self.files, self.plot_error)
+
+
 def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
-              deadline: float | None = None) -> dict:
+              deadline: float | None = None) -> GraspRun:
     """Parse ``doc`` (:func:`parse_grasp`) and run it (:func:`run_parsed`)."""
     return run_parsed(parse_grasp(doc, source), doc, source, out_dir, name, extra=extra, progress=progress,
                       deadline=deadline)
 
 
 def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
-               progress=None, deadline: float | None = None) -> dict:
+               progress=None, deadline: float | None = None) -> GraspRun:
     """The pipeline (module docstring) of ``job`` (:func:`parse_grasp` of ``doc``); ``deadline``
     (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it in the search or
     between reachability BMIs."""
@@ -254,17 +290,14 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     search = {"status": res.status, "rho": res.rho, "top": top, "time": t_search}
     if stopped and res.status == stopped:  # the search's anytime answer
         search.update(contacts=list(res.contacts), lower_bound=res.extra["lower_bound"], gap=res.extra["gap"])
-    out = {"rexfs_version": __version__, "name": name, "job": "grasp", **(extra or {}), "status": status,
-           "rho": chosen["rho"] if chosen else None, "urdf": urdf, "palm_link": palm, "search": search,
-           "chosen": chosen, "rejected": rejected,
-           "object_pose": {"position": pos.tolist(), "rotation": R_o.tolist()},
-           "message": (f"rank {chosen['rank']} reachable, rho = {chosen['rho']:.4g}" if chosen else
-                       f"{stopped} after {len(rejected)} combinations rejected" if stopped else
-                       f"none of the top {len(top)} combinations is reachable"),
-           "config": {"path": source, "document": doc}, "timings": {"wall": time.perf_counter() - t0}}
-    out_dir.mkdir(parents=True, exist_ok=True)
+    message = (f"rank {chosen['rank']} reachable, rho = {chosen['rho']:.4g}" if chosen else
+               f"{stopped} after {len(rejected)} combinations rejected" if stopped else
+               f"none of the top {len(top)} combinations is reachable")
+    result = GraspRun(name, status, message, urdf, palm, search, chosen, rejected,
+                      {"position": pos.tolist(), "rotation": R_o.tolist()}, {"path": source, "document": doc},
+                      {"wall": time.perf_counter() - t0}, extra)
     if cfg.plot and chosen:
-        try:
+        def draw_posture(path):
             import trimesh
 
             from ..viz.robot import plot_posture
@@ -273,12 +306,10 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
             mesh = geo.to_trimesh() if hasattr(geo, "to_trimesh") else None
             if mesh is not None:
                 mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
-            plot_posture(out_dir / "posture.png", chain, [(chosen["joint_angles"], f"rank {chosen['rank']}", "0.2")],
+            plot_posture(path, chain, [(chosen["joint_angles"], f"rank {chosen['rank']}", "0.2")],
                          faces=faces, mesh=mesh, contacts=np.array(chosen["contact_points"]),
                          title=f"{name}: rho = {chosen['rho']:.4g}",
                          zoom=(np.mean(chosen["contact_points"], axis=0), 0.12))
-            out["files"] = {"plot": "posture.png"}
-        except Exception as exc:  # a plot never loses a result
-            out["plot_error"] = str(exc)
-    write_json_atomic(out_dir / "result.json", out)
-    return out
+
+        result.files, result.plot_error = draw(out_dir / "posture.png", draw_posture)
+    return write_result(result, out_dir)

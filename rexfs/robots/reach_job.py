@@ -30,12 +30,13 @@ Past the run's deadline (or on SIGINT / SIGTERM) the target in progress is dropp
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from .._version import __version__
-from ..io import write_json_atomic
+from ..result import draw, header, with_files, write_result
+from ..status import NUMERICAL_FAILURE, REACHABLE, UNKNOWN, UNREACHABLE
 
 MAX_TARGETS = 1_000_000  # per run: the targets alone take 24 B each, and every one is an IK solve (~0.1-1 s)
 KEYS = {"target", "targets", "box_lower", "box_upper", "samples", "grid", "sample_seed", "part", "parts", "max_iter",
@@ -127,15 +128,52 @@ def parse_reach(doc: dict, source: str, base_dir: Path | None = None):
     return chain, palm, path, T[idx], idx, opts, nl, out.boolean("plot", True)
 
 
+@dataclass
+class ReachRun:
+    """The result of a reach job (:mod:`rexfs.result`): one answer per target finished (the
+    module docstring), their ``counts`` by outcome and the aggregate ``status``
+    (:func:`rexfs.status.aggregate`; timeout / interrupted when stopped)."""
+
+    name: str
+    status: str
+    message: str
+    urdf: str
+    palm_link: str
+    answers: list
+    n_targets_asked: int
+    counts: dict
+    tolerance: dict
+    config: dict
+    timings: dict
+    run: dict | None = None
+    files: dict = field(default_factory=dict)
+    plot_error: str | None = None
+
+    @property
+    def counters(self) -> dict:
+        return {"targets": len(self.answers), "sdp_calls": sum(int(a["sdp_calls"]) for a in self.answers)}
+
+    def to_dict(self) -> dict:
+        times = [a["time"] for a in self.answers]
+        out = {**header(self.name, "reach", self.run), "status": self.status, "urdf": self.urdf,
+               "palm_link": self.palm_link, "n_targets": len(self.answers), "n_targets_asked": self.n_targets_asked,
+               "counts": self.counts, "tolerance": self.tolerance,
+               "mean_time": float(np.mean(times)) if times else None,
+               "median_time": float(np.median(times)) if times else None,
+               "message": self.message, "answers": self.answers, "config": self.config,
+               "counters": self.counters, "timings": self.timings}
+        return with_files(out, self.files, self.plot_error)
+
+
 def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
-              deadline: float | None = None) -> dict:
+              deadline: float | None = None) -> ReachRun:
     """Parse ``doc`` (:func:`parse_reach`) and answer it (:func:`run_parsed`)."""
     return run_parsed(parse_reach(doc, source), doc, source, out_dir, name, extra=extra, progress=progress,
                       deadline=deadline)
 
 
 def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
-               progress=None, deadline: float | None = None) -> dict:
+               progress=None, deadline: float | None = None) -> ReachRun:
     """Answer every target of ``parsed`` (what :func:`parse_reach` returned for ``doc``); ``deadline``
     (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls,
     keeping the answers finished."""
@@ -166,37 +204,28 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
         answers.append(a)
         if progress:
             progress(k + 1, len(T))
-    counts = {o: sum(a["outcome"] == o for a in answers) for o in ("reachable", "unreachable", "unknown",
-                                                                   "numerical_failure")}
-    times = [a["time"] for a in answers]
+    counts = {o: sum(a["outcome"] == o for a in answers) for o in (REACHABLE, UNREACHABLE, UNKNOWN,
+                                                                   NUMERICAL_FAILURE)}
     tolerance = {"position": POS_TOL}  # one tolerance for reachable, unreachable and the cross-check
     if nl:  # a least-squares posture within the tolerance of a target proved unreachable: must be 0
-        tolerance["contradictions"] = sum(a["outcome"] == "unreachable" and a["nonlinear"]["reached"] for a in answers)
-    doc_out = {"rexfs_version": __version__, "name": name, "job": "reach", **(extra or {}),
-               "status": aggregate(a["outcome"] for a in answers) if stopped is None else stopped.status,
-               "urdf": urdf, "palm_link": palm,
-               "n_targets": len(answers), "n_targets_asked": len(T), "counts": counts, "tolerance": tolerance,
-               "mean_time": float(np.mean(times)) if times else None,
-               "median_time": float(np.median(times)) if times else None,
-               "message": ", ".join([f"{v} {k}" for k, v in counts.items() if v]
-                                    + ([f"{stopped} after {len(answers)}/{len(T)} targets"] if stopped else [])),
-               "answers": answers, "config": {"path": source, "document": doc},
-               "timings": {"wall": time.perf_counter() - t0}}
-    out_dir.mkdir(parents=True, exist_ok=True)
+        tolerance["contradictions"] = sum(a["outcome"] == UNREACHABLE and a["nonlinear"]["reached"] for a in answers)
+    message = ", ".join([f"{v} {k}" for k, v in counts.items() if v]
+                        + ([f"{stopped} after {len(answers)}/{len(T)} targets"] if stopped else []))
+    result = ReachRun(name, aggregate(a["outcome"] for a in answers) if stopped is None else stopped.status,
+                      message, urdf, palm, answers, len(T), counts, tolerance, {"path": source, "document": doc},
+                      {"wall": time.perf_counter() - t0}, extra)
     if plot and answers:
-        try:
+        def draw_reach(path):
             from ..viz.robot import plot_posture, plot_reach_map
 
             if len(answers) <= 3:
                 postures = [(a["joint_angles"], f"target {j}", c) for j, (a, c) in
                             enumerate(zip(answers, ("0.2", "tab:purple", "tab:brown"))) if a["joint_angles"]]
-                plot_posture(out_dir / "reach.png", chain, postures, targets=T,
+                plot_posture(path, chain, postures, targets=T,
                              title=f"{name}: " + ", ".join(a["outcome"] for a in answers))
             else:
-                plot_reach_map(out_dir / "reach.png", T, [a["outcome"] for a in answers],
-                               [a["sdp_calls"] for a in answers], title=f"{name}: {doc_out['message']}")
-            doc_out["files"] = {"plot": "reach.png"}
-        except Exception as exc:  # a plot never loses a result
-            doc_out["plot_error"] = str(exc)
-    write_json_atomic(out_dir / "result.json", doc_out)
-    return doc_out
+                plot_reach_map(path, T, [a["outcome"] for a in answers], [a["sdp_calls"] for a in answers],
+                               title=f"{name}: {message}")
+
+        result.files, result.plot_error = draw(out_dir / "reach.png", draw_reach)
+    return write_result(result, out_dir)

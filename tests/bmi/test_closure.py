@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from rexfs.closure.synthesis import Cylinder, Ellipsoid, Sphere, closure_to_result_dict, synthesize_closure
+from rexfs.closure.synthesis import Cylinder, Ellipsoid, Sphere, synthesize_closure
 from rexfs.closure.quality import contact_wrenches, q1_metric
 
 
@@ -76,7 +76,7 @@ def test_sphere_force_closure(m):
     assert np.allclose(r.contact_normals, r.contact_points)  # outward unit normals of the unit sphere
     assert np.all(np.einsum("ij,ij->i", r.contact_normals, r.forces) < 0)  # forces push inward
     assert c["equilibrium_residual"] < 1e-5 and c["min_eig_GGt"] > 1e-2 - 1e-6
-    d = closure_to_result_dict(r)
+    d = r.to_dict()
     assert json.loads(json.dumps(d))["status"] == "feasible" and len(d["contact_points"]) == m
 
 
@@ -111,7 +111,7 @@ def test_solver_failure_is_numerical_failure(solver_status):
     solver_status("InsufficientProgress")
     r = synthesize_closure(Sphere(1.0), 3, 0.5)
     assert r.status == "numerical_failure" and r.check == {}
-    assert closure_to_result_dict(r)["status"] == "numerical_failure"
+    assert r.to_dict()["status"] == "numerical_failure"
 
 
 # ----------------------------------------------------------------------- linearized cones (12-14)
@@ -130,7 +130,7 @@ def test_sphere_force_closure_both_cones(cone, m):
         cosang = -np.einsum("ijk,ik->ij", r.cone_edges, r.contact_normals)
         assert np.allclose(np.linalg.norm(r.cone_edges, axis=2), 1.0)
         assert np.allclose(cosang, 1 / np.sqrt(1.25), atol=1e-6)
-        assert json.loads(json.dumps(closure_to_result_dict(r)))["cone"] == "linearized"
+        assert json.loads(json.dumps(r.to_dict()))["cone"] == "linearized"
     else:
         assert r.cone_edges is None
 

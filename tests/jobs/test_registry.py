@@ -15,7 +15,7 @@ import rexfs.jobs
 from rexfs.cli import main
 from rexfs.jobs import JOBS, Job, job_of
 from rexfs.status import exit_code as status_exit_code
-from rexfs.io import write_json_atomic
+from rexfs.result import header, write_result
 from rexfs import status
 
 SQUARE_CSV = "x,y,nx,ny\n-1,0,-1,0\n1,0,1,0\n0,1,0,1\n0,-1,0,-1\n1,0.5,1,0\n-1,-0.5,-1,0\n"
@@ -38,6 +38,26 @@ class EchoSpec:
     value: float
 
 
+@dataclass
+class EchoResult:
+    """The toy kind's result (the protocol of rexfs.result)."""
+
+    name: str
+    rho: float
+    run: dict | None
+    message: str = "echoed"
+    counters = {}
+    timings = {"wall": 0.0}
+
+    @property
+    def status(self):
+        return status.TIMEOUT if self.rho < 0 else status.OPTIMAL
+
+    def to_dict(self):
+        return {**header(self.name, "echo", self.run), "rho": self.rho, "message": self.message,
+                "status": self.status, "counters": self.counters, "timings": self.timings}
+
+
 def _echo_job() -> Job:
     """A toy job kind: ``[echo] value = x`` -> result.json with rho = x (status optimal, or timeout)."""
 
@@ -50,11 +70,7 @@ def _echo_job() -> Job:
         return EchoSpec(str(doc.get("name", name or Path(source).stem)), float(v))
 
     def run(spec, out_dir, *, progress=True, deadline=None, extra=None):
-        doc = {"name": spec.name, "job": "echo", **(extra or {}), "rho": spec.value, "message": "echoed",
-               "status": status.TIMEOUT if spec.value < 0 else status.OPTIMAL, "timings": {"wall": 0.0}}
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out_dir / "result.json", doc)
-        return doc
+        return write_result(EchoResult(spec.name, spec.value, extra), out_dir)
 
     return Job("echo", parse, run, lambda r: f"{r['name']}: {r['status']} echo={r['rho']}",
                lambda d: {"echoed": d.get("rho")}, ("echoed",))

@@ -192,7 +192,7 @@ def test_reach_job_cross_check_never_contradicts(tmp_path):
 
     targets = [list(SHOULDER + [REACH + k * POS_TOL, 0, 0]) for k in (0.5, 2.0)]
     doc = {"job": "reach", "reach": {"targets": targets, "nonlinear_starts": 3}, "output": {"plot": False}}
-    res = run_reach(doc, str(tmp_path / "reach.toml"), tmp_path, "edge")
+    res = run_reach(doc, str(tmp_path / "reach.toml"), tmp_path, "edge").to_dict()
     assert [a["outcome"] for a in res["answers"]] == ["reachable", "unreachable"]
     assert [a["nonlinear"]["reached"] for a in res["answers"]] == [True, False]
     assert res["answers"][1]["nonlinear"]["residual"] > POS_TOL

@@ -1,0 +1,65 @@
+"""The result protocol: what the run of every job kind returns (scipy's ``OptimizeResult`` in spirit).
+
+A result has ``status`` (a word of :mod:`rexfs.status`), ``message``, ``counters`` (what the run
+counted: solver calls, targets, ...), ``timings`` (seconds; ``wall``: the whole run) and
+``to_dict()``, which *is* ``result.json``: a run writes it with :func:`write_result`, last (a result
+never points at missing files), and adds nothing after.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Protocol, runtime_checkable
+
+from ._version import __version__
+from .io import write_json_atomic
+
+RESULT = "result.json"
+
+
+@runtime_checkable
+class Result(Protocol):
+    """What every job's run returns."""
+
+    @property
+    def status(self) -> str: ...
+
+    @property
+    def message(self) -> str: ...
+
+    @property
+    def counters(self) -> dict: ...
+
+    @property
+    def timings(self) -> dict: ...
+
+    def to_dict(self) -> dict: ...
+
+
+def header(name: str, job: str, run: dict | None) -> dict:
+    """The keys ``result.json`` opens with: the version, ``name``, ``job`` and the runner's keys
+    (``run``: ``run_id`` and the sweep ``fields``; None outside a batch)."""
+    return {"rexfs_version": __version__, "name": name, "job": job, **(run or {})}
+
+
+def write_result(result: Result, out_dir: Path) -> Result:
+    """Write ``result.to_dict()`` as ``out_dir/result.json``; returns ``result``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out_dir / RESULT, result.to_dict())
+    return result
+
+
+def with_files(doc: dict, files: dict, plot_error: str | None) -> dict:
+    """``doc`` with the ``files`` written (when any) and the ``plot_error`` (when a plot failed)."""
+    return doc | ({"files": files} if files else {}) | ({} if plot_error is None else {"plot_error": plot_error})
+
+
+def draw(path: Path, plot: Callable[[Path], object]) -> tuple[dict, str | None]:
+    """``plot(path)``, guarded: a plot never loses a result. Returns the ``files`` entry
+    (``{"plot": path.name}``) and None, or no file and why the plot failed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        plot(path)
+    except Exception as exc:  # report, do not fail the run
+        return {}, str(exc)
+    return {"plot": path.name}, None
