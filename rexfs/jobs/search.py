@@ -14,7 +14,6 @@ from pathlib import Path
 import numpy as np
 
 from ..config.search import SECTIONS, RunConfig, config_echo, parse_config
-from ..errors import InputError
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
 from ..result import RESULT, draw, header, write_result
@@ -122,17 +121,16 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
     result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing)."""
     from ..search import solve
+    from ..search.methods import check_method_top
 
     problem = cfg.problem
     t0 = time.perf_counter()
     top = top or cfg.top
     method = method or cfg.method
-    if top > 1 and method not in ("auto", "fast"):
-        raise InputError(f"top = {top} needs method fast or auto, not {method!r}", field="search.top")
+    check_method_top(method, top, field="search.top")
     cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
-                criterion=cfg.criterion, top=top, deadline=deadline,
-                jobs=cfg.jobs if method in ("auto", "fast") else 1)
+                criterion=cfg.criterion, top=top, deadline=deadline, jobs=cfg.jobs)
     out_dir.mkdir(parents=True, exist_ok=True)
     # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
     for fname, text in resolved_files(cfg).items():

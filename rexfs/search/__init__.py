@@ -1,6 +1,7 @@
 """Combinatorial searches over contact combinations (REFS eq. 5).
 
-``solve(problem, method)`` runs one of
+``solve(problem, method)`` runs one of the methods registered in :mod:`.methods`, asking the entry
+what it can do (ranking, certificates, parallel runs) instead of its name:
 
 * ``paper``      -- steps 1-7 of REFS section III-C exactly as published (:mod:`.paper`);
 * ``paper_sp2``  -- the same steps with Subproblem 2 in place of the Relaxed Problem for elimination
@@ -29,30 +30,17 @@ import time
 import numpy as np
 
 from ..problem.grasp_problem import GraspProblem
-from .result import GraspEvaluation, SearchResult
+from .result import GraspEvaluation, MethodOutcome, SearchResult
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from .subproblems import RelaxedLP
-from . import exhaustive
-from . import fast
-from . import paper
 from ..problem.scaling import UnitScaling
 from .common import DEFAULT_TOL, break_ties, evaluate, evaluate_scaled, tie_order, within
 from .progress import Progress
 from .certificate import build_certificate
 from .arguments import check_search_args
+from .methods import AUTO, METHODS, Method, choices, method_names
 
-METHODS = {
-    "paper": paper.search,
-    "exhaustive": exhaustive.search,
-    "modified": paper.search_modified,
-    "paper_sp2": paper.search_sp2_elimination,
-    "fast": fast.search,
-}
-AUTO = "fast"
-
-
-def method_names() -> tuple:
-    return ("auto", *METHODS)
+__all__ = ["AUTO", "METHODS", "Method", "method_names", "solve"]
 
 
 def _dismiss_unresolved(problem, unresolved, best, tol, counters):
@@ -77,74 +65,69 @@ def _dismiss_unresolved(problem, unresolved, best, tol, counters):
     return left
 
 
-def _stopped_result(problem, name: str, out: dict, unresolved: list, counters: dict, timings: dict,
+def _stopped_result(problem, name: str, out: MethodOutcome, unresolved: list, counters: dict, timings: dict,
                     t0: float, force: float) -> SearchResult:
     """The anytime answer of a search stopped early (see the module docstring); ``out`` is in the
     search's internal units, ``force`` their scale (:mod:`rexfs.problem.scaling`)."""
-    lower = 0.0 if unresolved else float(out["lower_bound"]) * force  # a failed combination may be below anything
+    lower = 0.0 if unresolved else float(out.lower_bound) * force  # a failed combination may be below anything
     extra = {"lower_bound": lower, "gap": None, "stopped_after_s": time.perf_counter() - t0}
-    if not out["ties"] or not np.isfinite(out["best"]):
+    if not out.ties or not np.isfinite(out.best):
         timings["total"] = time.perf_counter() - t0
-        return SearchResult(out["stopped"], name, None, (), None, counters, timings, [], out["message"], unresolved,
-                            extra)
-    chosen = sorted(tuple(int(c) for c in t) for t in out["ties"])[0]
+        return SearchResult(out.stopped, name, None, (), None, counters, timings, [], out.message, unresolved, extra)
+    chosen = sorted(tuple(int(c) for c in t) for t in out.ties)[0]
     ev = evaluate(problem, chosen, total=False)
     counters["socp_final"] = ev.socp
-    rho = ev.rho if ev.rho is not None else float(out["best"]) * force
+    rho = ev.rho if ev.rho is not None else float(out.best) * force
     lower = min(lower, rho)
     extra.update(lower_bound=lower, gap=(rho - lower) / rho if rho > 0 else 0.0)
     timings["total"] = time.perf_counter() - t0
-    return SearchResult(out["stopped"], name, float(rho), chosen, ev, counters, timings, [], out["message"],
+    return SearchResult(out.stopped, name, float(rho), chosen, ev, counters, timings, [], out.message,
                         unresolved, extra)
 
 
 def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
           criterion: str = "max", top: int = 1, deadline: float | None = None, jobs: int = 1) -> SearchResult:
-    """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (method
-    ``fast``) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads the fast
-    search over worker processes.
+    """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (a ranking
+    method) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads a parallel
+    method over worker processes (the others run in one).
 
     The search runs in the unit scaling of :mod:`rexfs.problem.scaling` (the answer does not depend on the
     units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,
     values within ``tol`` are ties, broken by the total-force criterion (rank 1, section IV-A), then
     by the smallest index tuple."""
-    check_search_args(problem, method, tol, top, criterion, jobs, tuple(METHODS))
-    name = AUTO if method == "auto" else method
-    if name not in METHODS:
-        raise ValueError(f"unknown search method {method!r}; choose one of {', '.join(method_names())}")
-    if top != 1 and name != "fast":
-        raise ValueError("top > 1 needs method 'fast' (or 'auto')")
-    if criterion not in ("max", "total"):
-        raise ValueError(f"unknown criterion {criterion!r} (max, total)")
+    methods = choices()
+    check_search_args(problem, method, tol, top, criterion, jobs, methods)
+    m = methods[method]
+    name = m.name
     t0 = time.perf_counter()
     scaling = UnitScaling.of(problem)
     if not np.abs(problem.wrench_set.vertices).any():
-        return _zero_wrench_set(problem, name, top, t0)
+        return _zero_wrench_set(problem, m, top, t0)
     inner = scaling.problem(problem)
     _ = inner.data.blocks, inner.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
-    kwargs = {"top": top, "jobs": jobs} if name == "fast" else {}
+    kwargs = ({"top": top} if m.ranking else {}) | ({"jobs": jobs} if m.parallel else {})
     reporter = Progress(name, progress, deadline=deadline)
     reporter.value_scale = scaling.force  # progress lines speak the problem's units
-    out = METHODS[name](inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
-    counters = out["counters"]
+    out = m.search(inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
+    counters = out.counters
     if "warm_start_incumbent" in counters:
         counters["warm_start_incumbent"] *= scaling.force
-    timings = {"setup": t_setup, "search": out["search_time"]}
-    best = out["best"]
-    if out.get("stopped"):  # deadline or interrupt: the anytime answer, no certificate
-        return _stopped_result(problem, name, out, list(out["unresolved"]), counters, timings, t0, scaling.force)
-    unresolved = _dismiss_unresolved(inner, out["unresolved"], best, tol, counters)
+    timings = {"setup": t_setup, "search": out.search_time}
+    best = out.best
+    if out.stopped:  # deadline or interrupt: the anytime answer, no certificate
+        return _stopped_result(problem, name, out, list(out.unresolved), counters, timings, t0, scaling.force)
+    unresolved = _dismiss_unresolved(inner, out.unresolved, best, tol, counters)
     if not np.isfinite(best):
         status = NUMERICAL_FAILURE if unresolved else INFEASIBLE
         msg = ("solver failures on %d combinations; no feasible combination found" % len(unresolved)
                if unresolved else "no combination of the candidates balances every vertex of W_R")
         res = SearchResult(status, name, None, (), None, counters, timings, [], msg, unresolved)
-        if name == "fast":
-            res.certificate = build_certificate(res, out["engine"], scaling, [])
+        if m.certificates:
+            res.certificate = build_certificate(res, out.engine, scaling, [])
         return res
     t1 = time.perf_counter()
-    ties = out["ties"]
+    ties = out.ties
     chosen = break_ties(inner, ties, tol, counters) if criterion == "max" else sorted(ties)[0]
     timings["tie_break"] = time.perf_counter() - t1
     t2 = time.perf_counter()
@@ -154,19 +137,19 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     timings["total"] = time.perf_counter() - t0
     counters["socp_final"] = ev.socp
     extra = {"criterion": criterion}
-    if name == "modified":
+    if m.upper_bound:
         extra["rho_is_upper_bound"] = True
         extra["rho_socp"] = ev.rho  # the exact Subproblem 1 value of the returned contacts
     status = OPTIMAL if not unresolved else NUMERICAL_FAILURE
     msg = "" if not unresolved else (f"solver failed on {len(unresolved)} combination(s) that the relaxation "
                                      "cannot dismiss; the result is the best found, not certified")
-    rho = best if name == "modified" else (ev_inner.rho if ev_inner.rho is not None else best)
+    rho = best if m.upper_bound else (ev_inner.rho if ev_inner.rho is not None else best)
     if criterion == "total":
         rho = best
     rho *= scaling.force
     evaluations = [ev]
-    if name == "fast":
-        rest = [e for e in tie_order(out["ranked"], tol) if e[1] != tuple(chosen)]
+    if m.ranking:
+        rest = [e for e in tie_order(out.ranked, tol) if e[1] != tuple(chosen)]
         ranked = ([(best, tuple(chosen))] + rest)[:top]
         if top > 1:
             extra["top"] = [{"rank": i + 1, "rho": float(v) * scaling.force, "contacts": list(c)}
@@ -174,12 +157,12 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
             evaluations = [ev if tuple(c) == tuple(chosen) else evaluate(problem, c, total=False) for _, c in ranked]
     res = SearchResult(status, name, float(rho), tuple(chosen), ev, counters, timings, sorted(ties), msg,
                        unresolved, extra)
-    if name == "fast":
-        res.certificate = build_certificate(res, out["engine"], scaling, evaluations)
+    if m.certificates:
+        res.certificate = build_certificate(res, out.engine, scaling, evaluations)
     return res
 
 
-def _zero_wrench_set(problem: GraspProblem, name: str, top: int, t0: float) -> SearchResult:
+def _zero_wrench_set(problem: GraspProblem, m: Method, top: int, t0: float) -> SearchResult:
     """W_R = {0}: zero forces balance it at every combination, so rho = 0 everywhere and the ranking
     is the index order (the total-force criterion is 0 too). The same answer for every method."""
     m, n, l, d = problem.fingers, problem.candidates.n, len(problem.wrench_set), problem.dim
@@ -195,8 +178,8 @@ def _zero_wrench_set(problem: GraspProblem, name: str, top: int, t0: float) -> S
     if top > 1:
         extra["top"] = [{"rank": i + 1, "rho": 0.0, "contacts": list(c)} for i, c in enumerate(ranked)]
     timings = {"total": time.perf_counter() - t0}
-    res = SearchResult(OPTIMAL, name, 0.0, ranked[0], ev, {"socp": 0}, timings, [ranked[0]],
+    res = SearchResult(OPTIMAL, m.name, 0.0, ranked[0], ev, {"socp": 0}, timings, [ranked[0]],
                        "W_R is the zero wrench: every combination needs no force", [], extra)
-    if name == "fast":
+    if m.certificates:
         res.certificate = build_certificate(res, None, UnitScaling.of(problem), [zero(c) for c in ranked])
     return res

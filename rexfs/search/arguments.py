@@ -7,6 +7,7 @@ which is built from the modules :mod:`rexfs.validate` checks (no import circle).
 from __future__ import annotations
 
 import numbers
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -25,26 +26,31 @@ def check_problem(problem) -> None:
         raise TypeError(f"problem must be a GraspProblem, got {type(problem).__name__}")
 
 
-def check_search_args(problem, method, tol, top, criterion, jobs, methods) -> None:
-    """The arguments of :func:`rexfs.search.solve` (first line of it); ``methods``: the method names."""
+def check_search_args(problem, method, tol, top, criterion, jobs, methods: Mapping) -> None:
+    """The arguments of :func:`rexfs.search.solve` (first line of it); ``methods``: every method name it
+    takes, to its :class:`~rexfs.search.methods.Method` (:func:`rexfs.search.methods.choices`)."""
     check_problem(problem)
     if not isinstance(method, str):
         raise TypeError(f"method must be a string, got {type(method).__name__} {method!r}")
-    if method != "auto" and method not in methods:
-        raise InputError(f"unknown search method {method!r}; choose one of {', '.join(('auto', *methods))}",
-                         field="method")
+    if method not in methods:
+        raise InputError(f"unknown search method {method!r}; choose one of {', '.join(methods)}", field="method")
     if isinstance(tol, bool) or not isinstance(tol, numbers.Real):
         raise TypeError(f"tol must be a number, got {type(tol).__name__} {tol!r}")
     if not TOL_MIN <= tol <= TOL_MAX:
         raise InputError(f"must lie in [{TOL_MIN:g}, {TOL_MAX:g}] (relative), got {tol!r}", field="tol")
-    top = check_int(top, "top", minimum=1)
-    if top > 1 and method not in ("auto", "fast"):
-        raise InputError(f"top = {top} needs method 'fast' or 'auto', not {method!r}", field="top")
+    check_top(methods, method, check_int(top, "top", minimum=1))
     if not isinstance(criterion, str):
         raise TypeError(f"criterion must be a string, got {type(criterion).__name__} {criterion!r}")
     if criterion not in ("max", "total"):
         raise InputError(f"unknown criterion {criterion!r} (max, total)", field="criterion")
     check_int(jobs, "jobs", minimum=1)
+
+
+def check_top(methods: Mapping, method: str, top: int, *, field: str = "top") -> None:
+    """``top`` > 1 needs a method of ``methods`` that ranks (its ``ranking`` capability)."""
+    if top > 1 and not methods[method].ranking:
+        rank = ", ".join(name for name, m in methods.items() if m.ranking)
+        raise InputError(f"top = {top} needs a ranking method ({rank}), not {method!r}", field=field)
 
 
 def check_contacts(problem, contacts) -> None:

@@ -19,9 +19,10 @@ from .subproblems import Subproblem2, subproblem1
 from .combinations import combination_blocks
 from .common import within
 from .progress import Progress, SearchStopped
+from .result import MethodOutcome
 
 
-def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
+def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> MethodOutcome:
     sp2 = Subproblem2(problem.data, problem.fingers, criterion)
     V = problem.wrench_set.vertices
     best, ties, unresolved = np.inf, [], []
@@ -46,9 +47,8 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
                     unresolved.append(tuple(idx))
     except SearchStopped as e:
         stopped = e
-    out = {"best": best, "ties": [t for t, _ in ties], "unresolved": unresolved,
-           "counters": {"socp": socp, "lp": 0, "combinations": total, "subproblem1": done},
-           "search_time": time.perf_counter() - t0}
+    out = MethodOutcome(best, [t for t, _ in ties], unresolved,
+                        {"socp": socp, "lp": 0, "combinations": total, "subproblem1": done}, time.perf_counter() - t0)
     if stopped is not None and done < total:
-        out.update(stopped=stopped.status, message=str(stopped), lower_bound=0.0)
+        out.stopped, out.message = stopped.status, str(stopped)
     return out

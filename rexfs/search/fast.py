@@ -51,6 +51,7 @@ from .subproblems import Subproblem2
 from .support import support_values
 from .common import margin, within
 from .progress import Progress, SearchStopped, SearchTimeout
+from .result import MethodOutcome
 
 BATCH = 2048  # tuples bounded at once
 PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to worker processes
@@ -612,16 +613,15 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1) -> dict:
+           jobs: int = 1) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
     its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`)."""
     t0 = time.perf_counter()
     try:
         fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
     except SearchStopped as e:  # while building the tree or the pool
-        return {"best": np.inf, "ties": [], "unresolved": [], "ranked": [], "engine": None,
-                "counters": {"socp": 0, "lp": 0, "combinations": problem.combinations},
-                "search_time": time.perf_counter() - t0, "stopped": e.status, "message": str(e), "lower_bound": 0.0}
+        return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
+                             time.perf_counter() - t0, e.status, str(e))
     stopped = None
     try:
         best = fs.run(jobs)
@@ -630,11 +630,11 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
         fs.st.counters["pool"] = fs.pool.K
     c = fs.st.counters
     c["combinations"] = comb(problem.candidates.n, problem.fingers)
-    out = {"best": np.inf, "ties": [], "unresolved": fs.st.unresolved, "counters": c, "ranked": [], "engine": fs}
+    out = MethodOutcome(np.inf, [], fs.st.unresolved, c, engine=fs)
     if best:
         rho = best[0][0]
-        out.update(best=rho, ties=[combo for v, combo in best if within(v, rho, tol)], ranked=best)
+        out.best, out.ties, out.ranked = rho, [combo for v, combo in best if within(v, rho, tol)], best
     if stopped is not None:
-        out.update(stopped=stopped.status, message=str(stopped), lower_bound=fs.open_lower_bound())
-    out["search_time"] = time.perf_counter() - t0
+        out.stopped, out.message, out.lower_bound = stopped.status, str(stopped), fs.open_lower_bound()
+    out.search_time = time.perf_counter() - t0
     return out

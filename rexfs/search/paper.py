@@ -32,6 +32,7 @@ from .subproblems import RelaxedLP, Subproblem2, linearized_subproblem1, subprob
 from .combinations import all_combinations
 from .common import margin, within
 from .progress import Progress, SearchStopped
+from .result import MethodOutcome
 
 
 def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: float, progress: Progress,
@@ -78,8 +79,7 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
                 incumbent, j_hat = r.value, r.worst
                 break
         if j_hat is None:
-            return {"best": np.inf, "ties": [], "unresolved": unresolved, "counters": counters,
-                    "search_time": time.perf_counter() - t0}
+            return MethodOutcome(np.inf, [], unresolved, counters, time.perf_counter() - t0)
 
         while True:
             counters["passes"] += 1
@@ -141,14 +141,12 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
         else:
             lb = min(incumbent, float(lower[left].min())) if left.any() else incumbent
         keep = solved & (value <= incumbent + margin(incumbent, tol))
-        return {"best": incumbent, "ties": [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)],
-                "unresolved": unresolved, "counters": counters, "search_time": time.perf_counter() - t0,
-                "stopped": e.status, "message": str(e), "lower_bound": lb}
-    return {"best": incumbent, "ties": ties, "unresolved": unresolved, "counters": counters,
-            "search_time": time.perf_counter() - t0}
+        return MethodOutcome(incumbent, [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)], unresolved,
+                             counters, time.perf_counter() - t0, e.status, str(e), lb)
+    return MethodOutcome(incumbent, ties, unresolved, counters, time.perf_counter() - t0)
 
 
-def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
+def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> MethodOutcome:
     sp2 = Subproblem2(problem.data, problem.fingers, criterion)
     V = problem.wrench_set.vertices
     exact = lambda idx, order, bound: subproblem1(sp2, idx, V, order=order, bound=bound)  # noqa: E731
@@ -165,7 +163,7 @@ class _Subproblem2Bound:
         return self.sp2.solve(idx, w)
 
 
-def search_sp2_elimination(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
+def search_sp2_elimination(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> MethodOutcome:
     """Steps 1-7 with Subproblem 2 in place of the Relaxed Problem in step 4 (REFS Fig. 15):
     elimination by exact SOCPs instead of LP bounds. Its ``lp`` counter then counts SOCPs too."""
     sp2 = Subproblem2(problem.data, problem.fingers, criterion)
@@ -173,21 +171,21 @@ def search_sp2_elimination(problem: GraspProblem, *, tol: float, progress: Progr
     V = problem.wrench_set.vertices
     exact = lambda idx, order, bound_: subproblem1(sp2, idx, V, order=order, bound=bound_)  # noqa: E731
     out = branch_and_bound(problem, exact, bound, tol=tol, progress=progress)
-    c = out["counters"]
+    c = out.counters
     c["socp_elimination"] = c.pop("lp")  # step 4's solves were SOCPs
     c["lp"] = 0
     c["socp"] += c["socp_elimination"]
     return out
 
 
-def search_modified(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
+def search_modified(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> MethodOutcome:
     """Section IV-C: the Modified Relaxed Problem in place of both Subproblem 2 and the Relaxed Problem.
     Returns the optimum of the Linearized Subproblem 1 -- an upper bound of the true rho of its contacts."""
     lp = RelaxedLP(problem.data, problem.fingers, modified=True)
     V = problem.wrench_set.vertices
     exact = lambda idx, order, bound: linearized_subproblem1(lp, idx, V, order=order, bound=bound)  # noqa: E731
     out = branch_and_bound(problem, exact, lp, tol=tol, progress=progress, proves_bounds=False)
-    c = out["counters"]
+    c = out.counters
     c["lp"] += c.pop("socp")  # the "exact" solves were LPs too
     c["socp"] = 0
     return out

@@ -68,6 +68,29 @@ class GraspEvaluation:
 
 
 @dataclass
+class MethodOutcome:
+    """What a search method (:mod:`rexfs.search.methods`) hands back to :func:`rexfs.search.solve`, in the
+    search's unit scaling (:mod:`rexfs.problem.scaling`); ``solve`` turns it into a :class:`SearchResult`.
+
+    ``best``: the optimum's value (inf: no combination found feasible); ``ties``: the combinations
+    within ``tol`` of it; ``unresolved``: those a solver failed on; ``counters``; ``search_time`` (s).
+    Stopped early: ``stopped`` (timeout / interrupted), ``message`` and ``lower_bound`` (proved over
+    all combinations). A ranking method adds ``ranked`` ((value, combination) best first), a
+    certificate method its ``engine`` (what :func:`rexfs.search.certificate.build_certificate` reads)."""
+
+    best: float
+    ties: list
+    unresolved: list
+    counters: dict
+    search_time: float = 0.0
+    stopped: str | None = None
+    message: str = ""
+    lower_bound: float = 0.0
+    ranked: list = field(default_factory=list)
+    engine: object = field(default=None, repr=False)
+
+
+@dataclass
 class SearchResult:
     """Outcome of a combinatorial search (REFS eq. 5)."""
 
