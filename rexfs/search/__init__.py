@@ -162,7 +162,7 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     return res
 
 
-def _zero_wrench_set(problem: GraspProblem, m: Method, top: int, t0: float) -> SearchResult:
+def _zero_wrench_set(problem: GraspProblem, method: Method, top: int, t0: float) -> SearchResult:
     """W_R = {0}: zero forces balance it at every combination, so rho = 0 everywhere and the ranking
     is the index order (the total-force criterion is 0 too). The same answer for every method."""
     m, n, l, d = problem.fingers, problem.candidates.n, len(problem.wrench_set), problem.dim
@@ -178,8 +178,8 @@ def _zero_wrench_set(problem: GraspProblem, m: Method, top: int, t0: float) -> S
     if top > 1:
         extra["top"] = [{"rank": i + 1, "rho": 0.0, "contacts": list(c)} for i, c in enumerate(ranked)]
     timings = {"total": time.perf_counter() - t0}
-    res = SearchResult(OPTIMAL, m.name, 0.0, ranked[0], ev, {"socp": 0}, timings, [ranked[0]],
+    res = SearchResult(OPTIMAL, method.name, 0.0, ranked[0], ev, {"socp": 0}, timings, [ranked[0]],
                        "W_R is the zero wrench: every combination needs no force", [], extra)
-    if m.certificates:
+    if method.certificates:
         res.certificate = build_certificate(res, None, UnitScaling.of(problem), [zero(c) for c in ranked])
     return res
