@@ -121,3 +121,14 @@ def test_capabilities_reach_the_method(rng, monkeypatch):
     monkeypatch.setitem(METHODS, "toy", Method("toy", toy, ranking=True, parallel=True))
     solve(problem, "toy", top=2, jobs=2)
     assert seen == {"top": 2, "jobs": 2}
+
+
+def test_sphere_grasp_result_has_a_status():
+    """The Q1 optimizer on the sphere (no job, still a result): feasible, or timeout past its limit."""
+    import numpy as np
+
+    from rexfs.closure.q1_sos import optimize_sphere_grasp
+
+    a = np.radians([0.0, 60.0, 150.0])
+    res = optimize_sphere_grasp(np.column_stack([np.cos(a), np.sin(a), np.zeros(3)]), 0.5, 4, time_limit=0.0)
+    assert res.status == status.TIMEOUT and res.status in VOCABULARY and len(res.history) == 1

@@ -64,6 +64,7 @@ from ..errors import InputError
 from ..solvers import clarabel_sdp
 from ..solvers.clarabel_sdp import psd_triangle_index, svec_dim
 from ..solvers.status import OPTIMAL
+from ..status import FEASIBLE, TIMEOUT
 
 __all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
            "SphereGraspIteration", "SphereGraspResult", "optimize_sphere_grasp", "grasp_plane_angles",
@@ -474,6 +475,11 @@ class SphereGraspIteration:
 
 @dataclass
 class SphereGraspResult:
+    """``status``: feasible (the grasp reported is force closure, its SOS bound certified) or timeout
+    (``time_limit`` passed; the grasp reported is the last certified one); ``history``: one
+    :class:`SphereGraspIteration` per accepted move (the start first)."""
+
+    status: str
     points: np.ndarray
     frames: tuple
     history: list
@@ -549,10 +555,10 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
                                  time.perf_counter() - start)]
     if callback:
         callback(hist[-1])
-    message, rejected, it, tries = f"max_outer = {max_outer} moves", 0, 0, 0
+    message, rejected, it, tries, status = f"max_outer = {max_outer} moves", 0, 0, 0, FEASIBLE
     while it < max_outer:
         if time_limit is not None and time.perf_counter() - start > time_limit:
-            message = f"time limit {time_limit} s"
+            message, status = f"time limit {time_limit} s", TIMEOUT
             break
         tries += 1
         if method == "alternation":
@@ -606,4 +612,4 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
             break
         if method == "joint" and step < min_step:
             break
-    return SphereGraspResult(P, (U, W), hist, calls, time.perf_counter() - start, message, rejected)
+    return SphereGraspResult(status, P, (U, W), hist, calls, time.perf_counter() - start, message, rejected)

@@ -91,7 +91,7 @@ def test_sphere_three_contacts_spread_to_120_degrees():
     V = sphere_wrenches(even, U, W, 0.5, 4)
     assert res.exact_q1 == pytest.approx(exact_q1(V), rel=1e-3)
     assert sos[-1] == pytest.approx(sos_q1_bound(V).r, rel=1e-3)
-    assert "converged" in res.message
+    assert "converged" in res.message and res.status == "feasible"
 
 
 def test_sphere_alternation_moves_up_monotonically():
@@ -99,6 +99,6 @@ def test_sphere_alternation_moves_up_monotonically():
     p, _ = _equator([0, 60, 150])
     res = optimize_sphere_grasp(p, 0.5, 4, method="alternation", max_outer=4)
     sos = _check_history(res)
-    assert len(sos) == 5 and sos[-1] > 3 * sos[0]
+    assert len(sos) == 5 and sos[-1] > 3 * sos[0] and res.status == "feasible"
     with pytest.raises(InputError):
         optimize_sphere_grasp(p, 0.5, 4, method="bisection")
