@@ -14,7 +14,7 @@ import rexfs.config.search
 import rexfs.jobs
 from rexfs.cli import main
 from rexfs.jobs import JOBS, Job, job_of
-from rexfs.status import exit_code as status_exit_code
+from rexfs.status import exit_code
 from rexfs.result import header, write_result
 from rexfs import status
 
@@ -95,9 +95,9 @@ def test_unknown_job_names_the_registered_kinds(tmp_path, capsys):
 
 
 def test_exit_code_from_the_shared_status_vocabulary():
-    assert status_exit_code(status.OPTIMAL) == 0 and status_exit_code(status.INFEASIBLE) == 0
-    assert (status_exit_code(status.NUMERICAL_FAILURE), status_exit_code(status.TIMEOUT),
-            status_exit_code(status.INTERRUPTED)) == (3, 4, 130)
+    assert exit_code(status.OPTIMAL) == 0 and exit_code(status.INFEASIBLE) == 0
+    assert (exit_code(status.NUMERICAL_FAILURE), exit_code(status.TIMEOUT),
+            exit_code(status.INTERRUPTED)) == (3, 4, 130)
 
 
 def test_a_new_kind_is_one_registry_entry(tmp_path, capsys, monkeypatch):
