@@ -35,7 +35,7 @@ from . import exit_codes
 from .errors import InputError
 from .exit_codes import BAD_INPUT, INTERNAL
 from .io import check_folder_name, check_output_folder, staged_folder, write_json_atomic
-from .jobs.base import status_exit_code
+from .status import exit_code
 
 @contextmanager
 def stop_on_signals():
@@ -134,8 +134,8 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
     with staged_folder(out) as tmp:
         res = job.run(spec, tmp, progress=not args.quiet, deadline=deadline)
     if not args.quiet:
-        print(f"{job.summary(res)} -> {out / 'result.json'}")
-    return status_exit_code(res["status"])
+        print(f"{job.summary(res.to_dict())} -> {out / 'result.json'}")
+    return exit_code(res.status)
 
 
 def _runner_options(args) -> bool:
@@ -164,7 +164,7 @@ def _override(spec, args):
 
 
 def _summarize(rows, quiet) -> int:
-    from .experiments.runner import FAILED
+    from .status import FAILED
 
     bad = [r for r in rows if r["status"] in FAILED]
     if not quiet:
@@ -246,7 +246,7 @@ def cmd_evaluate(args) -> int:
             write_json_atomic(tmp / "evaluation.json", doc)
     print(json.dumps({k: doc[k] for k in ("status", "rho", "contacts", "worst_vertex")} |
                      ({"nearest_candidates": extra["nearest_candidates"]} if extra else {})))
-    return status_exit_code(ev.status)
+    return exit_code(ev.status)
 
 
 def cmd_verify(args) -> int:

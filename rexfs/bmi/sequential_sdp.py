@@ -48,12 +48,10 @@ from ..search.progress import check_stop
 from ..solvers import clarabel_conic
 from ..solvers.conic import ConicProblem, infeasibility_proof
 from ..solvers.status import INEXACT, INEXACT_INFEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..status import FEASIBLE, UNKNOWN
 from .program import LiftedProgram, Program
 
 __all__ = ["BMIResult", "solve_bmi", "FEASIBLE", "UNKNOWN"]
-
-FEASIBLE = "feasible"
-UNKNOWN = "unknown"
 
 
 @dataclass

@@ -46,10 +46,12 @@ from scipy.spatial import cKDTree
 from ..problem.grasp_problem import GraspProblem
 from ..problem.scaling import INFEASIBLE_RATIO, UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
+from ..status import ABOVE_BOUND
 from .subproblems import Subproblem2
 from .support import support_values
 from .common import margin, within
 from .progress import Progress, SearchStopped, SearchTimeout
+from .result import MethodOutcome
 
 BATCH = 2048  # tuples bounded at once
 PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to worker processes
@@ -272,7 +274,7 @@ def spread_directions(D: int, count: int, seed: int = 0) -> np.ndarray:
 class _State:
     incumbent: float = np.inf  # the K-th best value when looking for the top K
     best: list = field(default_factory=list)  # [(value, combo tuple)] sorted, at most top entries
-    solved: dict = field(default_factory=dict)  # combo tuple -> value (inf if infeasible / exceeded)
+    solved: dict = field(default_factory=dict)  # combo tuple -> value (inf if infeasible / above the bound)
     unresolved: list = field(default_factory=list)
     solver_decided: list = field(default_factory=list)  # [{"contacts", "vertex", "value"}] see solve_exact
     counters: dict = field(default_factory=lambda: {"socp": 0, "lp": 0, "subproblem1": 0, "tuples": 0,
@@ -354,13 +356,13 @@ class FastSearch:
                 continue
             best = max(best, s.value)
             if best > thr:
-                status = "exceeded"
+                status = ABOVE_BOUND
                 break
         if failed and status == OPTIMAL:
             status = NUMERICAL_FAILURE
         if duals:
             self.pool.add(np.array(duals))
-        if status in (INFEASIBLE, "exceeded") and not self._pool_proves(idx, thr):
+        if status in (INFEASIBLE, ABOVE_BOUND) and not self._pool_proves(idx, thr):
             # decided by the solver, not by the support bound (an inexact ray, or the soft finger's
             # upper-bound support): the verifier re-solves this vertex with its own SOCP
             self.st.solver_decided.append({"contacts": list(key), "vertex": int(j),
@@ -611,16 +613,15 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1) -> dict:
+           jobs: int = 1) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
     its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`)."""
     t0 = time.perf_counter()
     try:
         fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
     except SearchStopped as e:  # while building the tree or the pool
-        return {"best": np.inf, "ties": [], "unresolved": [], "ranked": [], "engine": None,
-                "counters": {"socp": 0, "lp": 0, "combinations": problem.combinations},
-                "search_time": time.perf_counter() - t0, "stopped": e.status, "message": str(e), "lower_bound": 0.0}
+        return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
+                             time.perf_counter() - t0, e.status, str(e))
     stopped = None
     try:
         best = fs.run(jobs)
@@ -629,11 +630,11 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
         fs.st.counters["pool"] = fs.pool.K
     c = fs.st.counters
     c["combinations"] = comb(problem.candidates.n, problem.fingers)
-    out = {"best": np.inf, "ties": [], "unresolved": fs.st.unresolved, "counters": c, "ranked": [], "engine": fs}
+    out = MethodOutcome(np.inf, [], fs.st.unresolved, c, engine=fs)
     if best:
         rho = best[0][0]
-        out.update(best=rho, ties=[combo for v, combo in best if within(v, rho, tol)], ranked=best)
+        out.best, out.ties, out.ranked = rho, [combo for v, combo in best if within(v, rho, tol)], best
     if stopped is not None:
-        out.update(stopped=stopped.status, message=str(stopped), lower_bound=fs.open_lower_bound())
-    out["search_time"] = time.perf_counter() - t0
+        out.stopped, out.message, out.lower_bound = stopped.status, str(stopped), fs.open_lower_bound()
+    out.search_time = time.perf_counter() - t0
     return out

@@ -1,4 +1,4 @@
-"""Solver statuses shared by every backend adapter.
+"""The statuses a solver adapter returns: a part of the vocabulary of :mod:`rexfs.status`.
 
 ``OPTIMAL``: solved to the backend's full tolerances. ``INFEASIBLE``: the backend proved the
 problem infeasible (a certificate exists). ``INEXACT``: converged to the backend's reduced
@@ -10,13 +10,6 @@ them reports ``NUMERICAL_FAILURE`` (:attr:`rexfs.solvers.conic.Solution.exact_st
 retries -- never counted as infeasible.
 """
 
-OPTIMAL = "optimal"
-INFEASIBLE = "infeasible"
-INEXACT = "inexact"
-INEXACT_INFEASIBLE = "inexact_infeasible"
-NUMERICAL_FAILURE = "numerical_failure"
+from ..status import INEXACT, INEXACT_INFEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
-# Run-level outcomes every job shares (besides the solver statuses above): a run stopped by its
-# deadline (``--timeout``) or by SIGINT / SIGTERM still writes its best answer so far.
-TIMEOUT = "timeout"
-INTERRUPTED = "interrupted"
+__all__ = ["INEXACT", "INEXACT_INFEASIBLE", "INFEASIBLE", "NUMERICAL_FAILURE", "OPTIMAL"]
