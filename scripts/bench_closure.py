@@ -2,7 +2,7 @@
 number of contacts (30-facet polyhedron) and the number of facets (4 contacts), plus a comparison
 with gradient-based nonlinear optimization (scipy SLSQP) on the same constraint set.
 
-Polyhedra: regular n-gonal bipyramids ("diamonds", :func:`rexfs.closure.synthesis.bipyramid`, 2n facets),
+Polyhedra: regular n-gonal bipyramids ("diamonds", :func:`rexfs.closure.shapes.bipyramid`, 2n facets),
 shrink 0.2, mu = 0.5, nonlinear friction cones, eps = margin = 1e-2. Each instance runs with
 ``--seeds`` seeds (the SDP's randomization seed; SLSQP: that many random starts). "success" = the
 independent check passed. Times are wall-clock on this machine (single process).
@@ -27,9 +27,10 @@ from pathlib import Path
 import numpy as np
 from scipy.optimize import minimize
 
-from rexfs.closure.synthesis import (Polyhedron, Sphere, bipyramid, build_closure_program, independent_check,
-                           synthesize_closure)
+from rexfs.closure.shapes import PolyhedronSurface, SphereSurface, bipyramid
+from rexfs.closure.synthesis import build_closure_program, independent_check, synthesize_closure
 from rexfs.io import write_text_atomic
+from rexfs.spatial import skew
 from _outputs import RESULTS, output_dir
 
 SCRIPT = "bench_closure.py"
@@ -50,7 +51,7 @@ def run_sdp(shape, m, seeds, **kw):
     return rows
 
 
-def slsqp_polyhedron(P: Polyhedron, m: int, seed: int, maxiter: int = 100):
+def slsqp_polyhedron(P: PolyhedronSurface, m: int, seed: int, maxiter: int = 100):
     """SLSQP on eq. (8)-(11a), (15)-(17): variables x_i, f_i, c_i, d_i; zero objective."""
     rng = np.random.default_rng(seed)
     k = np.sqrt(1 + MU * MU)
@@ -63,7 +64,7 @@ def slsqp_polyhedron(P: Polyhedron, m: int, seed: int, maxiter: int = 100):
         return x, f, c, v[9 * m:]
 
     def gram_min_eig(x):
-        G = np.vstack([np.hstack([np.eye(3)] * m), np.hstack([np.cross(p, np.eye(3)).T for p in x])])
+        G = np.vstack([np.hstack([np.eye(3)] * m), np.hstack([skew(p) for p in x])])
         return np.linalg.eigvalsh(G @ G.T)[0]
 
     def eq(v):
@@ -82,9 +83,6 @@ def slsqp_polyhedron(P: Polyhedron, m: int, seed: int, maxiter: int = 100):
     jf = lambda i: slice(3 * m + 3 * i, 3 * m + 3 * i + 3)  # noqa: E731
     jc = lambda i: slice(6 * m + 3 * i, 6 * m + 3 * i + 3)  # noqa: E731
     jd = lambda i: 9 * m + i  # noqa: E731
-
-    def skew(a):
-        return np.cross(a, np.eye(3)).T  # skew(a) @ b = a x b
 
     def eq_jac(v):
         x, f, c, d = split(v)
@@ -163,7 +161,7 @@ def main(argv=None):
     t_all = time.perf_counter()
 
     # --- vs contacts (Fig. 10, 11)
-    P30 = Polyhedron(bipyramid(15), SHRINK)
+    P30 = PolyhedronSurface(bipyramid(15), SHRINK)
     assert P30.n_facets == 30
     lines += ["## Against the number of contacts (30 facets)", "",
               "Randomized: Algorithm 1 with the randomization step, one run per seed. Deterministic: "
@@ -193,7 +191,7 @@ def main(argv=None):
               "|---:|---:|---:|---:|---:|---:|---:|"]
     by_f = {}
     for n in facets:
-        P = Polyhedron(bipyramid(n), SHRINK)
+        P = PolyhedronSurface(bipyramid(n), SHRINK)
         rows = run_sdp(P, 4, seeds)
         for s, (st, t, k) in zip(seeds, rows):
             csv.append(f"facets,bipyramid{n},{P.n_facets},4,sdp,{s},{st},{t:.4f},{k}")
@@ -228,11 +226,11 @@ def main(argv=None):
     lines += ["", "## Infeasible instances", "",
               "| instance | SDP (force_balance_cuts) | SDP (plain, max_iter 5) | SLSQP (starts succeeding) |",
               "|---|---|---|---|"]
-    for label, shape, m in (("sphere, 1 contact", Sphere(1.0), 1), ("30-facet, 1 contact", P30, 1),
+    for label, shape, m in (("sphere, 1 contact", SphereSurface(1.0), 1), ("30-facet, 1 contact", P30, 1),
                             ("30-facet, 2 contacts", P30, 2)):
         cut = synthesize_closure(shape, m, MU, margin=MARGIN, eps=EPS, force_balance_cuts=True, max_iter=5)
         plain = synthesize_closure(shape, m, MU, margin=MARGIN, eps=EPS, max_iter=5)
-        nl = "n/a (sphere not wired)" if isinstance(shape, Sphere) else \
+        nl = "n/a (sphere not wired)" if isinstance(shape, SphereSurface) else \
             f"{sum(slsqp_polyhedron(P30, m, s)[0] for s in seeds)}/{len(seeds)} (no proof possible)"
         lines.append(f"| {label} | {cut.status} ({cut.sdp_calls} SDP) | {plain.status} | {nl} |")
         csv.append(f"infeasible,{label.split(',')[0]},{getattr(shape, 'n_facets', '')},{m},sdp_cuts,0,{cut.status},{cut.time:.4f},{cut.sdp_calls}")

@@ -25,7 +25,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from rexfs.io import write_text_atomic
-from rexfs.closure.q1_sos import exact_q1, optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
+from rexfs.closure.q1_sos import optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
+from rexfs.closure.quality import hull_q1
 from _outputs import RESULTS, output_dir
 
 SCRIPT = "q1_sphere.py"
@@ -41,11 +42,11 @@ def equator(deg):
 
 def even_reference():
     """The 120-degree arrangement on the equator with the default cone frames (one cone phase)."""
-    from rexfs.closure.q1_sos import _tangent_frame  # noqa: PLC0415 (private helper, same package)
+    from rexfs.spatial import tangent_frame  # noqa: PLC0415
     P = equator([0.0, 120.0, 240.0])
-    U, W = map(np.array, zip(*(_tangent_frame(p) for p in P)))
+    U, W = map(np.array, zip(*(tangent_frame(p) for p in P)))
     V = sphere_wrenches(P, U, W, MU, N_EDGES)
-    return sos_q1_bound(V).r, exact_q1(V)
+    return sos_q1_bound(V).r, hull_q1(V).q1
 
 
 def write_png(path: Path, runs, ref):

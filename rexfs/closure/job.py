@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from .._version import __version__
-from .synthesis import Cylinder, Ellipsoid, Polyhedron, Sphere, closure_to_result_dict, synthesize_closure
+from .shapes import CylinderSurface, EllipsoidSurface, PolyhedronSurface, SphereSurface
+from .synthesis import closure_to_result_dict, synthesize_closure
 from ..io import write_json_atomic
 
 KEYS = {"shape", "radius", "height", "semi_axes", "vertices", "shrink", "contacts", "mu", "cone", "cone_edges",
@@ -55,21 +56,21 @@ def parse_closure(doc: dict, source: str):
         if k in {"radius", "height", "semi_axes", "vertices", "shrink"} and k not in SHAPE_KEYS[shape]:
             raise r.err(k, f"not used by shape {shape!r}")
     if shape == "sphere":
-        obj = Sphere(r.number("radius", 1.0, positive=True))
+        obj = SphereSurface(r.number("radius", 1.0, positive=True))
     elif shape == "cylinder":
-        obj = Cylinder(r.number("radius", 1.0, positive=True), r.number("height", 2.0, positive=True))
+        obj = CylinderSurface(r.number("radius", 1.0, positive=True), r.number("height", 2.0, positive=True))
     elif shape == "ellipsoid":
         axes = r.array("semi_axes", ndim=1, width=3, default=np.array([1.0, 0.8, 0.6]))
         if (axes <= 0).any():
             raise r.err("semi_axes", "must be positive")
-        obj = Ellipsoid(tuple(float(a) for a in axes))
+        obj = EllipsoidSurface(tuple(float(a) for a in axes))
     else:
         V = r.array("vertices", ndim=2, width=3)
         shrink = r.number("shrink", 0.2, positive=True)
         if shrink >= 1:
             raise r.err("shrink", "must be < 1")
         try:
-            obj = Polyhedron(V, shrink)
+            obj = PolyhedronSurface(V, shrink)
         except Exception as e:  # qhull: degenerate vertex sets
             raise r.err("vertices", f"not a 3D convex polyhedron: {e}") from None
     opts = {"m": r.number("contacts", 3, integer=True, positive=True), "mu": r.number("mu", 0.5, positive=True),
@@ -91,11 +92,11 @@ def parse_closure(doc: dict, source: str):
 def _mesh(obj):
     import trimesh
 
-    if isinstance(obj, Sphere):
+    if isinstance(obj, SphereSurface):
         return trimesh.creation.icosphere(subdivisions=3, radius=obj.radius)
-    if isinstance(obj, Cylinder):
+    if isinstance(obj, CylinderSurface):
         return trimesh.creation.cylinder(radius=obj.radius, height=obj.height, sections=48)
-    if isinstance(obj, Ellipsoid):
+    if isinstance(obj, EllipsoidSurface):
         m = trimesh.creation.icosphere(subdivisions=3)
         m.apply_scale(1.0)
         m.vertices = m.vertices * np.asarray(obj.axes)

@@ -20,14 +20,14 @@ relaxation): with these degrees the coefficients of ``b^4, b^3, b^2 a a`` force 
     ``sum_ij L2_ij(a) = 1 + lam (1 - a' Q_w^{-1} a)``, ``L2_ij = Phi1(a)' G_ij Phi1(a)``, ``G_ij >= 0`` (7 x 7),
 
 ``Phi1 = (1, a)``: direction-dependent convex weights of the wrenches. Keeping ``b`` gives the same
-optimum but no strict interior (clarabel then fails); this form solves in ~0.15 s. The identity is
+optimum but no strict interior (clarabel then fails). The identity is
 imposed coefficient by coefficient (210 + 28 equations). Constant multipliers cannot certify any
 ``r > 0`` (a single linear function of ``a`` is not ``>= r`` on the whole ellipsoid).
 
 * :func:`sos_q1_bound` -- fixed ``V`` (fixed contacts and linearized cones): one SDP (step 1 of
   Algorithm 2), built directly as sparse clarabel data. Any ``r`` it returns is a lower bound of the
-  exact Q1 up to the solver's tolerance; :func:`exact_q1` (qhull H-representation, Appendix) is the
-  reference.
+  exact Q1 up to the solver's tolerance; :func:`rexfs.closure.quality.hull_q1` (qhull H-representation,
+  Appendix) is the reference.
 * :func:`optimize_sphere_grasp` -- Algorithm 2 on a sphere: alternate step 1 with step 2, a BMI in the
   contacts solved with :func:`rexfs.bmi.solve_bmi` (sequential SDP): ``L2_ij`` fixed, unknowns are the
   contact points ``x_i``, the tangent frames ``(u_i, v_i)`` that orient the linearized cones (edges
@@ -56,7 +56,6 @@ from itertools import combinations_with_replacement
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.spatial import ConvexHull, QhullError
 
 from ..bmi import Program, solve_bmi
 from ..bmi.program import Expr
@@ -64,8 +63,10 @@ from ..errors import InputError
 from ..solvers import clarabel_sdp
 from ..solvers.clarabel_sdp import psd_triangle_index, svec_dim
 from ..solvers.status import OPTIMAL
+from ..spatial import rotvec_matrix, skew, tangent_frame
+from .quality import edge_wrenches, hull_q1, q1_weight
 
-__all__ = ["SOSBound", "sos_q1_bound", "exact_q1", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
+__all__ = ["SOSBound", "sos_q1_bound", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
            "SphereGraspIteration", "SphereGraspResult", "optimize_sphere_grasp", "grasp_plane_angles",
            "build_contact_bmi"]
 
@@ -137,13 +138,6 @@ def _quad_rows(mono, Qinv, row):
     return rows, vals
 
 
-def _weight(Q_w):
-    Q = np.eye(6) if Q_w is None else np.asarray(Q_w, float)
-    if Q.shape != (6, 6) or not np.allclose(Q, Q.T) or np.linalg.eigvalsh(Q)[0] <= 0:
-        raise InputError("Q_w must be a symmetric positive definite 6x6 matrix")
-    return Q
-
-
 def _fixed_rows(Qinv):
     """The V-independent part of the equations, over ``z = (r, lam, l[28], h[406])``.
 
@@ -189,7 +183,7 @@ def sos_q1_bound(V, Q_w=None, *, settings: dict | None = None) -> SOSBound:
     V = np.asarray(V, float)
     if V.ndim != 2 or V.shape[1] != 6 or len(V) == 0 or not np.all(np.isfinite(V)):
         raise InputError(f"V must be a finite (n, 6) array, got shape {V.shape}")
-    Aeq, beq, i_g = _certificate_rows(V, np.linalg.inv(_weight(Q_w)))
+    Aeq, beq, i_g = _certificate_rows(V, np.linalg.inv(q1_weight(Q_w)))
     A, b, cones, q = _certificate_sdp(Aeq, beq, len(V))
     sol = clarabel_sdp.solve_conic(q, A, b, cones, settings=settings)
     if sol.status != OPTIMAL:
@@ -244,16 +238,6 @@ def _grams(z, i_g, nV):
     return np.array([clarabel_sdp.smat(z[i_g + j * n1: i_g + (j + 1) * n1]) for j in range(nV)])
 
 
-def _rotation(w):
-    """Rodrigues: the rotation by the vector ``w`` (axis * angle)."""
-    th = float(np.linalg.norm(w))
-    if th < 1e-15:
-        return np.eye(3)
-    k = np.asarray(w, float) / th
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + np.sin(th) * K + (1 - np.cos(th)) * (K @ K)
-
-
 def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict | None = None):
     """One linearized joint step in the multipliers and the contacts (our substitute for Algorithm 3).
 
@@ -267,7 +251,7 @@ def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict 
     with :func:`sos_q1_bound`, so the linearization never enters a reported bound.
     """
     T = _tables()
-    Qinv = np.linalg.inv(_weight(Q_w))
+    Qinv = np.linalg.inv(q1_weight(Q_w))
     V = np.asarray(V, float)
     nV = len(V)
     per = nV // n_contacts
@@ -279,7 +263,7 @@ def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict 
         i = j // per
         e, tau = V[j, :3], V[j, 3:]
         # dV_j = M_j omega_i with omega x v = -[v]x omega
-        M = np.vstack([-_skew(e), -_skew(tau)])  # (6, 3)
+        M = np.vstack([-skew(e), -skew(tau)])  # (6, 3)
         g0 = T.g_mult * clarabel_sdp.svec(G0[j])  # coefficients of Phi1_k Phi1_l in L2^0_j
         for kl in range(n1):
             if g0[kl] == 0:
@@ -309,37 +293,7 @@ def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict 
     return sol.x[nz:].reshape(n_contacts, 3), float(sol.x[0]), sol.status
 
 
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-
-
-def exact_q1(V, Q_w=None, tol: float = 1e-10) -> float:
-    """Exact Q1 of ``conv(V)`` (Appendix): ``min_k b_k / sqrt(a_k' Q_w^{-1} a_k)`` over qhull's facets;
-    0 when the origin is not strictly inside (same rule as :func:`rexfs.closure.quality.q1_metric`)."""
-    V = np.asarray(V, float)
-    Q = _weight(Q_w)
-    scale = max(1.0, float(np.abs(V).max()))
-    if np.linalg.matrix_rank(V, tol=1e-9 * scale) < 6:
-        return 0.0
-    try:
-        hull = ConvexHull(V)
-    except QhullError:
-        return 0.0
-    a, b = hull.equations[:, :6], -hull.equations[:, 6]
-    if not np.all(b > tol * scale):
-        return 0.0
-    Qinv = np.linalg.inv(Q)
-    return float((b / np.sqrt(np.einsum("ki,ij,kj->k", a, Qinv, a))).min())
-
-
 # -------------------------------------------------------------------------- cones and wrenches on a sphere
-def _tangent_frame(c):
-    helper = np.array([1.0, 0.0, 0.0]) if abs(c[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(c, helper)
-    u /= np.linalg.norm(u)
-    return u, np.cross(c, u)
-
-
 def cone_edges_from_frames(normals, U, W, mu: float, n_edges: int) -> np.ndarray:
     """``(m, n_edges, 3)`` unit edges ``(-c_i + mu (cos t_j u_i + sin t_j w_i)) / sqrt(1 + mu^2)``,
     ``t_j = 2 pi j / n_edges``, for outward normals ``c_i`` and tangent frames ``(u_i, w_i)``."""
@@ -352,9 +306,7 @@ def cone_edges_from_frames(normals, U, W, mu: float, n_edges: int) -> np.ndarray
 def sphere_wrenches(points, U, W, mu: float, n_edges: int, radius: float = 1.0) -> np.ndarray:
     """``(m * n_edges, 6)`` rows ``V_ij = (e_ij, x_i x e_ij)`` of eq. (22) for contacts on a sphere."""
     P = np.asarray(points, float)
-    e = cone_edges_from_frames(P / radius, U, W, mu, n_edges)
-    tau = np.cross(P[:, None, :], e)
-    return np.concatenate([e, tau], axis=2).reshape(-1, 6)
+    return edge_wrenches(P, cone_edges_from_frames(P / radius, U, W, mu, n_edges))
 
 
 def _snap(points, U, W, radius):
@@ -365,7 +317,7 @@ def _snap(points, U, W, radius):
     for c, u, w in zip(C, np.asarray(U, float), np.asarray(W, float)):
         u = u - (u @ c) * c
         if np.linalg.norm(u) < 1e-6:
-            u, _ = _tangent_frame(c)
+            u, _ = tangent_frame(c)
         u /= np.linalg.norm(u)
         w2 = np.cross(c, u)
         Us.append(u)
@@ -399,7 +351,7 @@ def build_contact_bmi(G, Q_w, m: int, mu: float, n_edges: int, radius: float = 1
     (an LMI) and per contact ``(x_i, u_i, w_i)``. Returns ``(program, r, contact_vars)`` where
     ``contact_vars[i]`` is the (3, 3) object array ``[x_i, u_i, w_i]``."""
     T = _tables()
-    Qinv = np.linalg.inv(_weight(Q_w))
+    Qinv = np.linalg.inv(q1_weight(Q_w))
     n_mono, n_eq2 = len(T.row), len(T.row2)
     rows, cols, vals, i_g = _fixed_rows(Qinv)
     prog = Program()
@@ -536,7 +488,7 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
     m = len(P)
     if frames is None:
         C = P / np.linalg.norm(P, axis=1, keepdims=True)
-        U, W = map(np.array, zip(*(_tangent_frame(c) for c in C)))
+        U, W = map(np.array, zip(*(tangent_frame(c) for c in C)))
     else:
         U, W = (np.asarray(f, float) for f in frames)
     P, U, W = _snap(P, U, W, radius)
@@ -545,7 +497,7 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
     calls = 1
     if not np.isfinite(cur.r) or cur.r <= 0:
         raise InputError(f"the start grasp has no positive SOS bound (r = {cur.r}, {cur.status})")
-    hist = [SphereGraspIteration(0, cur.r, exact_q1(V, Q_w), P, grasp_plane_angles(P), "start", None, 0,
+    hist = [SphereGraspIteration(0, cur.r, hull_q1(V, Q_w).q1, P, grasp_plane_angles(P), "start", None, 0,
                                  time.perf_counter() - start)]
     if callback:
         callback(hist[-1])
@@ -571,7 +523,7 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
             if omega is None:
                 message = f"joint step SDP failed ({move_status}) at move {it + 1}"
                 break
-            R = [_rotation(o) for o in omega]
+            R = [rotvec_matrix(o) for o in omega]
             Pn, Un, Wn = (np.einsum("kij,kj->ki", R, X) for X in (P, U, W))
         Vn = sphere_wrenches(Pn, Un, Wn, mu, n_edges, radius)
         new = sos_q1_bound(Vn, Q_w)
@@ -597,7 +549,7 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
         it += 1
         gain = (new.r - cur.r) / cur.r
         P, U, W, V, cur = Pn, Un, Wn, Vn, new
-        hist.append(SphereGraspIteration(it, new.r, exact_q1(Vn, Q_w), P, grasp_plane_angles(P), method,
+        hist.append(SphereGraspIteration(it, new.r, hull_q1(Vn, Q_w).q1, P, grasp_plane_angles(P), method,
                                          move_status, move_calls, time.perf_counter() - start))
         if callback:
             callback(hist[-1])

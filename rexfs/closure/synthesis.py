@@ -34,7 +34,7 @@ edges ``e_i^j = R_i e_0^j`` point into the object. ``f_i = R_i E_0 w_i`` (biline
 ``sum_i -c_i' f_i = 1``). ``R_i`` as variables (rather than the paper's ``e_i^j``) keeps every
 constraint of degree 2 with ``9`` instead of ``3 n_edges`` extra variables.
 
-Polyhedra (:class:`Polyhedron`, eq. 15-17): per contact the outward unit normal ``c_i`` and offset
+Polyhedra (:class:`PolyhedronSurface`, eq. 15-17): per contact the outward unit normal ``c_i`` and offset
 ``d_i`` of a supporting plane, ``c_i' x_i + d_i = 0``, ``c_i' v + d_i <= 0`` for every vertex ``v``,
 ``A_s x_i <= b_s`` (the shrunk polyhedron ``P_s``) and ``c_i' c_i = 1``; the program picks the facets.
 
@@ -59,198 +59,19 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
-from ..bmi import Expr, Program, solve_bmi
+from ..bmi import Program, solve_bmi
 from ..bmi.sequential_sdp import FEASIBLE, UNKNOWN, BMIResult
 from ..errors import InputError
-from .quality import q1_metric
+from ..spatial import quat_rotation, skew
+from .quality import edge_wrenches, hull_q1, q1_metric
+from .shapes import (NORMAL_TOL, SURFACE_TOL, CylinderSurface, EllipsoidSurface, PolyhedronSurface,
+                     SphereSurface)
 
-__all__ = ["Sphere", "Ellipsoid", "Cylinder", "Polyhedron", "ClosureResult", "synthesize_closure",
-           "closure_to_result_dict", "quaternion_rotation", "bipyramid", "template_cone_edges", "C0"]
+__all__ = ["ClosureResult", "synthesize_closure", "closure_to_result_dict", "template_cone_edges", "C0"]
 
-SURFACE_TOL = 1e-6
-NORMAL_TOL = 1e-4  # max |c_solver - c_facet| (the plane constraints hold to feas_tol ~ 1e-6 only)
 CONES = ("nonlinear", "linearized")
 C0 = np.array([0.0, 0.0, -1.0])  # outward normal of the template cone (its edges point along -C0)
-
-
-@dataclass(frozen=True)
-class Sphere:
-    radius: float = 1.0
-
-    def add_contact(self, prog: Program, x):
-        prog.add_eq(x @ x - self.radius ** 2)
-        return x / self.radius
-
-    def residual(self, p):
-        return np.abs(np.linalg.norm(p, axis=1) - self.radius)
-
-    def normals(self, p):
-        return p / np.linalg.norm(p, axis=1, keepdims=True)
-
-
-@dataclass(frozen=True)
-class Cylinder:
-    """Side surface of ``x^2 + y^2 = r^2``, ``|z| <= height / 2`` (axis along z)."""
-
-    radius: float = 1.0
-    height: float = 2.0
-
-    def add_contact(self, prog: Program, x):
-        prog.add_eq(x[0] * x[0] + x[1] * x[1] - self.radius ** 2)
-        prog.add_ineq(self.height / 2 - x[2] >= 0)
-        prog.add_ineq(x[2] + self.height / 2 >= 0)
-        return np.array([x[0] / self.radius, x[1] / self.radius, 0.0 * x[0]], dtype=object)
-
-    def residual(self, p):
-        radial = np.abs(np.hypot(p[:, 0], p[:, 1]) - self.radius)
-        return np.maximum(radial, np.maximum(np.abs(p[:, 2]) - self.height / 2, 0.0))
-
-    def normals(self, p):
-        n = np.column_stack([p[:, 0], p[:, 1], np.zeros(len(p))])
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-@dataclass(frozen=True)
-class Ellipsoid:
-    """``sum_k x_k^2 / a_k^2 = 1``; residual is ``|sqrt(sum x_k^2 / a_k^2) - 1|`` (dimensionless)."""
-
-    axes: tuple = (1.0, 0.8, 0.6)
-
-    def add_contact(self, prog: Program, x):
-        d = 1.0 / np.asarray(self.axes, float) ** 2
-        prog.add_eq(sum(d[k] * x[k] * x[k] for k in range(3)) - 1.0)
-        c = prog.new_vars(3, "c")
-        lam = prog.new_vars(1, "lam")[0]
-        prog.add_eq([c[k] - lam * (d[k] * x[k]) for k in range(3)])
-        prog.add_eq(c @ c - 1.0)
-        prog.add_ineq(lam >= 0)
-        return c
-
-    def residual(self, p):
-        return np.abs(np.sqrt(((p / np.asarray(self.axes)) ** 2).sum(axis=1)) - 1.0)
-
-    def normals(self, p):
-        n = p / np.asarray(self.axes, float) ** 2
-        return n / np.linalg.norm(n, axis=1, keepdims=True)
-
-
-def _facets(hull, tol=1e-9):
-    """Merge qhull's coplanar simplices: ``(normals (F, 3), offsets (F,), vertex index lists)``."""
-    eqs, groups = [], []
-    for simplex, eq in zip(hull.simplices, hull.equations):
-        for k, e in enumerate(eqs):
-            if np.abs(e - eq).max() < tol:
-                groups[k].update(int(v) for v in simplex)
-                break
-        else:
-            eqs.append(eq)
-            groups.append({int(v) for v in simplex})
-    E = np.array(eqs)
-    return E[:, :3], E[:, 3], [sorted(g) for g in groups]
-
-
-class Polyhedron:
-    """Convex hull of ``vertices`` (m); contacts are allowed on the *shrunk facets* (eq. 15-17).
-
-    Each facet polygon is scaled by ``1 - shrink`` about the centroid of its vertices
-    (``0 < shrink < 1``); ``P_s = {x : A_s x <= b_s}`` is the convex hull of all shrunk facets
-    (scipy ``ConvexHull``; rows normalized, duplicates merged). ``normals``/``offsets`` are the
-    outward unit normals ``n_k`` and offsets ``d_k`` of the facets (``n_k' x + d_k <= 0`` inside).
-    """
-
-    def __init__(self, vertices, shrink: float = 0.1):
-        V = np.asarray(vertices, float)
-        if V.ndim != 2 or V.shape[1] != 3 or len(V) < 4 or not np.all(np.isfinite(V)):
-            raise InputError("vertices must be a finite (N, 3) array with N >= 4")
-        if not 0.0 < shrink < 1.0:
-            raise InputError(f"shrink must be in (0, 1), got {shrink!r}")
-        hull = ConvexHull(V)
-        scale = float(np.abs(V).max())
-        self.shrink = float(shrink)
-        self.vertices = V[hull.vertices]
-        self.normals_, self.offsets, groups = _facets(hull, 1e-9 * max(scale, 1.0))
-        self.shrunk_facets = []
-        for g in groups:
-            P = V[g]
-            ctr = P.mean(axis=0)
-            self.shrunk_facets.append(ctr + (1.0 - shrink) * (P - ctr))
-        hs = ConvexHull(np.vstack(self.shrunk_facets))
-        n_s, d_s, _ = _facets(hs, 1e-9 * max(scale, 1.0))
-        self.A_s, self.b_s = n_s, -d_s
-
-    @property
-    def n_facets(self) -> int:
-        return len(self.offsets)
-
-    def __repr__(self):
-        return f"Polyhedron({len(self.vertices)} vertices, {self.n_facets} facets, shrink={self.shrink})"
-
-    def add_contact(self, prog: Program, x, c=None):
-        """Eq. (15)-(17) and ``c' c = 1`` (redundant for a given ``c = R(z) c_0``; it tightens the relaxation)."""
-        if c is None:
-            c = prog.new_vars(3, "c")
-        prog.add_eq(c @ c - 1.0)
-        d = prog.new_vars(1, "d")[0]
-        prog.add_eq(c @ x + d)  # (15)
-        prog.add_ineq([-(c @ v) - d for v in self.vertices])  # (16)
-        prog.add_ineq([self.b_s[k] - self.A_s[k] @ x for k in range(len(self.b_s))])  # (17)
-        return c
-
-    def _signed(self, p):
-        return np.asarray(p, float) @ self.normals_.T + self.offsets  # (m, F): <= 0 inside
-
-    def residual(self, p):
-        """Distance to the boundary of the polyhedron (``|max_k n_k' p + d_k|``)."""
-        return np.abs(self._signed(p).max(axis=1))
-
-    def facet_of(self, p):
-        return self._signed(p).argmax(axis=1)
-
-    def normals(self, p):
-        return self.normals_[self.facet_of(p)]
-
-    def extra_check(self, points, solver_normals) -> dict:
-        """Each point inside the shrunk facet of its facet; the solver's normal equals that facet's."""
-        p = np.asarray(points, float)
-        k = self.facet_of(p)
-        s = self._signed(p)
-        in_ps = (p @ self.A_s.T - self.b_s).max(axis=1)  # <= 0: inside P_s
-        # inside P_s and on facet k's plane <=> inside the shrunk facet k (P_s meets the plane only there)
-        second = np.sort(s, axis=1)[:, -2] if s.shape[1] > 1 else np.full(len(p), -np.inf)
-        out = {"facets": [int(v) for v in k],
-               "shrunk_polyhedron_violation": float(max(in_ps.max(), 0.0)),
-               "unique_facet_gap": float(-second.max()),  # > 0: no other facet plane through the point
-               }
-        ok = out["shrunk_polyhedron_violation"] < SURFACE_TOL and out["unique_facet_gap"] > SURFACE_TOL
-        if solver_normals is not None:
-            err = float(np.abs(np.asarray(solver_normals, float) - self.normals_[k]).max())
-            out["normal_error"] = err
-            ok = ok and err < NORMAL_TOL
-        out["passed"] = bool(ok)
-        return out
-
-
-def bipyramid(n: int, radius: float = 1.0, height: float = 1.0) -> np.ndarray:
-    """Vertices of the regular ``n``-gonal bipyramid ("diamond"): ``n`` points on the unit circle in
-    z = 0 and apexes at ``z = +-height``; its hull has exactly ``2 n`` triangular facets (n >= 3)."""
-    if int(n) != n or n < 3:
-        raise InputError(f"a bipyramid needs n >= 3, got {n!r}")
-    t = 2 * np.pi * np.arange(int(n)) / int(n)
-    ring = np.column_stack([radius * np.cos(t), radius * np.sin(t), np.zeros(int(n))])
-    return np.vstack([ring, [[0.0, 0.0, height], [0.0, 0.0, -height]]])
-
-
-def quaternion_rotation(z):
-    """``R(z)`` for a quaternion ``z = (w, x, y, z)`` with entries homogeneous quadratics in ``z``
-    (the rotation matrix when ``|z| = 1``); works on numbers and on :class:`Expr` arrays."""
-    a, b, c, d = z
-    return np.array([
-        [a * a + b * b - c * c - d * d, 2 * (b * c - a * d), 2 * (b * d + a * c)],
-        [2 * (b * c + a * d), a * a - b * b + c * c - d * d, 2 * (c * d - a * b)],
-        [2 * (b * d - a * c), 2 * (c * d + a * b), a * a - b * b - c * c + d * d],
-    ], dtype=object if isinstance(a, Expr) else float)
 
 
 def template_cone_edges(mu: float, n_edges: int) -> np.ndarray:
@@ -259,16 +80,11 @@ def template_cone_edges(mu: float, n_edges: int) -> np.ndarray:
     return np.vstack([mu * np.cos(t), mu * np.sin(t), np.ones(n_edges)]) / np.sqrt(1.0 + mu * mu)
 
 
-def _skew(x):
-    z = 0.0 * x[0]
-    return [[z, -x[2], x[1]], [x[2], z, -x[0]], [-x[1], x[0], z]]
-
-
 def _grasp_gram(xs):
     """``G G'`` of eq. (9) as a 6x6 object matrix: ``[[m I, -sum [x]], [sum [x], sum |x|^2 I - x x']]``."""
     m = len(xs)
     M = np.empty((6, 6), dtype=object)
-    S = [[sum(_skew(x)[r][c] for x in xs) for c in range(3)] for r in range(3)]
+    S = [[sum(skew(x)[r, c] for x in xs) for c in range(3)] for r in range(3)]
     for r in range(3):
         for c in range(3):
             M[r, c] = 0.0 * xs[0][0] + (float(m) if r == c else 0.0)
@@ -306,12 +122,12 @@ def build_closure_program(shape, m: int, mu: float, *, margin: float = 1e-2, eps
             z = prog.new_vars(4, f"z{i}")
             prog.add_eq(z @ z - 1.0)  # (12a)
             R = prog.new_vars(9, f"R{i}").reshape(3, 3)
-            prog.add_eq((R - quaternion_rotation(z)).ravel())
+            prog.add_eq((R - quat_rotation(z)).ravel())
             c_lin = R @ C0  # (12b): the outward normal
             w = prog.new_vars(n_edges, f"w{i}")
             prog.add_ineq([wj - margin for wj in w])  # (14), strict via margin
             prog.add_eq(f - R @ (E0 @ w))  # (13)-(14): f = sum_j w_j R e_0^j
-            if isinstance(shape, Polyhedron):
+            if isinstance(shape, PolyhedronSurface):
                 c = shape.add_contact(prog, x, c=c_lin)
             else:
                 c = shape.add_contact(prog, x)
@@ -322,7 +138,7 @@ def build_closure_program(shape, m: int, mu: float, *, margin: float = 1e-2, eps
         prog.add_eq(sum(weights) - k)  # = sum_i -c_i' f_i = 1 at a rank-one point
     balance = sum(fs)
     prog.add_eq(balance)
-    prog.add_eq(sum(np.array(_skew(x), dtype=object) @ f for x, f in zip(xs, fs)))
+    prog.add_eq(sum(skew(x) @ f for x, f in zip(xs, fs)))
     if force_balance_cuts:
         prog.add_eq([balance[a] * f[b] for a in range(3) for f in fs for b in range(3)])
     gram = _grasp_gram(xs)
@@ -358,22 +174,6 @@ class ClosureResult:
     cone_edges: np.ndarray | None = None
 
 
-def _q1_of_edges(points, edges, tol=1e-10):
-    """Q1 (unit weight) of the wrench hull of given unit edges ``(m, n_e, 3)``, as in
-    :func:`rexfs.closure.quality.q1_metric` but with the solver's own cone edges; 0 unless the origin is
-    strictly inside."""
-    V = np.vstack([np.hstack([e, np.cross(p, e)]) for p, e in zip(points, edges)])
-    scale = max(1.0, float(np.abs(V).max()))
-    if np.linalg.matrix_rank(V, tol=1e-9 * scale) < 6:
-        return 0.0
-    try:
-        hull = ConvexHull(V)
-    except Exception:  # noqa: BLE001 -- qhull failure: no certified interior
-        return 0.0
-    b = -hull.equations[:, 6]
-    return float(b.min()) if np.all(b > tol * scale) else 0.0
-
-
 def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, solver_normals=None,
                       cone_edges=None) -> dict:
     """Check a grasp without the solver's variables: surface, cones, and linearized force closure.
@@ -389,7 +189,7 @@ def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, sol
     cone_slack = fn - np.linalg.norm(forces, axis=1) / np.sqrt(1.0 + mu * mu)  # > 0: strictly inside
     residual = np.concatenate([forces.sum(axis=0), np.cross(points, forces).sum(axis=0)])
     G = np.vstack([np.hstack([np.eye(3)] * len(points)),
-                   np.hstack([np.cross(p, np.eye(3)).T for p in points])])  # [p]x f = p x f
+                   np.hstack([skew(p) for p in points])])
     check = {
         "surface_residual": float(shape.residual(points).max()),
         "cone_min_slack": float(cone_slack.min()),
@@ -408,7 +208,7 @@ def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, sol
         lin_slack = np.einsum("ijk,ik->ij", facet, forces).min()
         axis = E.sum(axis=1)
         axis /= np.linalg.norm(axis, axis=1, keepdims=True)
-        q1 = _q1_of_edges(points, E)
+        q1 = hull_q1(edge_wrenches(points, E)).q1
         check.update(q1_linearized=q1, n_edges=int(E.shape[1]), origin_inside=q1 > 0,
                      linearized_cone_min_slack=float(lin_slack),
                      cone_axis_error=float(np.abs(axis + normals).max()))
@@ -428,14 +228,14 @@ def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: f
                        tol: float = 1e-6, cone: str = "nonlinear",
                        solver_settings: dict | None = None, accept_inexact: bool = True,
                        randomize: bool = True) -> ClosureResult:
-    """Search ``m`` force-closure contacts on ``shape`` (``Sphere``, ``Cylinder``, ``Ellipsoid``,
-    ``Polyhedron``). ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14, ``n_edges``
+    """Search ``m`` force-closure contacts on ``shape`` (a surface of :mod:`rexfs.closure.shapes`).
+    ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14, ``n_edges``
     edges; then Q1 in the check uses these edges). With nonlinear cones ``n_edges`` is only the
     check's Q1 cone. ``accept_inexact``: use clarabel ``AlmostSolved`` iterates as proposals (see
     :func:`rexfs.bmi.solve_bmi`); outcomes still need the direct and the independent checks.
     ``randomize``: Algorithm 1's randomization step (``False``: linearize at the last iterate; ``seed``
     then plays no role)."""
-    if not isinstance(shape, (Sphere, Cylinder, Ellipsoid, Polyhedron)):
+    if not isinstance(shape, (SphereSurface, CylinderSurface, EllipsoidSurface, PolyhedronSurface)):
         raise InputError(f"unsupported shape {type(shape).__name__}")
     if int(m) != m or m < 1:
         raise InputError(f"m must be a positive integer, got {m!r}")
@@ -464,7 +264,7 @@ def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: f
         edges = []
         for q in val(info["quaternions"]):
             nq = np.linalg.norm(q)
-            edges.append((quaternion_rotation(q / nq) @ E0).T if nq > 1e-12 else np.full((n_edges, 3), np.nan))
+            edges.append((quat_rotation(q / nq) @ E0).T if nq > 1e-12 else np.full((n_edges, 3), np.nan))
         edges = np.array(edges)
     solver_normals = val(info["normals"])
     check = {}

@@ -27,6 +27,7 @@ import numpy as np
 
 from ..arrays import frozen as _frozen
 from ..errors import InputError
+from ..spatial import tangent_frame
 from ..validate import check_array
 
 
@@ -118,7 +119,7 @@ def extreme_points(points: np.ndarray) -> np.ndarray:
     if rank == 0:
         return P[:1]
     Y = X @ Vt[:rank].T
-    from scipy.spatial import ConvexHull, QhullError  # here: scipy.spatial costs ~0.5 s to import
+    from scipy.spatial import ConvexHull, QhullError  # here: scipy.spatial is a heavy import
 
     if rank == 1:
         return P[[np.argmin(Y[:, 0]), np.argmax(Y[:, 0])]]
@@ -199,10 +200,7 @@ def gravity(weight, com_centre, *, region: str = "point", size=None, origin=None
         else:
             # {dc x F : |dc| <= r} is the disc of radius r|F| perpendicular to F
             e = F / nF if nF > 0 else np.array([0, 0, 1.0])
-            a = np.array([1.0, 0, 0]) if abs(e[0]) < 0.9 else np.array([0, 1.0, 0])
-            u = np.cross(e, a)
-            u /= np.linalg.norm(u)
-            v = np.cross(e, u)
+            u, v = tangent_frame(e)
             R = r * nF / np.cos(np.pi / sides)
             ang = 2 * np.pi * np.arange(sides) / sides
             pts = [w0 + np.concatenate([np.zeros(3), R * (np.cos(t) * u + np.sin(t) * v)]) for t in ang]

@@ -31,11 +31,8 @@ import scipy.sparse as sp
 
 from ..problem.grasp_problem import GraspProblem
 from ..solvers.clarabel_socp import default_settings
+from ..spatial import skew
 from .trust_region import PolishResult, descend, face_patch  # noqa: F401 (re-exported)
-
-
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
 def _step(problem, idx, pts, s, patches, forces, delta, scale):
@@ -55,9 +52,9 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
         for i in range(m):
             cf = col_f(j, i)
             E[6 * j: 6 * j + 3, cf: cf + 3] = np.eye(3)
-            E[6 * j + 3: 6 * j + 6, cf: cf + 3] = _skew(pts[i] - o)
+            E[6 * j + 3: 6 * j + 6, cf: cf + 3] = skew(pts[i] - o)
             if patches[i] is not None:  # (T ds) x f^k = -[f^k x] T ds
-                E[6 * j + 3: 6 * j + 6, col_s(i): col_s(i) + 2] = -_skew(forces[j, i] / scale) @ patches[i][1]
+                E[6 * j + 3: 6 * j + 6, col_s(i): col_s(i) + 2] = -skew(forces[j, i] / scale) @ patches[i][1]
     blocks.append(E.tocsc())
     rhs.append(-V.reshape(-1))
     cones.append(clarabel.ZeroConeT(6 * l))

@@ -18,6 +18,7 @@ from scipy.spatial import ConvexHull, QhullError
 from ..problem.candidates import Candidates
 from ..problem.grasp_problem import GraspProblem
 from ..search.common import evaluate
+from ..spatial import tangent_frame
 
 
 @dataclass
@@ -51,10 +52,7 @@ def face_patch(cands: Candidates, i: int):
     n = cands.normals[i]
     if len(same) < 3 or np.abs(cands.normals[same] - n).max() > 1e-9:
         return None
-    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-    t1 = np.cross(n, a)
-    t1 /= np.linalg.norm(t1)
-    T = np.column_stack([t1, np.cross(n, t1)])
+    T = np.column_stack(tangent_frame(n))
     p0 = cands.points[i]
     try:
         hull = ConvexHull((cands.points[same] - p0) @ T)

@@ -4,7 +4,7 @@ Conventions (URDF's): a joint's ``origin`` (``xyz``, ``rpy`` = fixed-axis roll-p
 ``R = Rz(yaw) Ry(pitch) Rx(roll)``) places the joint frame in the parent link's frame; the child link
 frame is the joint frame turned by ``theta`` about the joint ``axis`` (a unit vector in the joint
 frame). Poses are ``(R, p)`` with ``x_parent = R x_child + p``; world = the root link's frame. Lengths
-in metres, angles in radians. Quaternions are ``(w, x, y, z)`` with ``R(q)`` the usual rotation.
+in metres, angles in radians; rotations and quaternions: :mod:`rexfs.spatial`.
 
 Parsing is done by yourdfpy (a maintained URDF reader); the tree, limits and forward kinematics are
 ours, tested against hand-computed poses and against yourdfpy's own forward kinematics.
@@ -18,59 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..spatial import axis_angle
 
-__all__ = ["Joint", "Chain", "load_urdf", "quat_mul", "quat_from_matrix", "matrix_from_quat", "axis_angle"]
-
-
-def quat_mul(a, b):
-    """Hamilton product ``a (x) b`` of quaternions ``(w, x, y, z)``; works on numbers and on objects."""
-    aw, ax, ay, az = a
-    bw, bx, by, bz = b
-    return np.array([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], dtype=object if _is_obj(a, b) else float)
-
-
-def _is_obj(*arrs):
-    return any(np.asarray(a).dtype == object for a in arrs)
-
-
-def matrix_from_quat(q):
-    """``R(q)`` for a unit quaternion; entries are quadratic in ``q`` (also for expression arrays)."""
-    w, x, y, z = q
-    return np.array([[w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z]],
-                    dtype=object if _is_obj(q) else float)
-
-
-def quat_from_matrix(R) -> np.ndarray:
-    """Unit quaternion (``w >= 0``) of a rotation matrix (Shepperd's method)."""
-    R = np.asarray(R, float)
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * np.sqrt(1.0 + t)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        v = np.zeros(3)
-        v[i] = 0.25 * s
-        v[j] = (R[j, i] + R[i, j]) / s
-        v[k] = (R[k, i] + R[i, k]) / s
-        q = [(R[k, j] - R[j, k]) / s, *v]
-    q = np.asarray(q, float)
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
-
-
-def axis_angle(axis, theta) -> np.ndarray:
-    """Rotation matrix of ``theta`` about the unit ``axis`` (Rodrigues)."""
-    a = np.asarray(axis, float)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
+__all__ = ["Joint", "Chain", "load_urdf"]
 
 
 @dataclass(frozen=True)
@@ -150,13 +100,6 @@ class Chain:
 
     def within_limits(self, angles, tol: float = 1e-9) -> bool:
         return all(self.joint(n).lower - tol <= a <= self.joint(n).upper + tol for n, a in angles.items())
-
-
-def _rpy(r, p, y):
-    cr, sr, cp, sp_, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp_ * sr - sy * cr, cy * sp_ * cr + sy * sr],
-                     [sy * cp, sy * sp_ * sr + cy * cr, sy * sp_ * cr - cy * sr],
-                     [-sp_, cp * sr, cp * cr]])
 
 
 def load_urdf(path) -> Chain:

@@ -36,15 +36,16 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..bmi import Program, solve_bmi
-from ..bmi.sequential_sdp import FEASIBLE
+from ..bmi.sequential_sdp import FEASIBLE, UNKNOWN
 from ..errors import InputError
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE
-from .chain import Chain, matrix_from_quat, quat_from_matrix, quat_mul
+from ..spatial import quat_from_matrix, quat_mul, quat_rotation
+from .chain import Chain
 
 __all__ = ["FingerFace", "Contact", "IKResult", "IKProblem", "REACHABLE", "UNREACHABLE", "UNKNOWN",
            "POS_TOL", "ROT_TOL", "ROT_BALL", "half_angle_box"]
 
-REACHABLE, UNREACHABLE, UNKNOWN = "reachable", "unreachable", "unknown"
+REACHABLE, UNREACHABLE = "reachable", "unreachable"
 POS_TOL, ROT_TOL = 1e-4, 1e-3  # m, rad: what "reachable" and "unreachable" are measured to
 ROT_BALL = float(2 * np.sqrt(2) * np.sin(ROT_TOL / 2))  # |R - R_t|_F at rotation angle ROT_TOL
 
@@ -164,7 +165,7 @@ class IKProblem:
             m = quat_mul(qp, q_o)  # linear in q_parent
             const_parent = all(isinstance(v, float) for v in qp)
             p = prog.new_vars(3, f"p[{j.child}]")
-            Rp = matrix_from_quat(qp)
+            Rp = quat_rotation(qp)
             prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
             if j.kind == "revolute":
                 cs = prog.new_vars(2, f"cs[{j.name}]")
@@ -189,7 +190,7 @@ class IKProblem:
         self.pose = pose
         for c in self.contacts:  # (20)-(21)
             q, p = pose[c.face.link]
-            R = matrix_from_quat(q)
+            R = quat_rotation(q)
             V = c.face.vertices
             alpha = prog.new_vars(len(V), f"alpha[{c.face.link}]")
             vw = [prog.new_vars(3, f"v[{c.face.link}]") for _ in V]
@@ -239,7 +240,7 @@ class IKProblem:
                                                          list(prog.socs))
         q, p = self.pose[self.target_link]
         pos = p - np.asarray(target, float)
-        rot = matrix_from_quat(q).ravel() - np.asarray(rotation, float).ravel() if self.orientation else None
+        rot = quat_rotation(q).ravel() - np.asarray(rotation, float).ravel() if self.orientation else None
         if ball:
             prog.add_soc([POS_TOL, *pos])
             if rot is not None:
@@ -291,7 +292,7 @@ class IKProblem:
         q, p = self.pose[self.base_link]
         qv = np.array([e.value(x) if hasattr(e, "value") else float(e) for e in q])
         pv = np.array([e.value(x) if hasattr(e, "value") else float(e) for e in p])
-        return matrix_from_quat(qv / np.linalg.norm(qv)), pv
+        return quat_rotation(qv / np.linalg.norm(qv)), pv
 
     def verify(self, angles, target=None, rotation=None, base=None) -> tuple[bool, float, float, str]:
         """Forward kinematics check of ``angles``: ``(ok, position_error, normal_error, why)``;
@@ -368,7 +369,7 @@ class IKProblem:
                             accept_inexact=True, randomize=k > 0, x_bound=self.x_bound)
             calls += bmi.sdp_calls
             inexact += bmi.inexact_sdp_calls
-            if bmi.status != "unknown":
+            if bmi.status != UNKNOWN:
                 break
         return bmi, calls, inexact
 

@@ -65,9 +65,9 @@ class GraspJob:
 
 
 def _rpy_deg(rpy):
-    from .chain import _rpy
+    from ..spatial import rpy_matrix
 
-    return _rpy(*np.radians(np.asarray(rpy, float)))
+    return rpy_matrix(*np.radians(np.asarray(rpy, float)))
 
 
 def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str | None = None):

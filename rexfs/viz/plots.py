@@ -25,6 +25,8 @@ from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
+from ..spatial import tangent_frame
+
 __all__ = ["plot_grasp", "plot_table_trend", "plot_scaling"]
 
 CONTACT_COLOR = "#ff0000"
@@ -108,15 +110,6 @@ def _title_text(title, rho) -> str | None:
         except (TypeError, ValueError):
             parts.append(f"rho = {rho}")
     return "\n".join(parts) if parts else None
-
-
-def _perp_basis(a: np.ndarray):
-    """Two unit vectors u, v with (a, u, v) orthonormal (a must be unit length)."""
-    helper = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    u = np.cross(a, helper)
-    u /= np.linalg.norm(u)
-    v = np.cross(a, u)
-    return u, v
 
 
 def _default_scale(points: np.ndarray, extra=None) -> float:
@@ -297,7 +290,7 @@ def _grasp_3d(cand, idx, verts, faces, forces, scale, title) -> Figure:
     for i in idx:
         p, a = pts[i], -nrm[i]
         half = math.atan(mu[i])
-        u, v = _perp_basis(a)
+        u, v = tangent_frame(a)
         phi = np.linspace(0.0, 2 * math.pi, CONE_SEGMENTS + 1)
         ring = p + scale * (math.cos(half) * a
                             + math.sin(half) * (np.outer(np.cos(phi), u) + np.outer(np.sin(phi), v)))

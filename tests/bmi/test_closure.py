@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from rexfs.closure.synthesis import Cylinder, Ellipsoid, Sphere, closure_to_result_dict, synthesize_closure
+from rexfs.closure.shapes import CylinderSurface, EllipsoidSurface, SphereSurface
+from rexfs.closure.synthesis import closure_to_result_dict, synthesize_closure
 from rexfs.closure.quality import contact_wrenches, q1_metric
 
 
@@ -69,7 +70,7 @@ def test_q1_torque_scale_matches_weight_matrix():
 # --------------------------------------------------------------------------------------- synthesis
 @pytest.mark.parametrize("m", [3, 4])
 def test_sphere_force_closure(m):
-    r = synthesize_closure(Sphere(1.0), m, 0.5)
+    r = synthesize_closure(SphereSurface(1.0), m, 0.5)
     assert r.status == "feasible", r.message
     c = r.check
     assert c["passed"] and c["surface_residual"] < 1e-6 and c["cone_min_slack"] > 0 and c["q1_linearized"] > 0
@@ -81,21 +82,21 @@ def test_sphere_force_closure(m):
 
 
 def test_cylinder_and_ellipsoid_force_closure():
-    cyl = Cylinder(1.0, 2.0)
+    cyl = CylinderSurface(1.0, 2.0)
     r = synthesize_closure(cyl, 3, 0.5)
     assert r.status == "feasible" and r.check["passed"]
     assert np.all(np.abs(r.contact_points[:, 2]) <= 1.0 + 1e-9)
     assert np.allclose(r.contact_normals[:, 2], 0.0)
-    r = synthesize_closure(Ellipsoid((1.0, 0.8, 0.6)), 3, 0.5)
+    r = synthesize_closure(EllipsoidSurface((1.0, 0.8, 0.6)), 3, 0.5)
     assert r.status == "feasible" and r.check["passed"]
 
 
 def test_one_contact_proved_infeasible_with_force_balance_cuts():
     # the plain relaxation does not prove it (the lifted x_i f_i stays free when f = 0) ...
-    plain = synthesize_closure(Sphere(1.0), 1, 0.5, max_iter=3)
+    plain = synthesize_closure(SphereSurface(1.0), 1, 0.5, max_iter=3)
     assert plain.status == "unknown"
     # ... the valid cuts (sum f)_k f_l = 0 do: X_ff = 0 forces X_xf = 0, contradicting -c'f = 1
-    r = synthesize_closure(Sphere(1.0), 1, 0.5, force_balance_cuts=True)
+    r = synthesize_closure(SphereSurface(1.0), 1, 0.5, force_balance_cuts=True)
     assert r.status == "infeasible" and r.sdp_calls == 1 and r.bmi.certificate is not None
 
 
@@ -103,13 +104,13 @@ def test_two_contacts_are_not_proved_infeasible_but_never_feasible():
     """Two contacts can never give G full rank (no torque about their axis), but the relaxation
     is feasible, so the engine can only say 'unknown' -- it must not claim a proof."""
     for cuts in (False, True):
-        r = synthesize_closure(Sphere(1.0), 2, 0.1, max_iter=5, force_balance_cuts=cuts)
+        r = synthesize_closure(SphereSurface(1.0), 2, 0.1, max_iter=5, force_balance_cuts=cuts)
         assert r.status == "unknown"
 
 
 def test_solver_failure_is_numerical_failure(solver_status):
     solver_status("InsufficientProgress")
-    r = synthesize_closure(Sphere(1.0), 3, 0.5)
+    r = synthesize_closure(SphereSurface(1.0), 3, 0.5)
     assert r.status == "numerical_failure" and r.check == {}
     assert closure_to_result_dict(r)["status"] == "numerical_failure"
 
@@ -118,7 +119,7 @@ def test_solver_failure_is_numerical_failure(solver_status):
 @pytest.mark.parametrize("cone", ["nonlinear", "linearized"])
 @pytest.mark.parametrize("m", [3, 4])
 def test_sphere_force_closure_both_cones(cone, m):
-    r = synthesize_closure(Sphere(1.0), m, 0.5, cone=cone, n_edges=4)
+    r = synthesize_closure(SphereSurface(1.0), m, 0.5, cone=cone, n_edges=4)
     assert r.status == "feasible", r.message
     c = r.check
     assert c["passed"] and c["surface_residual"] < 1e-6 and c["cone_min_slack"] > 0 and c["q1_linearized"] > 0
@@ -136,11 +137,12 @@ def test_sphere_force_closure_both_cones(cone, m):
 
 
 def test_quaternion_rotation_is_a_rotation():
-    from rexfs.closure.synthesis import C0, quaternion_rotation, template_cone_edges
+    from rexfs.closure.synthesis import C0, template_cone_edges
+    from rexfs.spatial import quat_rotation
     rng = np.random.default_rng(1)
     q = rng.normal(size=4)
     q /= np.linalg.norm(q)
-    R = quaternion_rotation(q)
+    R = quat_rotation(q)
     assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1.0)
     E0 = template_cone_edges(0.5, 6)
     assert np.allclose(-(C0 @ E0), 1 / np.sqrt(1.25))  # edges around the inward axis -c_0
@@ -149,6 +151,6 @@ def test_quaternion_rotation_is_a_rotation():
 def test_bad_cone_rejected():
     from rexfs.errors import InputError
     with pytest.raises(InputError):
-        synthesize_closure(Sphere(1.0), 3, 0.5, cone="pyramid")
+        synthesize_closure(SphereSurface(1.0), 3, 0.5, cone="pyramid")
     with pytest.raises(InputError):
-        synthesize_closure(Sphere(1.0), 3, 0.5, cone="linearized", n_edges=2)
+        synthesize_closure(SphereSurface(1.0), 3, 0.5, cone="linearized", n_edges=2)

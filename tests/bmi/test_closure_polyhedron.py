@@ -3,14 +3,15 @@
 import numpy as np
 import pytest
 
-from rexfs.closure.synthesis import Polyhedron, bipyramid, independent_check, synthesize_closure
+from rexfs.closure.shapes import PolyhedronSurface, bipyramid
+from rexfs.closure.synthesis import independent_check, synthesize_closure
 from rexfs.errors import InputError
 
 CUBE = 0.5 * np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
 
 
 def test_cube_h_representation():
-    P = Polyhedron(CUBE, 0.2)
+    P = PolyhedronSurface(CUBE, 0.2)
     assert P.n_facets == 6 and len(P.vertices) == 8
     # P_s: the shrunk squares (side 0.8) lie on the cube's faces, P_s's other facets cut the edges
     corner = np.array([0.4, 0.4, 0.5])  # corner of the shrunk top square
@@ -21,14 +22,14 @@ def test_cube_h_representation():
 
 def test_bipyramid_has_2n_facets():
     for n in (5, 15, 30):
-        assert Polyhedron(bipyramid(n), 0.2).n_facets == 2 * n
+        assert PolyhedronSurface(bipyramid(n), 0.2).n_facets == 2 * n
 
 
 def test_bad_polyhedron_rejected():
     with pytest.raises(InputError):
-        Polyhedron(CUBE, 0.0)
+        PolyhedronSurface(CUBE, 0.0)
     with pytest.raises(InputError):
-        Polyhedron(CUBE[:3], 0.2)
+        PolyhedronSurface(CUBE[:3], 0.2)
 
 
 def _check_on_facets(P, r):
@@ -47,13 +48,13 @@ def _check_on_facets(P, r):
 
 @pytest.mark.parametrize("m", [3, 4])
 def test_cube_force_closure(m):
-    P = Polyhedron(CUBE, 0.2)
+    P = PolyhedronSurface(CUBE, 0.2)
     _check_on_facets(P, synthesize_closure(P, m, 0.5))
 
 
 @pytest.mark.parametrize("m", [3, 4])
 def test_30_facet_bipyramid_force_closure(m):
-    P = Polyhedron(bipyramid(15), 0.2)
+    P = PolyhedronSurface(bipyramid(15), 0.2)
     assert P.n_facets == 30
     _check_on_facets(P, synthesize_closure(P, m, 0.5))
 
@@ -61,7 +62,7 @@ def test_30_facet_bipyramid_force_closure(m):
 def test_linearized_cube_four_contacts():
     """Linearized cones on a polyhedron: most SDPs end at AlmostSolved; as proposals they still lead
     to a point that passes every check (seed 0; measured 9 of 10 seeds for 3 and 4 contacts)."""
-    P = Polyhedron(CUBE, 0.2)
+    P = PolyhedronSurface(CUBE, 0.2)
     r = synthesize_closure(P, 4, 0.5, cone="linearized", n_edges=4, seed=0)
     _check_on_facets(P, r)
     assert r.check["linearized_cone_min_slack"] > 0 and r.check["cone_axis_error"] < 1e-4
@@ -69,7 +70,7 @@ def test_linearized_cube_four_contacts():
 
 def test_linearized_cube_three_contacts_through_inexact_iterates():
     """The configs' instance (cube of side 2, 3 contacts): most of its SDPs end AlmostSolved."""
-    P = Polyhedron(2.0 * np.asarray(CUBE, float), 0.2)
+    P = PolyhedronSurface(2.0 * np.asarray(CUBE, float), 0.2)
     r = synthesize_closure(P, 3, 0.5, cone="linearized", n_edges=4, seed=0)
     _check_on_facets(P, r)
     assert r.bmi.inexact_sdp_calls > 0  # this instance does exercise the inexact path
@@ -77,7 +78,7 @@ def test_linearized_cube_three_contacts_through_inexact_iterates():
 
 
 def test_check_rejects_point_on_an_edge_and_wrong_normal():
-    P = Polyhedron(CUBE, 0.2)
+    P = PolyhedronSurface(CUBE, 0.2)
     r = synthesize_closure(P, 3, 0.5)
     assert r.status == "feasible"
     pts = r.contact_points.copy()

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from rexfs.errors import InputError
-from rexfs.closure.q1_sos import (build_contact_bmi, exact_q1, grasp_plane_angles, optimize_sphere_grasp, sos_q1_bound,
+from rexfs.closure.q1_sos import (build_contact_bmi, grasp_plane_angles, optimize_sphere_grasp, sos_q1_bound,
                           sphere_wrenches)
-from rexfs.closure.quality import contact_wrenches, q1_metric
+from rexfs.closure.quality import contact_wrenches, hull_q1, q1_metric
 
 
 def _equator(deg):
@@ -22,7 +22,7 @@ def test_sos_bound_below_exact_and_tight(deg, n_edges):
     s = sos_q1_bound(V)
     q = q1_metric(p, n, 0.5, n_edges).q1
     assert s.status == "optimal" and s.residual < 1e-7
-    assert np.isclose(exact_q1(V), q)
+    assert np.isclose(hull_q1(V).q1, q)
     assert s.r <= q + 1e-7
     assert s.r >= 0.85 * q  # observed: within 10 % (gap largest at the even grasp)
 
@@ -32,7 +32,7 @@ def test_sos_bound_weighted_and_rotation_invariant():
     Qw = np.diag([1, 1, 1, 4, 4, 4.0])
     V = contact_wrenches(p, n, 0.5, 4)
     s = sos_q1_bound(V, Qw)
-    assert 0 < s.r <= exact_q1(V, Qw) + 1e-7
+    assert 0 < s.r <= hull_q1(V, Qw).q1 + 1e-7
     Q, _ = np.linalg.qr(np.random.default_rng(1).normal(size=(3, 3)))
     R = Q if np.linalg.det(Q) > 0 else -Q
     VR = np.hstack([V[:, :3] @ R.T, V[:, 3:] @ R.T])  # rotating the grasp rotates forces and torques
@@ -42,7 +42,7 @@ def test_sos_bound_weighted_and_rotation_invariant():
 def test_sos_bound_not_positive_without_closure():
     p, n = _equator([0, 180])  # antipodal pair: no torque about the contact axis, Q1 = 0
     s = sos_q1_bound(contact_wrenches(p, n, 0.5, 4))
-    assert exact_q1(contact_wrenches(p, n, 0.5, 4)) == 0.0
+    assert hull_q1(contact_wrenches(p, n, 0.5, 4)).q1 == 0.0
     assert s.r <= 1e-6
 
 
@@ -56,8 +56,8 @@ def test_bad_inputs():
 def test_contact_bmi_raises_r_from_step1():
     """Step 2 (L2 fixed, contacts free) finds a point with a larger r than step 1."""
     p, _ = _equator([0, 60, 150])
-    from rexfs.closure.q1_sos import _tangent_frame
-    U, W = map(np.array, zip(*(_tangent_frame(c) for c in p)))
+    from rexfs.spatial import tangent_frame
+    U, W = map(np.array, zip(*(tangent_frame(c) for c in p)))
     V = sphere_wrenches(p, U, W, 0.5, 4)
     s = sos_q1_bound(V)
     prog, r, cvars = build_contact_bmi(s.G, None, 3, 0.5, 4)
@@ -85,11 +85,11 @@ def test_sphere_three_contacts_spread_to_120_degrees():
     sos = _check_history(res)
     ang = grasp_plane_angles(res.points)
     assert np.all(np.abs(ang - 120.0) < 0.5), ang
-    from rexfs.closure.q1_sos import _tangent_frame
+    from rexfs.spatial import tangent_frame
     even, _ = _equator([0, 120, 240])
-    U, W = map(np.array, zip(*(_tangent_frame(c) for c in even)))
+    U, W = map(np.array, zip(*(tangent_frame(c) for c in even)))
     V = sphere_wrenches(even, U, W, 0.5, 4)
-    assert res.exact_q1 == pytest.approx(exact_q1(V), rel=1e-3)
+    assert res.exact_q1 == pytest.approx(hull_q1(V).q1, rel=1e-3)
     assert sos[-1] == pytest.approx(sos_q1_bound(V).r, rel=1e-3)
     assert "converged" in res.message
 

@@ -4,9 +4,10 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from rexfs.errors import InputError
-from rexfs.robots.chain import axis_angle, load_urdf, matrix_from_quat, quat_from_matrix, quat_mul
+from rexfs.robots.chain import load_urdf
 from rexfs.robots.models import BUILTIN_URDF, builtin_robot
 
 
@@ -34,7 +35,7 @@ def etree_fk(path, angles, link):
         t = R @ po + t
         R = R @ Ro
         if kind != "fixed":
-            R = R @ axis_angle(axis, angles.get(name, 0.0))
+            R = R @ Rotation.from_rotvec(axis * angles.get(name, 0.0)).as_matrix()
     return R, t
 
 
@@ -72,20 +73,6 @@ def test_fk_agrees_with_yourdfpy_and_an_etree_reader():
             assert np.allclose(T[:3, :3], poses[link][0], atol=1e-12) and np.allclose(T[:3, 3], poses[link][1])
             R, t = etree_fk(BUILTIN_URDF, a, link)
             assert np.allclose(R, poses[link][0], atol=1e-12) and np.allclose(t, poses[link][1])
-
-
-def test_quaternion_helpers():
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        q = rng.standard_normal(4)
-        q /= np.linalg.norm(q)
-        R = matrix_from_quat(q)
-        assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1)
-        q2 = quat_from_matrix(R)
-        assert np.allclose(matrix_from_quat(q2), R)
-        r = rng.standard_normal(4)
-        r /= np.linalg.norm(r)
-        assert np.allclose(matrix_from_quat(quat_mul(q, r)), R @ matrix_from_quat(r))  # Hamilton product order
 
 
 URDF_2R = """<?xml version="1.0"?>
