@@ -44,6 +44,16 @@ def test_modified_bounds_its_contacts_from_above(dim, n, m):
     assert mo.counters["socp"] == 0
 
 
+def test_modified_refuses_the_total_criterion():
+    """Its LPs bound the largest force only: criterion "total" is an input error naming the field."""
+    from rexfs.errors import InputError
+
+    p = make_problem(np.random.default_rng(8), 10, 2, 3, l=4, mu=0.6)
+    with pytest.raises(InputError, match="criterion") as err:
+        solve(p, "modified", criterion="total")
+    assert err.value.field == "criterion"
+
+
 def _case1_small(mu=0.3, every=3):
     obj, c = paper_case1(mu)
     c = c.subset(np.arange(0, c.n, every))

@@ -339,7 +339,3 @@ class LiftedProgram:
 
     def x_of(self, z) -> np.ndarray:
         return np.asarray(z[: self.n_x], float)
-
-    def X_of(self, z, k: int) -> np.ndarray:
-        """The lifted block ``X_{I_k I_k}`` of solution ``z``."""
-        return np.asarray(z, float)[self.block_X[k]]

@@ -188,7 +188,7 @@ class Candidates:
             raise InputError(f"not UTF-8 text (byte 0x{raw[e.start]:02x} at offset {e.start})", source=src,
                              field="candidates.file") from None
         try:
-            # no quoting: split lines directly (100,000 rows in 0.1 s); else the csv module
+            # no quoting: split lines directly; else the csv module
             lines = (line.split(",") for line in text.splitlines()) if '"' not in text and "\r" not in text \
                 else csv.reader(io.StringIO(text, newline=""))
             rows = [(k, r) for k, r in enumerate(lines, start=1) if r and (len(r) > 1 or r[0].strip())]

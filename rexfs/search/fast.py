@@ -132,7 +132,7 @@ class CandidateTree:
     def representatives(self, target: int) -> tuple[np.ndarray, np.ndarray]:
         """A cut of about ``target`` nodes (largest split first) and one medoid-like member each
         (the member in the middle of the node's range)."""
-        size = self.size.tolist()  # once: the property builds a new array (13 s for n = 1e5 per call)
+        size = self.size.tolist()  # once: the property builds a new array per call
         left, right = self.left.tolist(), self.right.tolist()
         heap = [(-size[0], 0)]
         while len(heap) < target:
@@ -194,12 +194,9 @@ class DualPool:
         self.add(Y)
 
     @property
-    def node_max(self) -> np.ndarray:
-        return self._node[:, : self.K]
-
-    @property
     def node_max32(self) -> np.ndarray:
-        """float32 copy of node_max, rounded up (sums of maxima only grow: the bound stays valid)."""
+        """(nodes, K) float32 per-node support maxima, rounded up (sums of maxima only grow: the bound
+        stays valid)."""
         return self._n32[:, : self.K]
 
     def add(self, Y, check=None) -> int:
@@ -256,7 +253,8 @@ class DualPool:
 
 
 def spread_directions(D: int, count: int, seed: int = 0) -> np.ndarray:
-    """A deterministic spread of unit vectors in R^D: the +-axes and a scrambled Halton-like set."""
+    """Unit vectors in R^D, the same for the same ``seed``: the +-axes, then ``count`` normalized normal
+    draws (uniform on the sphere)."""
     eye = np.eye(D)
     rng = np.random.default_rng(seed)
     X = rng.normal(size=(count, D))

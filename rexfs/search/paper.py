@@ -26,6 +26,7 @@ import time
 
 import numpy as np
 
+from ..errors import InputError
 from ..problem.grasp_problem import GraspProblem
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from .subproblems import RelaxedLP, Subproblem2, linearized_subproblem1, subproblem1
@@ -182,7 +183,12 @@ def search_sp2_elimination(problem: GraspProblem, *, tol: float, progress: Progr
 
 def search_modified(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> dict:
     """Section IV-C: the Modified Relaxed Problem in place of both Subproblem 2 and the Relaxed Problem.
-    Returns the optimum of the Linearized Subproblem 1 -- an upper bound of the true rho of its contacts."""
+    Returns the optimum of the Linearized Subproblem 1 -- an upper bound of the true rho of its contacts.
+    Only ``criterion = "max"``: its LPs bound the largest contact force, so the total-force criterion
+    (section IV-A) is refused (:class:`~rexfs.errors.InputError`) rather than silently replaced."""
+    if criterion != "max":
+        raise InputError(f"criterion {criterion!r} is not available with method 'modified' (only 'max')",
+                         field="criterion")
     lp = RelaxedLP(problem.data, problem.fingers, modified=True)
     V = problem.wrench_set.vertices
     exact = lambda idx, order, bound: linearized_subproblem1(lp, idx, V, order=order, bound=bound)  # noqa: E731

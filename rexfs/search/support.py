@@ -54,10 +54,3 @@ def support_values(data: ContactData, Y: np.ndarray) -> np.ndarray:
     if kind == "soft":
         sig = sig + np.abs(np.einsum("kd,nd->nk", ym, n_in)) * data.model.torsional_mu
     return sig
-
-
-def wrench_heights(vertices: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """h(y) = max_j (-w_j . y) for every row of Y, and the maximizing vertex j."""
-    H = -np.asarray(Y, float) @ np.asarray(vertices, float).T  # (K, l)
-    j = H.argmax(axis=1)
-    return H[np.arange(len(H)), j], j
