@@ -47,6 +47,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..io import staged_folder, write_json_atomic, write_text_atomic
+from ..reporters import ProgressBar
 
 SWEEP_KEYS = {"base", "name", "grid", "cases"}
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
@@ -298,37 +299,6 @@ def _previous(spec: RunSpec, out: Path) -> dict | None:
 # the runner
 
 
-class ProgressBar:
-    """done / failed / running / ETA on stderr; one line per update when stderr is not a terminal."""
-
-    def __init__(self, total: int, jobs: int, quiet: bool = False, stream=None):
-        self.total, self.jobs, self.quiet = total, jobs, quiet
-        self.stream = stream or sys.stderr
-        self.done = self.failed = 0
-        self.t0 = time.perf_counter()
-        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
-
-    def update(self, row: dict | None = None) -> None:
-        if row is not None:
-            self.done += 1
-            self.failed += row.get("status") in FAILED
-        if self.quiet:
-            return
-        left = self.total - self.done
-        el = time.perf_counter() - self.t0
-        eta = el / self.done * left if self.done else float("nan")
-        running = min(self.jobs, left)
-        width = 24
-        fill = int(width * self.done / max(self.total, 1))
-        bar = "#" * fill + "." * (width - fill)
-        eta_s = "?" if eta != eta else time.strftime("%H:%M:%S", time.gmtime(eta))
-        line = (f"[{bar}] {self.done}/{self.total} done, {self.failed} failed, {running} running, ETA {eta_s}")
-        if self.tty:
-            print("\r" + line, end="" if left else "\n", file=self.stream, flush=True)
-        else:
-            print(line, file=self.stream, flush=True)
-
-
 INDEX_FIXED = ["run_id", "status", "rho", "wall_s", "contacts", "folder", "message"]
 
 
@@ -428,7 +398,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
         client, cluster = _dask_client(dask, dask_local)
     out.mkdir(parents=True, exist_ok=True)
     n_jobs = joblib.cpu_count() if jobs in (-1, 0, None) else jobs
-    bar = ProgressBar(len(specs), n_jobs, quiet)
+    bar = ProgressBar(len(specs), n_jobs, quiet, failed=FAILED)
     bar.done = len(rows)
     bar.failed = sum(r["status"] in FAILED for r in rows.values())
     bar.update()

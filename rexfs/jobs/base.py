@@ -60,14 +60,3 @@ class Job:
 def default_name(source: str, name: str | None) -> str:
     """The name a run gets when its document has none."""
     return Path(source).stem if name is None else name
-
-
-def stderr_counter(name: str, what: str):
-    """A ``progress(k, n)`` hook printing ``name: k/n what`` on stderr about 50 times a run."""
-    import sys
-
-    def progress(k, n):
-        if k == n or k % max(1, n // 50) == 0:
-            print(f"\r{name}: {k}/{n} {what}", end="\n" if k == n else "", file=sys.stderr, flush=True)
-
-    return progress

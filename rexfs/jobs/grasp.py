@@ -7,7 +7,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..config.search import SECTIONS
-from .base import Job, default_name, stderr_counter
+from ..reporters import counter
+from .base import Job, default_name
 from .reach import summary
 
 
@@ -34,7 +35,7 @@ def run(spec: GraspSpec, out_dir: Path, *, progress: bool = True, deadline: floa
     from ..robots.pipeline import run_parsed
     from ..search.progress import time_limit
 
-    hook = stderr_counter(spec.name, "combinations checked") if progress else None
+    hook = counter(spec.name, "combinations checked") if progress else None
     with time_limit(deadline):
         return run_parsed(spec.job, spec.document, spec.source, out_dir, spec.name, extra=extra, progress=hook,
                           deadline=deadline)

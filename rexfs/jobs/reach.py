@@ -6,7 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .base import Job, default_name, stderr_counter
+from ..reporters import counter
+from .base import Job, default_name
 
 
 @dataclass(frozen=True)
@@ -32,7 +33,7 @@ def run(spec: ReachSpec, out_dir: Path, *, progress: bool = True, deadline: floa
     from ..robots.reach_job import run_parsed
     from ..search.progress import time_limit
 
-    hook = stderr_counter(spec.name, "targets") if progress else None
+    hook = counter(spec.name, "targets") if progress else None
     with time_limit(deadline):
         return run_parsed(spec.parsed, spec.document, spec.source, out_dir, spec.name, extra=extra, progress=hook,
                           deadline=deadline)

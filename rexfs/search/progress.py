@@ -12,10 +12,10 @@ The first progress line comes at once, then at most one per ``interval``.
 
 from __future__ import annotations
 
-import sys
 import time
 from contextlib import contextmanager
 
+from ..reporters import ProgressLine
 from ..solvers.status import INTERRUPTED, TIMEOUT
 
 
@@ -70,10 +70,6 @@ def time_limit(deadline: float | None):
         _scoped_deadline = old
 
 
-def scoped_deadline() -> float | None:
-    return _scoped_deadline
-
-
 def check_stop(label: str = "run", deadline: float | None = None) -> None:
     """Raise :class:`SearchInterrupted` after a stop request, :class:`SearchTimeout` past the deadline."""
     if _stop_request is not None:
@@ -84,10 +80,14 @@ def check_stop(label: str = "run", deadline: float | None = None) -> None:
 
 
 class Progress:
+    """A search's progress hook: ``progress(message_fn)`` checks the deadline and stop requests and, if
+    ``enabled``, writes ``[label  elapsed s] message_fn()`` (at once, then at most once per ``interval``
+    seconds) through :class:`rexfs.reporters.ProgressLine`."""
+
     def __init__(self, label: str, enabled: bool = True, interval: float = 1.0, stream=None,
                  deadline: float | None = None):
         self.label, self.enabled, self.interval = label, enabled, interval
-        self.stream = stream or sys.stderr
+        self.line = ProgressLine(stream, in_place=False)
         self.deadline = deadline if deadline is not None else _scoped_deadline
         self.value_scale = 1.0  # internal units -> the problem's (rexfs.problem.scaling), for messages
         self._start = time.perf_counter()
@@ -95,13 +95,9 @@ class Progress:
 
     def __getstate__(self):  # a stream does not pickle; worker processes report nothing
         state = self.__dict__.copy()
-        state["stream"] = None
+        state["line"] = ProgressLine(in_place=False)
         state["enabled"] = False
         return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self.stream = sys.stderr
 
     def check(self) -> None:
         """Only the deadline and stop checks (for inner loops whose messages would be noise)."""
@@ -114,4 +110,4 @@ class Progress:
         now = time.perf_counter()
         if now - self._last >= self.interval:
             self._last = now
-            print(f"[{self.label} {now - self._start:7.1f}s] {message_fn()}", file=self.stream, flush=True)
+            self.line.write(f"[{self.label} {now - self._start:7.1f}s] {message_fn()}")

@@ -37,6 +37,7 @@ from .certificate import FORMAT
 from ..errors import InputError
 from ..problem.resolved import CONFIG, problem_digest
 from ..problem.scaling import INFEASIBLE_RATIO
+from ..spatial import skew
 
 VALUE_TOL = 1e-6  # relative accuracy of a claimed combination's value (the solvers' accuracy is ~1e-8)
 FEAS_TOL = 1e-6  # residual of balance and cones, relative to the task's scale
@@ -194,7 +195,7 @@ def _socp_value(points, normals, mu, origin, w, kind, torsional_mu):
         if d == 2:
             Gi[2] = [-ri[1], ri[0]]
         else:
-            Gi[3:] = np.array([[0, -ri[2], ri[1]], [ri[2], 0, -ri[0]], [-ri[1], ri[0], 0]])
+            Gi[3:] = skew(ri)
         A[:, 1 + i * d: 1 + (i + 1) * d] = Gi
         if soft:
             A[3:, 1 + m * d + i] = -normals[i]
