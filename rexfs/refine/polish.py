@@ -15,7 +15,7 @@ worse than the discrete one.
 
 ``method = "bmi"`` (:mod:`rexfs.refine.bmi_step`) solves each round with the BMI engine instead
 (Algorithm 1 on the bilinear balance over an active set of vertices): the same optimum on the paper
-prism, about 30x slower (``scripts/polish_prism.py`` runs both).
+prism, more slowly (``scripts/polish_prism.py`` runs both and times them).
 
 Only planar faces move (all candidates sharing the contact's label have its normal); a contact on a
 curved surface stays where it is.
