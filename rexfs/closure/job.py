@@ -17,16 +17,17 @@ import numpy as np
 from ..config.closure import parse_closure
 from ..result import draw, header, with_files, write_result
 from ..status import FEASIBLE, INFEASIBLE
-from .synthesis import ClosureResult, Cylinder, Ellipsoid, Sphere, synthesize_closure
+from .shapes import CylinderSurface, EllipsoidSurface, SphereSurface
+from .synthesis import ClosureResult, synthesize_closure
 
 def _mesh(obj):
     import trimesh
 
-    if isinstance(obj, Sphere):
+    if isinstance(obj, SphereSurface):
         return trimesh.creation.icosphere(subdivisions=3, radius=obj.radius)
-    if isinstance(obj, Cylinder):
+    if isinstance(obj, CylinderSurface):
         return trimesh.creation.cylinder(radius=obj.radius, height=obj.height, sections=48)
-    if isinstance(obj, Ellipsoid):
+    if isinstance(obj, EllipsoidSurface):
         m = trimesh.creation.icosphere(subdivisions=3)
         m.apply_scale(1.0)
         m.vertices = m.vertices * np.asarray(obj.axes)

@@ -103,18 +103,18 @@ class ClosureSpec:
 
 
 def _shape(c: ClosureSection, source: str):
-    from ..closure.synthesis import Cylinder, Ellipsoid, Polyhedron, Sphere
+    from ..closure.shapes import CylinderSurface, EllipsoidSurface, PolyhedronSurface, SphereSurface
 
     if c.shape == "sphere":
-        return Sphere(1.0 if c.radius is None else c.radius)
+        return SphereSurface(1.0 if c.radius is None else c.radius)
     if c.shape == "cylinder":
-        return Cylinder(1.0 if c.radius is None else c.radius, 2.0 if c.height is None else c.height)
+        return CylinderSurface(1.0 if c.radius is None else c.radius, 2.0 if c.height is None else c.height)
     if c.shape == "ellipsoid":
-        return Ellipsoid((1.0, 0.8, 0.6) if c.semi_axes is None else tuple(c.semi_axes))
+        return EllipsoidSurface((1.0, 0.8, 0.6) if c.semi_axes is None else tuple(c.semi_axes))
     import numpy as np
 
     try:
-        return Polyhedron(np.array(c.vertices, dtype=float), 0.2 if c.shrink is None else c.shrink)
+        return PolyhedronSurface(np.array(c.vertices, dtype=float), 0.2 if c.shrink is None else c.shrink)
     except Exception as e:  # qhull: degenerate vertex sets
         raise InputError(f"not a 3D convex polyhedron: {e}", source=source, field="closure.vertices") from None
 

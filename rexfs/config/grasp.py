@@ -88,9 +88,9 @@ class GraspSpec:
 
 
 def _rpy_deg(rpy):
-    from ..robots.chain import _rpy
+    from ..spatial import rpy_matrix
 
-    return _rpy(*np.radians(np.asarray(rpy, float)))
+    return rpy_matrix(*np.radians(np.asarray(rpy, float)))
 
 
 def _faces(links, chain, path, problems: Problems):
@@ -120,7 +120,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     name = m.name if m.name is not None else default_name(source, name)
     problems = Problems(source)
     problem = whole = build_problem(m, doc, source, base_dir, name, problems)
-    if problem is not None and (problem.dim != 3 or problem.contact.kind != "point"):
+    if problem is not None and (problem.dim != 3 or not problem.contact.polishable):
         problems.add("grasp", "the grasp pipeline needs a 3D object and point contacts")
     chain, palm, path = problems.attempt(load_robot, m.robot, source, base_dir) or (None, None, None)
     p = m.pipeline

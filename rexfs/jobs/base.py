@@ -54,21 +54,11 @@ def run_counted(run_parsed: Callable[..., Result], spec, parsed, what: str, out_
                 deadline: float | None = None, extra: dict | None = None) -> Result:
     """The run of a kind whose work is counted in ``what`` (targets, combinations):
     ``run_parsed(parsed, document, source, out_dir, name, *, extra, progress, deadline)`` within the
-    deadline, with a :func:`stderr_counter` as its progress hook."""
+    deadline, with a :func:`rexfs.reporters.counter` as its progress hook."""
+    from ..reporters import counter
     from ..search.progress import time_limit
 
-    hook = stderr_counter(spec.name, what) if progress else None
+    hook = counter(spec.name, what) if progress else None
     with time_limit(deadline):
         return run_parsed(parsed, spec.document, spec.source, out_dir, spec.name, extra=extra, progress=hook,
                           deadline=deadline)
-
-
-def stderr_counter(name: str, what: str):
-    """A ``progress(k, n)`` hook printing ``name: k/n what`` on stderr about 50 times a run."""
-    import sys
-
-    def progress(k, n):
-        if k == n or k % max(1, n // 50) == 0:
-            print(f"\r{name}: {k}/{n} {what}", end="\n" if k == n else "", file=sys.stderr, flush=True)
-
-    return progress

@@ -15,7 +15,7 @@ worse than the discrete one.
 
 ``method = "bmi"`` (:mod:`rexfs.refine.bmi_step`) solves each round with the BMI engine instead
 (Algorithm 1 on the bilinear balance over an active set of vertices): the same optimum on the paper
-prism, about 30x slower (``scripts/polish_prism.py`` runs both).
+prism, more slowly (``scripts/polish_prism.py`` runs both and times them).
 
 Only planar faces move (all candidates sharing the contact's label have its normal); a contact on a
 curved surface stays where it is.
@@ -30,11 +30,8 @@ from ..problem.grasp_problem import GraspProblem
 from ..solvers import clarabel_conic
 from ..solvers.conic import ConicProblem, Nonnegative, SecondOrder, Zero
 from ..solvers.status import OPTIMAL
+from ..spatial import skew
 from .trust_region import PolishResult, descend, face_patch  # noqa: F401 (re-exported)
-
-
-def _skew(v):
-    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
 
 
 def _step(problem, idx, pts, s, patches, forces, delta, scale):
@@ -54,9 +51,9 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
         for i in range(m):
             cf = col_f(j, i)
             E[6 * j: 6 * j + 3, cf: cf + 3] = np.eye(3)
-            E[6 * j + 3: 6 * j + 6, cf: cf + 3] = _skew(pts[i] - o)
+            E[6 * j + 3: 6 * j + 6, cf: cf + 3] = skew(pts[i] - o)
             if patches[i] is not None:  # (T ds) x f^k = -[f^k x] T ds
-                E[6 * j + 3: 6 * j + 6, col_s(i): col_s(i) + 2] = -_skew(forces[j, i] / scale) @ patches[i][1]
+                E[6 * j + 3: 6 * j + 6, col_s(i): col_s(i) + 2] = -skew(forces[j, i] / scale) @ patches[i][1]
     blocks.append(E.tocsc())
     rhs.append(-V.reshape(-1))
     cones.append(Zero(6 * l))

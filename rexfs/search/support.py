@@ -38,10 +38,3 @@ def support_values(data: GraspMap, Y: np.ndarray) -> np.ndarray:
         yf, ym = Y[:, :3], Y[:, 3:]
         g = yf[None, :, :] + np.cross(ym[None, :, :], r[:, None, :])  # y_m x r, (n, K, 3)
     return data.model.support(g, -c.normals, c.mu, Y[:, d:])
-
-
-def wrench_heights(vertices: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """h(y) = max_j (-w_j . y) for every row of Y, and the maximizing vertex j."""
-    H = -np.asarray(Y, float) @ np.asarray(vertices, float).T  # (K, l)
-    j = H.argmax(axis=1)
-    return H[np.arange(len(H)), j], j

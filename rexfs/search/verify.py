@@ -41,6 +41,7 @@ from ..problem.scaling import INFEASIBLE_RATIO
 from ..solvers import clarabel_conic
 from ..solvers.conic import NAMED_CONES, ConicProblem, SecondOrder, Zero
 from ..solvers.status import INEXACT, INFEASIBLE, OPTIMAL
+from ..spatial import skew
 
 VALUE_TOL = 1e-6  # relative accuracy of a claimed combination's value (the solvers' accuracy is ~1e-8)
 FEAS_TOL = 1e-6  # residual of balance and cones, relative to the task's scale
@@ -190,7 +191,7 @@ def _socp_value(points, normals, mu, origin, w, model):
         if d == 2:
             Gi[2] = [-ri[1], ri[0]]
         else:
-            Gi[3:] = np.array([[0, -ri[2], ri[1]], [ri[2], 0, -ri[0]], [-ri[1], ri[0], 0]])
+            Gi[3:] = skew(ri)
         A[:, 1 + i * d: 1 + (i + 1) * d] = Gi
         if torsion:
             A[3:, 1 + m * d + i] = -normals[i]
