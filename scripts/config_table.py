@@ -31,12 +31,13 @@ POINT_ATOL = 1e-6
 
 
 def run_tree(tree: Path, config: Path, out: Path) -> tuple[int, float]:
-    """Run ``config`` with the rexfs package found in ``tree``; return (exit code, seconds)."""
+    """Run ``config`` (an absolute path) with the rexfs package found in ``tree``; return (exit code, seconds)."""
     verb = "sweep" if config.name.endswith(".sweep.toml") else "run"
     env = dict(os.environ, PYTHONPATH=str(tree))
     t0 = time.perf_counter()
+    # run in ``tree``: ``python -m`` puts the working folder first on sys.path, ahead of PYTHONPATH
     proc = subprocess.run([sys.executable, "-m", "rexfs", verb, str(config), "--out", str(out), "--quiet"],
-                          cwd=ROOT, env=env, capture_output=True, text=True)
+                          cwd=tree, env=env, capture_output=True, text=True)
     if proc.returncode not in (0, 1, 3, 4):
         print(proc.stderr[-2000:], file=sys.stderr)
     return proc.returncode, time.perf_counter() - t0
@@ -52,7 +53,7 @@ def summary(result: dict) -> dict:
     elif "contact_points" in result:
         row["points"] = result["contact_points"]
     if "answers" in result:
-        row["answers"] = [a.get("status") for a in result["answers"]]
+        row["answers"] = [a.get("outcome", a.get("status")) for a in result["answers"]]
     return row
 
 
@@ -62,10 +63,20 @@ def collect(out: Path) -> dict[str, dict]:
             for p in sorted(out.rglob("result.json"))}
 
 
+def renamed(before: dict) -> str:
+    """The status issue 11 gives what the old version called ``before["status"]``: a reach job's
+    ``done`` became the outcome all its targets share, else ``partial``; a grasp job's
+    ``none_reachable`` became ``unreachable``. Any other word is unchanged."""
+    if before["status"] == "done" and before.get("answers") is not None:
+        outcomes = set(before["answers"])
+        return outcomes.pop() if len(outcomes) == 1 else ("partial" if outcomes else "unknown")
+    return {"none_reachable": "unreachable"}.get(before["status"], before["status"])
+
+
 def same(a: dict | None, b: dict | None) -> tuple[bool, str]:
     if a is None or b is None:
         return False, "missing"
-    if a["status"] != b["status"]:
+    if renamed(a) != b["status"]:
         return False, f"status {a['status']} -> {b['status']}"
     ra, rb = a.get("rho"), b.get("rho")
     if (ra is None) != (rb is None):
@@ -81,6 +92,18 @@ def same(a: dict | None, b: dict | None) -> tuple[bool, str]:
     if a.get("answers") != b.get("answers"):
         return False, "reach answers differ"
     return True, ""
+
+
+def _commit(tree: Path) -> str:
+    """The checkout's commit (and whether it has local changes), or 'not a git checkout'."""
+    try:
+        head = subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(tree), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "not a git checkout"
+    return f"commit {head}" + (" with local changes" if dirty else "")
 
 
 def shown(row: dict) -> tuple[str, str]:
@@ -127,13 +150,21 @@ def main(argv=None) -> int:
                 bad += not ok
                 rho, what = shown(b or a or {})
                 name = str(rel) if key == "." else f"{rel} : {key}"
-                rows.append((name, (b or a or {}).get("job", ""), (b or a or {}).get("status", ""), rho, what,
+                status = (b or a or {}).get("status", "")
+                if ok and a["status"] != b["status"]:
+                    status = f"{b['status']} (was {a['status']})"
+                rows.append((name, (b or a or {}).get("job", ""), status, rho, what,
                              "same" if ok else f"**differs**: {why}"))
             print(f"{rel}: {len(keys)} result(s), before {res['before'][1]:.1f} s, after {res['after'][1]:.1f} s",
                   flush=True)
+    commits = {side: _commit(tree) for side, tree in (("before", before), ("after", ROOT))}
     lines = ["# Every bundled config, before and after the redesign of issue 11", "",
+             f"Before: {commits['before']}; after: {commits['after']}.", "",
              f"`python scripts/config_table.py --before <checkout of the old version> --out results`; "
-             f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}.", "",
+             f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}, reachability "
+             "answers target by target, exit codes too. The two status words issue 11 renamed are compared as "
+             "renamed (a reach job's `done` is now the outcome its targets share, else `partial`; a grasp job's "
+             "`none_reachable` is now `unreachable`); such rows say `(was ...)`.", "",
              f"{len(rows) - bad} of {len(rows)} results the same.", "",
              "| config : run | job | status | rho | contacts | before vs after |",
              "|---|---|---|---|---|---|"]
