@@ -33,7 +33,7 @@ enclosing ``time_limit`` scope) are checked before every SDP call: past them, :f
 
 Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
 ``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
-failed after its retries, :mod:`rexfs.solvers.clarabel_conic`; ``iteration`` says where).
+failed after its retries, :func:`rexfs.solvers.solve_conic`; ``iteration`` says where).
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..search.progress import check_stop
-from ..solvers import clarabel_conic
+from ..solvers import solve_conic
 from ..solvers.conic import ConicProblem, infeasibility_proof
 from ..solvers.status import INEXACT, INEXACT_INFEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..status import FEASIBLE, UNKNOWN
@@ -130,7 +130,7 @@ def solve_bmi(program: Program, *, objective_weight: float = 0.0, max_iter: int 
                          inexact_sdp_calls=inexact)
 
     def sdp(q):
-        return clarabel_conic.solve(ConicProblem(q, lifted.A, lifted.b, lifted.cones), settings=solver_settings,
+        return solve_conic(ConicProblem(q, lifted.A, lifted.b, lifted.cones), settings=solver_settings,
                                     accept_inexact=accept_inexact)
 
     def usable(sol):

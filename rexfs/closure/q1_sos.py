@@ -60,7 +60,7 @@ import scipy.sparse as sp
 from ..bmi import Program, solve_bmi
 from ..bmi.program import Expr
 from ..errors import InputError
-from ..solvers import clarabel_conic
+from ..solvers import solve_conic
 from ..solvers.conic import ConicProblem, Nonnegative, PSDTriangle, Zero, psd_triangle_index, smat, svec, svec_dim
 from ..solvers.status import OPTIMAL
 from ..spatial import rotvec_matrix, skew, tangent_frame
@@ -185,7 +185,7 @@ def sos_q1_bound(V, Q_w=None, *, settings: dict | None = None) -> SOSBound:
     if V.ndim != 2 or V.shape[1] != 6 or len(V) == 0 or not np.all(np.isfinite(V)):
         raise InputError(f"V must be a finite (n, 6) array, got shape {V.shape}")
     Aeq, beq, i_g = _certificate_rows(V, np.linalg.inv(q1_weight(Q_w)))
-    sol = clarabel_conic.solve(_certificate_sdp(Aeq, beq, len(V)), settings=settings)
+    sol = solve_conic(_certificate_sdp(Aeq, beq, len(V)), settings=settings)
     if sol.status != OPTIMAL:
         return SOSBound(float("nan"), sol.exact_status, None, time.perf_counter() - start)
     z = sol.x
@@ -287,7 +287,7 @@ def joint_step(V, G0, n_contacts: int, step: float, Q_w=None, *, settings: dict 
     cones = [Zero(Aeq.shape[0]), Nonnegative(2 * n_w), PSDTriangle(len(T.phi2))] + [PSDTriangle(len(T.phi1))] * nV
     q = np.zeros(ntot)
     q[0] = -1.0
-    sol = clarabel_conic.solve(ConicProblem(q, A, b, cones), settings=settings)
+    sol = solve_conic(ConicProblem(q, A, b, cones), settings=settings)
     if sol.status != OPTIMAL:
         return None, float("nan"), sol.exact_status
     return sol.x[nz:].reshape(n_contacts, 3), float(sol.x[0]), sol.status

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..problem.grasp_problem import GraspProblem
-from ..solvers import clarabel_conic
+from ..solvers import solve_conic
 from ..solvers.conic import ConicProblem, Nonnegative, SecondOrder, Zero
 from ..solvers.status import OPTIMAL
 from ..spatial import skew
@@ -94,7 +94,7 @@ def _step(problem, idx, pts, s, patches, forces, delta, scale):
     A = sp.vstack(blocks).tocsc()
     q = np.zeros(nv)
     q[0] = 1.0
-    sol = clarabel_conic.solve(ConicProblem(q, A, np.concatenate(rhs), cones))
+    sol = solve_conic(ConicProblem(q, A, np.concatenate(rhs), cones))
     if sol.status != OPTIMAL:
         return None
     x = sol.x

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..problem.grasp_map import GraspMap
-from ..solvers.clarabel_conic import ClarabelTemplate
+from ..solvers import conic_template
 from ..solvers.conic import NAMED_CONES, SecondOrder, Zero
 from ..solvers.highs_lp import solve_lp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
@@ -103,7 +103,7 @@ class Subproblem2:
         q = np.zeros(1 + m * k)
         q[0] = 1.0
         self._b = np.zeros(row)
-        self._template = ClarabelTemplate(q, rows, cols, self._values(np.arange(m) % data.candidates.n),
+        self._template = conic_template(q, rows, cols, self._values(np.arange(m) % data.candidates.n),
                                        (row, 1 + m * k), self._b, cones)
         self._current = None
 

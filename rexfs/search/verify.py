@@ -15,7 +15,7 @@ sharing no code with the search's rows and support values). The checks:
 1. every claimed combination: at every vertex of W_R (one entry each, in order) the stored forces
    balance the vertex inside the friction cones (so rho is an *upper* bound), the stored dual gives
    the matching *lower* bound through the verifier's own support values (soft fingers: its own
-   SOCP), and a fresh SOCP written here (solved through :mod:`rexfs.solvers.clarabel_conic`) gives the
+   SOCP), and a fresh SOCP written here (solved through :func:`rexfs.solvers.solve_conic`) gives the
    same value (to ``VALUE_TOL``);
 2. every other combination: an enumeration over the verifier's own cluster tree, bounding tuples of
    clusters with its own support values of the certificate's duals, proves
@@ -38,7 +38,7 @@ from .certificate import FORMAT
 from ..errors import InputError
 from ..problem.resolved import CONFIG, problem_digest
 from ..problem.scaling import INFEASIBLE_RATIO
-from ..solvers import clarabel_conic
+from ..solvers import solve_conic
 from ..solvers.conic import NAMED_CONES, ConicProblem, SecondOrder, Zero
 from ..solvers.status import INEXACT, INFEASIBLE, OPTIMAL
 from ..spatial import skew
@@ -216,7 +216,7 @@ def _socp_value(points, normals, mu, origin, w, model):
             cones.append(NAMED_CONES[cone](len(Fc)))
     q = np.zeros(nv)
     q[0] = 1
-    sol = clarabel_conic.solve(ConicProblem(q, np.vstack(rows), np.concatenate(b), cones))
+    sol = solve_conic(ConicProblem(q, np.vstack(rows), np.concatenate(b), cones))
     return sol.status, sol.value * scale
 
 

@@ -33,7 +33,7 @@ import scipy.sparse as sp
 from .conic import ConicProblem, Nonnegative, PSDTriangle, SecondOrder, Solution, Zero
 from .status import INEXACT, INEXACT_INFEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
-__all__ = ["STATUS", "RETRIES", "TEMPLATE_RETRIES", "solve", "ClarabelTemplate"]
+__all__ = ["STATUS", "RETRIES", "TEMPLATE_RETRIES", "solve", "ClarabelTemplate", "Template"]
 
 STATUS = {"Solved": OPTIMAL, "PrimalInfeasible": INFEASIBLE, "AlmostSolved": INEXACT,
           "AlmostPrimalInfeasible": INEXACT_INFEASIBLE}
@@ -154,3 +154,6 @@ class ClarabelTemplate:
         if sol.retried:
             self._solver = None
         return sol
+
+
+Template = ClarabelTemplate  # the name the backend registry (rexfs.solvers) asks for
