@@ -8,8 +8,9 @@ never points at missing files), and adds nothing after.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Protocol, runtime_checkable
+from typing import Callable, ClassVar, Protocol, runtime_checkable
 
 from ._version import __version__
 from .io import write_json_atomic
@@ -40,6 +41,27 @@ def header(name: str, job: str, run: dict | None) -> dict:
     """The keys ``result.json`` opens with: the version, ``name``, ``job`` and the runner's keys
     (``run``: ``run_id`` and the sweep ``fields``; None outside a batch)."""
     return {"rexfs_version": __version__, "name": name, "job": job, **(run or {})}
+
+
+@dataclass(kw_only=True)
+class JobRecord:
+    """What the result of every job kind holds besides its own fields, and how its ``result.json``
+    ends. A kind's result subclasses it (as a ``@dataclass``), sets ``job``, defines ``name``,
+    ``status``, ``message``, ``counters``, ``timings`` and ``to_dict()`` as ``self.document(body)``.
+
+    ``run``: the runner's keys ``result.json`` opens with (None outside a batch); ``files``: the
+    files written (``{"plot": "reach.png"}``); ``plot_error``: why a plot failed (the result stands)."""
+
+    job: ClassVar[str] = ""
+    run: dict | None = None
+    files: dict = field(default_factory=dict)
+    plot_error: str | None = None
+
+    def document(self, body: dict) -> dict:
+        """``result.json``: :func:`header`, the kind's ``body``, then ``counters``, ``timings`` and the
+        files (:func:`with_files`)."""
+        out = {**header(self.name, self.job, self.run), **body, "counters": self.counters, "timings": self.timings}
+        return with_files(out, self.files, self.plot_error)
 
 
 def write_result(result: Result, out_dir: Path) -> Result:

@@ -9,13 +9,13 @@ attempt in progress is dropped: status ``timeout`` / ``interrupted`` with the at
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..config.closure import parse_closure
-from ..result import draw, header, with_files, write_result
+from ..result import JobRecord, draw, write_result
 from ..status import FEASIBLE, INFEASIBLE
 from .shapes import CylinderSurface, EllipsoidSurface, SphereSurface
 from .synthesis import ClosureResult, synthesize_closure
@@ -36,7 +36,7 @@ def _mesh(obj):
 
 
 @dataclass
-class ClosureRun:
+class ClosureRun(JobRecord):
     """The result of a closure job (:mod:`rexfs.result`): the synthesis of its last finished attempt
     (stopped: that synthesis with the stop's status, or an empty one when stopped in the first
     attempt), every attempt, and the config it ran."""
@@ -48,9 +48,8 @@ class ClosureRun:
     attempts: list
     config: dict
     timings: dict
-    run: dict | None = None
-    files: dict = field(default_factory=dict)
-    plot_error: str | None = None
+
+    job = "closure"
 
     @property
     def status(self) -> str:
@@ -65,10 +64,8 @@ class ClosureRun:
         return {"sdp_calls": int(self.synthesis.sdp_calls), "attempts": len(self.attempts)}
 
     def to_dict(self) -> dict:
-        out = {**header(self.name, "closure", self.run), "shape": self.shape, "n_contacts": self.n_contacts,
-               **self.synthesis.to_dict(), "attempts": self.attempts, "config": self.config,
-               "counters": self.counters, "timings": self.timings}
-        return with_files(out, self.files, self.plot_error)
+        return self.document({"shape": self.shape, "n_contacts": self.n_contacts, **self.synthesis.to_dict(),
+                              "attempts": self.attempts, "config": self.config})
 
 
 def run_closure(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None,
@@ -113,7 +110,7 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
     else:
         found = res
     result = ClosureRun(name, type(obj).__name__.lower(), opts["m"], found, attempts,
-                        {"path": source, "document": doc}, {"wall": time.perf_counter() - t0}, extra)
+                        {"path": source, "document": doc}, {"wall": time.perf_counter() - t0}, run=extra)
     if plot and stopped is None and res.contact_points is not None and res.contact_normals is not None:
         pts = np.asarray(res.contact_points, float)
 

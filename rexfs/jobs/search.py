@@ -8,7 +8,7 @@ the contacts).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +16,7 @@ import numpy as np
 from ..config.search import SECTIONS, RunConfig, SearchConfig, SearchSpec, config_echo, parse
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
-from ..result import RESULT, draw, header, write_result
+from ..result import RESULT, JobRecord, draw, write_result
 from ..search.result import SearchResult
 from ..status import IMPROVED, INFEASIBLE, INTERRUPTED, OPTIMAL, TIMEOUT
 from .base import Job
@@ -56,7 +56,7 @@ def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
 
 
 @dataclass
-class SearchRun:
+class SearchRun(JobRecord):
     """The result of a search job (:mod:`rexfs.result`): the search's :class:`~rexfs.search.result.SearchResult`
     (its contacts' points, normals and mu read from ``candidates``), the ``problem`` solved (sizes and
     digests), the config that ran, the polished grasp (``refined``) and the files written."""
@@ -67,10 +67,9 @@ class SearchRun:
     problem: dict
     config: dict
     wall: float
-    run: dict | None = None
-    files: dict = field(default_factory=dict)
     refined: dict | None = None
-    plot_error: str | None = None
+
+    job = "search"
 
     @property
     def status(self) -> str:
@@ -86,17 +85,11 @@ class SearchRun:
 
     @property
     def timings(self) -> dict:
-        return {**self.search.timings, "wall": self.wall}
+        return {k: float(v) for k, v in {**self.search.timings, "wall": self.wall}.items()}
 
     def to_dict(self) -> dict:
-        out = {**header(self.name, "search", self.run), **self.search.to_dict(self.candidates),
-               "problem": self.problem, "config": self.config, "files": self.files}
-        if self.plot_error is not None:
-            out["plot_error"] = self.plot_error
-        if self.refined is not None:
-            out["refined"] = self.refined
-        out["timings"] = {k: float(v) for k, v in self.timings.items()}
-        return out
+        return self.document({**self.search.to_dict(self.candidates), "problem": self.problem, "config": self.config,
+                              **({} if self.refined is None else {"refined": self.refined})})
 
 
 def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
@@ -123,8 +116,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             "contact_model": problem.contact.kind, "combinations": problem.combinations,
             "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
             "digest": problem_digest(load_resolved(out_dir).problem)}
-    result = SearchRun(cfg.name, res, problem.candidates, info, config_echo(cfg), 0.0, extra,
-                       {"result": RESULT, "config": CONFIG, "candidates": CANDIDATES})
+    result = SearchRun(cfg.name, res, problem.candidates, info, config_echo(cfg), 0.0, run=extra,
+                       files={"result": RESULT, "config": CONFIG, "candidates": CANDIDATES})
     if cfg.plot and res.evaluation is not None:
         err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
                          f"{cfg.name}: {problem.fingers} fingers, {res.method}")

@@ -18,13 +18,13 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..config.grasp import GraspJob, parse_grasp
-from ..result import draw, header, with_files, write_result
+from ..result import JobRecord, draw, write_result
 
 def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts: int = 3, seed: int = 0,
                     max_iter: int = 20, restarts: int = 4):
@@ -85,7 +85,7 @@ def _reason(tries, n_faces: int) -> str:
 
 
 @dataclass
-class GraspRun:
+class GraspRun(JobRecord):
     """The result of a grasp job (:mod:`rexfs.result`): the ``search`` block (its status, rho, the top K
     and, stopped in the search, its anytime answer), the ``chosen`` grasp (None: status unreachable,
     infeasible, or the stop's), every combination ``rejected`` with its reason, the object pose."""
@@ -101,9 +101,8 @@ class GraspRun:
     object_pose: dict
     config: dict
     timings: dict
-    run: dict | None = None
-    files: dict = field(default_factory=dict)
-    plot_error: str | None = None
+
+    job = "grasp"
 
     @property
     def rho(self) -> float | None:
@@ -114,11 +113,10 @@ class GraspRun:
         return {"combinations_checked": len(self.rejected) + (self.chosen is not None), "rejected": len(self.rejected)}
 
     def to_dict(self) -> dict:
-        out = {**header(self.name, "grasp", self.run), "status": self.status, "rho": self.rho, "urdf": self.urdf,
-               "palm_link": self.palm_link, "search": self.search, "chosen": self.chosen, "rejected": self.rejected,
-               "object_pose": self.object_pose, "message": self.message, "config": self.config,
-               "counters": self.counters, "timings": self.timings}
-        return with_files(out, self.files, self.plot_error)
+        return self.document({
+            "status": self.status, "rho": self.rho, "urdf": self.urdf, "palm_link": self.palm_link,
+            "search": self.search, "chosen": self.chosen, "rejected": self.rejected,
+            "object_pose": self.object_pose, "message": self.message, "config": self.config})
 
 
 def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
@@ -195,7 +193,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
                f"none of the top {len(top)} combinations is reachable")
     result = GraspRun(name, status, message, urdf, palm, search, chosen, rejected,
                       {"position": pos.tolist(), "rotation": R_o.tolist()}, {"path": source, "document": doc},
-                      {"wall": time.perf_counter() - t0}, extra)
+                      {"wall": time.perf_counter() - t0}, run=extra)
     if cfg.plot and chosen:
         def draw_posture(path):
             import trimesh

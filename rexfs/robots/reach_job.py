@@ -13,18 +13,18 @@ Past the run's deadline (or on SIGINT / SIGTERM) the target in progress is dropp
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..config.reach import parse_reach
-from ..result import draw, header, with_files, write_result
+from ..result import JobRecord, draw, write_result
 from ..status import NUMERICAL_FAILURE, REACHABLE, UNKNOWN, UNREACHABLE
 
 
 @dataclass
-class ReachRun:
+class ReachRun(JobRecord):
     """The result of a reach job (:mod:`rexfs.result`): one answer per target finished (the
     module docstring), their ``counts`` by outcome and the aggregate ``status``
     (:func:`rexfs.status.aggregate`; timeout / interrupted when stopped)."""
@@ -40,9 +40,8 @@ class ReachRun:
     tolerance: dict
     config: dict
     timings: dict
-    run: dict | None = None
-    files: dict = field(default_factory=dict)
-    plot_error: str | None = None
+
+    job = "reach"
 
     @property
     def counters(self) -> dict:
@@ -50,14 +49,12 @@ class ReachRun:
 
     def to_dict(self) -> dict:
         times = [a["time"] for a in self.answers]
-        out = {**header(self.name, "reach", self.run), "status": self.status, "urdf": self.urdf,
-               "palm_link": self.palm_link, "n_targets": len(self.answers), "n_targets_asked": self.n_targets_asked,
-               "counts": self.counts, "tolerance": self.tolerance,
-               "mean_time": float(np.mean(times)) if times else None,
-               "median_time": float(np.median(times)) if times else None,
-               "message": self.message, "answers": self.answers, "config": self.config,
-               "counters": self.counters, "timings": self.timings}
-        return with_files(out, self.files, self.plot_error)
+        return self.document({
+            "status": self.status, "urdf": self.urdf, "palm_link": self.palm_link, "n_targets": len(self.answers),
+            "n_targets_asked": self.n_targets_asked, "counts": self.counts, "tolerance": self.tolerance,
+            "mean_time": float(np.mean(times)) if times else None,
+            "median_time": float(np.median(times)) if times else None,
+            "message": self.message, "answers": self.answers, "config": self.config})
 
 
 def run_reach(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
@@ -108,7 +105,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
                         + ([f"{stopped} after {len(answers)}/{len(T)} targets"] if stopped else []))
     result = ReachRun(name, aggregate(a["outcome"] for a in answers) if stopped is None else stopped.status,
                       message, urdf, palm, answers, len(T), counts, tolerance, {"path": source, "document": doc},
-                      {"wall": time.perf_counter() - t0}, extra)
+                      {"wall": time.perf_counter() - t0}, run=extra)
     if plot and answers:
         def draw_reach(path):
             from ..viz.robot import plot_posture, plot_reach_map
