@@ -19,18 +19,8 @@ from rexfs.status import exit_code
 from rexfs.result import header, write_result
 from rexfs import status
 
-SQUARE_CSV = "x,y,nx,ny\n-1,0,-1,0\n1,0,1,0\n0,1,0,1\n0,-1,0,-1\n1,0.5,1,0\n-1,-0.5,-1,0\n"
-CASE = """name = "square"
-[candidates]
-file = "cands.csv"
-[task]
-vertices = [[0.1, 0.0, 0.02], [-0.1, 0.0, -0.02], [0.0, -0.2, 0.0]]
-[grasp]
-fingers = 3
-mu = 0.3
-[output]
-plot = false
-"""
+from conftest import SQUARE_CONFIG, write_square
+
 
 
 @dataclass(frozen=True)
@@ -126,9 +116,7 @@ def test_a_new_kind_is_one_registry_entry(tmp_path, capsys, monkeypatch):
 
 
 def test_a_file_is_read_and_parsed_once(tmp_path, monkeypatch):
-    (tmp_path / "cands.csv").write_text(SQUARE_CSV)
-    cfg = tmp_path / "square.toml"
-    cfg.write_text(CASE)
+    cfg = write_square(tmp_path, SQUARE_CONFIG + "[output]\nplot = false\n", name="square.toml")
     reads, parses = [], []
     real_read, real_parse = rexfs.config.common.read_toml, rexfs.config.search.parse_config
     monkeypatch.setattr(rexfs.config.common, "read_toml", lambda p: reads.append(p) or real_read(p))
