@@ -362,6 +362,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:  # a second Ctrl-C, or one during a batch: stop now, no traceback
         print("rexfs: interrupted", file=sys.stderr)
         return exit_codes.INTERRUPTED
+    except BrokenPipeError:  # the reader went away (``rexfs schema search | head``): stop quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit
+        return exit_codes.OK
     except Exception as e:  # a bug: one line, a distinct exit; REXFS_TRACEBACK=1 re-raises for debugging
         if os.environ.get("REXFS_TRACEBACK"):
             raise

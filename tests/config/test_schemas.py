@@ -156,3 +156,16 @@ def test_bundled_configs_satisfy_their_schema_and_a_typo_does_not(capsys):
     doc["grasp"]["friction"] = 0.3
     with pytest.raises(jsonschema.ValidationError, match="friction"):
         jsonschema.validate(doc, schemas["search"])
+
+
+def test_a_reader_that_goes_away_is_not_an_internal_error():
+    """``rexfs schema search | head -c 10``: the closed pipe ends the command quietly."""
+    import os
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "rexfs", "schema", "search"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env=dict(os.environ, PYTHONPATH=str(Path(__file__).parents[2])))
+    proc.stdout.close()  # before the schema is written: the write meets a broken pipe
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 0 and err == "", err
