@@ -1,17 +1,14 @@
 """The fast certified search: same optimum as the references, certificates that verify, tampering
 that does not."""
 
-import copy
 from math import comb
-import json
 
 import numpy as np
 import pytest
 
 from rexfs import GraspProblem, solve
 from rexfs import wrench_set as ws
-from rexfs.cli import main
-from rexfs.geometry import paper_case2, paper_prism
+from rexfs.geometry import paper_prism
 from rexfs.search.fast import CandidateTree, FastSearch
 from rexfs.problem.resolved import problem_digest
 from rexfs.search.verify import verify as _verify

@@ -96,7 +96,7 @@ def test_search_tol_outside_its_range_is_refused(tmp_path, capsys, tol):
 
 
 def test_search_tol_at_the_range_ends_is_accepted(tmp_path):
-    from rexfs.search.common import TOL_MAX, TOL_MIN
+    from rexfs.search.arguments import TOL_MAX, TOL_MIN
 
     for tol in (TOL_MIN, TOL_MAX):
         assert load_config(write(tmp_path, BASE + f"tol = {tol!r}\n")).tol == tol

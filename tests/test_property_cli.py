@@ -12,7 +12,6 @@ import io
 import json
 import shutil
 import tempfile
-import textwrap
 from pathlib import Path
 
 import pytest

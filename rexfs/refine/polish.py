@@ -31,7 +31,7 @@ from ..solvers import solve_conic
 from ..solvers.conic import ConicProblem, Nonnegative, SecondOrder, Zero
 from ..solvers.status import OPTIMAL
 from ..spatial import skew
-from .trust_region import PolishResult, descend, face_patch  # noqa: F401 (re-exported)
+from .trust_region import PolishResult, descend
 
 
 def _step(problem, idx, pts, s, patches, forces, delta, scale):

@@ -14,7 +14,7 @@ from .result import GraspEvaluation
 from ..problem.scaling import UnitScaling
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from .subproblems import Subproblem2, subproblem1
-from .arguments import TOL_MAX, TOL_MIN, check_contacts  # noqa: F401 (TOL_*: re-exported)
+from .arguments import check_contacts
 
 DEFAULT_TOL = 1e-6
 

@@ -493,7 +493,7 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
     """Verify a result folder (see the module docstring); ``config`` rebuilds the problem from the
     user's own config instead of the folder's ``config.toml``."""
     from ..config.search import load_config
-    from .common import TOL_MAX, TOL_MIN
+    from .arguments import TOL_MAX, TOL_MIN
 
     path = Path(path)
     rep = Report()
