@@ -59,8 +59,18 @@ def summary(result: dict) -> dict:
 
 def collect(out: Path) -> dict[str, dict]:
     """Every result.json under ``out``, keyed by its path relative to ``out``."""
-    return {str(p.parent.relative_to(out)) or ".": summary(json.loads(p.read_text()))
+    return {str(p.parent.relative_to(out)) or ".": summary(json.loads(p.read_text())) | {"folder": p.parent}
             for p in sorted(out.rglob("result.json"))}
+
+
+def verified(tree: Path, row: dict | None) -> str:
+    """``rexfs verify`` (of ``tree``) on a search result's folder: ``verified``, or why not."""
+    if row is None or row.get("job") != "search":
+        return "-"
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    proc = subprocess.run([sys.executable, "-m", "rexfs", "verify", str(row["folder"])], cwd=tree, env=env,
+                          capture_output=True, text=True)
+    return "verified" if proc.returncode == 0 else f"**verify exit {proc.returncode}**"
 
 
 def renamed(before: dict) -> str:
@@ -147,6 +157,9 @@ def main(argv=None) -> int:
                 ok, why = same(a, b)
                 ok = ok and res["before"][0] == res["after"][0]
                 why = why or ("" if ok else f"exit {res['before'][0]} -> {res['after'][0]}")
+                proof = verified(ROOT, b)
+                if proof.startswith("**"):
+                    ok, why = False, why or proof
                 bad += not ok
                 rho, what = shown(b or a or {})
                 name = str(rel) if key == "." else f"{rel} : {key}"
@@ -154,7 +167,7 @@ def main(argv=None) -> int:
                 if ok and a["status"] != b["status"]:
                     status = f"{b['status']} (was {a['status']})"
                 rows.append((name, (b or a or {}).get("job", ""), status, rho, what,
-                             "same" if ok else f"**differs**: {why}"))
+                             "same" if ok else f"**differs**: {why}", proof))
             print(f"{rel}: {len(keys)} result(s), before {res['before'][1]:.1f} s, after {res['after'][1]:.1f} s",
                   flush=True)
     commits = {side: _commit(tree) for side, tree in (("before", before), ("after", ROOT))}
@@ -162,18 +175,19 @@ def main(argv=None) -> int:
              f"Before: {commits['before']}; after: {commits['after']}.", "",
              f"`python scripts/config_table.py --before <checkout of the old version> --out results`; "
              f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}, reachability "
-             "answers target by target, exit codes too. The two status words issue 11 renamed are compared as "
+             "answers target by target, exit codes too; every search result of the new version is checked by "
+             "`rexfs verify`. The two status words issue 11 renamed are compared as "
              "renamed (a reach job's `done` is now the outcome its targets share, else `partial`; a grasp job's "
              "`none_reachable` is now `unreachable`); such rows say `(was ...)`.", "",
              f"{len(rows) - bad} of {len(rows)} results the same.", "",
-             "| config : run | job | status | rho | contacts | before vs after |",
-             "|---|---|---|---|---|---|"]
+             "| config : run | job | status | rho | contacts | before vs after | `rexfs verify` (after) |",
+             "|---|---|---|---|---|---|---|"]
     lines += [f"| {' | '.join(r)} |" for r in rows]
     if bad:
         fail(SCRIPT, f"{bad} of {len(rows)} results differ:\n" + "\n".join(
             f"  {r[0]}: {r[5]}" for r in rows if r[5] != "same"))
     (out / "config_table.md").write_text("\n".join(lines) + "\n")
-    print(f"{len(rows)} results the same; wrote {out / 'config_table.md'}")
+    print(f"{len(rows)} results the same, every search result verified; wrote {out / 'config_table.md'}")
     return 0
 
 
