@@ -11,6 +11,7 @@ Fast-search times are the median of ``--repeat`` runs.
     python scripts/bench_search.py --quick         # minutes: small sizes, short limits (a temporary folder)
     python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv --out results   # redo one part
     python scripts/bench_search.py --quick --before /path/to/old/checkout   # a change's speed, before vs after
+    python scripts/bench_search.py --quick --before <checkout of ed10709> --out results/before_after   # issue 11's
 
 ``--before TREE`` measures every run twice, alternating, once with the rexfs package of ``TREE`` (an
 older checkout) and once with this one's, and adds ``before_after.md``: both times and their ratio
@@ -155,8 +156,13 @@ def main(argv=None) -> int:
     full = parts == {"prism", "mesh"} or bool(args.reuse)
     canonical = (not args.quick and not args.before and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
                  and full)
-    out = output_dir(SCRIPT, args.out, RESULTS, canonical,
-                     "--quick" if args.quick else "limits, repeats or parts other than the full run's")
+    if args.before:  # a before / after comparison has its own committed folder: the quick run, both parts
+        canonical = args.quick and full and args.reference_limit is None and args.repeat is None
+        out = output_dir(SCRIPT, args.out, RESULTS / "before_after", canonical,
+                         "--before with other settings than --quick")
+    else:
+        out = output_dir(SCRIPT, args.out, RESULTS, canonical,
+                         "--quick" if args.quick else "limits, repeats or parts other than the full run's")
     mesh = None
     if "mesh" in parts:  # before any measurement: a missing mesh is an error, never a crashed row
         from rexfs.data import shared_meshes
