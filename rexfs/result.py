@@ -8,7 +8,11 @@ never points at missing files), and adds nothing after.
 
 from __future__ import annotations
 
+import functools
+import platform
+import subprocess
 from dataclasses import dataclass, field
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Callable, ClassVar, Protocol, runtime_checkable
 
@@ -16,6 +20,11 @@ from ._version import __version__
 from .io import write_json_atomic
 
 RESULT = "result.json"
+
+# rexfs is unit-agnostic (eq. 5 is homogeneous, see rexfs.problem.scaling): every number is in the
+# units of the config; the bundled configs and the README use SI, which result.json states
+UNITS = {"convention": "the config's units; SI by convention", "length": "m", "force": "N", "moment": "N m",
+         "time": "s", "angle": "rad (joint angles; a config's rpy are in degrees)"}
 
 
 @runtime_checkable
@@ -35,6 +44,28 @@ class Result(Protocol):
     def timings(self) -> dict: ...
 
     def to_dict(self) -> dict: ...
+
+
+@functools.cache
+def environment() -> dict:
+    """The versions a result was computed with: rexfs, python and the numerical libraries, and the
+    git commit of the rexfs source when it runs from a git checkout (else None)."""
+    def dist(name):
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
+
+    root = Path(__file__).resolve().parent.parent
+    commit = None
+    if (root / "pyproject.toml").exists():  # a source checkout, not an install inside someone's repository
+        try:
+            commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                    timeout=5).stdout.strip() or None
+        except (OSError, subprocess.SubprocessError):  # no git
+            commit = None
+    return {"rexfs": __version__, "python": platform.python_version(),
+            **{name: dist(name) for name in ("numpy", "scipy", "clarabel")}, "git_commit": commit}
 
 
 def header(name: str, job: str, run: dict | None) -> dict:
@@ -57,10 +88,19 @@ class JobRecord:
     files: dict = field(default_factory=dict)
     plot_error: str | None = None
 
+    def __repr__(self) -> str:  # a line, not the arrays (a kind's @dataclass(repr=False) keeps it)
+        facts = "".join(f", {k}={v}" for k, v in self.facts().items())
+        return f"{type(self).__name__}(name={self.name!r}, status={self.status!r}{facts}, {self.timings['wall']:.3g} s)"
+
+    def facts(self) -> dict:
+        """What the one-line ``repr`` shows besides the name, status and wall time (formatted values)."""
+        return {}
+
     def document(self, body: dict) -> dict:
-        """``result.json``: :func:`header`, the kind's ``body``, then ``counters``, ``timings`` and the
-        files (:func:`with_files`)."""
-        out = {**header(self.name, self.job, self.run), **body, "counters": self.counters, "timings": self.timings}
+        """``result.json``: :func:`header`, the kind's ``body``, then ``counters``, ``timings``,
+        :data:`UNITS`, the :func:`environment` and the files (:func:`with_files`)."""
+        out = {**header(self.name, self.job, self.run), **body, "counters": self.counters, "timings": self.timings,
+               "units": UNITS, "environment": environment()}
         return with_files(out, self.files, self.plot_error)
 
 

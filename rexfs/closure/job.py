@@ -35,7 +35,7 @@ def _mesh(obj):
     return trimesh.convex.convex_hull(obj.vertices)
 
 
-@dataclass
+@dataclass(repr=False)
 class ClosureRun(JobRecord):
     """The result of a closure job (:mod:`rexfs.result`): the synthesis of its last finished attempt
     (stopped: that synthesis with the stop's status, or an empty one when stopped in the first
@@ -62,6 +62,9 @@ class ClosureRun(JobRecord):
     @property
     def counters(self) -> dict:
         return {"sdp_calls": int(self.synthesis.sdp_calls), "attempts": len(self.attempts)}
+
+    def facts(self) -> dict:
+        return {"shape": repr(self.shape), "n_contacts": self.n_contacts}
 
     def to_dict(self) -> dict:
         return self.document({"shape": self.shape, "n_contacts": self.n_contacts, **self.synthesis.to_dict(),

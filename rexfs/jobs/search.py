@@ -33,29 +33,17 @@ def run(spec: SearchSpec, out_dir: Path, *, progress: bool = True, deadline: flo
                       extra=extra)
 
 
-def _geometry_for_plot(problem):
-    g = problem.geometry
-    outline = getattr(g, "outline_vertices", None) if g is not None else None
-    mesh = None
-    if g is not None and problem.dim == 3 and hasattr(g, "to_trimesh"):
-        try:
-            mesh = g.to_trimesh()
-        except Exception:  # a plot must never lose a result
-            mesh = None
-    return outline, mesh
-
-
 def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
     """``grasp.png`` of one grasp; returns the error message when plotting failed (a plot never fails a run)."""
     from ..viz.plots import plot_grasp
 
-    outline, mesh = _geometry_for_plot(problem)
+    outline, mesh = problem.drawing()
     _, err = draw(path, lambda p: plot_grasp(p, problem.candidates, list(contacts), outline=outline, mesh=mesh,
                                              forces=forces, title=title, rho=rho))
     return None if err is None else f"plot failed: {err}"
 
 
-@dataclass
+@dataclass(repr=False)
 class SearchRun(JobRecord):
     """The result of a search job (:mod:`rexfs.result`): the search's :class:`~rexfs.search.result.SearchResult`
     (its contacts' points, normals and mu read from ``candidates``), the ``problem`` solved (sizes and
@@ -86,6 +74,11 @@ class SearchRun(JobRecord):
     @property
     def timings(self) -> dict:
         return {k: float(v) for k, v in {**self.search.timings, "wall": self.wall}.items()}
+
+    def facts(self) -> dict:
+        s = self.search
+        return {"rho": "None" if s.rho is None else f"{s.rho:.4g} N", "contacts": [int(c) for c in s.contacts],
+                "method": repr(s.method)}
 
     def to_dict(self) -> dict:
         return self.document({**self.search.to_dict(self.candidates), "problem": self.problem, "config": self.config,

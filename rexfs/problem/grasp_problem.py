@@ -23,6 +23,16 @@ from .wrench_set import WrenchSet
 
 @dataclass(frozen=True, eq=False)
 class GraspProblem:
+    """Choose ``fingers`` of the ``candidates`` so that every wrench of the ``wrench_set`` W_R is
+    balanced with the smallest largest contact force (REFS eq. 5), with the ``contact`` model's
+    friction cones.
+
+    Units are the caller's (SI by convention: points in m, forces in N, moments in N m); the answer
+    does not depend on them (:mod:`rexfs.problem.scaling`). Normals are outward, contact forces push
+    into the object and balance ``sum_i G_i f_i = -w`` (eq. 2) with moments about ``wrench_set.origin``.
+    ``name`` labels results and plots; ``geometry`` (the object the candidates came from) is for
+    plots only."""
+
     candidates: Candidates
     wrench_set: WrenchSet
     fingers: int
@@ -51,6 +61,7 @@ class GraspProblem:
 
     @property
     def dim(self) -> int:
+        """2 (planar) or 3."""
         return self.candidates.dim
 
     @property
@@ -62,3 +73,16 @@ class GraspProblem:
     def data(self) -> GraspMap:
         """The constant per-candidate arrays the searches index (:mod:`rexfs.problem.grasp_map`)."""
         return GraspMap(self.candidates, self.contact, self.wrench_set.origin)
+
+    def drawing(self) -> tuple:
+        """(outline, mesh) of :attr:`geometry` for a plot: the 2D polygon's vertices and the 3D
+        ``trimesh.Trimesh`` (None when there is none or it cannot be built: a plot never loses a result)."""
+        g = self.geometry
+        outline = getattr(g, "outline_vertices", None) if g is not None else None
+        mesh = None
+        if g is not None and self.dim == 3 and hasattr(g, "to_trimesh"):
+            try:
+                mesh = g.to_trimesh()
+            except Exception:  # a plot must never lose a result
+                mesh = None
+        return outline, mesh

@@ -84,7 +84,7 @@ def _reason(tries, n_faces: int) -> str:
     return "no verified posture found (unknown)"
 
 
-@dataclass
+@dataclass(repr=False)
 class GraspRun(JobRecord):
     """The result of a grasp job (:mod:`rexfs.result`): the ``search`` block (its status, rho, the top K
     and, stopped in the search, its anytime answer), the ``chosen`` grasp (None: status unreachable,
@@ -111,6 +111,10 @@ class GraspRun(JobRecord):
     @property
     def counters(self) -> dict:
         return {"combinations_checked": len(self.rejected) + (self.chosen is not None), "rejected": len(self.rejected)}
+
+    def facts(self) -> dict:
+        return {"rho": "None" if self.rho is None else f"{self.rho:.4g} N",
+                "contacts": None if self.chosen is None else self.chosen.get("contacts")}
 
     def to_dict(self) -> dict:
         return self.document({

@@ -23,7 +23,7 @@ from ..result import JobRecord, draw, write_result
 from ..status import NUMERICAL_FAILURE, REACHABLE, UNKNOWN, UNREACHABLE
 
 
-@dataclass
+@dataclass(repr=False)
 class ReachRun(JobRecord):
     """The result of a reach job (:mod:`rexfs.result`): one answer per target finished (the
     module docstring), their ``counts`` by outcome and the aggregate ``status``
@@ -46,6 +46,9 @@ class ReachRun(JobRecord):
     @property
     def counters(self) -> dict:
         return {"targets": len(self.answers), "sdp_calls": sum(int(a["sdp_calls"]) for a in self.answers)}
+
+    def facts(self) -> dict:
+        return {"targets": len(self.answers), "counts": self.counts}
 
     def to_dict(self) -> dict:
         times = [a["time"] for a in self.answers]

@@ -94,7 +94,19 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     The search runs in the unit scaling of :mod:`rexfs.problem.scaling` (the answer does not depend on the
     units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,
     values within ``tol`` are ties, broken by the total-force criterion (rank 1, section IV-A), then
-    by the smallest index tuple."""
+    by the smallest index tuple.
+
+    ``progress``: progress on stderr (a bar with the combinations left and the bound gap on a
+    terminal, a line every ~10 s elsewhere, see :mod:`rexfs.reporters`); ``deadline``:
+    ``time.monotonic()`` past which the anytime answer is returned (status ``timeout``)."""
+    res = _search(problem, method, tol, progress, criterion, top, deadline, jobs)
+    res.problem = problem  # to_dict(), plot() and save() read the contacts' points, normals and mu
+    return res
+
+
+def _search(problem: GraspProblem, method: str, tol: float, progress: bool, criterion: str, top: int,
+            deadline: float | None, jobs: int) -> SearchResult:
+    """:func:`solve` without the problem attached to its result."""
     methods = choices()
     check_search_args(problem, method, tol, top, criterion, jobs, methods)
     m = methods[method]
