@@ -1,48 +1,106 @@
-"""The progress reporters of every long run, written on stderr by one writer (:class:`ProgressLine`).
+"""The progress of every long run, written on stderr by one writer (:class:`Display`).
 
-* a search's timed lines ``[fast     3.0s] ...``: :class:`rexfs.search.progress.Progress`;
+* a search (:class:`rexfs.search.progress.Progress`): the combinations left and the bound gap;
 * a job's counter ``name: k/n what`` (reach targets, grasp combinations): :func:`counter`;
-* a sweep's bar ``[####....] done / failed / running / ETA``: :class:`ProgressBar`.
+* a sweep's runs done / failed / running: :class:`ProgressBar`.
 
-On a terminal the counter and the bar rewrite one line in place (``\\r``, a newline after the last
-update); elsewhere (a log file, a pipe) every update is a line of its own. Nothing here imports rexfs.
+On a terminal a display is one tqdm bar rewritten in place, with its rate and ETA; elsewhere (a log
+file, a pipe) it is plain lines, without a carriage return: one at once, then at most one per
+:data:`LOG_INTERVAL` seconds, and the last. tqdm: it measures rate and ETA, tells a terminal from a
+file and sizes the bar to it, and is the progress bar most Python users already know. Nothing here
+imports rexfs.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from typing import Callable
 
-__all__ = ["ProgressLine", "counter", "ProgressBar"]
+__all__ = ["LOG_INTERVAL", "Display", "counter", "ProgressBar"]
+
+LOG_INTERVAL = 10.0  # s between two progress lines in a log
+BAR_INTERVAL = 0.5  # s between two redraws of a terminal bar
 
 
-class ProgressLine:
-    """Writes progress text to ``stream`` (None: ``sys.stderr`` when writing, so a reporter pickles and
-    follows a redirected stderr). ``in_place``: rewrite one terminal line; None: only when the stream is
-    a terminal; False: one line per update."""
+class Display:
+    """One progress display of ``total`` steps (``unit``) named ``desc`` on ``stream`` (None:
+    ``sys.stderr`` when first written, so a display follows a redirected stderr). ``terminal``: a bar
+    in place; None: when the stream is a terminal. ``interval``: seconds between two updates shown
+    (None: :data:`BAR_INTERVAL` on a terminal, :data:`LOG_INTERVAL` elsewhere); ``clock``: seconds
+    (tests pass a fake one)."""
 
-    def __init__(self, stream=None, in_place: bool | None = None):
-        self.stream, self.in_place = stream, in_place
+    def __init__(self, desc: str, total: float | None, unit: str = "it", stream=None, terminal: bool | None = None,
+                 interval: float | None = None, clock: Callable[[], float] = time.monotonic):
+        self.desc, self.total, self.unit = desc, total, unit
+        self.stream, self.terminal, self.interval, self.clock = stream, terminal, interval, clock
+        self.bar = None
+        self._last = -float("inf")
 
-    def write(self, text: str, last: bool = True) -> None:
-        """Show ``text``; ``last``: the final update of an in-place line (it ends the line)."""
-        stream = self.stream or sys.stderr
-        in_place = self.in_place
-        if in_place is None:
-            in_place = hasattr(stream, "isatty") and stream.isatty()
-        if in_place:
-            print("\r" + text, end="\n" if last else "", file=stream, flush=True)
+    def _stream(self):
+        return self.stream or sys.stderr
+
+    def _is_terminal(self) -> bool:
+        if self.terminal is None:
+            stream = self._stream()
+            self.terminal = hasattr(stream, "isatty") and stream.isatty()
+        return self.terminal
+
+    def due(self) -> bool:
+        """Whether a :meth:`show` now would be drawn (callers skip building its text otherwise)."""
+        interval = self.interval
+        if interval is None:
+            interval = BAR_INTERVAL if self._is_terminal() else LOG_INTERVAL
+        return self.clock() - self._last >= interval
+
+    def show(self, n: float | None, postfix: str = "", line: Callable[[], str] | None = None,
+             last: bool = False) -> None:
+        """``n`` steps done (None: unknown, only the postfix changes), ``postfix`` after the bar;
+        ``line()``: the text of a log line (default ``desc: n/total unit, postfix``); ``last``: the
+        final update (always shown; it ends the bar)."""
+        if not (last or self.due()):
+            return
+        self._last = self.clock()
+        if self._is_terminal():
+            self._draw(n, postfix, last)
         else:
-            print(text, file=stream, flush=True)
+            text = line() if line is not None else (f"{self.desc}: {n:g}/{self.total:g} {self.unit}"
+                                                    + (f", {postfix}" if postfix else ""))
+            print(text, file=self._stream(), flush=True)
+
+    def _draw(self, n, postfix: str, last: bool) -> None:
+        from tqdm import tqdm
+
+        if self.bar is None:  # drawn only here (mininterval inf); the rate is the average since the start
+            self.bar = tqdm(total=self.total, desc=self.desc, unit=self.unit, initial=n or 0, file=self._stream(),
+                            dynamic_ncols=True, unit_scale=(self.total or 0) >= 1e5, mininterval=float("inf"), smoothing=0,
+                            disable=False)
+        elif n is not None and n > self.bar.n:
+            self.bar.update(n - self.bar.n)
+        self.bar.set_postfix_str(postfix, refresh=False)
+        self.bar.refresh()
+        if last:
+            self.close()
+
+    def close(self) -> None:
+        """End the bar (a newline after it); nothing in a log."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+    def __getstate__(self):  # a bar does not pickle; a copy in a worker starts none
+        return self.__dict__ | {"bar": None}
 
 
-def counter(name: str, what: str, stream=None):
-    """A ``progress(k, n)`` hook printing ``name: k/n what`` about 50 times a run (and at ``k = n``)."""
-    line = ProgressLine(stream)
+def counter(name: str, what: str, stream=None, terminal: bool | None = None):
+    """A ``progress(k, n)`` hook showing ``name: k/n what`` (:class:`Display`)."""
+    display = None
 
     def progress(k, n):
-        if k == n or k % max(1, n // 50) == 0:
-            line.write(f"{name}: {k}/{n} {what}", last=k == n)
+        nonlocal display
+        if display is None:
+            display = Display(name, n, what, stream, terminal)
+        display.show(k, last=k == n)
 
     return progress
 
@@ -51,27 +109,33 @@ class ProgressBar:
     """done / failed / running / ETA of ``total`` runs on ``jobs`` workers; ``failed``: the statuses
     counted as failed. ``done`` and ``failed`` may be preset (runs finished before a resume)."""
 
-    def __init__(self, total: int, jobs: int, quiet: bool = False, stream=None, failed=()):
+    def __init__(self, total: int, jobs: int, quiet: bool = False, stream=None, failed=(),
+                 terminal: bool | None = None, clock: Callable[[], float] = time.monotonic):
         self.total, self.jobs, self.quiet = total, jobs, quiet
         self.failed_statuses = tuple(failed)
-        self.line = ProgressLine(stream)
+        self.display = Display("runs", total, "run", stream, terminal, clock=clock)
         self.done = self.failed = 0
-        self.t0 = time.perf_counter()
+        self.clock = clock
+        self.t0 = clock()
+        self._resumed = None  # runs done before the first update (not part of the rate)
 
     def update(self, row: dict | None = None) -> None:
         """Count the finished run ``row`` (None: none, only redraw) and show the bar."""
+        if self._resumed is None:
+            self._resumed = self.done
         if row is not None:
             self.done += 1
             self.failed += row.get("status") in self.failed_statuses
         if self.quiet:
             return
         left = self.total - self.done
-        el = time.perf_counter() - self.t0
-        eta = el / self.done * left if self.done else float("nan")
         running = min(self.jobs, left)
-        width = 24
-        fill = int(width * self.done / max(self.total, 1))
-        bar = "#" * fill + "." * (width - fill)
-        eta_s = "?" if eta != eta else time.strftime("%H:%M:%S", time.gmtime(eta))
-        self.line.write(f"[{bar}] {self.done}/{self.total} done, {self.failed} failed, {running} running, ETA {eta_s}",
-                        last=not left)
+        self.display.show(self.done, f"{self.failed} failed, {running} running",
+                          line=lambda: f"{self.done}/{self.total} done, {self.failed} failed, {running} running, "
+                                       f"ETA {self._eta(left)}", last=not left)
+
+    def _eta(self, left: int) -> str:
+        new = self.done - self._resumed
+        if not new:
+            return "?"
+        return time.strftime("%H:%M:%S", time.gmtime((self.clock() - self.t0) / new * left))

@@ -20,6 +20,7 @@ from rexfs.config.search import load_config
 from rexfs.exit_codes import INTERRUPTED, TIMEOUT
 from rexfs.search import solve
 from rexfs.search.common import evaluate
+from rexfs.reporters import LOG_INTERVAL
 from rexfs.search.progress import SearchTimeout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -155,7 +156,8 @@ def test_signal_writes_the_interrupted_result(tmp_path, sig):
 
 
 def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
-    """20,000 candidates: a progress line within 2 s of the search's start, the timeout honoured
+    """20,000 candidates: a progress line within 2 s of the search's start (none closer than
+    LOG_INTERVAL to the next in a pipe), the timeout honoured
     within about a second, memory bounded (the pool's per-node maxima are capped)."""
     rng = np.random.default_rng(0)
     p = rng.normal(size=(20000, 3))
@@ -186,8 +188,9 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
     assert t_first < 2.0 + 2.0 + _startup_s(), (t_first, first)  # 2 s for reading the 20,000-row CSV
     stamps = [float(line.split("]")[0].split()[1].rstrip("s")) for line in (first + stderr).splitlines()
               if line.startswith("[fast")]
-    assert stamps[0] < 0.5 and len(stamps) >= 3  # at once, then about one a second
-    assert max(b - a for a, b in zip(stamps, stamps[1:])) < 3.0, stamps
+    assert stamps[0] < 0.5  # at once, then (stderr is a pipe) at most one per LOG_INTERVAL, no carriage return
+    assert all(b - a >= LOG_INTERVAL - 0.1 for a, b in zip(stamps, stamps[1:])), stamps
+    assert "\r" not in first + stderr
     assert wall < 7 + 4 + _startup_s()  # the deadline counts from the run's start
     assert rss_mb < 900, rss_mb
 

@@ -347,7 +347,7 @@ def _dask_client(dask: str | None, dask_local: int | None):
     from dask.distributed import Client, LocalCluster
 
     if dask_local:
-        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=None)
+        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=":0")
         return Client(cluster), cluster
     check_dask_address(dask)
     try:
@@ -355,6 +355,13 @@ def _dask_client(dask: str | None, dask_local: int | None):
     except (OSError, TimeoutError) as e:
         raise InputError(f"cannot reach the Dask scheduler at {dask} within {DASK_CONNECT_TIMEOUT:g} s "
                          f"({type(e).__name__})", field="--dask") from None
+
+
+def dashboard_line(client) -> str:
+    """Where to watch a Dask batch: the scheduler's dashboard address (``client.dashboard_link``)."""
+    if "dashboard" in client.scheduler_info().get("services", {}):
+        return f"Dask dashboard: {client.dashboard_link}"
+    return f"Dask scheduler {client.scheduler.address} serves no dashboard"
 
 
 def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = None, dask_local: int | None = None,
@@ -385,6 +392,8 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
     client = cluster = None
     if todo and (dask or dask_local):  # a dead scheduler fails here, before anything is written or shown
         client, cluster = _dask_client(dask, dask_local)
+        if not quiet:
+            print(dashboard_line(client), file=sys.stderr, flush=True)
     out.mkdir(parents=True, exist_ok=True)
     n_jobs = joblib.cpu_count() if jobs in (-1, 0, None) else jobs
     bar = ProgressBar(len(specs), n_jobs, quiet, failed=FAILED)

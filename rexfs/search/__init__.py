@@ -119,9 +119,12 @@ def _search(problem: GraspProblem, method: str, tol: float, progress: bool, crit
     _ = inner.data.blocks, inner.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
     kwargs = ({"top": top} if m.ranking else {}) | ({"jobs": jobs} if m.parallel else {})
-    reporter = Progress(name, progress, deadline=deadline)
+    reporter = Progress(name, progress, deadline=deadline, total=problem.combinations)
     reporter.value_scale = scaling.force  # progress lines speak the problem's units
-    out = m.search(inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
+    try:
+        out = m.search(inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
+    finally:
+        reporter.close()
     counters = out.counters
     if "warm_start_incumbent" in counters:
         counters["warm_start_incumbent"] *= scaling.force

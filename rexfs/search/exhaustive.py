@@ -33,7 +33,8 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
     try:
         for blk in combination_blocks(problem.candidates.n, problem.fingers, 4096):
             for idx in blk:
-                progress(lambda: f"{done}/{total} combinations, best {best * progress.value_scale:.6g}, {socp} SOCPs")
+                progress(lambda: f"{done}/{total} combinations, best {best * progress.value_scale:.6g}, {socp} SOCPs",
+                         lambda: (total - done, None))
                 r = subproblem1(sp2, idx, V)
                 socp += r.solves
                 done += 1

@@ -519,6 +519,7 @@ class FastSearch:
         """Depth-first over batches of tuples; returns early once the stack holds ``stop_at`` tuples."""
         tree = self.tree
         c = self.st.counters
+        state = None if self.stage else self._progress_state  # a coarse warm start's counts are not the search's
         while stack:
             if stop_at is not None and sum(map(len, stack)) >= stop_at:
                 return
@@ -539,7 +540,7 @@ class FastSearch:
                 c["leaves"] += len(combos)
                 for i in np.argsort(lbl, kind="stable"):
                     self.progress(lambda: f"{self.stage}incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
-                                          f"{c['subproblem1']} solved exactly, pool {self.pool.K}")
+                                          f"{c['subproblem1']} solved exactly, pool {self.pool.K}", state)
                     combo = combos[i]
                     # a dual found since this batch was bounded may already prune it
                     S = self.pool.combination_sums(combo[None, :])[0]
@@ -555,7 +556,14 @@ class FastSearch:
             self._pending = None
             self.progress(lambda: f"{self.stage}incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
                                   f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
-                                  f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples")
+                                  f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples", state)
+
+    def _progress_state(self) -> tuple[float, float | None]:
+        """(combinations left, relative gap (incumbent - :meth:`open_lower_bound`) / incumbent), for the bar."""
+        left = sum(self.count_combinations(T) for T in [*self.stack, self._pending] if T is not None and len(T))
+        rho = self.st.incumbent
+        gap = (rho - self.open_lower_bound()) / rho if np.isfinite(rho) and rho > 0 else None
+        return left, gap
 
     def open_lower_bound(self) -> float:
         """A proved lower bound on the optimum while the search is unfinished: the least of the

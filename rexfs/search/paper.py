@@ -57,6 +57,11 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
     unresolved = []
     incumbent = np.inf
 
+    def state():  # the progress bar's (combinations left, gap to the least bound of those left)
+        left = alive & ~solved
+        lb = min(incumbent, lower[left].min()) if left.any() else incumbent
+        return int(left.sum()), (incumbent - lb) / incumbent if np.isfinite(incumbent) and incumbent > 0 else None
+
     def run_exact(k, order, bound):
         counters["subproblem1"] += 1
         r = exact(combos[k], order, bound)
@@ -74,7 +79,7 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
         # Steps 2-3: the first feasible combination of the LIST gives the first incumbent
         j_hat = None
         for k in range(C):
-            progress(lambda: f"looking for a first feasible combination: {k}/{C}")
+            progress(lambda: f"looking for a first feasible combination: {k}/{C}", state)
             r = run_exact(k, range(l), np.inf)
             if r is not None:
                 incumbent, j_hat = r.value, r.worst
@@ -106,10 +111,11 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
                         alive[k] = False
                         counters["eliminated_by_lp"] += 1
                 progress(lambda: f"pass {counters['passes']}: LP {count + 1}/{len(todo)} at vertex {j_hat}, "
-                                 f"incumbent {incumbent * progress.value_scale:.6g}, {int(alive.sum())} alive")
+                                 f"incumbent {incumbent * progress.value_scale:.6g}, {int(alive.sum())} alive", state)
             # Steps 5-6: Subproblem 1 at the combination with the least bound
             while True:
-                progress(lambda: f"pass {counters['passes']}: Subproblem 1, incumbent {incumbent * progress.value_scale:.6g}")
+                progress(lambda: f"pass {counters['passes']}: Subproblem 1, incumbent {incumbent * progress.value_scale:.6g}",
+                         state)
                 cand = np.flatnonzero(alive & ~solved)
                 if len(cand) == 0:
                     break
@@ -128,7 +134,7 @@ def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: 
                 break
         # the combinations left within tol are solved exactly (ties)
         for k in np.flatnonzero(alive & ~solved):
-            progress(lambda: f"solving the combinations tied with {incumbent * progress.value_scale:.6g}")
+            progress(lambda: f"solving the combinations tied with {incumbent * progress.value_scale:.6g}", state)
             r = run_exact(k, range(l), incumbent * (1 + tol))
             if r is not None:
                 incumbent = min(incumbent, r.value)

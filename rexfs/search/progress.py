@@ -7,7 +7,9 @@ where a per-run time limit (``deadline``, a ``time.monotonic()`` value) and an i
 proved lower bound); jobs built on sequential SDP call :func:`check_stop` between SDP calls, with the
 deadline of the enclosing :func:`time_limit` scope.
 
-The first progress line comes at once, then at most one per ``interval``.
+Shown (:class:`rexfs.reporters.Display`): on a terminal a bar of the combinations done out of C(n, m),
+with the combinations left and the bound gap; elsewhere a line at once, then at most one per
+:data:`rexfs.reporters.LOG_INTERVAL` seconds.
 """
 
 from __future__ import annotations
@@ -15,7 +17,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 
-from ..reporters import ProgressLine
+from ..reporters import Display
 from ..status import INTERRUPTED, TIMEOUT
 
 
@@ -80,34 +82,40 @@ def check_stop(label: str = "run", deadline: float | None = None) -> None:
 
 
 class Progress:
-    """A search's progress hook: ``progress(message_fn)`` checks the deadline and stop requests and, if
-    ``enabled``, writes ``[label  elapsed s] message_fn()`` (at once, then at most once per ``interval``
-    seconds) through :class:`rexfs.reporters.ProgressLine`."""
+    """A search's progress hook: ``progress(message_fn, state=None)`` checks the deadline and stop
+    requests and, if ``enabled``, shows the search (:class:`rexfs.reporters.Display` of ``total``
+    combinations): ``state()`` gives (combinations left, relative gap (rho - lower bound) / rho or
+    None) for the bar; a log line reads ``[label  elapsed s] message_fn()``. Both are called only when
+    the display is due (``interval``: see :class:`~rexfs.reporters.Display`). :meth:`close` ends the bar."""
 
-    def __init__(self, label: str, enabled: bool = True, interval: float = 1.0, stream=None,
-                 deadline: float | None = None):
-        self.label, self.enabled, self.interval = label, enabled, interval
-        self.line = ProgressLine(stream, in_place=False)
+    def __init__(self, label: str, enabled: bool = True, interval: float | None = None, stream=None,
+                 deadline: float | None = None, total: float | None = None, terminal: bool | None = None,
+                 clock=time.monotonic):
+        self.label, self.enabled = label, enabled
+        self.display = Display(label, total, "comb", stream, terminal, interval, clock)
         self.deadline = deadline if deadline is not None else _scoped_deadline
         self.value_scale = 1.0  # internal units -> the problem's (rexfs.problem.scaling), for messages
-        self._start = time.perf_counter()
-        self._last = self._start - interval  # the first call prints at once
+        self._start = clock()
 
-    def __getstate__(self):  # a stream does not pickle; worker processes report nothing
-        state = self.__dict__.copy()
-        state["line"] = ProgressLine(in_place=False)
-        state["enabled"] = False
-        return state
+    def __getstate__(self):  # worker processes report nothing
+        return self.__dict__ | {"display": Display(self.label, None), "enabled": False}
 
     def check(self) -> None:
         """Only the deadline and stop checks (for inner loops whose messages would be noise)."""
         check_stop(f"{self.label} search", self.deadline)
 
-    def __call__(self, message_fn) -> None:
+    def __call__(self, message_fn, state=None) -> None:
         check_stop(f"{self.label} search", self.deadline)
-        if not self.enabled:
+        if not (self.enabled and self.display.due()):
             return
-        now = time.perf_counter()
-        if now - self._last >= self.interval:
-            self._last = now
-            self.line.write(f"[{self.label} {now - self._start:7.1f}s] {message_fn()}")
+        d = self.display
+        if state is None:
+            n, postfix = None, message_fn()
+        else:
+            left, gap = state()
+            n = None if d.total is None else max(0, round(d.total - left))
+            postfix = f"{left:.3g} left" + ("" if gap is None else f", gap {gap:.1%}")
+        d.show(n, postfix, line=lambda: f"[{self.label} {d.clock() - self._start:7.1f}s] {message_fn()}")
+
+    def close(self) -> None:
+        self.display.close()
