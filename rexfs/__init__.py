@@ -4,8 +4,12 @@ Quick use::
 
     import rexfs
     problem = rexfs.load_problem("configs/paper_prism3d.toml")
-    result = rexfs.solve(problem)            # SearchResult: status, rho, contacts, ...
-    ev = rexfs.evaluate(problem, [5, 100, 250])
+    result = rexfs.solve(problem, progress=True)   # SearchResult(status='optimal', rho=0.6881 N, ...)
+    result.to_dict()                               # what result.json holds (contact points and normals too)
+    result.plot()                                  # a matplotlib Figure; result.save("out/") writes both
+    ev = rexfs.evaluate(problem, [5, 100, 250])    # Subproblem 1 at a combination: rho, forces
+
+Numbers are in the config's units (rexfs is unit-agnostic; SI by convention: m, N, N m, s).
 """
 
 import importlib

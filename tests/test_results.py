@@ -14,7 +14,7 @@ from rexfs import status
 from rexfs.config.search import read_toml
 from rexfs.errors import InputError
 from rexfs.jobs import job_of
-from rexfs.result import Result
+from rexfs.result import UNITS, Result
 from rexfs.search import METHODS, Method, solve
 from rexfs.search import exhaustive
 from rexfs.status import VOCABULARY, aggregate, exit_code
@@ -76,6 +76,12 @@ def test_result_json_is_to_dict_and_speaks_the_vocabulary(kind, tmp_path):
     assert isinstance(res.counters, dict) and written["counters"] == json.loads(json.dumps(res.counters))
     found = _statuses(written)
     assert found and set(found) <= VOCABULARY, set(found) - VOCABULARY
+    assert written["units"] == UNITS and written["units"]["force"] == "N"
+    env = written["environment"]
+    assert env["rexfs"] == written["rexfs_version"] and {"python", "numpy", "scipy", "clarabel", "git_commit"} <= set(env)
+    assert all(isinstance(env[k], str) for k in ("python", "numpy", "scipy", "clarabel"))
+    line = repr(res)  # one short line, not the arrays
+    assert len(line) < 200 and "\n" not in line and repr(res.status) in line and res.name in line, line
 
 
 def test_reach_aggregate_status():

@@ -415,6 +415,9 @@ def load_config(path) -> RunConfig:
 
 
 def load_problem(path) -> GraspProblem:
+    """The :class:`~rexfs.problem.grasp_problem.GraspProblem` of the search config at ``path`` (TOML,
+    see the README's config format; relative files against its folder). Numbers are in the config's
+    units (SI by convention: m, N, N m). Raises :class:`~rexfs.errors.InputError` naming the field."""
     return load_config(path).problem
 
 

@@ -81,7 +81,9 @@ def _as_array(value, name: str, source) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class Candidates:
-    """Immutable set of contact candidates (see module docstring for conventions)."""
+    """Immutable set of contact candidates: ``points`` (n, d) in the object frame (m, by convention),
+    unit **outward** ``normals`` (n, d) (forces push along ``-normals``), friction ``mu`` (n,) and
+    integer ``labels`` (n,) (face id, -1: unknown); index i is row i. See the module docstring."""
 
     points: np.ndarray
     normals: np.ndarray

@@ -33,7 +33,10 @@ from ..validate import check_array
 
 @dataclass(frozen=True, eq=False)
 class WrenchSet:
-    """Convex polytope of required external wrenches (vertices) with its moment reference point."""
+    """Convex polytope W_R of required external wrenches: ``vertices`` (l, D), each ``(fx, fy, m)``
+    (2D, D = 3) or ``(fx, fy, fz, mx, my, mz)`` (3D, D = 6), in N and N m, the wrench the *task*
+    applies to the object (the fingers balance ``sum_i G_i f_i = -w``, eq. 2); moments about
+    ``origin`` (d,), in the object frame (m). ``description`` says how it was built."""
 
     vertices: np.ndarray
     origin: np.ndarray

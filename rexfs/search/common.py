@@ -29,8 +29,10 @@ def within(value: float, best: float, tol: float) -> bool:
 
 
 def evaluate(problem: GraspProblem, contacts, *, total: bool = True) -> GraspEvaluation:
-    """Subproblem 1 (eq. 7) at one combination, every vertex solved, forces kept; solved in the unit
-    scaling of :mod:`rexfs.problem.scaling` and reported in the problem's own units."""
+    """Subproblem 1 (eq. 7) at one combination (``contacts``: m candidate indices), every vertex
+    solved, forces kept; solved in the unit scaling of :mod:`rexfs.problem.scaling` and reported in
+    the problem's own units (rho and forces in N by convention; forces are the fingers' on the object).
+    ``total``: also the total-force criterion of section IV-A."""
     check_contacts(problem, contacts)
     scaling = UnitScaling.of(problem)
     return scaling.evaluation(evaluate_scaled(scaling.problem(problem), contacts, total=total))

@@ -65,7 +65,9 @@ class ContactModel(ABC):
     """A contact model: ``ContactModel(kind, torsional_mu, edges)`` builds the registered model named
     ``kind`` (``point``, ``frictionless``, ``soft``, ...). ``edges`` is L, the number of sides of the
     polyhedral friction cones of the linear programs (the paper uses L = 16 in 3D); ``torsional_mu``
-    (metres) is read by the models with a torsion.
+    (m: the torsion a contact resists per newton of normal force, in N m / N) is read by the models
+    with a torsion. Forces are those the finger applies to the object, pushing along the inward
+    normal ``-n``; ``mu`` is the Coulomb coefficient ``|f_t| <= mu f_n`` (eq. 3, unitless).
 
     Class attributes a model sets: ``torsion`` (its variables end with one torsion), ``exact_support``
     (``support`` is the exact support value, so a dual proves the optimum; else an upper bound and
