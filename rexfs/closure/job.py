@@ -2,7 +2,7 @@
 the config: :mod:`rexfs.config.closure`).
 
 Writes ``result.json`` (status, contact points, outward normals, mu, forces, SDP calls, time and
-the independent check) and ``closure.png``. Past the run's deadline (or on SIGINT / SIGTERM) the
+the independent check), ``closure.png`` and the interactive view (``scene.glb``, ``view.html``). Past the run's deadline (or on SIGINT / SIGTERM) the
 attempt in progress is dropped: status ``timeout`` / ``interrupted`` with the attempts finished.
 """
 
@@ -123,4 +123,7 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
                        title=f"{name}: {res.status}")
 
         result.files, result.plot_error = draw(out_dir / "closure.png", draw_closure)
+        from ..viz.scene import add_view, closure_scene
+
+        add_view(result, out_dir, lambda doc: closure_scene(doc, _mesh(obj)))
     return write_result(result, out_dir)

@@ -9,6 +9,7 @@ found by (A), position and orientation. (A) infeasible proves that no palm pose 
 touches these contacts with that assignment; a failed (B) only rejects that palm pose, and (A) is
 re-run with a new seed. The chosen answer is verified by forward kinematics of the full chain.
 
+Writes ``result.json``, ``posture.png`` and the interactive view (``scene.glb``, ``view.html``).
 Past the run's deadline (or on SIGINT / SIGTERM) the job stops where it is -- in the search (its
 anytime answer is the ``search`` block) or between reachability BMIs (the combinations rejected so
 far stay) -- with status ``timeout`` / ``interrupted``.
@@ -25,6 +26,17 @@ import numpy as np
 
 from ..config.grasp import GraspJob, parse_grasp
 from ..result import JobRecord, draw, write_result
+
+
+def _placed(geometry, position, rotation):
+    """The object's mesh in world coordinates (``x_world = rotation x + position``), None without one."""
+    if not hasattr(geometry, "to_trimesh"):
+        return None
+    import trimesh
+
+    mesh = geometry.to_trimesh()
+    return trimesh.Trimesh(mesh.vertices @ rotation.T + position, mesh.faces, process=False)
+
 
 def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts: int = 3, seed: int = 0,
                     max_iter: int = 20, restarts: int = 4):
@@ -195,19 +207,18 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
                       {"position": pos.tolist(), "rotation": R_o.tolist()}, {"path": source, "document": doc},
                       {"wall": time.perf_counter() - t0}, run=extra)
     if cfg.plot and chosen:
-        def draw_posture(path):
-            import trimesh
+        mesh = _placed(problem.geometry, pos, R_o)
 
+        def draw_posture(path):
             from ..viz.robot import plot_posture
 
-            geo = problem.geometry
-            mesh = geo.to_trimesh() if hasattr(geo, "to_trimesh") else None
-            if mesh is not None:
-                mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
             plot_posture(path, chain, [(chosen["joint_angles"], f"rank {chosen['rank']}", "0.2")],
                          faces=faces, mesh=mesh, contacts=np.array(chosen["contact_points"]),
                          title=f"{name}: rho = {chosen['rho']:.4g}",
                          zoom=(np.mean(chosen["contact_points"], axis=0), 0.12))
 
         result.files, result.plot_error = draw(out_dir / "posture.png", draw_posture)
+        from ..viz.scene import add_view, grasp_scene
+
+        add_view(result, out_dir, lambda doc: grasp_scene(doc, chain, faces, mesh, c.mu[chosen["contacts"]]))
     return write_result(result, out_dir)

@@ -5,7 +5,8 @@ Writes ``result.json``: ``answers`` (each: ``target``, ``outcome``, ``joint_angl
 name, ``urdf``, ``palm_link``, SDP calls, time, FK errors, and the nonlinear result when asked:
 ``reached`` within ``POS_TOL`` and its ``residual``), ``counts``, ``tolerance`` (``position``: the
 ``POS_TOL`` m of every outcome; ``contradictions``: targets proved unreachable that least squares
-reached, 0 by construction), ``mean_time``; and ``reach.png`` (the posture for up to 3 targets, else the map).
+reached, 0 by construction), ``mean_time``; ``reach.png`` (the posture for up to 3 targets, else the map)
+and the interactive view (``scene.glb``, ``view.html``).
 Past the run's deadline (or on SIGINT / SIGTERM) the target in progress is dropped: status
 ``timeout`` / ``interrupted``, the answers finished so far, ``n_targets_asked``.
 """
@@ -120,4 +121,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
                                title=f"{name}: {message}")
 
         result.files, result.plot_error = draw(out_dir / "reach.png", draw_reach)
+        from ..viz.scene import add_view, reach_scene
+
+        add_view(result, out_dir, lambda doc: reach_scene(doc, chain))
     return write_result(result, out_dir)

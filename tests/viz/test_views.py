@@ -1,0 +1,130 @@
+"""``view.html`` in a real headless browser (Debian's chromium through selenium, offline): a search, a
+closure and a reach result each load from ``file://``, draw a non-blank canvas, report the numbers of
+contacts, cones and candidates of their ``result.json``, and fetch nothing over the network.
+
+``REXFS_SCREENS=DIR`` also saves the screenshots there (``scripts/screens.py`` writes
+``results/screens/``).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rexfs.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+DRIVER = shutil.which("chromedriver")
+webdriver = pytest.importorskip("selenium.webdriver")
+pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason="needs chromium and chromedriver (.ci/run installs them)")
+
+# a small 3D search: the paper prism on a coarse sampling, top 3 grasps
+PRISM = """
+name = "prism_view"
+[object]
+type = "paper_prism"
+[sampling]
+cells = [3, 2]
+[task]
+type = "paper_box"
+[grasp]
+fingers = 3
+mu = 0.3
+[search]
+method = "fast"
+top = 3
+progress = false
+"""
+CLOSURE = """
+job = "closure"
+name = "sphere_view"
+[closure]
+shape = "sphere"
+radius = 1.0
+contacts = 3
+mu = 0.5
+cone = "linearized"
+cone_edges = 4
+seed = 0
+"""
+
+
+@pytest.fixture(scope="module")
+def browser():
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for arg in ("--headless=new", "--no-sandbox", "--disable-dev-shm-usage", "--window-size=1000,700",
+                "--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-first-run"):
+        opts.add_argument(arg)
+    opts.set_capability("goog:loggingPrefs", {"performance": "ALL", "browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    yield driver
+    driver.quit()
+
+
+def _run(config: Path | str, out: Path, tmp_path: Path) -> dict:
+    if isinstance(config, str):
+        path = tmp_path / f"{out.name}.toml"
+        path.write_text(config)
+        config = path
+    assert main(["run", str(config), "--out", str(out), "--quiet"]) == 0
+    return json.loads((out / "result.json").read_text())
+
+
+def _look(driver, out: Path, name: str) -> dict:
+    """Load ``out/view.html``; returns the body's data attributes once the scene is drawn, after the
+    checks every view passes."""
+    from PIL import Image
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    driver.get_log("performance")  # drop what came before
+    driver.get((out / "view.html").as_uri())
+    body = driver.find_element("tag name", "body")
+    WebDriverWait(driver, 15).until(lambda d: body.get_attribute("data-ready") == "1" or body.get_attribute("data-error"))
+    assert body.get_attribute("data-error") is None, body.get_attribute("data-error")
+    png = driver.get_screenshot_as_png()
+    if os.environ.get("REXFS_SCREENS"):
+        screens = Path(os.environ["REXFS_SCREENS"])
+        screens.mkdir(parents=True, exist_ok=True)
+        (screens / f"{name}.png").write_bytes(png)
+    canvas = np.asarray(Image.open(io.BytesIO(png)).convert("L"), float)
+    assert canvas.std() > 5, "blank canvas"
+    urls = [json.loads(e["message"])["message"].get("params", {}).get("request", {}).get("url", "")
+            for e in driver.get_log("performance")]
+    assert not [u for u in urls if u.startswith(("http:", "https:", "ws:", "wss:"))], "network request made"
+    severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
+    assert not severe, severe
+    layers = [b.get_attribute("data-layer") for b in driver.find_elements("css selector", "input[data-layer]")]
+    return {k: body.get_attribute(f"data-{k}") for k in ("contacts", "cones", "candidates")} | {"layers": layers}
+
+
+def test_search_view(browser, tmp_path):
+    doc = _run(PRISM, tmp_path / "search", tmp_path)
+    assert {"scene", "view"} <= set(doc["files"])
+    seen = _look(browser, tmp_path / "search", "search_prism_top3")
+    assert seen["contacts"] == seen["cones"] == str(len(doc["contacts"]))
+    assert seen["candidates"] == str(doc["problem"]["candidates"])
+    assert {"object", "candidates", "contacts", "cones", "forces", "rank2", "rank3"} <= set(seen["layers"])
+
+
+def test_closure_view(browser, tmp_path):
+    doc = _run(CLOSURE, tmp_path / "closure", tmp_path)
+    seen = _look(browser, tmp_path / "closure", "closure_sphere_3")
+    assert seen["contacts"] == seen["cones"] == str(len(doc["contact_points"])) == str(doc["n_contacts"])
+    assert seen["candidates"] == "0" and "forces" in seen["layers"]
+
+
+def test_reach_view(browser, tmp_path):
+    doc = _run(ROOT / "configs/robot/reach_one.toml", tmp_path / "reach", tmp_path)
+    seen = _look(browser, tmp_path / "reach", "reach_one")
+    assert doc["counts"]["reachable"] == 1 and {"robot", "frames", "targets"} <= set(seen["layers"])
+    assert seen["contacts"] == seen["cones"] == seen["candidates"] == "0"
