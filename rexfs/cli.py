@@ -1,4 +1,4 @@
-"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``schema``.
+"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``schema``, ``view``.
 
 Exit status (:mod:`rexfs.exit_codes`): 0 when the run ends with an answer (``optimal``,
 ``infeasible``, ...); 2 on bad input (one line on stderr per problem, each naming the file and the
@@ -272,6 +272,32 @@ def cmd_verify(args) -> int:
     return worst
 
 
+def cmd_view(args) -> int:
+    """Serve DIR's ``view.html`` on 127.0.0.1 (a free port), print its address and open it in the
+    browser (not with ``--no-browser``); serve until Ctrl-C or ``--timeout`` seconds."""
+    import webbrowser
+
+    from .viz.scene import VIEW, serve
+
+    folder = Path(args.dir)
+    if not (folder / VIEW).is_file():
+        raise InputError(f"no {VIEW} in this folder (a run writes it when [output] plot = true)" if folder.is_dir()
+                         else "not a result folder", source=args.dir)
+    server = serve(folder)
+    url = f"http://{server.server_address[0]}:{server.server_address[1]}/{VIEW}"
+    print(f"serving {url} (Ctrl-C stops; the page also works offline from {(folder / VIEW).resolve().as_uri()})",
+          flush=True)
+    if not args.no_browser and not webbrowser.open(url):
+        print("rexfs: no browser found: open the address above", file=sys.stderr)
+    try:
+        threading.Event().wait(args.timeout)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        server.shutdown()
+    return 0
+
+
 def schemas() -> dict:
     """The config models by job kind (:data:`rexfs.jobs.JOBS`), and ``sweep`` for sweep files."""
     from .config.sweep import SweepFile
@@ -327,6 +353,11 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--points", help="explicit points 'x,y,z;x,y,z;...' (normal and mu of the nearest candidate)")
     e.add_argument("--out", help="folder for evaluation.json and grasp.png")
     e.set_defaults(func=cmd_evaluate)
+    vw = sub.add_parser("view", help="open a result folder's interactive 3D view (view.html, served on 127.0.0.1)")
+    vw.add_argument("dir")
+    vw.add_argument("--no-browser", action="store_true", help="only print the address and serve")
+    vw.add_argument("--timeout", type=float, help="stop serving after this many seconds (default: at Ctrl-C)")
+    vw.set_defaults(func=cmd_view)
     s = sub.add_parser("schema", help="print the JSON Schema of a job kind's config files (or of sweep files), "
                        "for editors to complete and check them")
     s.add_argument("job", choices=tuple(schemas()))

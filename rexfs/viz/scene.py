@@ -32,7 +32,7 @@ import trimesh
 
 from ..io import write_text_atomic
 
-__all__ = ["Builder", "add_view", "search_scene", "closure_scene", "reach_scene", "grasp_scene", "page_html"]
+__all__ = ["Builder", "add_view", "search_scene", "closure_scene", "reach_scene", "grasp_scene", "page_html", "serve"]
 
 SCENE, VIEW = "scene.glb", "view.html"
 STATIC = Path(__file__).resolve().parent / "static"
@@ -105,7 +105,7 @@ class Builder:
         self.size = float(size) if size > 0 else 1.0
         self.layers: dict[str, str] = {}  # layer -> checkbox label
         self.legend: list[tuple[str, str]] = []  # (colour, text)
-        self.meta = {"title": title, "info": info}
+        self.meta = {"title": title, "info": info, "eye": [1.1, -1.6, 0.9]}  # the camera's direction from the centre
 
     def add(self, layer: str, item, geometry, color: str | None = None, alpha: float = 1.0,
             label: str | None = None) -> None:
@@ -201,6 +201,8 @@ def search_scene(doc: dict, problem, outline=None, mesh=None) -> Builder:
         b.mesh(mesh)
     elif outline is not None:
         _outline(b, outline)
+    if problem.dim == 2:
+        b.meta["eye"] = [0.0, -0.35, 1.0]  # from above the plane
     top = doc.get("top") or ([{"rank": 1, "rho": doc["rho"], "contacts": doc["contacts"]}] if doc["contacts"] else [])
     used = np.zeros(c.n, bool)
     used[[i for t in top for i in t["contacts"]]] = True
@@ -324,7 +326,7 @@ def grasp_scene(doc: dict, chain, faces, mesh, mu) -> Builder:
     ch = doc["chosen"]
     pts = np.asarray(ch["contact_points"], float)
     b = Builder(_size(pts, None if mesh is None else mesh.vertices), f"{doc['name']}: {doc['status']}",
-                doc["message"])  # contacts and cones at the object's scale
+                f"{_rho(doc['rho'])} (rank {ch['rank']})")  # contacts and cones at the object's scale
     _robot(b, chain, ch["joint_angles"], 0, faces)
     b.mesh(mesh)
     b.spheres("contacts", pts, COLORS["contacts"])
@@ -396,11 +398,14 @@ try {
   camera.add(sun); sun.position.set(1, 2, 3); scene.add(camera);
   const controls = new OrbitControls(camera, renderer.domElement);
   const draw = () => renderer.render(scene, camera);
+  const fit = () => {  // the scene's centre in the middle of what the panel leaves free
+    const w = window.innerWidth, h = window.innerHeight, free = document.getElementById('panel').offsetWidth + 16;
+    camera.aspect = w / h;
+    if (free < w / 2) camera.setViewOffset(w, h, -free / 2, 0, w, h); else camera.clearViewOffset();
+    camera.updateProjectionMatrix(); renderer.setSize(w, h);
+  };
   controls.addEventListener('change', draw);
-  window.addEventListener('resize', () => {
-    camera.aspect = window.innerWidth / window.innerHeight; camera.updateProjectionMatrix();
-    renderer.setSize(window.innerWidth, window.innerHeight); draw();
-  });
+  window.addEventListener('resize', () => { fit(); draw(); });
   new GLTFLoader().parse(glb.buffer, '', (gltf) => {
     const root = gltf.scene;
     scene.add(root);
@@ -429,8 +434,8 @@ try {
     const box = new THREE.Box3().setFromObject(root), c = box.getCenter(new THREE.Vector3());
     const r = Math.max(box.getSize(new THREE.Vector3()).length() / 2, 1e-6);
     controls.target.copy(c);
-    camera.position.copy(c).add(new THREE.Vector3(1.1, -1.6, 0.9).normalize().multiplyScalar(r / Math.sin(20 * Math.PI / 180)));
-    camera.near = r / 100; camera.far = r * 100; camera.updateProjectionMatrix();
+    camera.position.copy(c).add(new THREE.Vector3(...meta.eye).normalize().multiplyScalar(r / Math.sin(20 * Math.PI / 180)));
+    camera.near = r / 100; camera.far = r * 100; fit();
     controls.update(); draw();
     body.dataset.ready = '1';
   }, fail);
@@ -473,3 +478,20 @@ def add_view(result, out_dir: Path, build: Callable[[dict], Builder]) -> None:
         result.plot_error = "; ".join(filter(None, [result.plot_error, f"view failed: {exc}"]))
         return
     result.files.update({"scene": SCENE, "view": VIEW})
+
+
+def serve(folder: Path):
+    """Serve ``folder`` on 127.0.0.1 at a free port, in a daemon thread (for a browser that cannot
+    open ``file://`` pages, e.g. a sandboxed one, or through an SSH tunnel); returns the running
+    ``ThreadingHTTPServer`` (``server_address``; ``shutdown()`` stops it). Requests are not logged."""
+    import threading
+    from functools import partial
+    from http.server import SimpleHTTPRequestHandler, ThreadingHTTPServer
+
+    class Quiet(SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), partial(Quiet, directory=str(folder)))
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    return server

@@ -1,9 +1,10 @@
-"""``view.html`` in a real headless browser (Debian's chromium through selenium, offline): a search, a
-closure and a reach result each load from ``file://``, draw a non-blank canvas, report the numbers of
-contacts, cones and candidates of their ``result.json``, and fetch nothing over the network.
+"""``view.html`` in a real headless browser (Debian's chromium through selenium, offline): a 3D and a
+2D search, a closure and a reach result each load from ``file://``, draw a non-blank canvas, report
+the numbers of contacts, cones and candidates of their ``result.json``, and fetch nothing over the
+network; and ``rexfs view``.
 
-``REXFS_SCREENS=DIR`` also saves the screenshots there (``scripts/screens.py`` writes
-``results/screens/``).
+``REXFS_SCREENS=DIR`` also saves the screenshots there and adds the grasp pipeline (18 s)
+(``scripts/screens.py`` writes ``results/screens/``).
 """
 
 from __future__ import annotations
@@ -22,8 +23,7 @@ from rexfs.cli import main
 ROOT = Path(__file__).resolve().parents[2]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
-webdriver = pytest.importorskip("selenium.webdriver")
-pytestmark = pytest.mark.skipif(not (CHROMIUM and DRIVER), reason="needs chromium and chromedriver (.ci/run installs them)")
+SCREENS = os.environ.get("REXFS_SCREENS")
 
 # a small 3D search: the paper prism on a coarse sampling, top 3 grasps
 PRISM = """
@@ -58,6 +58,9 @@ seed = 0
 
 @pytest.fixture(scope="module")
 def browser():
+    if not (CHROMIUM and DRIVER):
+        pytest.skip("needs chromium and chromedriver (.ci/run installs them)")
+    webdriver = pytest.importorskip("selenium.webdriver")
     from selenium.webdriver.chrome.service import Service
 
     opts = webdriver.ChromeOptions()
@@ -92,10 +95,9 @@ def _look(driver, out: Path, name: str) -> dict:
     WebDriverWait(driver, 15).until(lambda d: body.get_attribute("data-ready") == "1" or body.get_attribute("data-error"))
     assert body.get_attribute("data-error") is None, body.get_attribute("data-error")
     png = driver.get_screenshot_as_png()
-    if os.environ.get("REXFS_SCREENS"):
-        screens = Path(os.environ["REXFS_SCREENS"])
-        screens.mkdir(parents=True, exist_ok=True)
-        (screens / f"{name}.png").write_bytes(png)
+    if SCREENS:
+        Path(SCREENS).mkdir(parents=True, exist_ok=True)
+        (Path(SCREENS) / f"{name}.png").write_bytes(png)
     canvas = np.asarray(Image.open(io.BytesIO(png)).convert("L"), float)
     assert canvas.std() > 5, "blank canvas"
     urls = [json.loads(e["message"])["message"].get("params", {}).get("request", {}).get("url", "")
@@ -116,6 +118,13 @@ def test_search_view(browser, tmp_path):
     assert {"object", "candidates", "contacts", "cones", "forces", "rank2", "rank3"} <= set(seen["layers"])
 
 
+def test_search_view_2d(browser, tmp_path):
+    doc = _run(ROOT / "configs/example_case1.toml", tmp_path / "case1", tmp_path)
+    seen = _look(browser, tmp_path / "case1", "search_case1_2d")
+    assert seen["contacts"] == seen["cones"] == str(len(doc["contacts"]))
+    assert seen["candidates"] == str(doc["problem"]["candidates"]) and "object" in seen["layers"]
+
+
 def test_closure_view(browser, tmp_path):
     doc = _run(CLOSURE, tmp_path / "closure", tmp_path)
     seen = _look(browser, tmp_path / "closure", "closure_sphere_3")
@@ -128,3 +137,34 @@ def test_reach_view(browser, tmp_path):
     seen = _look(browser, tmp_path / "reach", "reach_one")
     assert doc["counts"]["reachable"] == 1 and {"robot", "frames", "targets"} <= set(seen["layers"])
     assert seen["contacts"] == seen["cones"] == seen["candidates"] == "0"
+
+
+@pytest.mark.skipif(not SCREENS, reason="18 s: run by scripts/screens.py (REXFS_SCREENS)")
+def test_grasp_view(browser, tmp_path):
+    doc = _run(ROOT / "configs/robot/cylinder_grasp.toml", tmp_path / "grasp", tmp_path)
+    seen = _look(browser, tmp_path / "grasp", "grasp_cylinder")
+    assert seen["contacts"] == seen["cones"] == str(len(doc["chosen"]["contacts"]))
+    assert {"robot", "object", "frames"} <= set(seen["layers"])
+
+
+def test_view_command(tmp_path, capsys):
+    """``rexfs view``: the folder served on 127.0.0.1 (the address printed); a folder without a view
+    is one error line and exit 2."""
+    import urllib.request
+
+    from rexfs.viz.scene import serve
+
+    (tmp_path / "view.html").write_text("<!DOCTYPE html><title>x</title>")
+    server = serve(tmp_path)
+    try:
+        host, port = server.server_address
+        assert host == "127.0.0.1"
+        with urllib.request.urlopen(f"http://{host}:{port}/view.html", timeout=5) as r:
+            assert r.read() == (tmp_path / "view.html").read_bytes()
+    finally:
+        server.shutdown()
+    assert main(["view", str(tmp_path), "--no-browser", "--timeout", "0.1"]) == 0
+    assert "http://127.0.0.1:" in capsys.readouterr().out
+    for bad in (tmp_path / "missing", tmp_path / "view.html", tmp_path.parent):
+        assert main(["view", str(bad)]) == 2
+        assert len(capsys.readouterr().err.strip().splitlines()) == 1
