@@ -2,7 +2,8 @@
 
 Writes ``result.json``, the resolved problem (``config.toml`` + ``candidates.csv``, see
 :mod:`rexfs.problem.resolved`), ``certificate.json``, ``grasp.png`` (+ ``refined.png`` when polishing moved
-the contacts) and the interactive view (``scene.glb``, ``view.html``: :mod:`rexfs.viz.scene`).
+the contacts) and, when the search finished, the interactive view (``scene.glb``, ``view.html``:
+:mod:`rexfs.viz.scene`).
 """
 
 from __future__ import annotations
@@ -127,7 +128,7 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             result.files["plot"] = "grasp.png"
     if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
         _refine(cfg, problem, res, out_dir, result)
-    if cfg.plot:
+    if cfg.plot and res.status not in (TIMEOUT, INTERRUPTED):  # an anytime result keeps its layout
         from ..viz.scene import add_view, search_scene
 
         add_view(result, out_dir, lambda doc: search_scene(doc, problem, *_geometry_for_plot(problem)))

@@ -11,7 +11,8 @@ The scene's nodes are named ``<layer>-<item>``; a layer is what one checkbox swi
 ``cones`` (friction cones of half-angle atan(mu), apex at the contact, around the outward normal:
 the pushing forces drawn as arrows ending at the contact lie inside), ``forces`` (the contact
 forces at the worst vertex of W_R, N), ``rank2`` ... (the other top-K grasps), ``polished``
-(the contacts after polishing, joined to where they started), ``robot``, ``frames``, ``targets``.
+(the contacts after polishing, joined to where they started), ``robot``, ``frames``, ``targets``
+(robot scenes also show the floor z = 0 in 0.1 m squares).
 Lengths are the result's (m for robots); arrows are scaled so that the largest force is 0.4 of
 the object's size. The page's body carries ``data-contacts``, ``data-cones`` and
 ``data-candidates`` counted from the loaded scene (the nodes of those layers, the candidate
@@ -308,6 +309,7 @@ def reach_scene(doc: dict, chain) -> Builder:
     T = np.array([a["target"] for a in answers], float).reshape(-1, 3)
     shown = [a for a in answers if a.get("joint_angles")][:3]
     b = Builder(1.0, f"{doc['name']}: {doc['status']}", doc["message"])
+    b.meta["grid"] = True
     for k, a in enumerate(shown):
         _robot(b, chain, a["joint_angles"], k)
     for k, a in enumerate(shown):
@@ -334,6 +336,7 @@ def grasp_scene(doc: dict, chain, faces, mesh, mu) -> Builder:
     b.cones("cones", pts, ch["contact_normals"], mu, label="friction cones")
     b.note(COLORS["cones"], "friction cones, half-angle atan(mu)")
     b.frame("palm", ch["palm_rotation"], ch["palm_position"], 0.08)
+    b.meta |= {"grid": True, "focus": [pts.mean(0).tolist(), 1.5 * b.size]}  # the camera on the grasp
     return b
 
 
@@ -431,8 +434,14 @@ try {
       box.dataset.layer = layer; layers.lastChild.lastChild.textContent = label;
       box.addEventListener('change', () => { for (const o of byLayer[layer] || []) o.visible = box.checked; draw(); });
     }
-    const box = new THREE.Box3().setFromObject(root), c = box.getCenter(new THREE.Vector3());
-    const r = Math.max(box.getSize(new THREE.Vector3()).length() / 2, 1e-6);
+    const box = new THREE.Box3().setFromObject(root);
+    const c = meta.focus ? new THREE.Vector3(...meta.focus[0]) : box.getCenter(new THREE.Vector3());
+    const r = meta.focus ? meta.focus[1] : Math.max(box.getSize(new THREE.Vector3()).length() / 2, 1e-6);
+    if (meta.grid) {  // the floor z = 0, in 0.1 m squares
+      const n = 2 * Math.ceil(Math.max(...box.max.toArray().map(Math.abs), ...box.min.toArray().map(Math.abs)) * 10);
+      const grid = new THREE.GridHelper(n / 10, n, 0xbbbbbb, 0xdddddd);
+      grid.rotation.x = Math.PI / 2; scene.add(grid);
+    }
     controls.target.copy(c);
     camera.position.copy(c).add(new THREE.Vector3(...meta.eye).normalize().multiplyScalar(r / Math.sin(20 * Math.PI / 180)));
     camera.near = r / 100; camera.far = r * 100; fit();
