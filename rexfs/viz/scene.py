@@ -344,16 +344,16 @@ def grasp_scene(doc: dict, chain, faces, mesh, mu) -> Builder:
 def _modules() -> dict:
     """The import map: the vendored modules as ``data:`` URLs (GLTFLoader's one relative import
     renamed to its bare specifier)."""
-    def url(name, text):
+    def url(text):
         return "data:text/javascript;base64," + base64.b64encode(text.encode()).decode()
 
     read = lambda name: (STATIC / name).read_text(encoding="utf-8")  # noqa: E731
     loader = read("GLTFLoader.js").replace("'../utils/BufferGeometryUtils.js'",
                                            "'three/addons/utils/BufferGeometryUtils.js'")
-    return {"three": url("three", read("three.module.min.js")),
-            "three/addons/controls/OrbitControls.js": url("o", read("OrbitControls.js")),
-            "three/addons/loaders/GLTFLoader.js": url("g", loader),
-            "three/addons/utils/BufferGeometryUtils.js": url("b", read("BufferGeometryUtils.js"))}
+    return {"three": url(read("three.module.min.js")),
+            "three/addons/controls/OrbitControls.js": url(read("OrbitControls.js")),
+            "three/addons/loaders/GLTFLoader.js": url(loader),
+            "three/addons/utils/BufferGeometryUtils.js": url(read("BufferGeometryUtils.js"))}
 
 
 _CSP = ("default-src 'none'; script-src 'unsafe-inline' data:; style-src 'unsafe-inline'; "

@@ -25,7 +25,7 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
 SCREENS = os.environ.get("REXFS_SCREENS")
 
-# a small 3D search: the paper prism on a coarse sampling, top 3 grasps
+# a small 3D search: the paper prism on a coarse sampling, top 3 grasps, polished
 PRISM = """
 name = "prism_view"
 [object]
@@ -41,6 +41,9 @@ mu = 0.3
 method = "fast"
 top = 3
 progress = false
+[refine]
+enabled = true
+max_steps = 3
 """
 CLOSURE = """
 job = "closure"
@@ -115,7 +118,11 @@ def test_search_view(browser, tmp_path):
     seen = _look(browser, tmp_path / "search", "search_prism_top3")
     assert seen["contacts"] == seen["cones"] == str(len(doc["contacts"]))
     assert seen["candidates"] == str(doc["problem"]["candidates"])
-    assert {"object", "candidates", "contacts", "cones", "forces", "rank2", "rank3"} <= set(seen["layers"])
+    assert {"object", "candidates", "contacts", "cones", "forces", "rank2", "rank3", "polished"} <= set(seen["layers"])
+    assert doc["refined"]["status"] == "improved"
+    before = browser.get_screenshot_as_png()
+    browser.find_element("css selector", 'input[data-layer="cones"]').click()  # a layer switched off
+    assert browser.get_screenshot_as_png() != before
 
 
 def test_search_view_2d(browser, tmp_path):
