@@ -480,9 +480,10 @@ def add_view(result, out_dir: Path, build: Callable[[dict], Builder]) -> None:
     try:
         b = build(result.to_dict())
         glb = b.scene.export(file_type="glb")
+        page = page_html(glb, b.page())
         out_dir.mkdir(parents=True, exist_ok=True)
         (out_dir / SCENE).write_bytes(glb)
-        write_text_atomic(out_dir / VIEW, page_html(glb, b.page()))
+        write_text_atomic(out_dir / VIEW, page)
     except Exception as exc:  # report, do not fail the run
         result.plot_error = "; ".join(filter(None, [result.plot_error, f"view failed: {exc}"]))
         return

@@ -73,6 +73,7 @@ def browser():
         opts.add_argument(arg)
     opts.set_capability("goog:loggingPrefs", {"performance": "ALL", "browser": "ALL"})
     driver = webdriver.Chrome(service=Service(DRIVER), options=opts)
+    driver.set_network_conditions(offline=True, latency=0, throughput=0)  # as on a machine without network
     yield driver
     driver.quit()
 
@@ -175,3 +176,22 @@ def test_view_command(tmp_path, capsys):
     for bad in (tmp_path / "missing", tmp_path / "view.html", tmp_path.parent):
         assert main(["view", str(bad)]) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_failed_view_never_loses_the_result(tmp_path, monkeypatch):
+    from conftest import write_square
+
+    import rexfs.viz.scene
+
+    cfg = write_square(tmp_path)
+    assert main(["run", str(cfg), "--out", str(tmp_path / "ok"), "--quiet"]) == 0  # candidates only, no object
+    assert json.loads((tmp_path / "ok/result.json").read_text())["files"]["view"] == "view.html"
+
+    def boom(*args):
+        raise RuntimeError("no GPU today")
+
+    monkeypatch.setattr(rexfs.viz.scene, "search_scene", boom)
+    assert main(["run", str(cfg), "--out", str(tmp_path / "bad"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "bad/result.json").read_text())
+    assert doc["status"] == "optimal" and doc["plot_error"] == "view failed: no GPU today"
+    assert "view" not in doc["files"] and not (tmp_path / "bad/view.html").exists()
