@@ -2,8 +2,9 @@
 the config: :mod:`rexfs.config.closure`).
 
 Writes ``result.json`` (status, contact points, outward normals, mu, forces, SDP calls, time and
-the independent check), ``closure.png`` and the interactive view (``scene.glb``, ``view.html``). Past the run's deadline (or on SIGINT / SIGTERM) the
-attempt in progress is dropped: status ``timeout`` / ``interrupted`` with the attempts finished.
+the independent check), ``closure.png`` and the interactive view (``scene.glb``, ``view.html``).
+Past the run's deadline (or on SIGINT / SIGTERM) the attempt in progress is dropped: status
+``timeout`` / ``interrupted`` with the attempts finished.
 """
 
 from __future__ import annotations

@@ -361,7 +361,8 @@ _CSP = ("default-src 'none'; script-src 'unsafe-inline' data:; style-src 'unsafe
 
 _STYLE = """
 html, body { margin: 0; height: 100%; overflow: hidden; font: 13px/1.35 system-ui, sans-serif; background: #fff; }
-#panel { position: absolute; top: 8px; left: 8px; max-width: 360px; padding: 8px 10px; background: rgba(255,255,255,.88);
+#panel { position: absolute; top: 8px; left: 8px; max-width: 360px; padding: 8px 10px;
+         background: rgba(255,255,255,.88);
          border: 1px solid #ccc; border-radius: 6px; }
 #panel h1 { font-size: 14px; margin: 0 0 2px; } #info { font-weight: 600; margin-bottom: 6px; }
 .row { display: flex; align-items: center; gap: 6px; margin: 2px 0; }
@@ -443,7 +444,8 @@ try {
       grid.rotation.x = Math.PI / 2; scene.add(grid);
     }
     controls.target.copy(c);
-    camera.position.copy(c).add(new THREE.Vector3(...meta.eye).normalize().multiplyScalar(r / Math.sin(20 * Math.PI / 180)));
+    const eye = new THREE.Vector3(...meta.eye).normalize();
+    camera.position.copy(c).add(eye.multiplyScalar(r / Math.sin(20 * Math.PI / 180)));  // r fills the 40 degrees
     camera.near = r / 100; camera.far = r * 100; fit();
     controls.update(); draw();
     body.dataset.ready = '1';

@@ -96,7 +96,8 @@ def _look(driver, out: Path, name: str) -> dict:
     driver.get_log("performance")  # drop what came before
     driver.get((out / "view.html").as_uri())
     body = driver.find_element("tag name", "body")
-    WebDriverWait(driver, 15).until(lambda d: body.get_attribute("data-ready") == "1" or body.get_attribute("data-error"))
+    WebDriverWait(driver, 15).until(lambda d: body.get_attribute("data-ready") == "1"
+                                    or body.get_attribute("data-error"))
     assert body.get_attribute("data-error") is None, body.get_attribute("data-error")
     png = driver.get_screenshot_as_png()
     if SCREENS:
