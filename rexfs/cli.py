@@ -287,8 +287,10 @@ def cmd_view(args) -> int:
     url = f"http://{server.server_address[0]}:{server.server_address[1]}/{VIEW}"
     print(f"serving {url} (Ctrl-C stops; the page also works offline from {(folder / VIEW).resolve().as_uri()})",
           flush=True)
-    if not args.no_browser and not webbrowser.open(url):
-        print("rexfs: no browser found: open the address above", file=sys.stderr)
+    # without a display, webbrowser would start a text browser (lynx, w3m) in this terminal
+    graphical = sys.platform in ("darwin", "win32") or os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    if not args.no_browser and not (graphical and webbrowser.open(url)):
+        print("rexfs: no graphical browser found: open the address above", file=sys.stderr)
     try:
         threading.Event().wait(args.timeout)
     except KeyboardInterrupt:

@@ -156,9 +156,9 @@ def test_grasp_view(browser, tmp_path):
     assert {"robot", "object", "frames"} <= set(seen["layers"])
 
 
-def test_view_command(tmp_path, capsys):
-    """``rexfs view``: the folder served on 127.0.0.1 (the address printed); a folder without a view
-    is one error line and exit 2."""
+def test_view_command(tmp_path, capsys, monkeypatch):
+    """``rexfs view``: the folder served on 127.0.0.1 (the address printed; no display: no browser
+    started); a folder without a view is one error line and exit 2."""
     import urllib.request
 
     from rexfs.viz.scene import serve
@@ -174,6 +174,11 @@ def test_view_command(tmp_path, capsys):
         server.shutdown()
     assert main(["view", str(tmp_path), "--no-browser", "--timeout", "0.1"]) == 0
     assert "http://127.0.0.1:" in capsys.readouterr().out
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("webbrowser.open", lambda url: pytest.fail("a text browser started in the terminal"))
+    assert main(["view", str(tmp_path), "--timeout", "0.1"]) == 0
+    assert "no graphical browser" in capsys.readouterr().err
     for bad in (tmp_path / "missing", tmp_path / "view.html", tmp_path.parent):
         assert main(["view", str(bad)]) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
