@@ -1,8 +1,9 @@
 """``job = "search"`` (the default): the certified search of one config, its plots and its polishing.
 
 Writes ``result.json``, the resolved problem (``config.toml`` + ``candidates.csv``, see
-:mod:`rexfs.problem.resolved`), ``certificate.json`` and ``grasp.png`` (+ ``refined.png`` when polishing moved
-the contacts).
+:mod:`rexfs.problem.resolved`), ``certificate.json``, ``grasp.png`` (+ ``refined.png`` when polishing moved
+the contacts) and, when the search finished, the interactive view (``scene.glb``, ``view.html``:
+:mod:`rexfs.viz.scene`).
 """
 
 from __future__ import annotations
@@ -120,6 +121,10 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             result.files["plot"] = "grasp.png"
     if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
         _refine(cfg, problem, res, out_dir, result)
+    if cfg.plot and res.status not in (TIMEOUT, INTERRUPTED):  # an anytime result keeps its layout
+        from ..viz.scene import add_view, search_scene
+
+        add_view(result, out_dir, lambda doc: search_scene(doc, problem, *problem.drawing()))
     if res.certificate is not None:
         write_json_atomic(out_dir / "certificate.json", res.certificate)
         result.files["certificate"] = "certificate.json"
