@@ -11,8 +11,6 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
-
 from ..config.search import SECTIONS, RunConfig, SearchConfig, SearchSpec, config_echo, parse
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
@@ -45,13 +43,25 @@ def _geometry_for_plot(problem):
     return outline, mesh
 
 
-def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
-    """``grasp.png`` of one grasp; returns the error message when plotting failed (a plot never fails a run)."""
-    from ..viz.plots import plot_grasp
+def write_plot(path: Path, problem, contacts, forces, rho, title, top=()) -> str | None:
+    """``grasp.png`` of one grasp, or of every grasp of the ranked ``top`` list (``{rank, rho,
+    contacts}`` best first, the first being ``contacts``) when it holds more than one: one panel per
+    rank. Returns the error message when plotting failed (a plot never fails a run)."""
+    from ..search.common import evaluate
+    from ..viz.plots import plot_grasp, plot_top_grasps
 
     outline, mesh = _geometry_for_plot(problem)
-    _, err = draw(path, lambda p: plot_grasp(p, problem.candidates, list(contacts), outline=outline, mesh=mesh,
-                                             forces=forces, title=title, rho=rho))
+
+    def plot(p):
+        if len(top) < 2:
+            return plot_grasp(p, problem.candidates, list(contacts), outline=outline, mesh=mesh, forces=forces,
+                              title=title, rho=rho)
+        ranked = [(list(contacts), forces, rho)] + [
+            (sorted(t["contacts"]), evaluate(problem, t["contacts"], total=False).worst_forces, t["rho"])
+            for t in top[1:]]
+        return plot_top_grasps(p, problem.candidates, ranked, outline=outline, mesh=mesh, title=title)
+
+    _, err = draw(path, plot)
     return None if err is None else f"plot failed: {err}"
 
 
@@ -120,7 +130,7 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
                        files={"result": RESULT, "config": CONFIG, "candidates": CANDIDATES})
     if cfg.plot and res.evaluation is not None:
         err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
-                         f"{cfg.name}: {problem.fingers} fingers, {res.method}")
+                         f"{cfg.name}: {problem.fingers} fingers, {res.method}", res.extra.get("top", ()))
         if err:
             result.plot_error = err
         else:
@@ -143,16 +153,17 @@ def _refine(cfg: RunConfig, problem, res, out_dir: Path, result: SearchRun) -> N
     pr = polish(problem, res.contacts, **cfg.refine)
     result.refined = pr.to_dict()
     if cfg.plot and pr.status == IMPROVED:
+        from ..viz.plots import plot_polished
+
         c = problem.candidates
-        moved = Candidates(pr.points, c.normals[list(pr.contacts)], c.mu[list(pr.contacts)])
-        both = Candidates(np.vstack([c.points, pr.points]), np.vstack([c.normals, moved.normals]),
-                          np.concatenate([c.mu, moved.mu]))
-        ev = evaluate(replace(problem, candidates=moved, fingers=len(pr.contacts)), range(len(pr.contacts)),
-                      total=False)
-        err = write_plot(out_dir / "refined.png", replace(problem, candidates=both),
-                         range(c.n, c.n + len(pr.contacts)), ev.worst_forces, pr.rho,
-                         f"{cfg.name}: polished on the faces")
-        if not err:
+        idx = list(pr.contacts)
+        moved = Candidates(pr.points, c.normals[idx], c.mu[idx])
+        ev = evaluate(replace(problem, candidates=moved, fingers=len(idx)), range(len(idx)), total=False)
+        outline, mesh = _geometry_for_plot(problem)
+        files, _ = draw(out_dir / "refined.png", lambda p: plot_polished(
+            p, c, idx, pr.points, ev.worst_forces, pr.rho, rho_discrete=pr.rho_discrete, outline=outline,
+            mesh=mesh, title=f"{cfg.name}: polished on the faces"))
+        if files:
             result.files["refined_plot"] = "refined.png"
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -27,7 +28,8 @@ from matplotlib.patches import Polygon
 
 from ..spatial import tangent_frame
 
-__all__ = ["plot_grasp", "plot_table_trend", "plot_scaling"]
+__all__ = ["Units", "SI", "grasp_figure", "plot_grasp", "plot_top_grasps", "plot_polished", "plot_table_trend",
+           "plot_scaling"]
 
 CONTACT_COLOR = "#ff0000"
 CONE_COLOR = "#2ca02c"
@@ -46,8 +48,8 @@ CONE_SEGMENTS = 16
 # helpers
 # --------------------------------------------------------------------------------------------- #
 
-def _new_figure(figsize, dpi=100) -> Figure:
-    fig = Figure(figsize=figsize, dpi=dpi)
+def _new_figure(figsize, dpi=100, layout=None) -> Figure:
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
     FigureCanvasAgg(fig)
     return fig
 
@@ -100,18 +102,6 @@ def _forces_array(forces, m: int, d: int):
     return f
 
 
-def _title_text(title, rho) -> str | None:
-    parts = []
-    if title:
-        parts.append(str(title))
-    if rho is not None:
-        try:
-            parts.append(f"rho = {float(rho):.3g}")
-        except (TypeError, ValueError):
-            parts.append(f"rho = {rho}")
-    return "\n".join(parts) if parts else None
-
-
 def _default_scale(points: np.ndarray, extra=None) -> float:
     diam = float(np.linalg.norm(np.ptp(points, axis=0))) if len(points) > 1 else 0.0
     if diam <= 1e-12 and extra is not None and len(extra) > 1:
@@ -119,13 +109,14 @@ def _default_scale(points: np.ndarray, extra=None) -> float:
     return 0.15 * diam if diam > 1e-12 else 1.0
 
 
-def _force_tails(p: np.ndarray, f: np.ndarray, scale: float):
-    """Arrow tails so that each arrow ends at its contact; the longest arrow has length ``scale``."""
+def _force_tails(p: np.ndarray, f: np.ndarray, scale: float, longest: float | None = None):
+    """Arrow tails so that each arrow ends at its contact; a force of magnitude ``longest`` (default
+    the largest of ``f``) has length ``scale``."""
     norms = np.linalg.norm(f, axis=1)
     ok = np.isfinite(norms) & (norms > 1e-15)
     if not ok.any():
         return ok, p.copy()
-    s = scale / norms[ok].max()
+    s = scale / (longest or norms[ok].max())
     tails = p.copy()
     tails[ok] = p[ok] - f[ok] * s
     return ok, tails
@@ -135,108 +126,254 @@ def _force_tails(p: np.ndarray, f: np.ndarray, scale: float):
 # grasp pictures
 # --------------------------------------------------------------------------------------------- #
 
-def plot_grasp(path, candidates, contacts, *, outline=None, mesh=None, forces=None, title=None,
-               rho=None, cone_scale=None) -> Path:
-    """Write a PNG of the candidates, the chosen contacts, their friction cones and (optionally)
-    the contact forces. 2D uses ``outline`` ((k, 2) polygon vertices), 3D uses ``mesh`` (a
-    ``trimesh.Trimesh``); the other one is ignored. ``forces`` is (m, d), ordered like
-    ``contacts``, in the candidates' frame. Raises IndexError / ValueError (and writes nothing)
-    on bad input."""
-    d = candidates.dim
-    idx = _contact_indices(contacts, candidates.n)
-    f = _forces_array(forces, len(idx), d)
+@dataclass(frozen=True)
+class Units:
+    """The units the axes and rho are labelled in. The paper objects and most search configs carry
+    none (positions in the config's own length unit, W_R in its own force unit; eq. 5 is homogeneous),
+    hence the defaults; robots, closure shapes and meshes in metres use :data:`SI`."""
+
+    length: str = "length unit"
+    force: str = "force unit"
+
+
+SI = Units("m", "N")
+
+
+def _unit(unit: str) -> str:
+    """A unit as it follows a number or an axis name: ``N`` bare, a phrase in parentheses."""
+    return f"({unit})" if " " in unit else unit
+
+
+def _axis(name: str, unit: str) -> str:
+    return f"{name} ({unit})"
+
+
+def _rho_text(rho, units: Units) -> str:
+    try:
+        return f"rho = {float(rho):.4g} {_unit(units.force)}"
+    except (TypeError, ValueError):
+        return f"rho = {rho}"
+
+
+@dataclass(frozen=True)
+class _Grasp:
+    """Contacts to draw: their points, outward normals, mu, one label each, the forces on them (or
+    None), the legend entry and the marker colours; ``cones``: draw their friction cones and normals."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    mu: np.ndarray
+    labels: list
+    forces: np.ndarray | None
+    name: str
+    color: str = CONTACT_COLOR
+    cones: bool = True
+    side: int = 1  # which side of its contact a label goes (+1 / -1), so two grasps' labels do not overlap
+
+
+def _chosen(cand, contacts, forces, name="contacts") -> _Grasp:
+    """The grasp of candidates ``contacts`` (labelled ``finger:#candidate``), forces checked."""
+    idx = _contact_indices(contacts, cand.n)
+    return _Grasp(cand.points[idx], cand.normals[idx], cand.mu[idx], [f"{k}:#{i}" for k, i in enumerate(idx)],
+                  _forces_array(forces, len(idx), cand.dim), f"{name} ({len(idx)})")
+
+
+def _geometry(cand, outline, mesh):
+    """The checked 2D outline ((k, 2) vertices) or 3D mesh (vertices, faces), the other one None."""
+    if cand.dim == 2:
+        if outline is None:
+            return None
+        poly = np.asarray(outline, dtype=float)
+        if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
+            raise ValueError(f"outline must be a (k >= 3, 2) array of vertices, got shape {poly.shape}")
+        if not np.isfinite(poly).all():
+            raise ValueError("outline has non-finite vertices")
+        return poly
+    if mesh is None:
+        return None
+    verts = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces, dtype=int)
+    if verts.ndim != 2 or verts.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise ValueError("mesh must be a triangle mesh with (v, 3) vertices and (f, 3) faces")
+    return verts, faces
+
+
+def grasp_figure(candidates, panels, *, outline=None, mesh=None, title=None, cone_scale=None,
+                 units: Units = Units()) -> Figure:
+    """The figure of ``panels``: a list of ``(subtitle, [grasps])`` (:class:`_Grasp`), one panel
+    each (2D: side by side; 3D: one row each, a perspective and an orthographic top view), drawn
+    over the object (``outline`` in 2D, ``mesh`` in 3D) and the candidates."""
     if cone_scale is not None:
         cone_scale = float(cone_scale)
         if not (math.isfinite(cone_scale) and cone_scale > 0):
             raise ValueError(f"cone_scale must be a positive number, got {cone_scale}")
-    if d == 2:
-        poly = None
-        if outline is not None:
-            poly = np.asarray(outline, dtype=float)
-            if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
-                raise ValueError(f"outline must be a (k >= 3, 2) array of vertices, got shape {poly.shape}")
-            if not np.isfinite(poly).all():
-                raise ValueError("outline has non-finite vertices")
-        scale = cone_scale if cone_scale is not None else _default_scale(candidates.points, poly)
-        fig = _grasp_2d(candidates, idx, poly, f, scale, _title_text(title, rho))
-    else:
-        verts = faces = None
-        if mesh is not None:
-            verts = np.asarray(mesh.vertices, dtype=float)
-            faces = np.asarray(mesh.faces, dtype=int)
-            if verts.ndim != 2 or verts.shape[1] != 3 or faces.ndim != 2 or faces.shape[1] != 3:
-                raise ValueError("mesh must be a triangle mesh with (v, 3) vertices and (f, 3) faces")
-        scale = cone_scale if cone_scale is not None else _default_scale(candidates.points, verts)
-        fig = _grasp_3d(candidates, idx, verts, faces, f, scale, _title_text(title, rho))
-    return _save_atomic(fig, path)
+    geo = _geometry(candidates, outline, mesh)
+    extra = None if geo is None else (geo if candidates.dim == 2 else geo[0])
+    scale = cone_scale if cone_scale is not None else _default_scale(candidates.points, extra)
+    if len(panels) == 1 and panels[0][0]:  # one panel: its subtitle joins the title
+        title = "\n".join(t for t in (title, panels[0][0]) if t)
+        panels = [(None, panels[0][1])]
+    draw = _figure_2d if candidates.dim == 2 else _figure_3d
+    return draw(candidates, geo, panels, scale, title, units)
 
 
-def _grasp_2d(cand, idx, poly, forces, scale, title) -> Figure:
-    fig = _new_figure((7.0, 7.0), dpi=110)
-    ax = fig.add_subplot(1, 1, 1)
-    pts, nrm, mu = cand.points, cand.normals, cand.mu
-    extent = [pts]
+def plot_grasp(path, candidates, contacts, *, outline=None, mesh=None, forces=None, title=None,
+               rho=None, cone_scale=None, units: Units = Units()) -> Path:
+    """Write a PNG of the candidates, the chosen contacts, their friction cones and (optionally)
+    the contact forces. 2D uses ``outline`` ((k, 2) polygon vertices), 3D uses ``mesh`` (a
+    ``trimesh.Trimesh``); the other one is ignored. ``forces`` is (m, d), ordered like
+    ``contacts``, in the candidates' frame; rho is printed in ``units.force``. Raises IndexError /
+    ValueError (and writes nothing) on bad input."""
+    grasp = _chosen(candidates, contacts, forces)
+    sub = None if rho is None else _rho_text(rho, units)
+    return _save_atomic(grasp_figure(candidates, [(sub, [grasp])], outline=outline, mesh=mesh, title=title,
+                                     cone_scale=cone_scale, units=units), path)
 
-    if poly is not None:
-        ax.add_patch(Polygon(poly, closed=True, facecolor=OBJECT_FACE, edgecolor=OBJECT_EDGE,
-                             linewidth=1.2, zorder=1))
-        extent.append(poly)
 
-    ax.scatter(pts[:, 0], pts[:, 1], s=6, c=CANDIDATE_COLOR, linewidths=0, zorder=3,
-               label=f"candidates ({cand.n})")
+def plot_top_grasps(path, candidates, ranked, *, outline=None, mesh=None, title=None, units: Units = Units()) -> Path:
+    """Write a PNG of the K best grasps of a ranked search, one panel per rank: ``ranked`` is a list
+    of ``(contacts, forces, rho)`` best first (``forces`` as in :func:`plot_grasp`, or None)."""
+    panels = [(f"rank {r}: {_rho_text(rho, units)}", [_chosen(candidates, c, f)])
+              for r, (c, f, rho) in enumerate(ranked, start=1)]
+    if not panels:
+        raise ValueError("ranked must hold at least one grasp")
+    return _save_atomic(grasp_figure(candidates, panels, outline=outline, mesh=mesh, title=title, units=units), path)
 
-    wedges = []
-    for i in idx:
-        p, a = pts[i], -nrm[i]
-        half = math.atan(mu[i])
-        base = math.atan2(a[1], a[0])
-        ang = np.linspace(base - half, base + half, 33)
-        arc = p + scale * np.column_stack([np.cos(ang), np.sin(ang)])
-        wedges.append(np.vstack([p, arc]))
-        extent.append(arc)
-        tip = p + scale * a
-        ax.plot([p[0], tip[0]], [p[1], tip[1]], color=NORMAL_COLOR, linewidth=0.9,
-                linestyle="--", zorder=5)
-    if wedges:
-        ax.add_collection(PolyCollection(wedges, facecolors=CONE_COLOR, edgecolors=CONE_COLOR,
-                                         alpha=0.3, linewidths=1.0, zorder=4,
-                                         label="friction cones"))
 
-    if forces is not None and len(idx):
-        p = pts[idx]
-        ok, tails = _force_tails(p, forces, scale)
-        for k in np.flatnonzero(ok):
-            ax.annotate("", xy=p[k], xytext=tails[k], zorder=7,
-                        arrowprops=dict(arrowstyle="-|>", color=FORCE_COLOR, lw=1.8,
-                                        shrinkA=0, shrinkB=0, mutation_scale=16))
-        ax.plot([], [], color=FORCE_COLOR, lw=1.8, label="contact forces")  # legend entry
-        extent.append(tails)
+def plot_polished(path, candidates, contacts, points, forces, rho, *, rho_discrete=None, outline=None, mesh=None,
+                  title=None, units: Units = Units()) -> Path:
+    """Write a PNG of a polished grasp (:mod:`rexfs.refine.polish`): the polished contacts
+    ``points`` ((m, d), moved on the faces of candidates ``contacts``, whose normals and mu they
+    keep; labelled ``p1 .. pm``, they are not candidates) with their cones and ``forces``, beside
+    the discrete optimum (candidates ``contacts``, hollow markers labelled by candidate index)."""
+    idx = _contact_indices(contacts, candidates.n)
+    pts = np.asarray(points, dtype=float)
+    if pts.shape != (len(idx), candidates.dim):
+        raise ValueError(f"points must have shape ({len(idx)}, {candidates.dim}), got {pts.shape}")
+    discrete = _Grasp(candidates.points[idx], candidates.normals[idx], candidates.mu[idx], [f"#{i}" for i in idx],
+                      None, f"discrete optimum ({len(idx)} candidates)", color="white", cones=False, side=-1)
+    polished = _Grasp(pts, candidates.normals[idx], candidates.mu[idx], [f"p{k + 1}" for k in range(len(idx))],
+                      _forces_array(forces, len(idx), candidates.dim), f"polished contacts p1..p{len(idx)}")
+    sub = "polished " + _rho_text(rho, units) + ("" if rho_discrete is None else
+                                                 f"; discrete optimum {_rho_text(rho_discrete, units)}")
+    return _save_atomic(grasp_figure(candidates, [(sub, [discrete, polished])], outline=outline, mesh=mesh,
+                                     title=title, units=units), path)
 
-    if len(idx):
-        c = pts[idx]
-        ax.scatter(c[:, 0], c[:, 1], s=70, c=CONTACT_COLOR, edgecolors="black", linewidths=0.8,
-                   zorder=8, label=f"contacts ({len(idx)})")
-        for k, i in enumerate(idx):
-            # beside the contact (along the surface), away from the force arrow on the normal
-            off = scale * (0.3 * np.array([-nrm[i][1], nrm[i][0]]) + 0.1 * nrm[i])
-            ax.annotate(f"{k}:#{i}", xy=c[k] + off, fontsize=8, ha="center", va="center",
-                        zorder=9, color="black")
 
+def _longest_force(panels) -> float | None:
+    """The largest finite force magnitude of every grasp of ``panels`` (None: no force to draw), the
+    one common arrow scale of a figure, so that arrows compare across panels."""
+    norms = [np.linalg.norm(g.forces, axis=1) for _, gs in panels for g in gs if g.forces is not None]
+    norms = np.concatenate(norms) if norms else np.zeros(0)
+    norms = norms[np.isfinite(norms)]
+    return float(norms.max()) if len(norms) and norms.max() > 1e-15 else None
+
+
+def _legend_handles(cand, grasps, longest, units: Units, *, obj: bool):
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    handles = [Patch(facecolor=OBJECT_FACE, edgecolor=OBJECT_EDGE, label="object")] if obj else []
+    handles.append(Line2D([], [], marker="o", linestyle="", markersize=3, color=CANDIDATE_COLOR,
+                          label=f"candidates ({cand.n})"))
+    if any(g.cones for g in grasps):
+        handles += [Patch(facecolor=to_rgba(CONE_COLOR, 0.3), edgecolor=CONE_COLOR,
+                          label="friction cones (half-angle atan(mu))"),
+                    Line2D([], [], color=NORMAL_COLOR, linestyle="--", lw=0.9, label="inward normals")]
+    if longest:
+        handles.append(Line2D([], [], color=FORCE_COLOR, lw=1.8,
+                              label=f"forces at the worst W_R vertex (longest {longest:.3g} {units.force})"))
+    handles += [Line2D([], [], marker="o", linestyle="", markersize=8, markerfacecolor=g.color,
+                       markeredgecolor="black", label=g.name) for g in grasps]
+    return handles
+
+
+def _limits(extent, pad_frac):
     allp = np.vstack(extent)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     span = float(max(np.max(hi - lo), 1e-9))
-    pad = 0.08 * span
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    return lo - pad_frac * span, hi + pad_frac * span, span
+
+
+def _grid(k: int) -> tuple[int, int]:
+    cols = min(k, 3)
+    return -(-k // cols), cols
+
+
+def _wedge(p, a, half, scale):
+    base = math.atan2(a[1], a[0])
+    ang = np.linspace(base - half, base + half, 33)
+    return np.vstack([p, p + scale * np.column_stack([np.cos(ang), np.sin(ang)])])
+
+
+def _prepare(panels, scale, cone):
+    """Per panel, per grasp: ``(grasp, its cones (``cone(point, inward normal, mu, scale)`` polygons
+    each) or [], (ok, tails) of its force arrows or None)``; the polygons and points they reach; the
+    longest force (one arrow scale for the figure)."""
+    longest = _longest_force(panels)
+    drawn, extent = [], []
+    for _, grasps in panels:
+        row = []
+        for g in grasps:
+            cones = [t for p, n, mu in zip(g.points, g.normals, g.mu) for t in cone(p, -n, math.atan(mu), scale)] \
+                if g.cones else []
+            forces = None if g.forces is None or not len(g.points) else \
+                _force_tails(g.points, g.forces, scale, longest)
+            extent += [g.points, *cones] + ([forces[1]] if forces else [])
+            row.append((g, cones, forces))
+        drawn.append(row)
+    return drawn, extent, longest
+
+
+def _figure_2d(cand, poly, panels, scale, title, units: Units) -> Figure:
+    drawn, extent, longest = _prepare(panels, scale, lambda p, a, half, s: [_wedge(p, a, half, s)])
+    lo, hi, _ = _limits(extent + [cand.points] + ([] if poly is None else [poly]), 0.08)
+    rows, cols = _grid(len(panels))
+    fig = _new_figure((6.2 * cols, 5.6 * rows + 1.2), dpi=110, layout="constrained")
+    for k, ((sub, _), row) in enumerate(zip(panels, drawn)):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        _panel_2d(ax, cand, poly, row, scale, lo, hi, units)
+        if sub:
+            ax.set_title(sub, fontsize=10)
+    fig.legend(handles=_legend_handles(cand, panels[0][1], longest, units, obj=poly is not None),
+               loc="outside lower center", ncol=2, fontsize=7, framealpha=0.85)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _panel_2d(ax, cand, poly, row, scale, lo, hi, units: Units) -> None:
+    pts = cand.points
+    if poly is not None:
+        ax.add_patch(Polygon(poly, closed=True, facecolor=OBJECT_FACE, edgecolor=OBJECT_EDGE,
+                             linewidth=1.2, zorder=1))
+    ax.scatter(pts[:, 0], pts[:, 1], s=6, c=CANDIDATE_COLOR, linewidths=0, zorder=3)
+    for g, wedges, forces in row:
+        if wedges:
+            ax.add_collection(PolyCollection(wedges, facecolors=CONE_COLOR, edgecolors=CONE_COLOR,
+                                             alpha=0.3, linewidths=1.0, zorder=4))
+            for p, n in zip(g.points, g.normals):
+                tip = p - scale * n
+                ax.plot([p[0], tip[0]], [p[1], tip[1]], color=NORMAL_COLOR, linewidth=0.9,
+                        linestyle="--", zorder=5)
+        if forces is not None:
+            ok, tails = forces
+            for k in np.flatnonzero(ok):
+                ax.annotate("", xy=g.points[k], xytext=tails[k], zorder=7,
+                            arrowprops=dict(arrowstyle="-|>", color=FORCE_COLOR, lw=1.8,
+                                            shrinkA=0, shrinkB=0, mutation_scale=16))
+        c = g.points
+        ax.scatter(c[:, 0], c[:, 1], s=70, c=g.color, edgecolors="black", linewidths=0.8, zorder=8)
+        for p, n, text in zip(c, g.normals, g.labels):
+            # beside the contact (along the surface), away from the force arrow on the normal
+            off = scale * (0.3 * g.side * np.array([-n[1], n[0]]) + 0.1 * n)
+            ax.annotate(text, xy=p + off, fontsize=8, ha="center", va="center", zorder=9, color="black")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal", adjustable="box")
     ax.grid(True, linewidth=0.4, alpha=0.5)
-    ax.set_xlabel("x")
-    ax.set_ylabel("y")
-    ax.legend(loc="upper right", fontsize=8, framealpha=0.85)
-    if title:
-        ax.set_title(title)
-    fig.tight_layout()
-    return fig
+    ax.set_xlabel(_axis("x", units.length))
+    ax.set_ylabel(_axis("y", units.length))
 
 
 def _decimate_mesh(verts: np.ndarray, faces: np.ndarray, max_faces: int):
@@ -269,101 +406,125 @@ def _decimate_mesh(verts: np.ndarray, faces: np.ndarray, max_faces: int):
     return verts, faces[sel]
 
 
-def _grasp_3d(cand, idx, verts, faces, forces, scale, title) -> Figure:
-    from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: F401  (registers "3d")
+def _cone_triangles(p, a, half, scale) -> list:
+    """The friction cone at ``p`` around the inward normal ``a`` as triangles (apex at the contact)."""
+    u, v = tangent_frame(a)
+    phi = np.linspace(0.0, 2 * math.pi, CONE_SEGMENTS + 1)
+    ring = p + scale * (math.cos(half) * a + math.sin(half) * (np.outer(np.cos(phi), u) + np.outer(np.sin(phi), v)))
+    return [np.array([p, ring[s], ring[s + 1]]) for s in range(CONE_SEGMENTS)]
 
-    pts, nrm, mu = cand.points, cand.normals, cand.mu
+
+def _figure_3d(cand, geo, panels, scale, title, units: Units) -> Figure:
+    pts = cand.points
     extent = [pts]
-
     tris = None
-    if verts is not None and len(faces):
-        dv, df = _decimate_mesh(verts, faces, MAX_MESH_FACES)
+    if geo is not None and len(geo[1]):
+        dv, df = _decimate_mesh(*geo, MAX_MESH_FACES)
         tris = dv[df]
-        extent.append(verts)
-
+        extent.append(geo[0])
+    shown = pts
     if cand.n > MAX_DRAWN_CANDIDATES:
         shown = pts[np.linspace(0, cand.n - 1, MAX_DRAWN_CANDIDATES).astype(int)]
-    else:
-        shown = pts
-
-    cones = []
-    for i in idx:
-        p, a = pts[i], -nrm[i]
-        half = math.atan(mu[i])
-        u, v = tangent_frame(a)
-        phi = np.linspace(0.0, 2 * math.pi, CONE_SEGMENTS + 1)
-        ring = p + scale * (math.cos(half) * a
-                            + math.sin(half) * (np.outer(np.cos(phi), u) + np.outer(np.sin(phi), v)))
-        cones.extend(np.array([p, ring[s], ring[s + 1]]) for s in range(CONE_SEGMENTS))
-        extent.append(ring)
-
-    fp = tails = ok = None
-    if forces is not None and len(idx):
-        fp = pts[idx]
-        ok, tails = _force_tails(fp, forces, scale)
-        extent.append(tails)
-
-    allp = np.vstack(extent)
-    lo, hi = allp.min(axis=0), allp.max(axis=0)
-    span = float(max(np.max(hi - lo), 1e-9))
-    pad = 0.04 * span
-    lo, hi = lo - pad, hi + pad
+    drawn, more, longest = _prepare(panels, scale, _cone_triangles)
+    extent += more
+    lo, hi, span = _limits(extent, 0.04)
     ranges = np.maximum(hi - lo, 0.05 * span)
     mid = (lo + hi) / 2
     lo, hi = mid - ranges / 2, mid + ranges / 2
 
-    many = tris is not None and len(tris) > 1500
-    mesh_face = to_rgba(OBJECT_FACE, 0.12 if many else 0.2)
-    mesh_edge = to_rgba(OBJECT_EDGE, 0.07 if many else 0.35)
+    rows = len(panels)
+    height = 6.0 * rows + 1.5  # inches: the panels, the legend below and the titles above
+    fig = _new_figure((14.0, height), dpi=100)
+    cells = fig.add_gridspec(rows, 2, width_ratios=(1.25, 1.0), left=0.02, right=0.98, bottom=1.0 / height,
+                             top=1 - (0.8 if title else 0.4) / height, wspace=0.12, hspace=0.2)
+    for r, ((sub, _), row) in enumerate(zip(panels, drawn)):
+        ax = fig.add_subplot(cells[r, 0], projection="3d", computed_zorder=False)
+        _perspective(ax, tris, shown, row, scale, lo, hi, ranges, units)
+        ax.set_title("perspective" if not sub else f"{sub}: perspective", fontsize=10)
+        top = fig.add_subplot(cells[r, 1])
+        _top_view(top, tris, shown, row, lo, hi, units)
+        top.set_title("top view (x-y, looking down -z)" if not sub else f"{sub}: top view (looking down -z)",
+                      fontsize=10)
+    fig.legend(handles=_legend_handles(cand, panels[0][1], longest, units, obj=tris is not None), loc="lower center",
+               ncol=3, fontsize=8, framealpha=0.9)
+    if title:
+        fig.suptitle(title, y=1 - 0.15 / height, va="top")
+    return fig
 
-    fig = _new_figure((13.0, 6.5), dpi=100)
-    views = [(25, -60, "perspective"), (90, -90, "top view (looking down -z)")]
-    for k, (elev, azim, name) in enumerate(views):
-        # Fixed layering (object, candidates, cones, normals, forces, contacts) reads better than
-        # matplotlib's per-artist depth sorting, which hides contacts behind translucent faces.
-        ax = fig.add_subplot(1, 2, k + 1, projection="3d", computed_zorder=False)
-        if tris is not None:
-            ax.add_collection3d(Poly3DCollection(tris, facecolors=mesh_face, edgecolors=mesh_edge,
-                                                 linewidths=0.3, zorder=1))
-        ax.scatter(shown[:, 0], shown[:, 1], shown[:, 2], s=2, c=CANDIDATE_COLOR, alpha=0.5,
-                   depthshade=False, linewidths=0, zorder=2)
+
+def _perspective(ax, tris, shown, row, scale, lo, hi, ranges, units: Units) -> None:
+    from matplotlib.ticker import MaxNLocator
+    from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+    # Fixed layering (object, candidates, cones, normals, forces, contacts) reads better than
+    # matplotlib's per-artist depth sorting, which hides contacts behind translucent faces.
+    many = tris is not None and len(tris) > 1500
+    if tris is not None:
+        ax.add_collection3d(Poly3DCollection(tris, facecolors=to_rgba(OBJECT_FACE, 0.12 if many else 0.2),
+                                             edgecolors=to_rgba(OBJECT_EDGE, 0.07 if many else 0.35),
+                                             linewidths=0.3, zorder=1))
+    ax.scatter(shown[:, 0], shown[:, 1], shown[:, 2], s=2, c=CANDIDATE_COLOR, alpha=0.5,
+               depthshade=False, linewidths=0, zorder=2)
+    for g, cones, forces in row:
         if cones:
             ax.add_collection3d(Poly3DCollection(cones, facecolors=to_rgba(CONE_COLOR, 0.28),
-                                                 edgecolors=to_rgba(CONE_COLOR, 0.6),
-                                                 linewidths=0.3, zorder=3))
-        for i in idx:
-            p, tip = pts[i], pts[i] - scale * nrm[i]
-            ax.plot([p[0], tip[0]], [p[1], tip[1]], [p[2], tip[2]], color=NORMAL_COLOR,
-                    linewidth=0.9, linestyle="--", zorder=4)
-        if fp is not None and ok.any():
-            t, dvec = tails[ok], fp[ok] - tails[ok]
-            ax.quiver(t[:, 0], t[:, 1], t[:, 2], dvec[:, 0], dvec[:, 1], dvec[:, 2],
-                      color=FORCE_COLOR, linewidths=1.8, arrow_length_ratio=0.25, normalize=False,
-                      zorder=5)
-        if len(idx):
-            c = pts[idx]
-            ax.scatter(c[:, 0], c[:, 1], c[:, 2], s=60, c=CONTACT_COLOR, edgecolors="black",
-                       linewidths=0.6, depthshade=False, alpha=1.0, zorder=6)
-            for j, i in enumerate(idx):
-                q = c[j] + nrm[i] * scale * 0.3
-                ax.text(q[0], q[1], q[2], f"{j}:#{i}", fontsize=7, color="black", zorder=7)
-        ax.set_xlim(lo[0], hi[0])
-        ax.set_ylim(lo[1], hi[1])
-        ax.set_zlim(lo[2], hi[2])
-        ax.set_box_aspect(tuple(ranges))
-        ax.view_init(elev=elev, azim=azim)
-        ax.set_xlabel("x")
-        ax.set_ylabel("y")
-        if elev == 90:  # z ticks collapse onto one edge when looking straight down
-            ax.set_zticks([])
-        else:
-            ax.set_zlabel("z")
-        ax.tick_params(labelsize=7)
-        ax.set_title(name, fontsize=9)
-    if title:
-        fig.suptitle(title)
-    fig.subplots_adjust(left=0.02, right=0.98, bottom=0.04, top=0.88 if title else 0.94, wspace=0.05)
-    return fig
+                                                 edgecolors=to_rgba(CONE_COLOR, 0.6), linewidths=0.3, zorder=3))
+            for p, n in zip(g.points, g.normals):
+                tip = p - scale * n
+                ax.plot([p[0], tip[0]], [p[1], tip[1]], [p[2], tip[2]], color=NORMAL_COLOR,
+                        linewidth=0.9, linestyle="--", zorder=4)
+        if forces is not None and forces[0].any():
+            ok, tails = forces
+            t, dvec = tails[ok], g.points[ok] - tails[ok]
+            ax.quiver(t[:, 0], t[:, 1], t[:, 2], dvec[:, 0], dvec[:, 1], dvec[:, 2], color=FORCE_COLOR,
+                      linewidths=1.8, arrow_length_ratio=0.25, normalize=False, zorder=5)
+        c = g.points
+        ax.scatter(c[:, 0], c[:, 1], c[:, 2], s=60, c=g.color, edgecolors="black", linewidths=0.6,
+                   depthshade=False, alpha=1.0, zorder=6)
+        for p, n, text in zip(c, g.normals, g.labels):
+            q = p + scale * (0.3 * n + 0.25 * g.side * tangent_frame(n)[0])
+            ax.text(q[0], q[1], q[2], text, fontsize=7, color="black", zorder=7)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_zlim(lo[2], hi[2])
+    ax.set_box_aspect(tuple(ranges), zoom=0.85)  # room for the axis labels of a tall or flat object
+    ax.view_init(elev=25, azim=-60)
+    for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y"), (ax.zaxis, "z")):
+        axis.set_major_locator(MaxNLocator(4))
+        axis.set_label_text(_axis(name, units.length), fontsize=8)
+    ax.tick_params(labelsize=7, pad=1)
+
+
+def _top_view(ax, tris, shown, row, lo, hi, units: Units) -> None:
+    """The orthographic projection on x-y: the object's silhouette, the candidates, the cones'
+    shadows, the forces' projections and the contacts."""
+    if tris is not None:
+        ax.add_collection(PolyCollection(tris[:, :, :2], facecolors=OBJECT_FACE, edgecolors="none", zorder=1))
+    ax.scatter(shown[:, 0], shown[:, 1], s=2, c=CANDIDATE_COLOR, alpha=0.5, linewidths=0, zorder=2)
+    reach = 1e-3 * float(np.max(hi - lo))
+    for g, cones, forces in row:
+        if cones:
+            ax.add_collection(PolyCollection([t[:, :2] for t in cones], facecolors=to_rgba(CONE_COLOR, 0.15),
+                                             edgecolors="none", zorder=3))
+        if forces is not None:
+            ok, tails = forces
+            for k in np.flatnonzero(ok):
+                if np.linalg.norm(g.points[k, :2] - tails[k, :2]) > reach:  # a vertical force has no shadow
+                    ax.annotate("", xy=g.points[k, :2], xytext=tails[k, :2], zorder=5,
+                                arrowprops=dict(arrowstyle="-|>", color=FORCE_COLOR, lw=1.5,
+                                                shrinkA=0, shrinkB=0, mutation_scale=12))
+        c = g.points
+        ax.scatter(c[:, 0], c[:, 1], s=60, c=g.color, edgecolors="black", linewidths=0.6, zorder=6)
+        for p, text in zip(c, g.labels):
+            ax.annotate(text, xy=p[:2], xytext=(5 * g.side, 5 * g.side), textcoords="offset points", fontsize=7,
+                        ha="left" if g.side > 0 else "right", va="bottom" if g.side > 0 else "top", zorder=7)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal", adjustable="box")
+    ax.grid(True, linewidth=0.4, alpha=0.5)
+    ax.set_xlabel(_axis("x", units.length))
+    ax.set_ylabel(_axis("y", units.length))
+    ax.tick_params(labelsize=7)
 
 
 # --------------------------------------------------------------------------------------------- #
