@@ -115,12 +115,11 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
         pts = np.asarray(res.contact_points, float)
 
         def draw_closure(path):
-            from ..problem.candidates import Candidates
-            from ..viz.plots import plot_grasp
+            from ..viz.plots import SI, plot_contacts
 
-            plot_grasp(path, Candidates(pts, np.asarray(res.contact_normals, float), opts["mu"]),
-                       list(range(len(pts))), mesh=_mesh(obj), forces=np.asarray(res.forces, float),
-                       title=f"{name}: {res.status}")
+            plot_contacts(path, pts, res.contact_normals, opts["mu"], forces=np.asarray(res.forces, float),
+                          forces_label="contact forces, zero net wrench", mesh=_mesh(obj),
+                          title=f"{name}: {res.status}, mu = {opts['mu']:g}", units=SI)
 
         result.files, result.plot_error = draw(out_dir / "closure.png", draw_closure)
     return write_result(result, out_dir)

@@ -206,7 +206,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
                 mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
             plot_posture(path, chain, [(chosen["joint_angles"], f"rank {chosen['rank']}", "0.2")],
                          faces=faces, mesh=mesh, contacts=np.array(chosen["contact_points"]),
-                         title=f"{name}: rho = {chosen['rho']:.4g}",
+                         title=f"{name}: rank {chosen['rank']}, rho = {chosen['rho']:.4g} N",
                          zoom=(np.mean(chosen["contact_points"], axis=0), 0.12))
 
         result.files, result.plot_error = draw(out_dir / "posture.png", draw_posture)

@@ -111,7 +111,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
             from ..viz.robot import plot_posture, plot_reach_map
 
             if len(answers) <= 3:
-                postures = [(a["joint_angles"], f"target {j}", c) for j, (a, c) in
+                postures = [(a["joint_angles"], f"posture for target {j}", c) for j, (a, c) in
                             enumerate(zip(answers, ("0.2", "tab:purple", "tab:brown"))) if a["joint_angles"]]
                 plot_posture(path, chain, postures, targets=T,
                              title=f"{name}: " + ", ".join(a["outcome"] for a in answers))

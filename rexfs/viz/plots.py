@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import os
 import secrets
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -28,7 +28,7 @@ from matplotlib.patches import Polygon
 
 from ..spatial import tangent_frame
 
-__all__ = ["Units", "SI", "grasp_figure", "plot_grasp", "plot_top_grasps", "plot_polished", "plot_table_trend",
+__all__ = ["Units", "SI", "grasp_figure", "plot_grasp", "plot_contacts", "plot_top_grasps", "plot_polished", "plot_table_trend",
            "plot_scaling"]
 
 CONTACT_COLOR = "#ff0000"
@@ -38,6 +38,8 @@ CANDIDATE_COLOR = "#555555"
 NORMAL_COLOR = "#1a5e1a"
 OBJECT_FACE = "#d3d3d3"
 OBJECT_EDGE = "#707070"
+
+WORST_FORCES = "forces at the worst W_R vertex"
 
 MAX_MESH_FACES = 4000
 MAX_DRAWN_CANDIDATES = 3000
@@ -169,13 +171,14 @@ class _Grasp:
     color: str = CONTACT_COLOR
     cones: bool = True
     side: int = 1  # which side of its contact a label goes (+1 / -1), so two grasps' labels do not overlap
+    forces_label: str = WORST_FORCES  # what the forces are, for the legend
 
 
-def _chosen(cand, contacts, forces, name="contacts") -> _Grasp:
+def _chosen(cand, contacts, forces, forces_label=WORST_FORCES) -> _Grasp:
     """The grasp of candidates ``contacts`` (labelled ``finger:#candidate``), forces checked."""
     idx = _contact_indices(contacts, cand.n)
     return _Grasp(cand.points[idx], cand.normals[idx], cand.mu[idx], [f"{k}:#{i}" for k, i in enumerate(idx)],
-                  _forces_array(forces, len(idx), cand.dim), f"{name} ({len(idx)})")
+                  _forces_array(forces, len(idx), cand.dim), f"contacts ({len(idx)})", forces_label=forces_label)
 
 
 def _geometry(cand, outline, mesh):
@@ -230,6 +233,19 @@ def plot_grasp(path, candidates, contacts, *, outline=None, mesh=None, forces=No
                                      cone_scale=cone_scale, units=units), path)
 
 
+def plot_contacts(path, points, normals, mu, *, forces=None, forces_label="contact forces", mesh=None, outline=None,
+                  title=None, units: Units = Units()) -> Path:
+    """Write a PNG of contacts that are not drawn from candidates (e.g. a force-closure synthesis,
+    :mod:`rexfs.closure`): ``points`` / outward ``normals`` (m, d), ``mu`` (scalar or (m,)),
+    ``forces`` (m, d) described by ``forces_label`` in the legend; contacts labelled 0 .. m-1."""
+    from ..problem.candidates import Candidates
+
+    cand = Candidates(np.asarray(points, dtype=float), np.asarray(normals, dtype=float), mu)
+    grasp = replace(_chosen(cand, range(cand.n), forces, forces_label), labels=[str(k) for k in range(cand.n)])
+    return _save_atomic(grasp_figure(cand, [(None, [grasp])], outline=outline, mesh=mesh, title=title, units=units),
+                        path)
+
+
 def plot_top_grasps(path, candidates, ranked, *, outline=None, mesh=None, title=None, units: Units = Units()) -> Path:
     """Write a PNG of the K best grasps of a ranked search, one panel per rank: ``ranked`` is a list
     of ``(contacts, forces, rho)`` best first (``forces`` as in :func:`plot_grasp`, or None)."""
@@ -274,15 +290,16 @@ def _legend_handles(cand, grasps, longest, units: Units, *, obj: bool):
     from matplotlib.patches import Patch
 
     handles = [Patch(facecolor=OBJECT_FACE, edgecolor=OBJECT_EDGE, label="object")] if obj else []
-    handles.append(Line2D([], [], marker="o", linestyle="", markersize=3, color=CANDIDATE_COLOR,
-                          label=f"candidates ({cand.n})"))
+    if cand.n > max(len(g.points) for g in grasps):  # else every candidate is a contact
+        handles.append(Line2D([], [], marker="o", linestyle="", markersize=3, color=CANDIDATE_COLOR,
+                              label=f"candidates ({cand.n})"))
     if any(g.cones for g in grasps):
         handles += [Patch(facecolor=to_rgba(CONE_COLOR, 0.3), edgecolor=CONE_COLOR,
                           label="friction cones (half-angle atan(mu))"),
                     Line2D([], [], color=NORMAL_COLOR, linestyle="--", lw=0.9, label="inward normals")]
     if longest:
-        handles.append(Line2D([], [], color=FORCE_COLOR, lw=1.8,
-                              label=f"forces at the worst W_R vertex (longest {longest:.3g} {units.force})"))
+        what = next(g.forces_label for g in grasps if g.forces is not None)
+        handles.append(Line2D([], [], color=FORCE_COLOR, lw=1.8, label=f"{what} (longest {longest:.3g} {units.force})"))
     handles += [Line2D([], [], marker="o", linestyle="", markersize=8, markerfacecolor=g.color,
                        markeredgecolor="black", label=g.name) for g in grasps]
     return handles

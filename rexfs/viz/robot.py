@@ -4,6 +4,7 @@ mesh, contacts) and a reachability map (3D scatter by outcome, SDP-call histogra
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from .plots import _new_figure, _save_atomic
 
@@ -17,15 +18,25 @@ def _draw_robot(ax, chain, angles, faces=(), color="0.25", alpha=1.0):
     poses = chain.fk(angles)
     for j in chain.joints:
         a, b = poses[j.parent][1], poses[j.child][1]
-        ax.plot(*np.column_stack([a, b]), color=color, lw=2.0, alpha=alpha)
+        ax.plot(*np.column_stack([a, b]), color=color, lw=2.0, alpha=alpha, axlim_clip=True)  # a close-up clips
     for name in chain.links:
-        ax.scatter(*poses[name][1], s=6, color=color, alpha=alpha)
+        ax.scatter(*poses[name][1], s=6, color=color, alpha=alpha, axlim_clip=True)
     for f in faces:
         R, p = poses[f.link]
         V = (R @ f.vertices.T).T + p
         V = np.vstack([V, V[:1]])
-        ax.plot(V[:, 0], V[:, 1], V[:, 2], color="tab:orange", lw=1.5, alpha=alpha)
+        ax.plot(V[:, 0], V[:, 1], V[:, 2], color="tab:orange", lw=1.5, alpha=alpha, axlim_clip=True)
     return poses
+
+
+def _label_axes(ax):
+    """Axis labels in metres (the URDF's unit) with few enough ticks that labels and ticks do not collide."""
+    for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y"), (ax.zaxis, "z")):
+        axis.set_major_locator(MaxNLocator(5))
+        axis.set_label_text(f"{name} (m)")
+        axis.labelpad = 8
+    ax.tick_params(labelsize=8, pad=2)
+    ax.set_box_aspect(None, zoom=0.88)  # room for the labels inside the panel
 
 
 def _equal_axes(ax, pts):
@@ -35,16 +46,18 @@ def _equal_axes(ax, pts):
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    _label_axes(ax)
 
 
 def plot_posture(path, chain, postures, *, faces=(), mesh=None, contacts=None, targets=None, title=None,
                  views=((25, -60), (10, 30)), zoom=None):
     """``postures``: list of ``(angles, label, color)``; ``mesh`` a trimesh in world coordinates;
-    ``contacts`` ``(k, 3)`` object points; ``targets`` ``(k, 3)`` palm targets. Two views side by side;
-    ``zoom = (centre, half_size)`` makes the second a close-up of that cube."""
+    ``contacts`` ``(k, 3)`` object points; ``targets`` ``(k, 3)`` palm targets; all in metres in the
+    robot's base frame. Two views side by side; ``zoom = (centre, half_size)`` makes the second a
+    close-up of that cube."""
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     fig = _new_figure((11, 5.2), dpi=100)
     for v, (elev, azim) in enumerate(views):
         ax = fig.add_subplot(1, len(views), v + 1, projection="3d")
@@ -67,11 +80,16 @@ def plot_posture(path, chain, postures, *, faces=(), mesh=None, contacts=None, t
         if zoom is not None and v == len(views) - 1:
             c, r = np.asarray(zoom[0], float), float(zoom[1])
             _equal_axes(ax, np.vstack([c - r, c + r]))
+            ax.set_title(f"close-up ({2 * r:.2g} m cube around the contacts)", fontsize=9)
         else:
             _equal_axes(ax, np.vstack(pts))
+            ax.set_title(f"view from elevation {elev}°, azimuth {azim}°", fontsize=9)
         ax.view_init(elev=elev, azim=azim)
         if v == 0:
-            ax.legend(loc="upper left", fontsize=7)
+            extra = ([Line2D([], [], color="tab:orange", lw=1.5, label="finger faces")] if len(faces) else []) \
+                + ([Patch(color="tab:cyan", alpha=0.35, label="object")] if mesh is not None else [])
+            handles, _ = ax.get_legend_handles_labels()
+            ax.legend(handles=handles + extra, loc="upper left", fontsize=7)
     if title:
         fig.suptitle(title, fontsize=10)
     return _save_atomic(fig, path)
@@ -90,9 +108,8 @@ def plot_reach_map(path, targets, outcomes, sdp_calls, *, title=None):
         if sel.any():
             ax.scatter(T[sel, 0], T[sel, 1], T[sel, 2], s=3 if len(T) > 2000 else 8, color=color,
                        alpha=0.6, label=f"{name} ({int(sel.sum())})", depthshade=False)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    _label_axes(ax)
+    ax.set_title("palm targets by outcome (robot base frame)", fontsize=9)
     ax.legend(loc="upper left", fontsize=7, markerscale=3)
     ax2 = fig.add_subplot(1, 2, 2)
     ok = calls[out == "reachable"]
@@ -101,8 +118,8 @@ def plot_reach_map(path, targets, outcomes, sdp_calls, *, title=None):
         ax2.hist(ok, bins=bins, color="tab:green")
         within = float(np.mean(ok <= 5)) * 100
         ax2.set_title(f"SDP calls of reachable answers ({within:.1f} % within 5)", fontsize=9)
-    ax2.set_xlabel("SDP calls")
-    ax2.set_ylabel("answers")
+    ax2.set_xlabel("SDP calls per target")
+    ax2.set_ylabel("reachable targets")
     if title:
         fig.suptitle(title, fontsize=10)
     return _save_atomic(fig, path)
