@@ -398,7 +398,8 @@ def write(rows, out: Path, ref_limit, repeat, quick):
     ns = sorted({r["n"] for r in pr})
     table = [{"n": n, **{f"{meth} m={m}": s.get(n) for (meth, m), s in series.items()}} for n in ns]
     plot_scaling(out / "bench_search.png", table, x="n", ys={k: k for k in table[0] if k != "n"},
-                 title="Paper prism: wall time against candidates", logy=True, logx=True)
+                 xlabel="candidates n", ylabel="wall time (s)", title="Paper prism: wall time against candidates",
+                 logy=True, logx=True)
 
 
 if __name__ == "__main__":

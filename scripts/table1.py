@@ -90,7 +90,8 @@ def main(argv=None) -> int:
     for case in args.cases.split(","):
         plot_table_trend(out / f"table1_case{case}.png", [r | {"series": f"{r['fingers']} fingers"} for r in rows
                                                          if r["case"] == case],
-                         x="mu", y="rho", series="series", title=f"Case {case}: rho against mu", logy=True)
+                         x="mu", y="rho", series="series", legend_title="fingers", xlabel="friction coefficient mu",
+                         ylabel="rho (force unit)", title=f"Case {case}: rho against mu", logy=True)
     print(f"wrote {out / 'table1.md'}")
     return 0
 

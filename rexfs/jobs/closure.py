@@ -30,16 +30,19 @@ def row(d: dict) -> dict:
 
 
 def plots(out: Path, rows: list[dict]) -> list[Path]:
-    """SDP calls and time against the number of contacts per shape (Dai-Majumdar-Tedrake Fig. 10-11)."""
-    from ..viz.plots import plot_table_trend
+    """SDP calls and time against the number of contacts per shape and cone (Dai-Majumdar-Tedrake
+    Fig. 10-11), one line per value of every other grid field that varies
+    (:func:`rexfs.viz.plots.series_rows`)."""
+    from ..viz.plots import plot_table_trend, series_rows
 
-    pts = [r | {"series": f"{r['shape']}, {r['cone']} cones"} for r in rows
-           if isinstance(r.get("contacts"), int) and isinstance(r.get("sdp_calls"), int)]
+    pts = [r for r in rows if isinstance(r.get("contacts"), int) and isinstance(r.get("sdp_calls"), int)]
     if len({r["contacts"] for r in pts}) < 2:
         return []
-    return [plot_table_trend(out / fname, pts, x="contacts", y=key, series="series", xlabel="contacts", ylabel=label,
+    pts = series_rows(pts, lambda r: f"{r['shape']}, {r['cone']} cones", "contacts")
+    return [plot_table_trend(out / fname, pts, x="contacts", y=key, series="series", legend_title="",
+                             xlabel="contacts m", ylabel=label,
                              title=f"force closure: {label} against contacts (Fig. 10-11 style)")
-            for key, label, fname in (("sdp_calls", "SDP calls", "closure_sdp_calls.png"),
+            for key, label, fname in (("sdp_calls", "SDP calls (count)", "closure_sdp_calls.png"),
                                       ("wall_s", "time (s)", "closure_time.png"))]
 
 

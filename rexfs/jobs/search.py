@@ -187,26 +187,29 @@ def row(d: dict) -> dict:
 
 def plots(out: Path, rows: list[dict]) -> list[Path]:
     """Time, N_s2 and N_r against the candidates per finger count and method (REFS Fig. 13-16), rho
-    against mu per finger count (Table I), where the runs vary them."""
-    from ..viz.plots import plot_table_trend
+    against mu per finger count (Table I), where the runs vary them; one line per value of every
+    other grid field that varies (:func:`rexfs.viz.plots.series_rows`)."""
+    from ..viz.plots import plot_table_trend, series_rows
 
     written = []
-    ok = [r | {"series": f"{r['method']}, {r['fingers']} fingers"} for r in rows
-          if r.get("status") in (OPTIMAL, INFEASIBLE) and r.get("candidates") is not None]
+    ok = [r for r in rows if r.get("status") in (OPTIMAL, INFEASIBLE) and r.get("candidates") is not None]
     if len({r["candidates"] for r in ok}) > 1:
         for key, label, fname in (("wall_s", "computation time T_c (s)", "time_vs_candidates.png"),
-                                  ("socp", "Subproblem 2 solves N_s2", "n_s2_vs_candidates.png"),
-                                  ("lp", "relaxed problems N_r", "n_r_vs_candidates.png")):
+                                  ("socp", "Subproblem 2 solves N_s2 (count)", "n_s2_vs_candidates.png"),
+                                  ("lp", "relaxed problems N_r (count)", "n_r_vs_candidates.png")):
             pts = [r for r in ok if isinstance(r.get(key), (int, float)) and r[key] > 0]
             if pts:
+                pts = series_rows(pts, lambda r: f"{r['method']}, {r['fingers']} fingers", "candidates")
                 written.append(plot_table_trend(out / fname, pts, x="candidates", y=key, series="series",
-                                                xlabel="candidates N_c", ylabel=label, logy=True,
+                                                legend_title="", xlabel="candidates N_c",
+                                                ylabel=label, logy=True,
                                                 title=f"{label} against candidates (REFS Fig. 13-16 style)"))
-    opt = [r | {"series": f"{r['fingers']} fingers"} for r in ok if r.get("rho") is not None and r.get("mu") is not None]
+    opt = [r for r in ok if r.get("rho") is not None and r.get("mu") is not None]
     if len({r["mu"] for r in opt}) > 1:
+        opt = series_rows(opt, lambda r: f"{r['fingers']} fingers", "mu")
         written.append(plot_table_trend(out / "rho_vs_mu.png", opt, x="mu", y="rho", series="series", logy=True,
-                                        xlabel="friction coefficient mu", ylabel="rho",
-                                        title="rho against mu (REFS Table I style)"))
+                                        legend_title="", xlabel="friction coefficient mu",
+                                        ylabel="rho (force unit)", title="rho against mu (REFS Table I style)"))
     return written
 
 

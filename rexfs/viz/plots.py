@@ -28,8 +28,8 @@ from matplotlib.patches import Polygon
 
 from ..spatial import tangent_frame
 
-__all__ = ["Units", "SI", "grasp_figure", "plot_grasp", "plot_contacts", "plot_top_grasps", "plot_polished", "plot_table_trend",
-           "plot_scaling"]
+__all__ = ["Units", "SI", "grasp_figure", "plot_grasp", "plot_contacts", "plot_top_grasps", "plot_polished", "series_rows",
+           "plot_table_trend", "table_trend_figure", "plot_scaling", "scaling_figure"]
 
 CONTACT_COLOR = "#ff0000"
 CONE_COLOR = "#2ca02c"
@@ -578,8 +578,20 @@ def _xy(rows, x, y, logy, logx=False):
     return np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])
 
 
-def _line_plot(lines, *, title, xlabel, ylabel, logy, logx=False) -> Figure:
-    fig = _new_figure((7.0, 4.8), dpi=110)
+def _plain_log_formatter(**kw):
+    """matplotlib's log-axis tick labels (which ticks get one), written as plain numbers (0.3, 2,
+    500) rather than 3e-01 or 2 x 10^0."""
+    from matplotlib.ticker import LogFormatter
+
+    class Plain(LogFormatter):
+        def _num_to_string(self, x, vmin, vmax):
+            return f"{x:g}"
+
+    return Plain(**kw)
+
+
+def _line_plot(lines, *, title, xlabel, ylabel, logy, logx=False, legend_title=None) -> Figure:
+    fig = _new_figure((7.0, 4.8), dpi=110, layout="constrained")
     ax = fig.add_subplot(1, 1, 1)
     markers = "osD^vP*Xhp<>"
     drawn = 0
@@ -589,30 +601,59 @@ def _line_plot(lines, *, title, xlabel, ylabel, logy, logx=False) -> Figure:
         ax.plot(xs, ys, marker=markers[k % len(markers)], markersize=5, linewidth=1.5, label=label)
         drawn += 1
     if drawn:
-        if logy:
-            ax.set_yscale("log")
-        if logx:
-            ax.set_xscale("log")
-        ax.legend(fontsize=8)
+        for on, axis, scale in ((logy, ax.yaxis, ax.set_yscale), (logx, ax.xaxis, ax.set_xscale)):
+            if on:
+                scale("log")
+                axis.set_major_formatter(_plain_log_formatter(labelOnlyBase=False))
+                axis.set_minor_formatter(_plain_log_formatter(labelOnlyBase=False, minor_thresholds=(1, 0.4)))
+        ax.legend(fontsize=8, title=legend_title, title_fontsize=8)
     else:
         ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center",
                 fontsize=14, color="gray")
     ax.grid(True, which="both", linewidth=0.4, alpha=0.5)
-    if xlabel:
-        ax.set_xlabel(xlabel)
-    if ylabel:
-        ax.set_ylabel(ylabel)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     if title:
-        ax.set_title(title)
-    fig.tight_layout()
+        ax.set_title(title, fontsize=10)
     return fig
 
 
+def series_rows(rows: Sequence[Mapping], label, x: str) -> list[dict]:
+    """``rows`` with a ``series`` column: ``label(row)`` followed by every grid field (a
+    ``field:<name>`` column of :func:`rexfs.experiments.report.collect`) that varies among the rows
+    of one series and does not alone determine ``x`` (a field that does, e.g. the sampling count
+    against the candidates, is what the line runs along). One line therefore never joins points
+    of different configurations (two objects at the same ``x``)."""
+    rows = [dict(r) for r in rows]
+    groups = [label(r) for r in rows]
+    kept = []
+    for f in sorted({k for r in rows for k in r if k.startswith("field:")}):
+        vals = [str(r.get(f)) for r in rows]
+        varies = len(set(zip(groups, vals))) > len(set(groups))
+        along_x = all(len({r.get(x) for r, v in zip(rows, vals) if v == val}) == 1 for val in set(vals))
+        if varies and not along_x:
+            kept.append(f)
+            groups = [f"{g}, {f[len('field:'):]} = {_fmt(r.get(f))}" for g, r in zip(groups, rows)]
+    return [r | {"series": g} for r, g in zip(rows, groups)]
+
+
+def _fmt(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
 def plot_table_trend(path, table, *, x, y, series, title=None, xlabel=None, ylabel=None,
-                     logy=False) -> Path:
+                     logy=False, legend_title=None) -> Path:
     """Write a PNG line plot of ``y`` against ``x`` from a list of dict rows, one line (with
-    markers) per distinct value of the ``series`` column. Rows with a missing / non-numeric x or y
-    (or y <= 0 on a log axis) are skipped; a column name that no row has raises ValueError."""
+    markers) per distinct value of the ``series`` column (legend titled ``legend_title``, default
+    the column's name). Rows with a missing / non-numeric x or y (or y <= 0 on a log axis) are
+    skipped; a column name that no row has raises ValueError."""
+    return _save_atomic(table_trend_figure(table, x=x, y=y, series=series, title=title, xlabel=xlabel,
+                                           ylabel=ylabel, logy=logy, legend_title=legend_title), path)
+
+
+def table_trend_figure(table, *, x, y, series, title=None, xlabel=None, ylabel=None, logy=False,
+                       legend_title=None) -> Figure:
+    """The figure :func:`plot_table_trend` writes."""
     rows = list(table)
     _check_keys(rows, (x, y, series))
     groups: dict = {}
@@ -623,25 +664,28 @@ def plot_table_trend(path, table, *, x, y, series, title=None, xlabel=None, ylab
         keys.sort()
     except TypeError:
         pass  # mixed types: keep first-appearance order
-    lines = []
-    for key in keys:
-        xs, ys = _xy(groups[key], x, y, logy)
-        lines.append((f"{series} = {key}", xs, ys))
-    fig = _line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or y, logy=logy)
-    return _save_atomic(fig, path)
+    lines = [(str(key), *_xy(groups[key], x, y, logy)) for key in keys]
+    return _line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or y, logy=logy,
+                      legend_title=series if legend_title is None else legend_title)
 
 
-def plot_scaling(path, rows, *, x, ys: dict[str, str], title=None, logy=True, logx=False) -> Path:
+def plot_scaling(path, rows, *, x, ys: dict[str, str], ylabel=None, xlabel=None, title=None, logy=True,
+                 logx=False) -> Path:
     """Write a PNG with several y columns (``ys``: legend label -> column) against one x column,
-    log-y by default (``logx=True`` also makes x logarithmic), with markers."""
+    log-y by default (``logx=True`` also makes x logarithmic), with markers. ``ylabel`` says what
+    the columns measure, with its unit (default: the legend labels); ``xlabel`` defaults to the
+    x column's name."""
+    return _save_atomic(scaling_figure(rows, x=x, ys=ys, ylabel=ylabel, xlabel=xlabel, title=title, logy=logy,
+                                       logx=logx), path)
+
+
+def scaling_figure(rows, *, x, ys: dict[str, str], ylabel=None, xlabel=None, title=None, logy=True,
+                   logx=False) -> Figure:
+    """The figure :func:`plot_scaling` writes."""
     rows = list(rows)
     if not ys:
         raise ValueError("ys must name at least one column")
     _check_keys(rows, (x, *ys.values()))
-    lines = []
-    for label, key in ys.items():
-        xs, yv = _xy(rows, x, key, logy, logx)
-        lines.append((str(label), xs, yv))
-    ylabel = next(iter(ys.values())) if len(ys) == 1 else None
-    fig = _line_plot(lines, title=title, xlabel=x, ylabel=ylabel, logy=logy, logx=logx)
-    return _save_atomic(fig, path)
+    lines = [(str(label), *_xy(rows, x, key, logy, logx)) for label, key in ys.items()]
+    return _line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or ", ".join(map(str, ys)), logy=logy,
+                      logx=logx)
