@@ -8,6 +8,11 @@ input is checked before anything is written.
 Conventions follow :mod:`rexfs.problem.candidates`: normals are *outward*; contact forces push *into* the
 object, so friction cones open around the inward normal ``-n`` with half-angle ``atan(mu)`` and a
 force arrow ends (head) at its contact point with its tail outside the object.
+
+Every axis is labelled with its unit and rho is printed with its own (:class:`Units`: the config's
+"length unit" / "force unit" unless the caller knows them, e.g. metres and newtons for robots and
+closure shapes). A grasp figure has a legend (object, candidates, cones, normals, forces with the
+longest one's magnitude, contacts); 3D grasps show a perspective beside an orthographic top view.
 """
 
 from __future__ import annotations
@@ -28,8 +33,8 @@ from matplotlib.patches import Polygon
 
 from ..spatial import tangent_frame
 
-__all__ = ["Units", "SI", "grasp_figure", "plot_grasp", "plot_contacts", "plot_top_grasps", "plot_polished", "series_rows",
-           "plot_table_trend", "table_trend_figure", "plot_scaling", "scaling_figure"]
+__all__ = ["Units", "SI", "plot_grasp", "plot_contacts", "plot_top_grasps", "plot_polished", "series_rows",
+           "plot_table_trend", "plot_scaling"]
 
 CONTACT_COLOR = "#ff0000"
 CONE_COLOR = "#2ca02c"
@@ -201,7 +206,7 @@ def _geometry(cand, outline, mesh):
     return verts, faces
 
 
-def grasp_figure(candidates, panels, *, outline=None, mesh=None, title=None, cone_scale=None,
+def _grasp_figure(candidates, panels, *, outline=None, mesh=None, title=None, cone_scale=None,
                  units: Units = Units()) -> Figure:
     """The figure of ``panels``: a list of ``(subtitle, [grasps])`` (:class:`_Grasp`), one panel
     each (2D: side by side; 3D: one row each, a perspective and an orthographic top view), drawn
@@ -229,7 +234,7 @@ def plot_grasp(path, candidates, contacts, *, outline=None, mesh=None, forces=No
     ValueError (and writes nothing) on bad input."""
     grasp = _chosen(candidates, contacts, forces)
     sub = None if rho is None else _rho_text(rho, units)
-    return _save_atomic(grasp_figure(candidates, [(sub, [grasp])], outline=outline, mesh=mesh, title=title,
+    return _save_atomic(_grasp_figure(candidates, [(sub, [grasp])], outline=outline, mesh=mesh, title=title,
                                      cone_scale=cone_scale, units=units), path)
 
 
@@ -242,7 +247,7 @@ def plot_contacts(path, points, normals, mu, *, forces=None, forces_label="conta
 
     cand = Candidates(np.asarray(points, dtype=float), np.asarray(normals, dtype=float), mu)
     grasp = replace(_chosen(cand, range(cand.n), forces, forces_label), labels=[str(k) for k in range(cand.n)])
-    return _save_atomic(grasp_figure(cand, [(None, [grasp])], outline=outline, mesh=mesh, title=title, units=units),
+    return _save_atomic(_grasp_figure(cand, [(None, [grasp])], outline=outline, mesh=mesh, title=title, units=units),
                         path)
 
 
@@ -253,7 +258,7 @@ def plot_top_grasps(path, candidates, ranked, *, outline=None, mesh=None, title=
               for r, (c, f, rho) in enumerate(ranked, start=1)]
     if not panels:
         raise ValueError("ranked must hold at least one grasp")
-    return _save_atomic(grasp_figure(candidates, panels, outline=outline, mesh=mesh, title=title, units=units), path)
+    return _save_atomic(_grasp_figure(candidates, panels, outline=outline, mesh=mesh, title=title, units=units), path)
 
 
 def plot_polished(path, candidates, contacts, points, forces, rho, *, rho_discrete=None, outline=None, mesh=None,
@@ -272,7 +277,7 @@ def plot_polished(path, candidates, contacts, points, forces, rho, *, rho_discre
                       _forces_array(forces, len(idx), candidates.dim), f"polished contacts p1..p{len(idx)}")
     sub = "polished " + _rho_text(rho, units) + ("" if rho_discrete is None else
                                                  f"; discrete optimum {_rho_text(rho_discrete, units)}")
-    return _save_atomic(grasp_figure(candidates, [(sub, [discrete, polished])], outline=outline, mesh=mesh,
+    return _save_atomic(_grasp_figure(candidates, [(sub, [discrete, polished])], outline=outline, mesh=mesh,
                                      title=title, units=units), path)
 
 
@@ -647,13 +652,6 @@ def plot_table_trend(path, table, *, x, y, series, title=None, xlabel=None, ylab
     markers) per distinct value of the ``series`` column (legend titled ``legend_title``, default
     the column's name). Rows with a missing / non-numeric x or y (or y <= 0 on a log axis) are
     skipped; a column name that no row has raises ValueError."""
-    return _save_atomic(table_trend_figure(table, x=x, y=y, series=series, title=title, xlabel=xlabel,
-                                           ylabel=ylabel, logy=logy, legend_title=legend_title), path)
-
-
-def table_trend_figure(table, *, x, y, series, title=None, xlabel=None, ylabel=None, logy=False,
-                       legend_title=None) -> Figure:
-    """The figure :func:`plot_table_trend` writes."""
     rows = list(table)
     _check_keys(rows, (x, y, series))
     groups: dict = {}
@@ -665,8 +663,8 @@ def table_trend_figure(table, *, x, y, series, title=None, xlabel=None, ylabel=N
     except TypeError:
         pass  # mixed types: keep first-appearance order
     lines = [(str(key), *_xy(groups[key], x, y, logy)) for key in keys]
-    return _line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or y, logy=logy,
-                      legend_title=series if legend_title is None else legend_title)
+    return _save_atomic(_line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or y, logy=logy,
+                                   legend_title=series if legend_title is None else legend_title), path)
 
 
 def plot_scaling(path, rows, *, x, ys: dict[str, str], ylabel=None, xlabel=None, title=None, logy=True,
@@ -675,17 +673,10 @@ def plot_scaling(path, rows, *, x, ys: dict[str, str], ylabel=None, xlabel=None,
     log-y by default (``logx=True`` also makes x logarithmic), with markers. ``ylabel`` says what
     the columns measure, with its unit (default: the legend labels); ``xlabel`` defaults to the
     x column's name."""
-    return _save_atomic(scaling_figure(rows, x=x, ys=ys, ylabel=ylabel, xlabel=xlabel, title=title, logy=logy,
-                                       logx=logx), path)
-
-
-def scaling_figure(rows, *, x, ys: dict[str, str], ylabel=None, xlabel=None, title=None, logy=True,
-                   logx=False) -> Figure:
-    """The figure :func:`plot_scaling` writes."""
     rows = list(rows)
     if not ys:
         raise ValueError("ys must name at least one column")
     _check_keys(rows, (x, *ys.values()))
     lines = [(str(label), *_xy(rows, x, key, logy, logx)) for label, key in ys.items()]
-    return _line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or ", ".join(map(str, ys)), logy=logy,
-                      logx=logx)
+    return _save_atomic(_line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or ", ".join(map(str, ys)),
+                                   logy=logy, logx=logx), path)

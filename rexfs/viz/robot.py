@@ -34,7 +34,7 @@ def _label_axes(ax):
     for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y"), (ax.zaxis, "z")):
         axis.set_major_locator(MaxNLocator(5))
         axis.set_label_text(f"{name} (m)")
-        axis.labelpad = 8
+        axis.labelpad = 10
     ax.tick_params(labelsize=8, pad=2)
     ax.set_box_aspect(None, zoom=0.88)  # room for the labels inside the panel
 
