@@ -68,9 +68,9 @@ def main(argv=None) -> int:
     mesh = trimesh.Trimesh(mesh.vertices @ R_o.T + pos, mesh.faces, process=False)
     postures = []
     if tip_ans:
-        postures.append((tip_ans["joint_angles"], f"initial (tip): rho = {rho_tip:.3f}", "tab:purple"))
+        postures.append((tip_ans["joint_angles"], f"initial (tip): rho = {rho_tip:.3f} N", "tab:purple"))
     if ch:
-        postures.append((ch["joint_angles"], f"optimized: rho = {ch['rho']:.3f}", "0.15"))
+        postures.append((ch["joint_angles"], f"optimized: rho = {ch['rho']:.3f} N", "0.15"))
     contacts = np.vstack([p_loc @ R_o.T + pos] + ([np.array(ch["contact_points"])] if ch else []))
     plot_posture(out / "cylinder_grasp.png", chain, postures, faces=faces, mesh=mesh, contacts=contacts,
                  title="IRB140 + 3-finger hand grasping a cylinder: tip grasp vs. optimized grasp",

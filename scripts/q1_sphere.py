@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from rexfs.io import write_text_atomic
 from rexfs.closure.q1_sos import optimize_sphere_grasp, sos_q1_bound, sphere_wrenches
@@ -50,7 +51,7 @@ def even_reference():
 
 
 def write_png(path: Path, runs, ref):
-    fig = Figure(figsize=(6.4, 4.0))
+    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     for (name, res, _), color in zip(runs, ("C0", "C1")):
@@ -59,10 +60,11 @@ def write_png(path: Path, runs, ref):
         ax.plot(it, [h.sos_bound for h in res.history], "s--", ms=3, color=color, alpha=0.6,
                 label=f"{name}: SOS lower bound (28a-b)")
     ax.axhline(ref[1], color="gray", lw=0.8, ls=":", label="exact Q1, 120-degree grasp")
-    ax.set_xlabel("accepted move")
-    ax.set_ylabel("Q1")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("accepted move (count)")
+    ax.set_ylabel("Q1 (N, per 1 N of contact force)")
     ax.set_title("3 contacts on a sphere (mu=0.5, 4-edge cones)")
-    ax.legend(loc="lower right", fontsize=7)
+    fig.legend(loc="outside lower center", ncol=2, fontsize=7)
     fd, tmp = tempfile.mkstemp(suffix=".png", dir=path.parent)
     os.close(fd)
     fig.savefig(tmp, dpi=110)

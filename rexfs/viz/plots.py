@@ -30,6 +30,7 @@ from matplotlib.collections import PolyCollection
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
+from matplotlib.ticker import MaxNLocator
 
 from ..spatial import tangent_frame
 
@@ -475,7 +476,6 @@ def _figure_3d(cand, geo, panels, scale, title, units: Units) -> Figure:
 
 
 def _perspective(ax, tris, shown, row, scale, lo, hi, ranges, units: Units) -> None:
-    from matplotlib.ticker import MaxNLocator
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     # Fixed layering (object, candidates, cones, normals, forces, contacts) reads better than
@@ -511,10 +511,10 @@ def _perspective(ax, tris, shown, row, scale, lo, hi, ranges, units: Units) -> N
     ax.set_zlim(lo[2], hi[2])
     ax.set_box_aspect(tuple(ranges), zoom=0.85)  # room for the axis labels of a tall or flat object
     ax.view_init(elev=25, azim=-60)
-    for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y"), (ax.zaxis, "z")):
-        axis.set_major_locator(MaxNLocator(4))
-        axis.set_label_text(_axis(name, units.length), fontsize=8)
-    ax.tick_params(labelsize=7, pad=1)
+    for axis, name, r in zip((ax.xaxis, ax.yaxis, ax.zaxis), "xyz", ranges):
+        axis.set_major_locator(MaxNLocator(2 + int(3 * r / ranges.max())))  # a short side gets fewer ticks
+        axis.set_label_text(_axis(name, units.length), fontsize=9)
+    ax.tick_params(labelsize=7)
 
 
 def _top_view(ax, tris, shown, row, lo, hi, units: Units) -> None:
@@ -544,8 +544,8 @@ def _top_view(ax, tris, shown, row, lo, hi, units: Units) -> None:
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal", adjustable="box")
     ax.grid(True, linewidth=0.4, alpha=0.5)
-    ax.set_xlabel(_axis("x", units.length))
-    ax.set_ylabel(_axis("y", units.length))
+    ax.set_xlabel(_axis("x", units.length), fontsize=9)
+    ax.set_ylabel(_axis("y", units.length), fontsize=9)
     ax.tick_params(labelsize=7)
 
 
@@ -606,11 +606,13 @@ def _line_plot(lines, *, title, xlabel, ylabel, logy, logx=False, legend_title=N
         ax.plot(xs, ys, marker=markers[k % len(markers)], markersize=5, linewidth=1.5, label=label)
         drawn += 1
     if drawn:
-        for on, axis, scale in ((logy, ax.yaxis, ax.set_yscale), (logx, ax.xaxis, ax.set_xscale)):
+        for on, axis, scale, k in ((logy, ax.yaxis, ax.set_yscale, 2), (logx, ax.xaxis, ax.set_xscale, 1)):
             if on:
                 scale("log")
                 axis.set_major_formatter(_plain_log_formatter(labelOnlyBase=False))
                 axis.set_minor_formatter(_plain_log_formatter(labelOnlyBase=False, minor_thresholds=(1, 0.4)))
+            elif all(float(v).is_integer() for line in lines for v in line[k]):  # counts: no 3.5 contacts
+                axis.set_major_locator(MaxNLocator(integer=True))
         ax.legend(fontsize=8, title=legend_title, title_fontsize=8)
     else:
         ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center",

@@ -102,6 +102,7 @@ def plot_reach_map(path, targets, outcomes, sdp_calls, *, title=None):
     out = np.asarray(outcomes)
     calls = np.asarray(sdp_calls)
     fig = _new_figure((11, 4.8), dpi=100)
+    fig.subplots_adjust(left=0.02, right=0.97, wspace=0.35)  # the 3D z label clear of the histogram
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     for name, color in OUTCOME_COLORS.items():
         sel = out == name

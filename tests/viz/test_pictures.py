@@ -282,6 +282,9 @@ def test_reach_map_axis_labels_clear_of_ticks_and_inside(figures, tmp_path):
     for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):
         assert _label_clear_of_ticks(fig, axis), axis.label.get_text()
         assert _inside(fig, axis.label)
+    r = fig.canvas.get_renderer()
+    # "z (m)" well clear of the histogram's labels (0.4 inch), not touching "reachable targets"
+    assert ax3.zaxis.label.get_window_extent(r).x1 + 0.4 * fig.dpi <= hist.get_tightbbox(r).x0
     assert hist.get_xlabel() and hist.get_ylabel()
 
 
