@@ -613,7 +613,11 @@ def _line_plot(lines, *, title, xlabel, ylabel, logy, logx=False, legend_title=N
                 axis.set_minor_formatter(_plain_log_formatter(labelOnlyBase=False, minor_thresholds=(1, 0.4)))
             elif all(float(v).is_integer() for line in lines for v in line[k]):  # counts: no 3.5 contacts
                 axis.set_major_locator(MaxNLocator(integer=True))
-        ax.legend(fontsize=8, title=legend_title, title_fontsize=8)
+        if drawn > 4:  # many lines: the legend beside the axes, never over the data
+            fig.set_figwidth(fig.get_figwidth() + 2.5)
+            fig.legend(loc="outside right upper", fontsize=8, title=legend_title, title_fontsize=8)
+        else:
+            ax.legend(fontsize=8, title=legend_title, title_fontsize=8)
     else:
         ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center",
                 fontsize=14, color="gray")
