@@ -12,8 +12,6 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-import numpy as np
-
 from ..config.search import SECTIONS, RunConfig, SearchConfig, SearchSpec, config_echo, parse
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
@@ -34,13 +32,25 @@ def run(spec: SearchSpec, out_dir: Path, *, progress: bool = True, deadline: flo
                       extra=extra)
 
 
-def write_plot(path: Path, problem, contacts, forces, rho, title) -> str | None:
-    """``grasp.png`` of one grasp; returns the error message when plotting failed (a plot never fails a run)."""
-    from ..viz.plots import plot_grasp
+def write_plot(path: Path, problem, contacts, forces, rho, title, top=()) -> str | None:
+    """``grasp.png`` of one grasp, or of every grasp of the ranked ``top`` list (``{rank, rho,
+    contacts}`` best first, the first being ``contacts``) when it holds more than one: one panel per
+    rank. Returns the error message when plotting failed (a plot never fails a run)."""
+    from ..search.common import evaluate
+    from ..viz.plots import plot_grasp, plot_top_grasps
 
     outline, mesh = problem.drawing()
-    _, err = draw(path, lambda p: plot_grasp(p, problem.candidates, list(contacts), outline=outline, mesh=mesh,
-                                             forces=forces, title=title, rho=rho))
+
+    def plot(p):
+        if len(top) < 2:
+            return plot_grasp(p, problem.candidates, list(contacts), outline=outline, mesh=mesh, forces=forces,
+                              title=title, rho=rho)
+        ranked = [(list(contacts), forces, rho)] + [
+            (sorted(t["contacts"]), evaluate(problem, t["contacts"], total=False).worst_forces, t["rho"])
+            for t in top[1:]]
+        return plot_top_grasps(p, problem.candidates, ranked, outline=outline, mesh=mesh, title=title)
+
+    _, err = draw(path, plot)
     return None if err is None else f"plot failed: {err}"
 
 
@@ -114,7 +124,7 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
                        files={"result": RESULT, "config": CONFIG, "candidates": CANDIDATES})
     if cfg.plot and res.evaluation is not None:
         err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
-                         f"{cfg.name}: {problem.fingers} fingers, {res.method}")
+                         f"{cfg.name}: {problem.fingers} fingers, {res.method}", res.extra.get("top", ()))
         if err:
             result.plot_error = err
         else:
@@ -141,16 +151,17 @@ def _refine(cfg: RunConfig, problem, res, out_dir: Path, result: SearchRun) -> N
     pr = polish(problem, res.contacts, **cfg.refine)
     result.refined = pr.to_dict()
     if cfg.plot and pr.status == IMPROVED:
+        from ..viz.plots import plot_polished
+
         c = problem.candidates
-        moved = Candidates(pr.points, c.normals[list(pr.contacts)], c.mu[list(pr.contacts)])
-        both = Candidates(np.vstack([c.points, pr.points]), np.vstack([c.normals, moved.normals]),
-                          np.concatenate([c.mu, moved.mu]))
-        ev = evaluate(replace(problem, candidates=moved, fingers=len(pr.contacts)), range(len(pr.contacts)),
-                      total=False)
-        err = write_plot(out_dir / "refined.png", replace(problem, candidates=both),
-                         range(c.n, c.n + len(pr.contacts)), ev.worst_forces, pr.rho,
-                         f"{cfg.name}: polished on the faces")
-        if not err:
+        idx = list(pr.contacts)
+        moved = Candidates(pr.points, c.normals[idx], c.mu[idx])
+        ev = evaluate(replace(problem, candidates=moved, fingers=len(idx)), range(len(idx)), total=False)
+        outline, mesh = problem.drawing()
+        files, _ = draw(out_dir / "refined.png", lambda p: plot_polished(
+            p, c, idx, pr.points, ev.worst_forces, pr.rho, rho_discrete=pr.rho_discrete, outline=outline,
+            mesh=mesh, title=f"{cfg.name}: polished on the faces"))
+        if files:
             result.files["refined_plot"] = "refined.png"
 
 
@@ -174,26 +185,29 @@ def row(d: dict) -> dict:
 
 def plots(out: Path, rows: list[dict]) -> list[Path]:
     """Time, N_s2 and N_r against the candidates per finger count and method (REFS Fig. 13-16), rho
-    against mu per finger count (Table I), where the runs vary them."""
-    from ..viz.plots import plot_table_trend
+    against mu per finger count (Table I), where the runs vary them; one line per value of every
+    other grid field that varies (:func:`rexfs.viz.plots.series_rows`)."""
+    from ..viz.plots import plot_table_trend, series_rows
 
     written = []
-    ok = [r | {"series": f"{r['method']}, {r['fingers']} fingers"} for r in rows
-          if r.get("status") in (OPTIMAL, INFEASIBLE) and r.get("candidates") is not None]
+    ok = [r for r in rows if r.get("status") in (OPTIMAL, INFEASIBLE) and r.get("candidates") is not None]
     if len({r["candidates"] for r in ok}) > 1:
         for key, label, fname in (("wall_s", "computation time T_c (s)", "time_vs_candidates.png"),
-                                  ("socp", "Subproblem 2 solves N_s2", "n_s2_vs_candidates.png"),
-                                  ("lp", "relaxed problems N_r", "n_r_vs_candidates.png")):
+                                  ("socp", "Subproblem 2 solves N_s2 (count)", "n_s2_vs_candidates.png"),
+                                  ("lp", "relaxed problems N_r (count)", "n_r_vs_candidates.png")):
             pts = [r for r in ok if isinstance(r.get(key), (int, float)) and r[key] > 0]
             if pts:
+                pts = series_rows(pts, lambda r: f"{r['method']}, {r['fingers']} fingers", "candidates")
                 written.append(plot_table_trend(out / fname, pts, x="candidates", y=key, series="series",
-                                                xlabel="candidates N_c", ylabel=label, logy=True,
+                                                legend_title="", xlabel="candidates N_c",
+                                                ylabel=label, logy=True,
                                                 title=f"{label} against candidates (REFS Fig. 13-16 style)"))
-    opt = [r | {"series": f"{r['fingers']} fingers"} for r in ok if r.get("rho") is not None and r.get("mu") is not None]
+    opt = [r for r in ok if r.get("rho") is not None and r.get("mu") is not None]
     if len({r["mu"] for r in opt}) > 1:
+        opt = series_rows(opt, lambda r: f"{r['fingers']} fingers", "mu")
         written.append(plot_table_trend(out / "rho_vs_mu.png", opt, x="mu", y="rho", series="series", logy=True,
-                                        xlabel="friction coefficient mu", ylabel="rho",
-                                        title="rho against mu (REFS Table I style)"))
+                                        legend_title="", xlabel="friction coefficient mu",
+                                        ylabel="rho (force unit)", title="rho against mu (REFS Table I style)"))
     return written
 
 
