@@ -30,6 +30,7 @@ from scipy.optimize import minimize
 from rexfs.closure.shapes import PolyhedronSurface, SphereSurface, bipyramid
 from rexfs.closure.synthesis import build_closure_program, independent_check, synthesize_closure
 from rexfs.io import write_text_atomic
+from rexfs.solvers.conic import PSDTriangle
 from rexfs.spatial import skew
 from _outputs import RESULTS, output_dir
 
@@ -39,7 +40,7 @@ MU, SHRINK, EPS, MARGIN = 0.5, 0.2, 1e-2, 1e-2
 
 def sdp_size(shape, m):
     lifted = build_closure_program(shape, m, MU, margin=MARGIN, eps=EPS)[0].lift()
-    psd = [n for kind, n in lifted.cones if kind == "psd"]
+    psd = [c.n for c in lifted.cones if isinstance(c, PSDTriangle)]
     return len(psd), max(psd)
 
 
