@@ -144,6 +144,8 @@ class SamplingSection(Section):
     cells: list[Integer] | None = None
     cap_pitch: Number | None = None
     sharp_angle_deg: Number | None = None
+    normal_smoothing: Number | None = None  # mesh: radius of the area-weighted normal (rexfs.geometry.mesh)
+    max_normal_spread_deg: Number | None = None  # mesh: drop candidates whose neighbourhood normals spread more
 
 
 class CandidatesSection(Section):

@@ -13,6 +13,15 @@ Conventions
 * ``gamma`` = minimum distance from the centroid to the surface.
 * Normals are the sampled triangles' face normals; labels are facet ids (``mesh.facets``: groups of
   coplanar adjacent triangles), triangles outside every facet get ids after the last facet.
+* Neighbourhood of a candidate (``normal_smoothing``, ``max_normal_spread_deg``): the surface within
+  radius r of the point, as the faces of the mesh subdivided to edges <= r / 3 whose centroid lies
+  within r, weighted by area, less the faces facing away from the candidate's own triangle (normal
+  at more than 90 degrees to it: the far side of a wall thinner than r). ``normal_smoothing = r``
+  replaces the normal by the neighbourhood's area-weighted mean normal (outward: every face kept is
+  within 90 degrees of the triangle's normal); ``max_normal_spread_deg`` drops candidates whose
+  spread (the largest angle between a neighbourhood face's normal and that mean) exceeds it, over
+  r = ``normal_smoothing`` or, when that is not given, r = 2 % of the bounding-box diagonal. Dropped
+  rows go with their labels; ``Candidates.source`` reports the count.
 """
 
 from __future__ import annotations
@@ -87,7 +96,9 @@ class MeshObject:
 
     dim = 3
     DEFAULT_SAMPLING = {"method": "uniform", "count": 200, "seed": 0}
-    METHODS = {"uniform": frozenset({"count", "seed", "margin", "sharp_angle_deg"})}
+    METHODS = {"uniform": frozenset({"count", "seed", "margin", "sharp_angle_deg", "normal_smoothing",
+                                     "max_normal_spread_deg"})}
+    SPREAD_RADIUS = 0.02  # default neighbourhood radius of max_normal_spread_deg, times the bbox diagonal
 
     def __post_init__(self):
         path = Path(self.file)
@@ -177,7 +188,8 @@ class MeshObject:
     def candidates(self, sampling: Mapping | None, mu: float, *, source: str | None = None) -> Candidates:
         """``method="uniform"``: exactly ``count`` points uniform by area (trimesh
         ``sample_surface``, seeded with ``seed``), rejecting points closer than ``margin`` to a
-        sharp edge (dihedral angle > ``sharp_angle_deg``, default 30°) or open boundary edge."""
+        sharp edge (dihedral angle > ``sharp_angle_deg``, default 30°) or open boundary edge; then
+        ``normal_smoothing`` and ``max_normal_spread_deg`` (see the module docstring) act on them."""
         source = source or self.source
         spec = merge_defaults(self.default_sampling, sampling)
         read_spec(spec, self.METHODS, source=source, what="mesh")
@@ -191,7 +203,46 @@ class MeshObject:
             pts, face = trimesh.sample.sample_surface(self.mesh, count, seed=rng)
         else:
             pts, face = self._sample_away_from(segs, margin, count, rng, source)
-        return Candidates(pts, self.mesh.face_normals[face], mu, self._labels[face], source=source)
+        normals, labels = self.mesh.face_normals[face], self._labels[face]
+        smoothing, spread = (spec_float(spec, key, source=source, positive=True) if key in spec else None
+                             for key in ("normal_smoothing", "max_normal_spread_deg"))
+        if spread is not None and spread > 180.0:
+            raise InputError(f"must be <= 180, got {spread:g}", source=source, field="sampling.max_normal_spread_deg")
+        if smoothing is None and spread is None:
+            return Candidates(pts, normals, mu, labels, source=source)
+        radius = smoothing or self.SPREAD_RADIUS * float(np.linalg.norm(self.mesh.extents))
+        mean, angle = self.neighbourhood_normals(pts, normals, radius)
+        if smoothing is not None:
+            normals = mean
+        if spread is None:
+            return Candidates(pts, normals, mu, labels, source=source)
+        keep = angle <= math.radians(spread)
+        if not keep.any():
+            raise InputError(f"every candidate's neighbourhood normals spread more than {spread:g} degrees",
+                             source=source, field="sampling.max_normal_spread_deg")
+        note = f" ({int((~keep).sum())} of {len(pts)} candidates dropped: normal spread > {spread:g} deg)"
+        return Candidates(pts[keep], normals[keep], mu, labels[keep], source=source + note)
+
+    def neighbourhood_normals(self, points: np.ndarray, normals: np.ndarray, radius: float):
+        """Area-weighted mean unit normal (m, 3) and spread (m,) (radians: the largest angle between
+        a face's normal and the mean) of the neighbourhoods of radius ``radius`` of ``points`` whose
+        triangles have normals ``normals`` (see the module docstring). Every point lies within r / 3
+        of the centroid of a piece of its own triangle, so no neighbourhood is empty."""
+        m = self.mesh
+        v, f, parent = trimesh.remesh.subdivide_to_size(m.vertices, m.faces, radius / 3.0, return_index=True)
+        area, fn = trimesh.triangles.area(v[f]), m.face_normals[parent]
+        near = cKDTree(v[f].mean(axis=1)).query_ball_point(points, radius)
+        lens = np.fromiter((len(x) for x in near), int, len(near))
+        pi = np.repeat(np.arange(len(points)), lens)
+        fi = np.fromiter((j for x in near for j in x), int, int(lens.sum()))
+        facing = np.einsum("ij,ij->i", fn[fi], normals[pi]) > -1e-9  # not the far side of a thin wall
+        pi, fi = pi[facing], fi[facing]
+        mean = np.zeros_like(normals)
+        np.add.at(mean, pi, area[fi, None] * fn[fi])
+        mean /= np.linalg.norm(mean, axis=1, keepdims=True)
+        cos = np.ones(len(points))
+        np.minimum.at(cos, pi, np.einsum("ij,ij->i", fn[fi], mean[pi]))
+        return mean, np.arccos(np.clip(cos, -1.0, 1.0))
 
     def _sample_away_from(self, segs, margin, count, rng, source):
         a, b = segs[:, 0], segs[:, 1]

@@ -33,7 +33,7 @@ from ..validate import check_candidate_count
 
 #: every key a ``[sampling]`` table may contain
 SAMPLING_KEYS = frozenset({"method", "count", "spacing", "margin", "corner_margin", "seed", "cells",
-                           "cap_pitch", "sharp_angle_deg"})
+                           "cap_pitch", "sharp_angle_deg", "normal_smoothing", "max_normal_spread_deg"})
 
 
 def _freeze_mapping(m: Mapping | None) -> Mapping:
