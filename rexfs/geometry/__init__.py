@@ -26,7 +26,8 @@ paper_case1/2   (none)
 ``[sampling]`` keys (all optional, defaults per object, see each class): ``method`` ("count" /
 "spacing" for outlines, "grid" / "uniform" for box and prism, "uniform" otherwise), ``count``,
 ``spacing``, ``corner_margin`` (outlines), ``margin`` (uniform), ``seed`` (uniform), ``cells``,
-``cap_pitch`` (grid), ``sharp_angle_deg`` (mesh). Keys left out are taken from the object's
+``cap_pitch`` (grid), ``sharp_angle_deg``, ``normal_smoothing``, ``max_normal_spread_deg`` (mesh, see
+:mod:`rexfs.geometry.mesh`). Keys left out are taken from the object's
 ``default_sampling`` when the method is the default one.
 """
 

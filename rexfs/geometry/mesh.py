@@ -99,6 +99,7 @@ class MeshObject:
     METHODS = {"uniform": frozenset({"count", "seed", "margin", "sharp_angle_deg", "normal_smoothing",
                                      "max_normal_spread_deg"})}
     SPREAD_RADIUS = 0.02  # default neighbourhood radius of max_normal_spread_deg, times the bbox diagonal
+    MAX_PIECES = 2e6  # bound on the triangles of the mesh subdivided for the neighbourhoods
 
     def __post_init__(self):
         path = Path(self.file)
@@ -211,6 +212,10 @@ class MeshObject:
         if smoothing is None and spread is None:
             return Candidates(pts, normals, mu, labels, source=source)
         radius = smoothing or self.SPREAD_RADIUS * float(np.linalg.norm(self.mesh.extents))
+        if self.mesh.area / (radius / 3.0) ** 2 > self.MAX_PIECES:
+            raise InputError(f"{radius:g} is too small for this mesh (surface area {self.mesh.area:.3g}): its "
+                             f"neighbourhoods would need over {self.MAX_PIECES:.0e} triangles",
+                             source=source, field="sampling.normal_smoothing")
         mean, angle = self.neighbourhood_normals(pts, normals, radius)
         if smoothing is not None:
             normals = mean

@@ -168,6 +168,12 @@ def test_bad_values_name_the_field(box, key, value):
     assert exc.value.field == f"sampling.{key}"
 
 
+def test_a_radius_too_small_for_the_mesh_is_refused(box):
+    with pytest.raises(InputError, match="too small for this mesh") as exc:
+        box.candidates({"count": 10, "normal_smoothing": 1e-5}, 0.5)
+    assert exc.value.field == "sampling.normal_smoothing"
+
+
 def test_every_ycb_mesh_smooths_outward(tmp_path):
     for path in sorted(YCB.glob("*.obj")):
         m = MeshObject(path)
