@@ -28,7 +28,7 @@ import numpy as np
 from .common import (Integer, PositiveInt, Problems, Section, String, choice, default_name, table, validate,
                      vector, vectors)
 from .reach import RobotSection, load_robot
-from .search import RunConfig, SearchSections, build_problem, run_config
+from .search import RunConfig, SearchSections, build_problem, robust_problem, run_config
 
 GraspJobKind = choice("grasp")
 
@@ -119,7 +119,8 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     base_dir = Path(source).parent if base_dir is None else Path(base_dir)
     name = m.name if m.name is not None else default_name(source, name)
     problems = Problems(source)
-    problem = whole = build_problem(m, doc, source, base_dir, name, problems)
+    nominal = build_problem(m, doc, source, base_dir, name, problems)
+    problem = whole = robust_problem(m, nominal, problems)
     if problem is not None and (problem.dim != 3 or not problem.contact.polishable):
         problems.add("grasp", "the grasp pipeline needs a 3D object and point contacts")
     chain, palm, path = problems.attempt(load_robot, m.robot, source, base_dir) or (None, None, None)
@@ -139,7 +140,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
                                                              c.labels[keep], source=c.source))
     problems.report()
     search_doc = {k: v for k, v in doc.items() if k not in ("job", "robot", "pipeline")}
-    cfg = run_config(m, name, "search", whole, search_doc)
+    cfg = run_config(m, name, "search", nominal, whole, search_doc)
     K = p.top if p.top is not None else (cfg.top if "top" in m.search.model_fields_set else 10)
     position = np.zeros(3) if p.object_position is None else np.array(p.object_position, dtype=float)
     rpy = np.zeros(3) if p.object_rpy is None else np.array(p.object_rpy, dtype=float)

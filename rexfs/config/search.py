@@ -23,6 +23,7 @@ prints the schema as JSON Schema. Layout (all sections but ``[grasp]`` optional)
     vertices = [[...], ...]     #   "vertices" if vertices are given, else paper_planar/paper_box)
     origin = [0, 0]             # moment reference point (default: the object frame's origin)
     scale = 1.0                 # multiplies every wrench
+    load_margin = 0.0           # certify against (1 + load_margin) W_R (rexfs.problem.margins)
 
     [grasp]
     fingers = 3
@@ -30,6 +31,8 @@ prints the schema as JSON Schema. Layout (all sections but ``[grasp]`` optional)
     contact = "point"           # point | frictionless | soft (rexfs.problem.contacts.CONTACT_MODELS)
     torsional_mu = 0.0          # soft finger only (metres)
     cone_edges = 16             # L, sides of the LPs' polyhedral cones
+    friction_margin = 0.0       # certify for every mu' in [mu (1 - friction_margin), mu]
+    normal_tolerance_deg = 0.0  # certify for every normal within this angle (point contacts)
 
     [search]
     method = "auto"             # auto (= fast) | fast | paper | exhaustive | modified
@@ -51,26 +54,27 @@ prints the schema as JSON Schema. Layout (all sections but ``[grasp]`` optional)
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from ..errors import InputError
 from ..problem import wrench_set as ws
 from ..problem.candidates import Candidates, check_outward
 from ..problem.contacts import CONTACT_MODELS, ContactModel
 from ..problem.grasp_problem import GraspProblem
+from ..problem.margins import Margins, robust
 from .common import (Boolean, ConeEdges, Integer, NonNegative, Number, OutputSection, Positive, PositiveInt,
                      PositiveOrVector, Problems, Section, String, checked, choice, choice_of, read_toml, refuse,
                      table, validate, vector, vectors)
 
 TASK_KEYS = {
-    "vertices": {"type", "vertices", "origin", "scale"},
-    "hull": {"type", "points", "origin", "scale"},
-    "paper_planar": {"type", "s", "gamma", "g", "moment_ratio", "origin", "scale"},
-    "paper_box": {"type", "s", "gamma", "g", "moment_ratio", "origin", "scale"},
-    "gravity": {"type", "weight", "com", "region", "size", "sides", "origin", "scale"},
+    "vertices": {"type", "vertices", "origin", "scale", "load_margin"},
+    "hull": {"type", "points", "origin", "scale", "load_margin"},
+    "paper_planar": {"type", "s", "gamma", "g", "moment_ratio", "origin", "scale", "load_margin"},
+    "paper_box": {"type", "s", "gamma", "g", "moment_ratio", "origin", "scale", "load_margin"},
+    "gravity": {"type", "weight", "com", "region", "size", "sides", "origin", "scale", "load_margin"},
 }
 NORMALS = ("auto", "outward", "inward")  # [candidates] normals: check | trust | flip on load
 Region = choice("point", "segment", "box", "ball")  # the com region of a gravity task
@@ -170,6 +174,7 @@ class TaskSection(Section):
     region: Region = "point"
     size: PositiveOrVector | None = None  # ball: the radius; segment, box: the extents
     sides: Sides = 8
+    load_margin: NonNegative = 0.0  # rexfs.problem.margins
 
     @model_validator(mode="after")
     def _keys(self):
@@ -196,6 +201,8 @@ class GraspSection(Section):
     contact: choice_of(lambda: tuple(CONTACT_MODELS)) = "point"
     torsional_mu: NonNegative = 0.0
     cone_edges: ConeEdges = 16
+    friction_margin: Annotated[NonNegative, Field(lt=1)] = 0.0  # rexfs.problem.margins
+    normal_tolerance_deg: Annotated[NonNegative, Field(lt=90)] = 0.0
 
 
 class SearchSection(Section):
@@ -264,6 +271,8 @@ class RunConfig:
     plot: bool = True
     path: Path | None = None
     raw: dict = field(default_factory=dict)
+    margins: Margins = Margins()
+    nominal: GraspProblem | None = None  # the problem as given; ``problem`` is it under the margins
 
 
 @dataclass(frozen=True)
@@ -378,12 +387,23 @@ def build_problem(m: SearchSections, doc: dict, source: str, base_dir: Path, nam
     return problems.attempt(GraspProblem, candidates, W, g.fingers, contact, name, geometry)
 
 
-def run_config(m: SearchSections, name: str, job: str, problem: GraspProblem, doc: dict) -> RunConfig:
-    """The RunConfig of a validated config and its problem."""
+def margins_of(m: SearchSections) -> Margins:
+    """The certified margins of a validated config (rexfs.problem.margins)."""
+    return Margins(m.grasp.friction_margin, m.task.load_margin, m.grasp.normal_tolerance_deg)
+
+
+def robust_problem(m: SearchSections, nominal: GraspProblem | None, problems: Problems) -> GraspProblem | None:
+    """The problem the search solves: ``nominal`` under the config's margins (None: a problem recorded)."""
+    return None if nominal is None else problems.attempt(robust, nominal, margins_of(m))
+
+
+def run_config(m: SearchSections, name: str, job: str, nominal: GraspProblem, problem: GraspProblem,
+               doc: dict) -> RunConfig:
+    """The RunConfig of a validated config, its ``nominal`` problem and the robust ``problem`` searched."""
     s, rf = m.search, m.refine
     refine = {"max_steps": rf.max_steps, "time_limit": rf.time_limit, "method": rf.method} if rf.enabled else {}
     return RunConfig(name, job, problem, s.method, s.top, s.tol, s.jobs, refine, s.criterion, s.progress,
-                     m.output.plot, None, doc)
+                     m.output.plot, None, doc, margins_of(m), nominal)
 
 
 def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str = "run") -> RunConfig:
@@ -391,9 +411,10 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     m = validate(SearchConfig, data, source)
     name = m.name if m.name is not None else name_default
     problems = Problems(source)
-    problem = build_problem(m, data, source, Path(base_dir), name, problems)
+    nominal = build_problem(m, data, source, Path(base_dir), name, problems)
+    problem = robust_problem(m, nominal, problems)
     problems.report()
-    return run_config(m, name, m.job, problem, data)
+    return run_config(m, name, m.job, nominal, problem, data)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> SearchSpec:

@@ -58,7 +58,8 @@ def write_plot(path: Path, problem, contacts, forces, rho, title, top=()) -> str
 class SearchRun(JobRecord):
     """The result of a search job (:mod:`rexfs.result`): the search's :class:`~rexfs.search.result.SearchResult`
     (its contacts' points, normals and mu read from ``candidates``), the ``problem`` solved (sizes and
-    digests), the config that ran, the polished grasp (``refined``) and the files written."""
+    digests), the certified ``margins`` (none when all are 0: :mod:`rexfs.problem.margins`), the config
+    that ran, the polished grasp (``refined``) and the files written."""
 
     name: str
     search: SearchResult
@@ -67,6 +68,7 @@ class SearchRun(JobRecord):
     config: dict
     wall: float
     refined: dict | None = None
+    margins: dict | None = None
 
     job = "search"
 
@@ -92,7 +94,8 @@ class SearchRun(JobRecord):
                 "method": repr(s.method)}
 
     def to_dict(self) -> dict:
-        return self.document({**self.search.to_dict(self.candidates), "problem": self.problem, "config": self.config,
+        return self.document({**self.search.to_dict(self.candidates), "problem": self.problem,
+                              **({} if self.margins is None else {"margins": self.margins}), "config": self.config,
                               **({} if self.refined is None else {"refined": self.refined})})
 
 
@@ -121,7 +124,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
             "digest": problem_digest(load_resolved(out_dir).problem)}
     result = SearchRun(cfg.name, res, problem.candidates, info, config_echo(cfg), 0.0, run=extra,
-                       files={"result": RESULT, "config": CONFIG, "candidates": CANDIDATES})
+                       files={"result": RESULT, "config": CONFIG, "candidates": CANDIDATES},
+                       margins=None if cfg.margins.zero else cfg.margins.to_dict(problem))
     if cfg.plot and res.evaluation is not None:
         err = write_plot(out_dir / "grasp.png", problem, res.contacts, res.evaluation.worst_forces, res.rho,
                          f"{cfg.name}: {problem.fingers} fingers, {res.method}", res.extra.get("top", ()))

@@ -3,8 +3,10 @@
 What defines the claim is never taken from the certificate. The verifier rebuilds the problem from
 the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.problem.resolved`) -- or from the
 user's own config with ``--config`` -- and requires its digest to equal the one ``result.json``
-names; it reads the claim (status, rho, contacts, the ranked top K) from ``result.json``; the
-tolerance is its own (``--tol``, default the ``search.tol`` of that config). ``certificate.json``
+names (the config records the nominal problem and its margins: loading it re-derives the robust
+problem searched with the same :func:`rexfs.problem.margins.robust`, so a certificate of another
+problem -- margins edited away -- names another digest); it reads the claim (status, rho, contacts,
+the ranked top K) from ``result.json``; the tolerance is its own (``--tol``, default the ``search.tol`` of that config). ``certificate.json``
 supplies evidence only (duals, per-vertex forces, solver-decided combinations), parsed strictly:
 any NaN, infinity, wrong shape or type rejects it.
 
