@@ -112,14 +112,13 @@ def test_normal_tolerance_refused_for_soft_fingers(rng):
 
 @pytest.mark.parametrize("dim", [2, 3])
 def test_robust_optimum_is_exhaustive(rng, dim):
-    p = make_problem(rng, 9, dim, 3, l=3, mu=0.6)
+    p = make_problem(rng, 9 if dim == 2 else 12, dim, 3, l=3, mu=0.8)
     r = robust(p, Margins(friction=0.1, load=0.05, normal_tolerance_deg=5))
     fast, ex = solve(r, "fast"), solve(r, "exhaustive")
-    assert fast.status == ex.status
-    if ex.rho is not None:
-        assert fast.rho == pytest.approx(ex.rho, rel=1e-6) and fast.contacts == ex.contacts
+    assert ex.rho is not None and ex.rho > solve(p, "exhaustive").rho
+    assert fast.rho == pytest.approx(ex.rho, rel=1e-6) and fast.contacts == ex.contacts
     assert np.allclose(r.wrench_set.vertices, 1.05 * p.wrench_set.vertices)
-    assert np.allclose(np.arctan(r.candidates.mu), np.arctan(0.54) - math.radians(5))
+    assert np.allclose(np.arctan(r.candidates.mu), np.arctan(0.72) - math.radians(5))
 
 
 def test_config_bounds(tmp_path):
@@ -163,7 +162,7 @@ def test_verify_rederives_the_robust_problem(tmp_path):
     out = tmp_path / "run"
     assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 0
     doc = json.loads((out / "result.json").read_text())
-    assert doc["margins"]["friction"] == 0.1 and doc["margins"]["load"] == 0.05
+    assert doc["status"] == "optimal" and doc["margins"]["friction"] == 0.1 and doc["margins"]["load"] == 0.05
     assert doc["margins"]["mu_effective"][0] == pytest.approx(math.tan(math.atan(0.27) - math.radians(5)))
     resolved = tomllib.loads((out / "config.toml").read_text())
     assert resolved["grasp"]["friction_margin"] == 0.1 and resolved["task"]["load_margin"] == 0.05
