@@ -119,7 +119,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
     for fname, text in resolved_files(cfg).items():
         write_text_atomic(out_dir / fname, text)
-    info = {"dim": problem.dim, "candidates": problem.candidates.n, "fingers": problem.fingers,
+    info = {"dim": problem.dim, "candidates": problem.candidates.n, "candidates_source": problem.candidates.source,
+            "fingers": problem.fingers,
             "contact_model": problem.contact.kind, "combinations": problem.combinations,
             "wrench_set": problem.wrench_set.to_dict(), "candidates_digest": problem.candidates.digest(),
             "digest": problem_digest(load_resolved(out_dir).problem)}
