@@ -1,0 +1,122 @@
+"""The price of robustness: the certified rho of each object against each margin of issue 15.
+
+For the paper prism (n = 105, W_R of eq. 12, mu = 0.3) and two YCB scans (mustard bottle and master
+chef can, 150 uniform samples with smoothed normals, a 5 N weight with its centre of mass anywhere in
+a 1 cm ball, mu = 0.5), 3 fingers, the certified optimum (method ``fast``) with no margin, then with
+each margin alone -- ``friction_margin``, ``load_margin``, ``normal_tolerance_deg`` -- and all three
+together. Checks the identities the margins must obey (a load margin multiplies rho by exactly 1 + d
+with the same contacts; a friction margin equals the nominal search with mu (1 - d)) and that no
+margin lowers rho; a violation fails the run (exit 1, nothing written).
+
+    python scripts/margins.py --out results   # the committed results/margins.md
+    python scripts/margins.py                 # into a temporary folder
+
+Not here yet: the simulated survival of each grasp (``rexfs simulate``, issue 13).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import math
+import sys
+import time
+from pathlib import Path
+
+from _outputs import RESULTS, fail, output_dir
+
+from rexfs import solve
+from rexfs.config.search import parse_config
+from rexfs.data import shared_meshes
+from rexfs.errors import InputError
+from rexfs.io import write_text_atomic
+
+SCRIPT = "margins.py"
+PRISM = {"name": "prism", "object": {"type": "paper_prism"}, "sampling": {"cells": [7, 3]},
+         "task": {"type": "paper_box"}, "grasp": {"fingers": 3, "mu": 0.3}}
+GRAVITY = {"type": "gravity", "weight": [0.0, 0.0, -5.0], "region": "ball", "size": 0.01}
+MARGINS = [("none", {}), ("friction 0.1", {"grasp.friction_margin": 0.1}), ("friction 0.2", {"grasp.friction_margin": 0.2}),
+           ("load 0.05", {"task.load_margin": 0.05}), ("load 0.2", {"task.load_margin": 0.2}),
+           ("normal 2 deg", {"grasp.normal_tolerance_deg": 2.0}), ("normal 5 deg", {"grasp.normal_tolerance_deg": 5.0}),
+           ("all: 0.1, 0.05, 2 deg", {"grasp.friction_margin": 0.1, "task.load_margin": 0.05,
+                                      "grasp.normal_tolerance_deg": 2.0})]
+
+
+def mesh_doc(name: str, path: Path, centroid) -> dict:
+    return {"name": name, "object": {"type": "mesh", "file": str(path)},
+            "sampling": {"method": "uniform", "count": 150, "seed": 0, "margin": 0.003, "normal_smoothing": 0.005},
+            "task": {**GRAVITY, "com": [float(c) for c in centroid]}, "grasp": {"fingers": 3, "mu": 0.5}}
+
+
+def with_margins(doc: dict, margins: dict) -> dict:
+    out = copy.deepcopy(doc)
+    for dotted, value in margins.items():
+        section, key = dotted.split(".")
+        out.setdefault(section, {})[key] = value
+    return out
+
+
+def certified(doc: dict):
+    cfg = parse_config(doc, source=f"{SCRIPT}:{doc['name']}", base_dir=Path("."))
+    t = time.perf_counter()
+    r = solve(cfg.problem, "fast")
+    return r, time.perf_counter() - t
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
+    args = ap.parse_args(argv)
+    out = output_dir(SCRIPT, args.out, RESULTS, canonical=True)
+    try:
+        meshes = shared_meshes()
+    except InputError as e:
+        fail(SCRIPT, str(e), 2)
+    import trimesh
+
+    docs = [PRISM]
+    for name in ("mustard_bottle", "master_chef_can"):
+        path = meshes / f"{name}.obj"
+        docs.append(mesh_doc(name, path, trimesh.load(path, force="mesh").centroid))
+    rows, bad = [], []
+    for doc in docs:
+        base = None
+        for label, margins in MARGINS:
+            r, secs = certified(with_margins(doc, margins))
+            print(f"{doc['name']} {label}: {r.status} rho={r.rho} {list(r.contacts)} ({secs:.2f} s)", file=sys.stderr)
+            if r.status != "optimal":
+                bad.append(f"{doc['name']} {label}: {r.status}")
+                continue
+            if base is None:
+                base = r
+            elif r.rho < base.rho * (1 - 1e-9):
+                bad.append(f"{doc['name']} {label}: rho {r.rho:.6g} below the nominal {base.rho:.6g}")
+            load = margins.get("task.load_margin")
+            if load is not None and len(margins) == 1 and not (
+                    math.isclose(r.rho, (1 + load) * base.rho, rel_tol=1e-6) and list(r.contacts) == list(base.contacts)):
+                bad.append(f"{doc['name']} {label}: rho {r.rho:.6g} is not {(1 + load):g} x {base.rho:.6g}")
+            fric = margins.get("grasp.friction_margin")
+            if fric is not None and len(margins) == 1:
+                ref, _ = certified(with_margins(doc, {"grasp.mu": doc["grasp"]["mu"] * (1 - fric)}))
+                if not (math.isclose(r.rho, ref.rho, rel_tol=1e-6) and list(r.contacts) == list(ref.contacts)):
+                    bad.append(f"{doc['name']} {label}: rho {r.rho:.6g} differs from mu x {1 - fric:g}: {ref.rho:.6g}")
+            rows.append((doc["name"], label, r.rho, r.rho / base.rho, list(r.contacts), secs))
+    if bad:
+        fail(SCRIPT, "; ".join(bad))
+    md = ["# The price of robustness: certified rho against each margin (issue 15)", "",
+          "`python scripts/margins.py --out results`. 3 fingers, method `fast`, every value a certified optimum. "
+          "Prism: the paper's (n = 105, W_R of eq. 12, mu = 0.3, unitless). YCB scans: 150 uniform samples, "
+          "normals smoothed over 5 mm, a 5 N weight whose centre of mass lies anywhere in a 1 cm ball around the "
+          "mesh centroid, mu = 0.5 (rho in N). Checked: a load margin d gives exactly (1 + d) rho with the same "
+          "contacts; a friction margin d equals the search with mu (1 - d); no margin lowers rho.", "",
+          "| object | margin | rho | rho / nominal | contacts | search (s) |", "|---|---|---|---|---|---|"]
+    md += [f"| {o} | {lab} | {rho:.6g} | {ratio:.4f} | {', '.join(map(str, c))} | {s:.2f} |"
+           for o, lab, rho, ratio, c, s in rows]
+    md += ["", "Not yet measured: how far each grasp survives in simulation (`rexfs simulate`, issue 13)."]
+    write_text_atomic(out / "margins.md", "\n".join(md) + "\n")
+    print(f"wrote {out / 'margins.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
