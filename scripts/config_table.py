@@ -45,7 +45,8 @@ def run_tree(tree: Path, config: Path, out: Path) -> tuple[int, float]:
 
 def summary(result: dict) -> dict:
     """What must not change: status, rho, contacts, per-target reach answers."""
-    row = {"job": result.get("job"), "status": result.get("status"), "rho": result.get("rho")}
+    row = {"job": result.get("job"), "status": result.get("status"), "rho": result.get("rho"),
+           "method": result.get("method")}
     if "contacts" in result:
         row["contacts"] = result["contacts"]
     elif "chosen" in result and isinstance(result["chosen"], dict):
@@ -67,6 +68,8 @@ def verified(tree: Path, row: dict | None) -> str:
     """``rexfs verify`` (of ``tree``) on a search result's folder: ``verified``, or why not."""
     if row is None or row.get("job") != "search":
         return "-"
+    if not (row["folder"] / "certificate.json").is_file():  # methods without certificates: paper, exhaustive, ...
+        return f"no certificate ({row.get('method')} writes none)"
     env = dict(os.environ, PYTHONPATH=str(tree))
     proc = subprocess.run([sys.executable, "-m", "rexfs", "verify", str(row["folder"])], cwd=tree, env=env,
                           capture_output=True, text=True)
@@ -175,8 +178,8 @@ def main(argv=None) -> int:
              f"Before: {commits['before']}; after: {commits['after']}.", "",
              f"`python scripts/config_table.py --before <checkout of the old version> --out results`; "
              f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}, reachability "
-             "answers target by target, exit codes too; every search result of the new version is checked by "
-             "`rexfs verify`. The two status words issue 11 renamed are compared as "
+             "answers target by target, exit codes too; every certificate the new version writes (the `fast` "
+             "method's) is checked by `rexfs verify`. The two status words issue 11 renamed are compared as "
              "renamed (a reach job's `done` is now the outcome its targets share, else `partial`; a grasp job's "
              "`none_reachable` is now `unreachable`); such rows say `(was ...)`.", "",
              f"{len(rows) - bad} of {len(rows)} results the same.", "",
@@ -187,7 +190,7 @@ def main(argv=None) -> int:
         fail(SCRIPT, f"{bad} of {len(rows)} results differ:\n" + "\n".join(
             f"  {r[0]}: {r[5]}" for r in rows if r[5] != "same"))
     (out / "config_table.md").write_text("\n".join(lines) + "\n")
-    print(f"{len(rows)} results the same, every search result verified; wrote {out / 'config_table.md'}")
+    print(f"{len(rows)} results the same, every certificate verified; wrote {out / 'config_table.md'}")
     return 0
 
 
