@@ -72,3 +72,27 @@ def test_refine_block_in_result_json(tmp_path):
     ref = doc["refined"]
     assert ref["rho"] < doc["rho"] and ref["rho_discrete"] == pytest.approx(doc["rho"])
     assert (tmp_path / "refined.png").exists()
+
+
+def test_polishing_runs_on_the_robust_problem(tmp_path):
+    """With a friction margin the polished grasp is certified for mu (1 - margin): its points, evaluated
+    independently as candidates of friction mu x 0.9, need exactly the reported rho (and more than the
+    same points at the nominal mu)."""
+    from rexfs import load_problem
+
+    cfg = tmp_path / "refined_margin.toml"
+    text = (ROOT / "configs" / "paper_prism3d_refined.toml").read_text()
+    cfg.write_text(text.replace("mu = 0.3", "mu = 0.3\nfriction_margin = 0.1"))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "out" / "result.json").read_text())
+    ref = doc["refined"]
+    assert ref["rho_discrete"] == pytest.approx(doc["rho"]) and ref["rho"] <= doc["rho"]
+    nominal = load_problem(ROOT / "configs" / "paper_prism3d_refined.toml")
+    pts, nrm = np.array(ref["contact_points"]), np.array(ref["contact_normals"])
+
+    def rho_at(mu):
+        cands = Candidates(pts, nrm, np.full(len(pts), mu))
+        return evaluate(GraspProblem(cands, nominal.wrench_set, 3), [0, 1, 2]).rho
+
+    assert rho_at(0.3 * 0.9) == pytest.approx(ref["rho"], rel=1e-6)
+    assert rho_at(0.3) < ref["rho"] * (1 - 1e-3)
