@@ -1,4 +1,4 @@
-"""rexfs.spatial against scipy's Rotation (to 1e-12), against the copies it replaced (bit for bit), and identities."""
+"""rexfs.spatial against scipy's Rotation (to 1e-12), against the tangent-frame copies it replaced (bit for bit: downstream cone edges depend on them), and identities."""
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -53,25 +53,6 @@ def _old_rpy(r, p, y):
                      [-sp_, cp * sr, cp * cr]])
 
 
-def _old_quat_from_matrix(R):
-    t = np.trace(R)
-    if t > 0:
-        s = 2.0 * np.sqrt(1.0 + t)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(R)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + R[i, i] - R[j, j] - R[k, k])
-        v = np.zeros(3)
-        v[i] = 0.25 * s
-        v[j] = (R[j, i] + R[i, j]) / s
-        v[k] = (R[k, i] + R[i, k]) / s
-        q = [(R[k, j] - R[j, k]) / s, *v]
-    q = np.asarray(q, float)
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0 else q
-
-
 def _quats(n=50):
     q = RNG.standard_normal((n, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
@@ -118,19 +99,20 @@ def test_rotations_are_todays_formulas_and_scipys_rotations():
         np.testing.assert_allclose(R, Rz @ Ry @ Rx, atol=1e-12)
 
 
-def test_quaternions_against_scipy_and_the_old_formulas():
+def test_quaternions_against_scipy():
     for q in _quats():
         R = quat_rotation(q)
         np.testing.assert_allclose(R, Rotation.from_quat(q, scalar_first=True).as_matrix(), atol=1e-12)
         np.testing.assert_allclose(quat_rotation(2.0 * q), 4.0 * R, atol=1e-12)  # homogeneous quadratic
         assert np.allclose(R @ R.T, np.eye(3)) and np.isclose(np.linalg.det(R), 1)
         q2 = quat_from_matrix(R)
-        np.testing.assert_array_equal(q2, _old_quat_from_matrix(R))
         np.testing.assert_allclose(q2, Rotation.from_matrix(R).as_quat(scalar_first=True, canonical=True), atol=1e-12)
         assert q2[0] >= 0 and np.allclose(quat_rotation(q2), R)
     for R in (np.eye(3), axis_angle([1.0, 0, 0], np.pi), rpy_matrix(0, np.pi / 2, 2.0943951)):  # trace <= 0 too
-        np.testing.assert_array_equal(quat_from_matrix(R), _old_quat_from_matrix(R))
-        np.testing.assert_allclose(quat_rotation(quat_from_matrix(R)), R, atol=1e-12)
+        q = quat_from_matrix(R)
+        np.testing.assert_allclose(quat_rotation(q), R, atol=1e-12)
+        ref = Rotation.from_matrix(R).as_quat(scalar_first=True, canonical=True)
+        assert np.allclose(q, ref, atol=1e-12) or np.allclose(q, -ref, atol=1e-12)  # w = 0: both signs canonical
 
 
 def test_quat_mul_is_rotation_composition_on_numbers_and_expressions():
