@@ -32,7 +32,9 @@ _SQRT2 = np.sqrt(2.0)
 
 
 @dataclass(frozen=True)
-class Zero:
+class _VectorCone:
+    """A cone on ``dim`` consecutive rows of ``s``."""
+
     dim: int
 
     @property
@@ -41,21 +43,18 @@ class Zero:
 
 
 @dataclass(frozen=True)
-class Nonnegative:
-    dim: int
-
-    @property
-    def rows(self) -> int:
-        return int(self.dim)
+class Zero(_VectorCone):
+    """``s = 0``."""
 
 
 @dataclass(frozen=True)
-class SecondOrder:
-    dim: int
+class Nonnegative(_VectorCone):
+    """``s >= 0``."""
 
-    @property
-    def rows(self) -> int:
-        return int(self.dim)
+
+@dataclass(frozen=True)
+class SecondOrder(_VectorCone):
+    """``s_0 >= ||s_1:||``."""
 
 
 @dataclass(frozen=True)
