@@ -8,6 +8,8 @@ Quick use::
     result.to_dict()                               # what result.json holds (contact points and normals too)
     result.plot()                                  # a matplotlib Figure; result.save("out/") writes both
     ev = rexfs.evaluate(problem, [5, 100, 250])    # Subproblem 1 at a combination: rho, forces
+    f = rexfs.forces(result, wrench)               # min-norm forces for a measured wrench (a QP)
+    ctl = rexfs.ForceController(result)            # the same, built once: ctl.solve(wrench) every tick
 
 Numbers are in the config's units (rexfs is unit-agnostic; SI by convention: m, N, N m, s).
 """
@@ -20,7 +22,8 @@ from ._version import __version__
 # without loading the search and its solvers (a run prints its first line sooner)
 _PUBLIC = {"Candidates": ".problem.candidates", "ContactModel": ".problem.contacts", "InputError": ".errors",
            "GraspProblem": ".problem.grasp_problem", "solve": ".search", "evaluate": ".search.common",
-           "load_problem": ".config.search", "wrench_set": ".problem.wrench_set"}
+           "load_problem": ".config.search", "wrench_set": ".problem.wrench_set",
+           "forces": ".control.force_qp", "ForceController": ".control.force_qp"}
 
 __all__ = [*_PUBLIC, "__version__"]
 

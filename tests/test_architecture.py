@@ -1,5 +1,5 @@
 """The package's shape: no import circle anywhere in ``rexfs/``, and the solver backends (clarabel, scipy's
-HiGHS entry points ``linprog`` / ``milp``, ``highspy``) only behind ``rexfs/solvers/``.
+HiGHS entry points ``linprog`` / ``milp``, ``highspy``, qpsolvers and osqp) only behind ``rexfs/solvers/``.
 
 Imports are read from the source (``ast``), every one of them: module-level and function-local,
 relative (``from .x import y``) and absolute (``import rexfs.x``). ``from . import name`` counts as
@@ -159,3 +159,9 @@ def test_highs_only_behind_the_solver_seam():
     users = {m: sorted(u) for m, p in _outside_the_seam().items() if (u := _highs_uses(p))}
     assert not users, f"scipy's HiGHS (linprog / milp / highspy) used outside rexfs/solvers/: {users}"
     assert _highs_uses(PKG / "solvers" / "highs_lp.py") == {"linprog"}  # the check sees the adapter's own call
+
+
+def test_qp_solvers_only_behind_the_solver_seam():
+    users = sorted(m for m, p in _outside_the_seam().items() if {"qpsolvers", "osqp"} & _third_party(p))
+    assert not users, f"qpsolvers / osqp imported outside rexfs/solvers/: {users}"
+    assert {"qpsolvers", "osqp"} <= _third_party(PKG / "solvers" / "qp.py")  # the check sees the adapter's imports

@@ -1,0 +1,98 @@
+"""Quadratic programs ``min 1/2 x'Px  s.t.  A x = b, G x <= 0``: the only module that imports qpsolvers and osqp.
+
+* :func:`solve_qp` -- one solve through **qpsolvers** with any of its installed backends, chosen by
+  name (:func:`installed`); qpsolvers is itself the registry of QP backends (its
+  ``available_solvers`` / ``solve_function``), so rexfs keeps none of its own.
+* :class:`OsqpTemplate` -- a program of fixed matrices re-solved with a new ``b`` (a controller's
+  tick): one ``osqp.OSQP`` object set up (and its KKT matrix factored) once, then ``update(l=, u=)``
+  and ``solve()``, warm-started from the previous primal-dual iterate (osqp's ``warm_starting``).
+  qpsolvers cannot keep a solver across calls: ``qpsolvers.solve_problem`` builds a fresh backend
+  object on every call (its osqp adapter runs ``OSQP()``, ``setup`` -- the factorization -- and
+  ``solve`` each time; ``initvals`` only seeds the primal), hence osqp directly here.
+
+Statuses (:mod:`rexfs.solvers.status`): ``optimal`` when the backend says solved, else
+``numerical_failure`` with the backend's own word in ``raw_status``. Neither path says
+``infeasible``: qpsolvers has no backend-independent infeasibility status, and the caller proves
+infeasibility with its own linear program (:func:`rexfs.solvers.highs_lp.solve_lp`), whatever the backend.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import InputError
+from .status import NUMERICAL_FAILURE, OPTIMAL
+
+DEFAULT_QP = "osqp"
+# osqp near full accuracy (its defaults, 1e-3, are a first-order method's); polishing then solves the
+# active set's KKT system, so the forces balance the wrench to ~1e-9 relative
+OSQP_SETTINGS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000, "verbose": False}
+
+
+@dataclass
+class QpSolution:
+    status: str  # optimal | numerical_failure
+    x: np.ndarray | None
+    raw_status: str = ""
+    iterations: int = -1  # osqp only
+
+
+def installed() -> list[str]:
+    """The qpsolvers backends installed here (``qpsolvers.available_solvers``)."""
+    import qpsolvers
+
+    return list(qpsolvers.available_solvers)
+
+
+def check_solver(name: str, field: str = "solver") -> None:
+    """InputError (one line, listing the installed backends) unless ``name`` is one of them."""
+    if name not in installed():
+        raise InputError(f"unknown or uninstalled QP solver {name!r}; installed: {', '.join(installed())}", field=field)
+
+
+def solve_qp(P, A, b, G, *, solver: str = DEFAULT_QP, settings: dict | None = None) -> QpSolution:
+    """One QP through ``qpsolvers.solve_problem`` (P PSD, sparse or dense)."""
+    import qpsolvers
+
+    check_solver(solver)
+    options = {**(OSQP_SETTINGS if solver == "osqp" else {}), **(settings or {})}
+    problem = qpsolvers.Problem(sp.csc_matrix(P), np.zeros(P.shape[0]), G=sp.csc_matrix(G), h=np.zeros(G.shape[0]),
+                                A=sp.csc_matrix(A), b=np.asarray(b, float))
+    with warnings.catch_warnings():  # a backend that fails warns; its status is what we report
+        warnings.simplefilter("ignore")
+        sol = qpsolvers.solve_problem(problem, solver=solver, **options)
+    raw = str(sol.extras.get("status", ""))
+    if not sol.found or sol.x is None or not np.isfinite(sol.x).all():
+        return QpSolution(NUMERICAL_FAILURE, None, raw)
+    return QpSolution(OPTIMAL, np.asarray(sol.x, float), raw)
+
+
+class OsqpTemplate:
+    """``min 1/2 x'Px  s.t.  A x = b, G x <= 0`` with only ``b`` changing between solves (module
+    docstring). osqp's form ``l <= [A; G] x <= u``: the balance rows have ``l = u = b`` (osqp gives
+    every ``l = u`` row a larger step size), the cone rows ``(-inf, 0]``."""
+
+    def __init__(self, P, A, G, *, settings: dict | None = None):
+        import osqp
+
+        self._eq = A.shape[0]
+        self._l = np.concatenate([np.zeros(self._eq), np.full(G.shape[0], -np.inf)])
+        self._u = np.zeros(self._eq + G.shape[0])
+        self._solver = osqp.OSQP()
+        self._solver.setup(P=sp.triu(sp.csc_matrix(P), format="csc"), q=np.zeros(P.shape[0]),
+                           A=sp.vstack([sp.csc_matrix(A), sp.csc_matrix(G)], format="csc"), l=self._l, u=self._u,
+                           **{**OSQP_SETTINGS, **(settings or {})})
+        self._solved = osqp.SolverStatus.OSQP_SOLVED
+
+    def solve(self, b) -> QpSolution:
+        self._l[: self._eq] = self._u[: self._eq] = b
+        self._solver.update(l=self._l, u=self._u)
+        res = self._solver.solve(raise_error=False)
+        info = res.info
+        if info.status_val != self._solved or not np.isfinite(res.x).all():
+            return QpSolution(NUMERICAL_FAILURE, None, str(info.status), int(info.iter))
+        return QpSolution(OPTIMAL, res.x, str(info.status), int(info.iter))
