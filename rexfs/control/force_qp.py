@@ -5,7 +5,7 @@ The quadratic program, for m chosen contacts of one grasp::
 
     min  sum_i weight_i |f_i|^2                                   (N^2; weight_i = 1 by default)
     s.t. sum_i W_i c_i = -w                                       (REFS eq. 2)
-         c_i = V_i u_i,  u_i >= 0                                 (the linearized friction cone)
+         c_i in cone(V_i) = {V_i u : u >= 0}                      (the linearized friction cone)
 
 ``c_i`` are contact i's local variables (:mod:`rexfs.problem.contacts`: the force in the frame
 ``[n_in, t1, t2]`` of :func:`rexfs.problem.grasp_map.local_frames`, then the soft finger's torsion),
@@ -14,7 +14,9 @@ object frame (``|f_i| = |c_i[:kf]|``), and ``V_i`` the unit edges of the contact
 *inscribed* polyhedral cone (``ContactModel.generators(mu_i, d, "inscribed")``, eq. 10) with
 ``edges`` sides (default: the model's ``edges``, the config's ``grasp.cone_edges``). The balance
 ``sum_i G_i f_i = -w`` is Subproblem 2's (eq. 8): the contacts hold the object against the external
-wrench ``w = (f, m)`` with moments about the grasp's moment origin (W_R's ``origin``).
+wrench ``w = (f, m)`` with moments about the grasp's moment origin (W_R's ``origin``). The cone is
+written by its facets (:func:`cone_facets`, from the same edges), on which osqp converges far
+faster than on the edge weights ``u`` (whose objective is only semidefinite).
 
 Linearized, conservative: the inscribed cone lies inside the exact cone (eq. 3), so the forces
 returned are always feasible for the exact Subproblem 2, and a wrench reported ``infeasible``
@@ -22,7 +24,9 @@ may still be balanced by the exact cone only within the L-gon's margin: its inra
 ``mu cos(pi / L)``. As L grows the value converges to the exact minimum-norm SOCP (Subproblem 2
 with ``criterion = "total"``, section IV-A, squared) with error O(1 / L^2) (tests/control/).
 The objective is the forces' norm only, as in that criterion: a soft finger's torsions are not
-penalized (unique whenever the contacts' normals are linearly independent).
+penalized (unique whenever the contacts' normals are linearly independent). A soft finger's
+inscribed cone is the model's (the L-gon and the torsion interval both shrunk by 1 / sqrt(2)):
+conservative, but it does not tend to the exact cone as L grows.
 
 Statuses (:mod:`rexfs.status`): ``optimal`` (the backend solved it and the forces balance ``w`` to
 :data:`BALANCE_TOL` of its own scale), ``infeasible`` (HiGHS proves that no force in the
@@ -56,6 +60,8 @@ from ..status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
 BALANCE_TOL = 1e-6  # largest balance residual of optimal forces, relative to the wrench's largest component
 RESULT_MATCH = 1e-12  # relative agreement of result.json's contact data with the rebuilt problem
+CONTROLLER_MAX_ITER = 1000  # osqp iterations of one tick before the fallback (~0.5 ms on a loaded 2-core machine)
+FALLBACK_QP = "clarabel"
 
 
 @dataclass(frozen=True, eq=False)
@@ -277,8 +283,10 @@ def forces(grasp, wrench, contacts=None, *, edges: int | None = None, weights=No
     check_solver(solver)
     qp = ForceQP(grasp_of(grasp, contacts), edges=edges, weights=weights)
     b, s = qp.rhs(wrench)
-    if s == 0:
-        return qp.zero(solver)
+    return qp.zero(solver) if s == 0 else _solve_once(qp, b, s, solver, settings)
+
+
+def _solve_once(qp: ForceQP, b, s: float, solver: str, settings: dict | None = None) -> ForceSolution:
     sol = solve_qp(qp.P, qp.A, b, qp.G, solver=solver, settings=settings)
     return qp.solution(sol.x, sol.status, b, s, solver, sol.raw_status)
 
@@ -288,11 +296,22 @@ class ForceController:
     for the grasp; each :meth:`solve` changes only the wrench (``l = u = b`` of the balance rows)
     and warm-starts from the previous tick's solution. osqp directly, not through qpsolvers:
     ``qpsolvers.solve_problem`` sets up a fresh osqp solver on every call
-    (:mod:`rexfs.solvers.qp`), which is what a controller must not pay per tick."""
+    (:mod:`rexfs.solvers.qp`), which is what a controller must not pay per tick.
 
-    def __init__(self, grasp, contacts=None, *, edges: int | None = None, weights=None, settings: dict | None = None):
+    osqp's ADMM can stall on a degenerate tick (as many active cone facets and balance rows as
+    variables: a few ticks in a thousand with 4 fingers, ``results/forces.md``); after
+    ``settings["max_iter"]`` (default :data:`CONTROLLER_MAX_ITER`) such a tick is solved once by the
+    ``fallback`` backend through qpsolvers (default clarabel, an interior-point method; None: report
+    ``numerical_failure``), and its :class:`ForceSolution` names that solver."""
+
+    def __init__(self, grasp, contacts=None, *, edges: int | None = None, weights=None, settings: dict | None = None,
+                 fallback: str | None = FALLBACK_QP):
+        if fallback is not None:
+            check_solver(fallback, field="fallback")
+        self.fallback = fallback
         self.qp = ForceQP(grasp_of(grasp, contacts), edges=edges, weights=weights)
-        self._template = OsqpTemplate(self.qp.P, self.qp.A, self.qp.G, settings=settings)
+        self._template = OsqpTemplate(self.qp.P, self.qp.A, self.qp.G,
+                                      settings={"max_iter": CONTROLLER_MAX_ITER, **(settings or {})})
 
     def solve(self, wrench) -> ForceSolution:
         """The forces for this tick's measured ``wrench`` (D,)."""
@@ -300,5 +319,8 @@ class ForceController:
         if s == 0:
             return self.qp.zero("osqp")
         sol = self._template.solve(b)
-        return self.qp.solution(sol.x, sol.status, b, s, "osqp", sol.raw_status, sol.iterations)
-
+        if sol.status == OPTIMAL or self.fallback is None:
+            out = self.qp.solution(sol.x, sol.status, b, s, "osqp", sol.raw_status, sol.iterations)
+            if out.status == OPTIMAL or self.fallback is None:
+                return out
+        return _solve_once(self.qp, b, s, self.fallback)

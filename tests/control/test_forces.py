@@ -191,6 +191,19 @@ def test_controller_warm_started_matches_one_shot_solves(rng):
         ctl.solve([0.0, 1.0])
 
 
+def test_a_stalled_tick_falls_back_or_says_numerical_failure(rng):
+    g, w = feasible_grasp(rng, 4)
+    ref = rexfs.forces(g, w, solver="clarabel")
+    stalled = {"max_iter": 1, "polishing": False}  # osqp cannot converge in one iteration
+    sol = ForceController(g, settings=stalled).solve(w)
+    assert sol.status == "optimal" and sol.solver == "clarabel" and np.array_equal(sol.forces, ref.forces)
+    sol = ForceController(g, settings=stalled, fallback=None).solve(w)
+    assert sol.status == "numerical_failure" and sol.forces is None  # feasible (HiGHS), so not "infeasible"
+    assert rexfs.forces(g, w, settings=stalled).status == "numerical_failure"
+    with pytest.raises(InputError, match="fallback: unknown or uninstalled QP solver"):
+        ForceController(g, fallback="nope")
+
+
 def test_frame_and_unit_invariance(rng):
     g, w = feasible_grasp(rng, 3, origin=[0.1, -0.2, 0.05])
     c, o = g.data.candidates, g.data.origin
