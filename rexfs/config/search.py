@@ -33,6 +33,7 @@ prints the schema as JSON Schema. Layout (all sections but ``[grasp]`` optional)
     cone_edges = 16             # L, sides of the LPs' polyhedral cones
     friction_margin = 0.0       # certify for every mu' in [mu (1 - friction_margin), mu]
     normal_tolerance_deg = 0.0  # certify for every normal within this angle (point contacts)
+    position_tolerance = 0.0    # certify for every landing within this distance on the object's surface
 
     [search]
     method = "auto"             # auto (= fast) | fast | paper | exhaustive | modified
@@ -205,6 +206,9 @@ class GraspSection(Section):
     cone_edges: ConeEdges = 16
     friction_margin: Annotated[NonNegative, Field(lt=1)] = 0.0  # rexfs.problem.margins
     normal_tolerance_deg: Annotated[NonNegative, Field(lt=90)] = 0.0
+    position_tolerance: NonNegative = 0.0  # rexfs.problem.margins: every landing within this distance
+    position_normal_spread_deg: list[NonNegative] | None = None  # derived from the object; the resolved config records it
+    position_force_bound: Positive | None = None  # derived by searches (margins.force_bound); likewise recorded
 
 
 class SearchSection(Section):
@@ -390,8 +394,11 @@ def build_problem(m: SearchSections, doc: dict, source: str, base_dir: Path, nam
 
 
 def margins_of(m: SearchSections) -> Margins:
-    """The certified margins of a validated config (rexfs.problem.margins)."""
-    return Margins(m.grasp.friction_margin, m.task.load_margin, m.grasp.normal_tolerance_deg)
+    """The certified margins a validated config states (rexfs.problem.margins); a position tolerance's
+    spreads and force bound only where recorded (:func:`position_margins` derives them)."""
+    g = m.grasp
+    return Margins(g.friction_margin, m.task.load_margin, g.normal_tolerance_deg, g.position_tolerance,
+                   tuple(g.position_normal_spread_deg or ()), g.position_force_bound or 0.0)
 
 
 def robust_problem(m: SearchSections, nominal: GraspProblem | None, problems: Problems) -> GraspProblem | None:
@@ -399,13 +406,76 @@ def robust_problem(m: SearchSections, nominal: GraspProblem | None, problems: Pr
     return None if nominal is None else problems.attempt(robust, nominal, margins_of(m))
 
 
+def surface_spread(problem: GraspProblem, distance: float) -> np.ndarray:
+    """Each candidate's normal spread within ``distance`` on the surface of ``problem.geometry``
+    (:func:`rexfs.problem.margins.normal_spread_deg`); the surface must be polyhedral, where the
+    pieces' normals are the surface's (a curved primitive's tessellation is not)."""
+    from ..problem.margins import normal_spread_deg
+
+    g, c = problem.geometry, problem.candidates
+    if g is None:
+        raise InputError("needs the object's surface: give an [object] (the surface the fingers land on) or "
+                         "grasp.position_normal_spread_deg per candidate", field="grasp.position_tolerance")
+    if not getattr(g, "polyhedral", False):
+        raise InputError(f"needs a polyhedral surface (an outline, prism, box or mesh), not a {type(g).__name__}: "
+                         "a curved primitive's tessellation does not bound its normals", field="grasp.position_tolerance")
+    if c.dim == 2:
+        v = np.asarray(g.outline_vertices, float)
+        return normal_spread_deg(c.points, c.normals, distance, segments=np.stack([v, np.roll(v, -1, axis=0)], 1))
+    mesh = g.to_trimesh()
+    return normal_spread_deg(c.points, c.normals, distance, triangles=np.asarray(mesh.triangles),
+                             face_normals=np.asarray(mesh.face_normals))
+
+
+def position_margins(m: SearchSections, nominal: GraspProblem, margins: Margins) -> Margins:
+    """``margins`` with the position tolerance's spreads (from the object) and force bound R (by the
+    config's search method, :func:`rexfs.problem.margins.force_bound`) where the config does not record them."""
+    from ..problem.margins import force_bound
+
+    s = m.search
+    for bad, why in ((s.criterion != "max", "criterion 'max' only (the moment error is bounded by the largest force)"),
+                     (s.top > 1, "top = 1 only (each ranked combination would need its own force bound)"),
+                     (m.refine.enabled, "no polishing (the polished contacts leave the candidates' spreads)")):
+        if bad:
+            raise InputError(f"needs {why}", field="grasp.position_tolerance")
+    if not margins.normal_spread_deg:
+        spread = surface_spread(nominal, margins.position_tolerance)
+        margins = replace(margins, normal_spread_deg=tuple(float(a) for a in spread))
+    if margins.force_bound == 0:
+        from ..search import solve
+
+        def rho_of(problem):
+            r = solve(problem, s.method, tol=s.tol, jobs=s.jobs)
+            return r.rho if r.status == "optimal" else None
+
+        margins = replace(margins, force_bound=force_bound(nominal, margins, rho_of))
+    return margins
+
+
+def robust_config(m: SearchSections, nominal: GraspProblem | None, problems: Problems):
+    """(margins, robust problem) of a validated config (None, None: a problem recorded)."""
+    if nominal is None:
+        return None, None
+    margins = margins_of(m)
+    if margins.position_tolerance > 0:
+        margins = problems.attempt(position_margins, m, nominal, margins)
+    elif m.grasp.position_normal_spread_deg is not None or m.grasp.position_force_bound is not None:
+        problems.add("grasp.position_tolerance", "position_normal_spread_deg and position_force_bound need "
+                     "position_tolerance > 0")
+        return None, None
+    if margins is None:
+        return None, None
+    return margins, problems.attempt(robust, nominal, margins)
+
+
 def run_config(m: SearchSections, name: str, job: str, nominal: GraspProblem, problem: GraspProblem,
-               doc: dict) -> RunConfig:
-    """The RunConfig of a validated config, its ``nominal`` problem and the robust ``problem`` searched."""
+               doc: dict, margins: Margins | None = None) -> RunConfig:
+    """The RunConfig of a validated config, its ``nominal`` problem and the robust ``problem`` searched
+    (under ``margins``; default: those the config states)."""
     s, rf = m.search, m.refine
     refine = {"max_steps": rf.max_steps, "time_limit": rf.time_limit, "method": rf.method} if rf.enabled else {}
     return RunConfig(name, job, problem, s.method, s.top, s.tol, s.jobs, refine, s.criterion, s.progress,
-                     m.output.plot, None, doc, margins_of(m), nominal)
+                     m.output.plot, None, doc, margins_of(m) if margins is None else margins, nominal)
 
 
 def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str = "run") -> RunConfig:
@@ -414,9 +484,9 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     name = m.name if m.name is not None else name_default
     problems = Problems(source)
     nominal = build_problem(m, data, source, Path(base_dir), name, problems)
-    problem = robust_problem(m, nominal, problems)
+    margins, problem = robust_config(m, nominal, problems)
     problems.report()
-    return run_config(m, name, m.job, nominal, problem, data)
+    return run_config(m, name, m.job, nominal, problem, data, margins)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> SearchSpec:

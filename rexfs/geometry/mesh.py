@@ -95,6 +95,7 @@ class MeshObject:
     _labels: np.ndarray = field(init=False, repr=False, default=None)
 
     dim = 3
+    polyhedral = True  # its pieces' normals are the surface's (rexfs.problem.margins, position tolerance)
     DEFAULT_SAMPLING = {"method": "uniform", "count": 200, "seed": 0}
     METHODS = {"uniform": frozenset({"count", "seed", "margin", "sharp_angle_deg", "normal_smoothing",
                                      "max_normal_spread_deg"})}

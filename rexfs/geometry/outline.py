@@ -312,6 +312,7 @@ class Outline:
     shift: np.ndarray = field(init=False, repr=False)
 
     dim = 2
+    polyhedral = True  # its pieces' normals are the surface's (rexfs.problem.margins, position tolerance)
     DEFAULT_SAMPLING = {"method": "count", "count": 100, "corner_margin": 0.0}
     METHODS = {"count": frozenset({"count", "corner_margin"}),
                "spacing": frozenset({"spacing", "corner_margin"})}

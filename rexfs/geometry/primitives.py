@@ -114,6 +114,7 @@ class Prism:
     source: str = field(default="prism", repr=False)
 
     dim = 3
+    polyhedral = True  # its pieces' normals are the surface's (rexfs.problem.margins, position tolerance)
     DEFAULT_SAMPLING = {"method": "grid", "cells": [10, 5]}
     METHODS = {"grid": frozenset({"cells", "cap_pitch"}), "uniform": _UNIFORM_MARGIN}
 
@@ -244,6 +245,7 @@ class Box:
     prism: Prism = field(init=False, repr=False)
 
     dim = 3
+    polyhedral = True  # its pieces' normals are the surface's (rexfs.problem.margins, position tolerance)
     DEFAULT_SAMPLING = {"method": "grid", "cells": [5, 5, 5]}
     METHODS = {"grid": frozenset({"cells"}), "uniform": _UNIFORM_MARGIN}
 

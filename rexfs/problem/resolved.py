@@ -40,7 +40,10 @@ def resolved_document(cfg) -> dict:
     p, mg = cfg.nominal, cfg.margins
     W = p.wrench_set
     grasp = {"fingers": p.fingers, **p.contact.to_config(),
-             **_nonzero(friction_margin=mg.friction, normal_tolerance_deg=mg.normal_tolerance_deg)}
+             **_nonzero(friction_margin=mg.friction, normal_tolerance_deg=mg.normal_tolerance_deg,
+                        position_tolerance=mg.position_tolerance)}
+    if mg.position_tolerance > 0:  # derived from the object and by searches: recorded, re-derived from them
+        grasp |= {"position_normal_spread_deg": list(mg.normal_spread_deg), "position_force_bound": mg.force_bound}
     doc = {"name": cfg.name, "job": "search",
            "candidates": {"file": CANDIDATES, "normals": "outward"},  # as the run used them
            "task": {"type": "vertices", "vertices": W.vertices.tolist(), "origin": W.origin.tolist(),

@@ -5,7 +5,7 @@ the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.problem.
 user's own config with ``--config`` -- and requires its digest to equal the one ``result.json``
 names (the config records the nominal problem and its margins: loading it re-derives the robust
 problem searched with the same :func:`rexfs.problem.margins.robust`, so a certificate of another
-problem -- margins edited away -- names another digest); it reads the claim (status, rho, contacts,
+problem -- margins edited away -- names another digest; a position tolerance's claim also needs ``rho <= R``, its recorded force bound); it reads the claim (status, rho, contacts,
 the ranked top K) from ``result.json``; the tolerance is its own (``--tol``, default the ``search.tol`` of that config). ``certificate.json``
 supplies evidence only (duals, per-vertex forces, solver-decided combinations), parsed strictly:
 any NaN, infinity, wrong shape or type rejects it.
@@ -491,6 +491,21 @@ def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, model, F) -> Non
             rep.fail(f"{list(combo)}: the verifier's SOCPs give rho {max(vals):.8g}, claimed {rho:.8g}")
 
 
+def _within_force_bound(rep: Report, result: dict, margins) -> Report:
+    """A position tolerance holds only for ``rho (1 + BOUND_TOL) <= R``, the force bound its moment box
+    was built with (:mod:`rexfs.problem.margins`)."""
+    from ..problem.margins import BOUND_TOL
+
+    if margins.position_tolerance == 0 or result.get("status") != "optimal":
+        return rep
+    rho, R = _number(result.get("rho"), "result.json: rho"), margins.force_bound
+    rep.checked["position_force_bound"] = R
+    if not rho * (1 + BOUND_TOL) <= R:
+        rep.fail(f"result.json: rho {rho!r} exceeds the force bound {R!r} of the position tolerance: its moment box "
+                 "does not cover the landing error")
+    return rep
+
+
 def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
     """Verify a result folder (see the module docstring); ``config`` rebuilds the problem from the
     user's own config instead of the folder's ``config.toml``."""
@@ -522,7 +537,8 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
         if not TOL_MIN <= tol <= TOL_MAX:
             raise Rejected(f"--tol must lie in [{TOL_MIN:g}, {TOL_MAX:g}], got {tol!r}")
         cert = read_json(path / "certificate.json")
-        return verify(result, cert, cfg.problem, tol=tol, top=cfg.top)
+        rep = verify(result, cert, cfg.problem, tol=tol, top=cfg.top)
+        return _within_force_bound(rep, result, cfg.margins)
     except InputError as e:
         return rep.fail(f"cannot rebuild the problem: {e}")
     except Rejected as e:
