@@ -32,6 +32,8 @@ use them reports ``numerical_failure``):
 Parts of a result:
 
 * ``improved`` / ``unchanged``: polishing (``refined.status``) moved the contacts to a better rho, or not.
+* ``held`` / ``slipped``: the physics check (``physics.json``, :mod:`rexfs.physics`): the object held
+  at every W_R vertex in MuJoCo, or slipped at one at least.
 * ``above_bound``: Subproblem 1 stopped at a vertex above the incumbent's bound (the combination
   cannot beat it); internal to the searches, never written.
 """
@@ -56,11 +58,13 @@ ERROR = "error"
 IMPROVED = "improved"
 UNCHANGED = "unchanged"
 ABOVE_BOUND = "above_bound"
+HELD = "held"
+SLIPPED = "slipped"
 INEXACT = "inexact"
 INEXACT_INFEASIBLE = "inexact_infeasible"
 
 VOCABULARY = frozenset({OPTIMAL, FEASIBLE, INFEASIBLE, REACHABLE, UNREACHABLE, PARTIAL, UNKNOWN, NUMERICAL_FAILURE,
-                        TIMEOUT, INTERRUPTED, ERROR, IMPROVED, UNCHANGED, ABOVE_BOUND, INEXACT, INEXACT_INFEASIBLE})
+                        TIMEOUT, INTERRUPTED, ERROR, IMPROVED, UNCHANGED, HELD, SLIPPED, ABOVE_BOUND, INEXACT, INEXACT_INFEASIBLE})
 
 # a sweep counts these runs as failed (and reruns them with retry_failed)
 FAILED = (ERROR, TIMEOUT, NUMERICAL_FAILURE, UNKNOWN)

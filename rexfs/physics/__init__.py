@@ -1,0 +1,8 @@
+"""The physics check of a grasp in MuJoCo (issue 13 section 2): :mod:`.model` (the MJCF model),
+:mod:`.simulate` (one vertex: hold or slip; the bisections), :mod:`.check` (every vertex, the negative
+controls, the survival; ``physics.json`` and its plot). Needs the ``physics`` extra (``mujoco``)."""
+
+from .check import Check, PhysicsRun, check, simulate_dir
+from .model import Settings
+
+__all__ = ["Check", "PhysicsRun", "Settings", "check", "simulate_dir"]

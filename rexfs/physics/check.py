@@ -1,0 +1,307 @@
+"""``rexfs simulate``: the physics check of a grasp in MuJoCo (issue 13 section 2, issue 15's survival).
+
+:func:`plan` turns a grasp of a problem into a :class:`~rexfs.physics.simulate.Plan` (the unit scaling
+of :mod:`rexfs.problem.scaling`, the planned forces of Subproblem 2 at every vertex); :func:`check` runs
+it: at every W_R vertex the nominal run (hold or slip, drift, MuJoCo's contact forces next to ours), the
+largest wrench scale that holds (bisection), and the negative controls -- friction x 0.5, the wrench x
+1.5 and the wrench's sign flipped, each of which must slip (a control that holds is flagged); then over
+all vertices the grasp's survival: the smallest friction factor it holds at (at the certified load) and
+the largest load factor (at the certified friction). :func:`simulate_dir` re-derives the problem of a
+search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and
+``physics.png`` (drift against time) into it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..problem.margins import Margins
+from ..problem.scaling import UnitScaling
+from ..result import JobRecord, draw
+from ..status import HELD, SLIPPED
+from .model import Settings
+from .simulate import BISECTION_STEPS, HOLD_DRIFT, AllVertices, Plan, Simulator, largest_scale, smallest_scale
+
+PHYSICS = "physics.json"
+PLOT = "physics.png"
+CONTROLS = {"friction x 0.5": {"mu": 0.5}, "wrench x 1.5": {"load": 1.5}, "wrench sign flipped": {"load": -1.0}}
+
+
+def condim(contact) -> int:
+    """MuJoCo's contact dimension of a rexfs contact model: 1 (a force along the normal only), 4 (a
+    force and a torsion: soft finger), else 3 (Coulomb point contact)."""
+    return 1 if contact.force_size(3) == 1 else 4 if contact.torsion else 3
+
+
+def plan(problem, contacts, *, nominal=None, mesh=None) -> tuple:
+    """(:class:`Plan`, :class:`UnitScaling`, evaluation) of ``contacts`` of ``problem`` (the problem
+    certified: robust under margins) in the unit scaling of the ``nominal`` problem (default:
+    ``problem``), whose mu and W_R vertices the simulation's factors multiply; ``mesh``: the object's
+    trimesh in the problem's frame (None: pads)."""
+    from ..search.common import evaluate
+
+    nominal = problem if nominal is None else nominal
+    if problem.dim != 3:
+        from ..errors import InputError
+
+        raise InputError("the physics check is for 3D grasps (2D: a planar object has no MuJoCo body here)",
+                         field="candidates")
+    ev = evaluate(problem, contacts, total=False)
+    if ev.status != "optimal":
+        from ..errors import InputError
+
+        raise InputError(f"the grasp has no plan: Subproblem 2 is {ev.status} at vertex {ev.worst_vertex}",
+                         field="contacts")
+    sc = UnitScaling.of(nominal)
+    idx = list(ev.contacts)
+    c, W = nominal.candidates, nominal.wrench_set
+    if mesh is not None:
+        mesh = mesh.copy()
+        mesh.apply_translation(-W.origin)
+        mesh.apply_scale(1.0 / sc.length)
+    return Plan((c.points[idx] - W.origin) / sc.length, c.normals[idx], c.mu[idx], W.vertices * sc.wrench_factors,
+                ev.forces / sc.force, ev.rho / sc.force, condim(problem.contact),
+                nominal.contact.torsional_mu / sc.length, mesh), sc, ev
+
+
+@dataclass
+class Check:
+    """The outcome of :func:`check` (internal units inside, physical in :meth:`to_dict`)."""
+
+    plan: Plan
+    scaling: UnitScaling
+    contacts: tuple
+    collision: list
+    settings: Settings
+    margins: Margins
+    vertices: list = field(default_factory=list)
+    controls: dict = field(default_factory=dict)
+    survival: dict = field(default_factory=dict)
+    trajectories: dict = field(default_factory=dict)
+    runs: int = 0
+    seconds: float = 0.0
+
+    @property
+    def held(self) -> int:
+        return sum(v["held"] for v in self.vertices)
+
+    @property
+    def status(self) -> str:
+        return HELD if self.held == len(self.vertices) else SLIPPED
+
+    @property
+    def controls_held(self) -> list:
+        """The controls that held at some vertex (flagged: a check that cannot fail is no check)."""
+        return [name for name, c in self.controls.items() if c["held"]]
+
+    def summary(self) -> dict:
+        V = self.vertices
+        scales = [v["largest_scale"] for v in V if v["largest_scale"] is not None]
+        return {"status": self.status, "vertices": len(V), "held": self.held, "hold_rate": self.held / len(V),
+                "largest_drift": max(v["drift"] for v in V),
+                "largest_drift_held": max((v["drift"] for v in V if v["held"]), default=None),
+                "force_error": max(v["force_error"] for v in V if v["held"]) if self.held else None,
+                "smallest_largest_scale": min(scales) if scales else None,
+                "controls_slipped": {k: c["slipped"] for k, c in self.controls.items()},
+                "controls_held": self.controls_held, "survival": self.survival}
+
+    def to_dict(self) -> dict:
+        F = self.scaling.force
+        return {"contacts": list(self.contacts), "collision": self.collision, **self.summary(),
+                "hold_drift": HOLD_DRIFT, "settings": self.settings.to_dict(),
+                "margins": {"friction": self.margins.friction, "load": self.margins.load,
+                            "normal_tolerance_deg": self.margins.normal_tolerance_deg},
+                "rho_planned": self.plan.rho * F,
+                "per_vertex": [{**v, "mujoco_forces": (np.asarray(v["mujoco_forces"]) * F).tolist(),
+                                "planned_forces": (np.asarray(v["planned_forces"]) * F).tolist()} for v in self.vertices],
+                "controls": self.controls}
+
+
+def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh=None,
+          settings: Settings = Settings(), scales: bool = True, survival: bool = True, push=None) -> Check:
+    """Simulate ``contacts`` of ``problem`` (module docstring). ``nominal``/``margins``: the problem as
+    given and the margins it was certified under (the survival's friction factor is measured at load
+    ``1 + margins.load``, its load factor at friction ``1 - margins.friction``); ``scales``: the
+    per-vertex bisection of the largest wrench scale; ``survival``: the two bisections over all
+    vertices; ``push`` (l,): factors of the planned normal forces per vertex (e.g. a force budget)."""
+    p, sc, ev = plan(problem, contacts, nominal=nominal, mesh=mesh)
+    sim = Simulator(p, settings)
+    out = Check(p, sc, tuple(ev.contacts), sim.collision, settings, margins)
+    l = len(p.vertices)
+    push = np.ones(l) if push is None else np.asarray(push, float)
+    slipped = {name: 0 for name in CONTROLS}
+    for j in range(l):
+        r = sim.run(j, push=push[j], record=True)
+        out.trajectories[j] = (r.times, r.drifts)
+        err = float(np.nanmax(np.linalg.norm(r.forces - push[j] * p.forces[j], axis=1)) / p.rho) \
+            if not np.isnan(r.forces).all() else None
+        entry = {"vertex": j, "held": r.held, "drift": r.drift, "displacement": r.displacement, "rotation": r.rotation,
+                 "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
+                 "planned_forces": (push[j] * p.forces[j]).tolist(), "largest_scale": None}
+        if scales:
+            entry["largest_scale"] = largest_scale(lambda x: sim.run(j, load=x, push=push[j]).held, lo=0.0,
+                                                   hi=1.0) if r.held else 0.0
+        for name, setting in CONTROLS.items():
+            c = sim.run(j, push=push[j], record=j == 0, **setting)
+            slipped[name] += not c.held
+            if j == 0:
+                out.trajectories[name] = (c.times, c.drifts)
+        out.vertices.append(entry)
+    out.controls = {name: {"slipped": k, "held": l - k, "of": l, **CONTROLS[name]} for name, k in slipped.items()}
+    if survival:
+        mu_at = 1.0 - margins.friction
+        load_at = 1.0 + margins.load
+        mu_min = smallest_scale(AllVertices(sim, lambda x: {"mu": x, "load": load_at}))
+        load_max = largest_scale(AllVertices(sim, lambda x: {"load": x, "mu": mu_at}), lo=0.0, hi=1.0)
+        out.survival = {"smallest_mu_factor": mu_min, "at_load_factor": load_at,
+                        "friction_reduction": None if mu_min is None else 1.0 - mu_min,
+                        "largest_load_factor": load_max, "at_mu_factor": mu_at,
+                        "resolution": 2.0 ** -BISECTION_STEPS}
+    out.runs, out.seconds = sim.runs, sim.seconds
+    return out
+
+
+def plot(path: Path, result: "Check", title: str) -> Path:
+    """Drift (fraction of the object's size, log scale) against time (s, internal) of every vertex's
+    nominal run, and of the controls at vertex 0; the hold threshold dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    floor = 1e-9
+    labelled = set()
+    for j, v in enumerate(result.vertices):
+        t, d = result.trajectories[j]
+        label = f"W_R vertices, nominal run: {'held' if v['held'] else 'slipped'}"
+        ax.plot(t, np.maximum(d, floor), color="tab:green" if v["held"] else "tab:red", lw=0.8, alpha=0.6,
+                label=None if label in labelled else label)
+        labelled.add(label)
+    for name, color in zip(CONTROLS, ("tab:orange", "tab:purple", "tab:brown")):
+        t, d = result.trajectories[name]
+        ax.plot(t, np.maximum(d, floor), color=color, lw=1.5, label=f"control at vertex 0: {name}")
+    ax.axhline(HOLD_DRIFT, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_DRIFT:g}")
+    ax.axvline(result.settings.ramp, color="grey", ls=":", lw=1, label="end of the ramp")
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s, simulated)")
+    ax.set_ylabel("drift: displacement + size x rotation (fraction of the object's size)")
+    s = result.summary()
+    ax.set_title(f"{title}\n{s['held']}/{s['vertices']} vertices held; controls slipped: "
+                 + ", ".join(f"{k} {v}/{s['vertices']}" for k, v in s["controls_slipped"].items()), fontsize=9)
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+@dataclass(repr=False)
+class PhysicsRun(JobRecord):
+    """The result of ``rexfs simulate`` (:mod:`rexfs.result`): the :class:`Check` of a run folder's
+    grasp, where its problem came from (``source``: the folder, the problem digest, the object) and the
+    wall time. :meth:`to_dict` is ``physics.json``."""
+
+    name: str
+    result: Check
+    source: dict
+    wall: float
+
+    job = "simulate"
+
+    @property
+    def status(self) -> str:
+        return self.result.status
+
+    @property
+    def message(self) -> str:
+        s = self.result.summary()
+        flagged = f"; CONTROL HELD (no check): {', '.join(s['controls_held'])}" if s["controls_held"] else ""
+        return f"{s['held']}/{s['vertices']} W_R vertices held{flagged}"
+
+    @property
+    def counters(self) -> dict:
+        return {"simulations": self.result.runs}
+
+    @property
+    def timings(self) -> dict:
+        return {"simulate": self.result.seconds, "wall": self.wall}
+
+    def facts(self) -> dict:
+        return {"held": f"{self.result.held}/{len(self.result.vertices)}"}
+
+    def to_dict(self) -> dict:
+        return self.document({"status": self.status, "message": self.message, "source": self.source,
+                              **self.result.to_dict()})
+
+
+def object_mesh(result: dict):
+    """(trimesh or None, what it is) of a search result's object: its config's ``[object]`` rebuilt
+    (files relative to that config, from the ``config`` echo); None when the run had a candidate file
+    or the object cannot be rebuilt (then the contacts collide with tangent pads, :mod:`.model`)."""
+    from ..errors import InputError
+    from ..geometry import build_object
+
+    echo = result.get("config") or {}
+    spec = (echo.get("document") or {}).get("object")
+    if not spec:
+        return None, "none: the run's candidates came from a file (tangent pads, inertia of a ball)"
+    base = Path(echo["path"]).parent if echo.get("path") else Path(".")
+    try:
+        geometry = build_object(spec, base_dir=base, source=str(echo.get("path")))
+        return geometry.to_trimesh(), f"{spec.get('type')} of {echo.get('path')}"
+    except (InputError, AttributeError) as e:
+        return None, f"none: the object could not be rebuilt ({e}; tangent pads, inertia of a ball)"
+
+
+def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True, survival: bool = True,
+                 plot_file: bool = True) -> PhysicsRun:
+    """The physics check of a search run folder: the problem re-derived from its ``config.toml`` +
+    ``candidates.csv`` (:mod:`rexfs.problem.resolved`, the margins included) and required to have the
+    digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated; writes
+    ``physics.json`` and ``physics.png`` into the folder (each atomically). InputError (one line)
+    for a folder with nothing to simulate."""
+    import json
+
+    from ..errors import InputError
+    from ..io import write_json_atomic
+    from ..problem.resolved import CONFIG, load_resolved, problem_digest
+    from ..result import RESULT
+
+    t0 = time.perf_counter()
+    folder = Path(folder)
+    if not (folder / RESULT).is_file():
+        raise InputError("not a result folder (no result.json)", source=str(folder))
+    try:
+        doc = json.loads((folder / RESULT).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise InputError(f"unreadable ({type(e).__name__})", source=str(folder / RESULT)) from None
+    if not isinstance(doc, dict) or doc.get("job", "search") != "search":
+        raise InputError(f"nothing to simulate: a {doc.get('job') if isinstance(doc, dict) else 'non-search'} "
+                         "result (rexfs simulate takes a search run folder)", source=str(folder / RESULT))
+    contacts = doc.get("contacts")
+    if doc.get("status") != "optimal" or not contacts:
+        raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no certified grasp)",
+                         source=str(folder / RESULT), field="status")
+    if not (folder / CONFIG).is_file():
+        raise InputError(f"no {CONFIG}: not a search run folder", source=str(folder))
+    cfg = load_resolved(folder)
+    digest = problem_digest(cfg.problem)
+    if digest != (doc.get("problem") or {}).get("digest"):
+        raise InputError(f"the problem of {CONFIG} + candidates.csv is not the one result.json names (digest)",
+                         source=str(folder / RESULT), field="problem.digest")
+    mesh, what = object_mesh(doc)
+    res = check(cfg.problem, contacts, nominal=cfg.nominal, margins=cfg.margins, mesh=mesh, settings=settings,
+                scales=scales, survival=survival)
+    run = PhysicsRun(cfg.name, res, {"folder": str(folder), "digest": digest, "object": what}, 0.0)
+    if plot_file:
+        files, err = draw(folder / PLOT, lambda p: plot(p, res, f"{cfg.name}: MuJoCo, contacts {list(res.contacts)}"))
+        run.files, run.plot_error = files, err
+    run.files = {"physics": PHYSICS, **run.files}
+    run.wall = time.perf_counter() - t0
+    write_json_atomic(folder / PHYSICS, run.to_dict())
+    return run

@@ -1,0 +1,186 @@
+"""Each W_R vertex applied to the MuJoCo model of a grasp (:mod:`rexfs.physics.model`): hold or slip.
+
+For vertex ``w_j`` the fingers push with the normal forces of rexfs's own plan -- Subproblem 2
+(eq. 8, :func:`rexfs.search.common.evaluate`) of the problem the grasp was certified for, at the
+grasp's contacts -- and the external wrench ``load * w_j`` acts on the object (``xfrc_applied``: world
+frame, at the body's centre of mass, so W_R's moment about its origin ``p_o`` is moved there:
+``m_c = m_o + (p_o - c) x f``). Both ramp in linearly over ``Settings.ramp`` and are held for
+``Settings.hold``; the tangential forces are MuJoCo's friction alone (the plan's tangential forces are
+not applied). The object **holds** when its drift -- the largest displacement of its origin plus its
+rotation angle (rad) times its size over the run, divided by its size ``L`` (the unit scaling's length)
+-- stays below :data:`HOLD_DRIFT`; a slipping object keeps accelerating (a 1 % wrench excess moves it
+~1e-3 L during the hold; a run that is not recorded stops there), so the threshold sits well above a held grasp's drift (contact compliance,
+~1e-5) and the bisections resolve ~1 % of the scale.
+
+A margin-certified grasp's plan balances the robust problem's vertices ``(1 + load_margin) w_j`` inside
+the cones of ``mu (1 - friction_margin)`` (:mod:`rexfs.problem.margins`); the simulation's ``mu``
+and ``load`` are factors of the *nominal* mu and W_R, so that grasp is expected to hold at ``mu x (1 -
+friction_margin)`` and ``load x (1 + load_margin)``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .model import Settings, mjcf, require_mujoco
+
+HOLD_DRIFT = 1e-3  # the object holds while its drift stays below this fraction of its size
+BISECTION_STEPS = 7  # each bisection's bracket shrinks 2^7 = 128 times (~1 %)
+SCALE_CAP = 8.0  # the largest wrench scale looked for
+
+
+@dataclass
+class VertexRun:
+    """One simulation: ``held``, the ``drift`` (fraction of the size), the largest ``displacement``
+    (fraction of the size) and ``rotation`` (rad), MuJoCo's contact ``forces`` on the object at the end
+    (m, 3; internal units, NaN for a lost contact), the trajectory (``times`` s, ``drifts``) when
+    recorded."""
+
+    held: bool
+    drift: float
+    displacement: float
+    rotation: float
+    forces: np.ndarray
+    times: np.ndarray | None = None
+    drifts: np.ndarray | None = None
+
+
+@dataclass
+class Plan:
+    """A grasp in internal units: contact ``points`` / outward ``normals`` (m, 3), nominal ``mu`` (m,),
+    the nominal W_R ``vertices`` (l, 6, moments about the origin 0), the planned ``forces`` (l, m, 3) on
+    the object and their ``rho`` (the largest planned force), the contact's ``condim`` and
+    ``torsional_mu``, the object ``mesh`` (trimesh or None)."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    mu: np.ndarray
+    vertices: np.ndarray
+    forces: np.ndarray
+    rho: float
+    condim: int = 3
+    torsional_mu: float = 0.0
+    mesh: object = None
+
+    @property
+    def normal_forces(self) -> np.ndarray:
+        """(l, m): the planned normal forces, ``-f . n`` (they push along ``-n``)."""
+        return -np.einsum("lmd,md->lm", self.forces, self.normals)
+
+
+class Simulator:
+    """The MuJoCo model of a :class:`Plan`, built once, run once per vertex and setting."""
+
+    def __init__(self, plan: Plan, settings: Settings = Settings()):
+        self.mj = require_mujoco()
+        self.plan, self.settings = plan, settings
+        self.xml, self.collision = mjcf(plan.points, plan.normals, plan.mu, plan.condim, plan.torsional_mu,
+                                        plan.mesh, settings)
+        self.model = self.mj.MjModel.from_xml_string(self.xml)
+        self.data = self.mj.MjData(self.model)
+        self.friction = self.model.pair_friction.copy()
+        self.body = self.model.body("object").id
+        self.fingers = [self.model.geom(f"finger{i}").id for i in range(len(plan.points))]
+        self.runs = 0
+        self.seconds = 0.0
+
+    def run(self, j: int, *, load: float = 1.0, mu: float = 1.0, push: float = 1.0, record: bool = False,
+            wrench=None) -> VertexRun:
+        """Vertex ``j``: the wrench ``load * w_j`` (or ``wrench``, internal units), the fingers' planned
+        normal forces of vertex ``j`` times ``push``, friction ``mu`` times the nominal (a soft finger's
+        torsional coefficient too)."""
+        t0 = time.perf_counter()
+        mj, m, d, s = self.mj, self.model, self.data, self.settings
+        m.pair_friction[:] = self.friction
+        m.pair_friction[:, :3] *= mu
+        mj.mj_resetData(m, d)
+        mj.mj_forward(m, d)
+        w = self.plan.vertices[j] * load if wrench is None else np.asarray(wrench, float)
+        fn = self.plan.normal_forces[j] * push
+        x0, q0 = d.xpos[self.body].copy(), d.xquat[self.body].copy()
+        steps = int(round((s.ramp + s.hold) / s.timestep))
+        every = max(1, steps // 400)
+        times, drifts = [], []
+        worst = disp = rot = 0.0
+        qdiff = np.zeros(3)
+        for k in range(steps):
+            ramp = min(1.0, d.time / s.ramp)
+            d.ctrl[:] = ramp * fn
+            f, mo = ramp * w[:3], ramp * w[3:]
+            d.xfrc_applied[self.body, :3] = f
+            d.xfrc_applied[self.body, 3:] = mo + np.cross(d.xpos[self.body] - d.xipos[self.body], f)
+            mj.mj_step(m, d)
+            mj.mju_subQuat(qdiff, d.xquat[self.body], q0)
+            dx, dr = float(np.linalg.norm(d.xpos[self.body] - x0)), float(np.linalg.norm(qdiff))
+            disp, rot = max(disp, dx), max(rot, dr)
+            worst = max(worst, dx + dr)
+            if record and k % every == 0:
+                times.append(d.time)
+                drifts.append(dx + dr)
+            if worst > HOLD_DRIFT and not record:  # the slip is decided
+                break
+        self.runs += 1
+        self.seconds += time.perf_counter() - t0
+        return VertexRun(worst <= HOLD_DRIFT, worst, disp, rot, self.contact_forces(),
+                         np.array(times) if record else None, np.array(drifts) if record else None)
+
+    def contact_forces(self) -> np.ndarray:
+        """(m, 3): the force each finger's contact applies to the object now (``mj_contactForce``: the
+        contact frame's rows are the normal, from the finger to the object, and the tangents; the
+        force on the second geom, the object, is the frame's transpose times it), in internal units."""
+        out = np.full((len(self.fingers), 3), np.nan)
+        local = np.zeros(6)
+        for c in range(self.data.ncon):
+            con = self.data.contact[c]
+            i = self.fingers.index(con.geom1) if con.geom1 in self.fingers else self.fingers.index(con.geom2)
+            self.mj.mj_contactForce(self.model, self.data, c, local)
+            f = con.frame.reshape(3, 3).T @ local[:3]
+            out[i] = np.where(np.isnan(out[i]), 0.0, out[i]) + (f if con.geom1 == self.fingers[i] else -f)
+        return out
+
+
+def largest_scale(held, *, lo: float = 0.0, hi: float = 1.0, cap: float = SCALE_CAP,
+                  steps: int = BISECTION_STEPS) -> float:
+    """The largest ``x`` with ``held(x)`` by bisection: ``hi`` doubled while it holds (up to ``cap``),
+    then ``steps`` halvings of the bracket; ``lo`` is assumed to hold."""
+    while held(hi):
+        lo, hi = hi, 2 * hi
+        if hi > cap:
+            return lo
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if held(mid) else (lo, mid)
+    return lo
+
+
+def smallest_scale(held, *, lo: float = 0.0, hi: float = 1.0, steps: int = BISECTION_STEPS) -> float | None:
+    """The smallest ``x`` in [lo, hi] with ``held(x)`` (bisection; held is assumed monotone): None when
+    ``hi`` does not hold."""
+    if not held(hi):
+        return None
+    for _ in range(steps):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if held(mid) else (mid, hi)
+    return hi
+
+
+@dataclass
+class AllVertices:
+    """``held(x)`` over every vertex, trying first the vertex that slipped last (bisections over all
+    vertices cost one run per vertex only where they hold)."""
+
+    sim: Simulator
+    setting: callable
+    order: list = field(default_factory=list)
+
+    def __call__(self, x) -> bool:
+        if not self.order:
+            self.order = list(range(len(self.sim.plan.vertices)))
+        for k, j in enumerate(self.order):
+            if not self.sim.run(j, **self.setting(x)).held:
+                self.order.insert(0, self.order.pop(k))
+                return False
+        return True
