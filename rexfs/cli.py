@@ -1,4 +1,5 @@
-"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``schema``, ``view``.
+"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``simulate``, ``schema``,
+``view``.
 
 Exit status (:mod:`rexfs.exit_codes`): 0 when the run ends with an answer (``optimal``,
 ``infeasible``, ...); 2 on bad input (one line on stderr per problem, each naming the file and the
@@ -33,7 +34,7 @@ from ._version import __version__
 from .config.search import load_config
 from . import exit_codes
 from .errors import InputError
-from .exit_codes import BAD_INPUT, INTERNAL
+from .exit_codes import BAD_INPUT, INTERNAL, OK
 from .io import check_folder_name, check_output_folder, staged_folder, write_json_atomic
 from .status import exit_code
 
@@ -272,6 +273,26 @@ def cmd_verify(args) -> int:
     return worst
 
 
+def cmd_simulate(args) -> int:
+    """The physics check of each search run folder (:func:`rexfs.physics.simulate_dir`): physics.json and
+    physics.png written into it; exit 0 with an answer (held or slipped), 2 for a folder with nothing to
+    simulate. A negative control that held is a warning line (the check could not fail there)."""
+    from .physics import simulate_dir
+
+    for d in args.dirs:
+        run = simulate_dir(d, scales=not args.no_bisection, survival=not args.no_bisection)
+        if run.result.controls_held:
+            print(f"rexfs: warning: {d}: negative control(s) held: {', '.join(run.result.controls_held)}",
+                  file=sys.stderr)
+        if not args.quiet:
+            s = run.result.summary()
+            sv = s["survival"]
+            more = "" if not sv else (f"; survives mu x {sv['smallest_mu_factor']}, load x "
+                                      f"{sv['largest_load_factor']:.4g}")
+            print(f"{d}: {run.status}: {run.message}{more} -> {Path(d) / 'physics.json'}")
+    return OK
+
+
 def cmd_view(args) -> int:
     """Serve DIR's ``view.html`` on 127.0.0.1 (a free port), print its address and open it in the
     browser (not with ``--no-browser``); serve until Ctrl-C or ``--timeout`` seconds."""
@@ -355,6 +376,13 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--points", help="explicit points 'x,y,z;x,y,z;...' (normal and mu of the nearest candidate)")
     e.add_argument("--out", help="folder for evaluation.json and grasp.png")
     e.set_defaults(func=cmd_evaluate)
+    sm = sub.add_parser("simulate", help="simulate a search run's grasp in MuJoCo at every W_R vertex (extra "
+                        "physics); writes physics.json and physics.png into the folder")
+    sm.add_argument("dirs", nargs="+")
+    sm.add_argument("--no-bisection", action="store_true",
+                    help="skip the largest-scale and survival bisections (the nominal runs and controls only)")
+    sm.add_argument("--quiet", action="store_true", help="no summary line")
+    sm.set_defaults(func=cmd_simulate)
     vw = sub.add_parser("view", help="open a result folder's interactive 3D view (view.html, served on 127.0.0.1)")
     vw.add_argument("dir")
     vw.add_argument("--no-browser", action="store_true", help="only print the address and serve")

@@ -45,6 +45,9 @@ prints the schema as JSON Schema. Layout (all sections but ``[grasp]`` optional)
     [output]
     plot = true
 
+    [validate]                  # checks of the answer
+    physics = false             # simulate it in MuJoCo: physics.json (rexfs.physics, extra "physics")
+
     [refine]                    # continuous polishing of the optimum on its faces (rexfs.refine.polish)
     enabled = false
     method = "scp"              # scp (trust-region SOCPs, fast) | bmi (Algorithm 1 rounds, rexfs.refine.bmi_step)
@@ -233,6 +236,12 @@ class RefineSection(Section):
     time_limit: Positive = 60.0
 
 
+class ValidateSection(Section):
+    """Checks run on the search's answer (rexfs.physics: the grasp simulated in MuJoCo, physics.json)."""
+
+    physics: Boolean = False
+
+
 class SearchSections(Section):
     """The sections of a search config (a grasp config has them too)."""
 
@@ -251,9 +260,11 @@ class SearchConfig(SearchSections):
 
     name: String | None = None
     job: SearchJob = "search"
+    # the [validate] table (a field may not be named so: pydantic models have a validate method)
+    checks: ValidateSection = Field(default={}, validate_default=True, alias="validate")
 
 
-SECTIONS = frozenset(SearchConfig.model_fields)
+SECTIONS = frozenset(f.alias or name for name, f in SearchConfig.model_fields.items())
 
 
 @dataclass(frozen=True)
@@ -275,6 +286,7 @@ class RunConfig:
     raw: dict = field(default_factory=dict)
     margins: Margins = Margins()
     nominal: GraspProblem | None = None  # the problem as given; ``problem`` is it under the margins
+    physics: bool = False  # [validate] physics: simulate the answer in MuJoCo (rexfs.physics)
 
 
 @dataclass(frozen=True)
@@ -415,8 +427,14 @@ def parse_config(data: dict, *, source: str, base_dir: Path, name_default: str =
     problems = Problems(source)
     nominal = build_problem(m, data, source, Path(base_dir), name, problems)
     problem = robust_problem(m, nominal, problems)
+    if m.checks.physics:
+        from ..physics.model import require_mujoco
+
+        problems.attempt(require_mujoco, "validate.physics")
+        if nominal is not None and nominal.dim != 3:
+            problems.add("validate.physics", "the physics check simulates 3D grasps only")
     problems.report()
-    return run_config(m, name, m.job, nominal, problem, data)
+    return replace(run_config(m, name, m.job, nominal, problem, data), physics=m.checks.physics)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> SearchSpec:

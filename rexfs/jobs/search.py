@@ -143,6 +143,8 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     if res.certificate is not None:
         write_json_atomic(out_dir / "certificate.json", res.certificate)
         result.files["certificate"] = "certificate.json"
+    if cfg.physics and res.status == OPTIMAL:
+        _simulate(cfg, problem, res, out_dir, result)
     result.wall = time.perf_counter() - t0
     return write_result(result, out_dir)  # last: a result never points at missing files
 
@@ -168,6 +170,22 @@ def _refine(cfg: RunConfig, problem, res, out_dir: Path, result: SearchRun) -> N
             mesh=mesh, title=f"{cfg.name}: polished on the faces"))
         if files:
             result.files["refined_plot"] = "refined.png"
+
+
+def _simulate(cfg: RunConfig, problem, res, out_dir: Path, result: SearchRun) -> None:
+    """``[validate] physics``: the optimum simulated in MuJoCo (:mod:`rexfs.physics`): ``physics.json``
+    and ``physics.png`` beside ``result.json``."""
+    from ..physics.check import check, write_physics
+
+    t0 = time.perf_counter()
+    mesh = problem.drawing()[1]
+    run = write_physics(out_dir, cfg.name, check(problem, res.contacts, nominal=cfg.nominal, margins=cfg.margins,
+                                                 mesh=mesh),
+                        {"folder": "this search run", "digest": result.problem["digest"],
+                         "object": "the config's object" if mesh is not None else "none (tangent pads)"}, t0,
+                        plot_file=cfg.plot)
+    result.files.update({"physics": "physics.json", **({"physics_plot": "physics.png"} if "plot" in run.files
+                                                       else {})})
 
 
 def summary(doc: dict) -> str:

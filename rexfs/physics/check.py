@@ -268,7 +268,6 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
     import json
 
     from ..errors import InputError
-    from ..io import write_json_atomic
     from ..problem.resolved import CONFIG, load_resolved, problem_digest
     from ..result import RESULT
 
@@ -297,10 +296,21 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
     mesh, what = object_mesh(doc)
     res = check(cfg.problem, contacts, nominal=cfg.nominal, margins=cfg.margins, mesh=mesh, settings=settings,
                 scales=scales, survival=survival)
-    run = PhysicsRun(cfg.name, res, {"folder": str(folder), "digest": digest, "object": what}, 0.0)
+    return write_physics(folder, cfg.name, res, {"folder": str(folder), "digest": digest, "object": what}, t0,
+                         plot_file=plot_file)
+
+
+def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, *, plot_file: bool = True
+                  ) -> PhysicsRun:
+    """Write ``physics.png`` (unless not ``plot_file``) and, last, ``physics.json`` of ``res`` into
+    ``folder``, each atomically; ``t0``: ``time.perf_counter()`` at the start (the wall time)."""
+    from ..io import write_json_atomic
+
+    run = PhysicsRun(name, res, source, 0.0)
     if plot_file:
-        files, err = draw(folder / PLOT, lambda p: plot(p, res, f"{cfg.name}: MuJoCo, contacts {list(res.contacts)}"))
-        run.files, run.plot_error = files, err
+        files, run.plot_error = draw(folder / PLOT, lambda p: plot(p, res, f"{name}: MuJoCo, contacts "
+                                                                        f"{list(res.contacts)}"))
+        run.files = dict(files)
     run.files = {"physics": PHYSICS, **run.files}
     run.wall = time.perf_counter() - t0
     write_json_atomic(folder / PHYSICS, run.to_dict())

@@ -69,15 +69,15 @@ class Settings:
             "units": "the unit scaling of rexfs.problem.scaling: length L, force F, object mass 1"}
 
 
-def require_mujoco():
-    """The ``mujoco`` module, or one InputError naming the extra that installs it."""
+def require_mujoco(field: str = "mujoco"):
+    """The ``mujoco`` module, or one InputError (naming ``field``) naming the extra that installs it."""
     try:
         import mujoco
     except ImportError:
         from ..errors import InputError
 
-        raise InputError('needs MuJoCo, which is not installed: pip install "rexfs[physics]"',
-                         field="mujoco") from None
+        raise InputError('the physics check needs MuJoCo, which is not installed: pip install "rexfs[physics]"',
+                         field=field) from None
     return mujoco
 
 

@@ -51,6 +51,8 @@ def resolved_document(cfg) -> dict:
            "output": {"plot": cfg.plot}}
     if cfg.refine:
         doc["refine"] = {"enabled": True, **cfg.refine}
+    if cfg.physics:
+        doc["validate"] = {"physics": True}
     return doc
 
 
