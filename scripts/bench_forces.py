@@ -10,7 +10,8 @@ For each grasp and L (the sides of the linearized friction cones):
   per tick, its osqp iterations, and the ticks osqp stalled on (solved by the controller's
   interior-point fallback, clarabel);
 * ``cold``: the same QP (built once) through one ``qpsolvers.solve_problem`` call with osqp per
-  tick (:func:`rexfs.solvers.qp.solve_qp`: a fresh osqp set-up and factorization every call);
+  tick (:func:`rexfs.solvers.qp.solve_qp`: a fresh osqp set-up and factorization every call), with
+  the settings of the warm path's first attempt (eps 1e-4 and polishing) and at full tolerance;
 * ``one-shot``: the whole ``rexfs.forces(grasp, wrench)`` call (the QP built as well), median.
 
 Every tick must come back ``optimal`` and warm and cold must agree (value to 1e-6 relative),
@@ -31,7 +32,7 @@ from _outputs import RESULTS, fail, output_dir
 
 import rexfs
 from rexfs.control import Grasp
-from rexfs.control.force_qp import ForceQP
+from rexfs.control.force_qp import CONTROLLER_OSQP, ForceQP
 from rexfs.io import write_text_atomic
 from rexfs.problem.contacts import ContactModel
 from rexfs.solvers.qp import solve_qp
@@ -75,12 +76,15 @@ def measure(fingers: int, edges: int, ticks: int, cold_calls: int) -> dict:
     every = max(1, ticks // cold_calls)
     Wc = W[::every][:cold_calls]
 
-    def cold(w):
-        b, s = qp.rhs(w)
-        sol = solve_qp(qp.P, qp.A, b, qp.G)
-        return qp.solution(sol.x, sol.status, b, s, "osqp", sol.raw_status)
+    def cold(settings):
+        def call(w):
+            b, s = qp.rhs(w)
+            sol = solve_qp(qp.P, qp.A, b, qp.G, settings=settings)
+            return qp.solution(sol.x, sol.status, b, s, "osqp", sol.raw_status)
+        return call
 
-    colds, t_cold = timed(cold, Wc)
+    fast, t_fast = timed(cold(CONTROLLER_OSQP), Wc)  # the warm path's first attempt, without the warm start
+    colds, t_cold = timed(cold(None), Wc)
     _, t_once = timed(lambda w: rexfs.forces(grasp, w), Wc[: max(1, cold_calls // 4)])
     bad = [s.status for s in warm + colds if s.status != "optimal"]
     if bad:
@@ -91,6 +95,7 @@ def measure(fingers: int, edges: int, ticks: int, cold_calls: int) -> dict:
     return {"fingers": fingers, "edges": edges, "warm": np.median(t_warm), "warm99": np.percentile(t_warm, 99),
             "warm_max": t_warm.max(), "fallbacks": sum(s.solver != "osqp" for s in warm),
             "iters": np.median([s.iterations for s in warm if s.solver == "osqp"]), "cold": np.median(t_cold),
+            "fast": np.median(t_fast), "fast_ok": sum(s.status == "optimal" for s in fast),
             "once": np.median(t_once), "dv": dv, "fmax": max(np.linalg.norm(s.forces, axis=1).max() for s in warm)}
 
 
@@ -102,22 +107,27 @@ def table(rows, ticks, cold_calls) -> str:
           f"{cold_calls} cold calls. Sphere of radius {RADIUS} m, point contacts, mu = {MU}. "
           "Wall-clock medians in one process, measured side by side; under load on a shared 2-core machine "
           "unless said otherwise (compare ratios, not absolute times).", "",
-          "| fingers | L | warm median (us) | cold qpsolvers median (us) | cold / warm | whole `rexfs.forces` (us) "
+          "| fingers | L | warm median (us) | cold qpsolvers, same settings (us) | cold / warm | its optimal calls "
+          "| cold qpsolvers at 1e-7 (us) | whole `rexfs.forces` (us) "
           "| warm p99 (us) | warm max (us) | osqp iterations (median) | fallback ticks | warm vs cold value "
           "| largest force (N) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        md.append(f"| {r['fingers']} | {r['edges']} | {r['warm'] * us:.0f} | {r['cold'] * us:.0f} "
-                  f"| {r['cold'] / r['warm']:.1f} | {r['once'] * us:.0f} | {r['warm99'] * us:.0f} "
+        md.append(f"| {r['fingers']} | {r['edges']} | {r['warm'] * us:.0f} | {r['fast'] * us:.0f} "
+                  f"| {r['fast'] / r['warm']:.1f} | {r['fast_ok']} / {cold_calls} | {r['cold'] * us:.0f} "
+                  f"| {r['once'] * us:.0f} | {r['warm99'] * us:.0f} "
                   f"| {r['warm_max'] * us:.0f} | {r['iters']:.0f} | {r['fallbacks']} / {ticks} | {r['dv']:.1e} "
                   f"| {r['fmax']:.2f} |")
     md += ["", "warm: `ForceController.solve` (osqp set up once, `update(l=, u=)` and a warm-started solve per "
            "tick). cold: the same QP through `qpsolvers.solve_problem(..., solver=\"osqp\")`, which sets osqp up "
-           "afresh each call. whole: `rexfs.forces(grasp, wrench)` (the QP built from the grasp as well). "
-           "osqp settings: eps_abs = eps_rel = 1e-7 with polishing (`rexfs/solvers/qp.py`), at most 1000 "
-           "iterations per tick; a tick osqp stalls on is solved by clarabel (fallback ticks: their time is in "
-           "p99 / max). "
-           "osqp's iterations grow with L (many nearly parallel facets): keep L small in a controller "
+           "afresh each call, with the tick's first settings (eps 1e-4, polishing; its optimal calls: those "
+           "polishing made exact) and at 1e-7 (the reference of the value check). whole: `rexfs.forces(grasp, wrench)` (the QP built from the grasp as well). "
+           "A tick: osqp to eps 1e-4 and polishing (exact when the active set is found), else on to 1e-7 from "
+           "there, at most 1000 iterations each; a tick osqp stalls on is solved by clarabel (fallback ticks: "
+           "their time is in p99 / max; iterations: both osqp stages). "
+           "p99 / max include the ticks the shared machine preempted (3 fingers, L = 8: no fallback, yet a p99 in "
+           "milliseconds under load). osqp stalls more often as L grows (many nearly parallel facets: the "
+           "fallback column): keep L small in a controller "
            "(the conservative error is O(1 / L^2): 1 - cos(pi / L) of mu, 7.6 % at L = 8, 1.9 % at 16, 0.5 % at 32)."]
     return "\n".join(md) + "\n"
 

@@ -55,12 +55,13 @@ from ..problem.contacts import ContactModel
 from ..problem.grasp_map import GraspMap
 from ..problem.grasp_problem import GraspProblem
 from ..solvers.highs_lp import solve_lp
-from ..solvers.qp import DEFAULT_QP, OsqpTemplate, check_solver, solve_qp
+from ..solvers.qp import DEFAULT_QP, OSQP_SETTINGS, OsqpTemplate, check_solver, solve_qp
 from ..status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
 BALANCE_TOL = 1e-6  # largest balance residual of optimal forces, relative to the wrench's largest component
 RESULT_MATCH = 1e-12  # relative agreement of result.json's contact data with the rebuilt problem
-CONTROLLER_MAX_ITER = 1000  # osqp iterations of one tick before the fallback (~0.5 ms on a loaded 2-core machine)
+# a tick's osqp: a loose tolerance, then polishing; at most 1000 iterations (~0.5 ms) per attempt
+CONTROLLER_OSQP = {"eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 1000}
 FALLBACK_QP = "clarabel"
 
 
@@ -298,11 +299,14 @@ class ForceController:
     ``qpsolvers.solve_problem`` sets up a fresh osqp solver on every call
     (:mod:`rexfs.solvers.qp`), which is what a controller must not pay per tick.
 
-    osqp's ADMM can stall on a degenerate tick (as many active cone facets and balance rows as
-    variables: a few ticks in a thousand with 4 fingers, ``results/forces.md``); after
-    ``settings["max_iter"]`` (default :data:`CONTROLLER_MAX_ITER`) such a tick is solved once by the
-    ``fallback`` backend through qpsolvers (default clarabel, an interior-point method; None: report
-    ``numerical_failure``), and its :class:`ForceSolution` names that solver."""
+    A tick runs osqp to a loose tolerance (:data:`CONTROLLER_OSQP`) and polishes: the polished
+    solution (the KKT system of the active set) is exact when osqp found the active set, and it is
+    kept when it passes :meth:`ForceQP.solution`'s checks. Else osqp goes on from where it stopped
+    to its full tolerance (``rexfs.solvers.qp.OSQP_SETTINGS``), and if its ADMM stalls there too (a
+    degenerate tick: as many active facets and balance rows as variables; ``results/forces.md``
+    counts them) the tick is solved once by the ``fallback`` backend through qpsolvers (default
+    clarabel, an interior-point method; None: report the status), whose name the solution
+    carries. ``settings``: osqp's own, over :data:`CONTROLLER_OSQP`."""
 
     def __init__(self, grasp, contacts=None, *, edges: int | None = None, weights=None, settings: dict | None = None,
                  fallback: str | None = FALLBACK_QP):
@@ -310,17 +314,21 @@ class ForceController:
             check_solver(fallback, field="fallback")
         self.fallback = fallback
         self.qp = ForceQP(grasp_of(grasp, contacts), edges=edges, weights=weights)
-        self._template = OsqpTemplate(self.qp.P, self.qp.A, self.qp.G,
-                                      settings={"max_iter": CONTROLLER_MAX_ITER, **(settings or {})})
+        self._template = OsqpTemplate(self.qp.P, self.qp.A, self.qp.G, settings={**CONTROLLER_OSQP, **(settings or {})})
 
     def solve(self, wrench) -> ForceSolution:
         """The forces for this tick's measured ``wrench`` (D,)."""
         b, s = self.qp.rhs(wrench)
         if s == 0:
             return self.qp.zero("osqp")
-        sol = self._template.solve(b)
-        if sol.status == OPTIMAL or self.fallback is None:
-            out = self.qp.solution(sol.x, sol.status, b, s, "osqp", sol.raw_status, sol.iterations)
-            if out.status == OPTIMAL or self.fallback is None:
-                return out
+        iterations = 0
+        for eps in (None, OSQP_SETTINGS["eps_abs"]):
+            sol = self._template.solve(b, eps=eps)
+            iterations += sol.iterations
+            if sol.status == OPTIMAL:
+                out = self.qp.solution(sol.x, OPTIMAL, b, s, "osqp", sol.raw_status, iterations)
+                if out.status == OPTIMAL:
+                    return out
+        if self.fallback is None:
+            return self.qp.solution(None, NUMERICAL_FAILURE, b, s, "osqp", sol.raw_status, iterations)
         return _solve_once(self.qp, b, s, self.fallback)

@@ -82,16 +82,24 @@ class OsqpTemplate:
         self._eq = A.shape[0]
         self._l = np.concatenate([np.zeros(self._eq), np.full(G.shape[0], -np.inf)])
         self._u = np.zeros(self._eq + G.shape[0])
+        settings = {**OSQP_SETTINGS, **(settings or {})}
+        self._eps = settings["eps_abs"]
         self._solver = osqp.OSQP()
         self._solver.setup(P=sp.triu(sp.csc_matrix(P), format="csc"), q=np.zeros(P.shape[0]),
                            A=sp.vstack([sp.csc_matrix(A), sp.csc_matrix(G)], format="csc"), l=self._l, u=self._u,
-                           **{**OSQP_SETTINGS, **(settings or {})})
+                           **settings)
         self._solved = osqp.SolverStatus.OSQP_SOLVED
 
-    def solve(self, b) -> QpSolution:
+    def solve(self, b, *, eps: float | None = None) -> QpSolution:
+        """Solve with the balance ``b``, from the previous solution (osqp's warm start); ``eps``: this
+        solve's tolerance (eps_abs = eps_rel) instead of the template's."""
         self._l[: self._eq] = self._u[: self._eq] = b
         self._solver.update(l=self._l, u=self._u)
+        if eps is not None:
+            self._solver.update_settings(eps_abs=eps, eps_rel=eps)
         res = self._solver.solve(raise_error=False)
+        if eps is not None:
+            self._solver.update_settings(eps_abs=self._eps, eps_rel=self._eps)
         info = res.info
         if info.status_val != self._solved or not np.isfinite(res.x).all():
             return QpSolution(NUMERICAL_FAILURE, None, str(info.status), int(info.iter))

@@ -176,10 +176,11 @@ def test_backends_agree_and_unknown_names_list_the_installed(rng):
 
 def test_controller_warm_started_matches_one_shot_solves(rng):
     g, w = feasible_grasp(rng, 3)
-    ctl = ForceController(g, weights=[1.0, 2.0, 0.5])
-    first = ctl.solve(w)
-    again = ctl.solve(w)
+    tight = ForceController(g, settings={"eps_abs": 1e-8, "eps_rel": 1e-8})
+    first = tight.solve(w)
+    again = tight.solve(w)
     assert again.iterations < first.iterations  # warm start: the previous tick's solution is the start
+    ctl = ForceController(g, weights=[1.0, 2.0, 0.5])
     for t in range(20):
         wt = w + 0.05 * np.sin(0.3 * t + np.arange(6))
         a, b = ctl.solve(wt), rexfs.forces(g, wt, weights=[1.0, 2.0, 0.5], solver="clarabel")
