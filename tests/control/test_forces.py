@@ -312,3 +312,16 @@ def test_input_errors_name_the_field(rng):
         rexfs.forces(g, w, weights=[1, -1, 1])
     with pytest.raises(InputError, match="grasp.cone_edges: must be between"):
         rexfs.forces(g, w, edges=2)
+
+
+def test_the_benchmark_refuses_the_committed_table_for_a_quick_run(monkeypatch):
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+    import bench_forces
+
+    monkeypatch.setattr(bench_forces, "measure", lambda *a, **k: pytest.fail("measured before checking --out"))
+    with pytest.raises(SystemExit) as e:
+        bench_forces.main(["--quick", "--out", str(bench_forces.RESULTS)])
+    assert e.value.code == 2
