@@ -315,10 +315,9 @@ def test_input_errors_name_the_field(rng):
 
 
 def test_the_benchmark_refuses_the_committed_table_for_a_quick_run(monkeypatch):
-    import sys
     from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "scripts"))
     import bench_forces
 
     monkeypatch.setattr(bench_forces, "measure", lambda *a, **k: pytest.fail("measured before checking --out"))
