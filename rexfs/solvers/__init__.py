@@ -4,6 +4,8 @@
   what comes back (:class:`~.conic.Solution`);
 * :mod:`.clarabel_conic`: the clarabel adapter (one-shot solves and the in-place re-solved template);
 * :mod:`.highs_lp`: the HiGHS adapter for linear programs (through ``scipy.optimize.linprog``);
+* :mod:`.qp`: quadratic programs through qpsolvers (any installed backend by name) and osqp's
+  warm-started template (the forces of :mod:`rexfs.control`);
 * :mod:`.status`: the statuses every adapter translates its backend's into, once.
 
 Conic backends are a registry (:data:`CONIC_BACKENDS`, name -> adapter module, imported on first
