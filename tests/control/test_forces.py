@@ -176,10 +176,11 @@ def test_backends_agree_and_unknown_names_list_the_installed(rng):
 
 def test_controller_warm_started_matches_one_shot_solves(rng):
     g, w = feasible_grasp(rng, 3)
-    ctl = ForceController(g, weights=[1.0, 2.0, 0.5])
-    first = ctl.solve(w)
-    again = ctl.solve(w)
+    tight = ForceController(g, settings={"eps_abs": 1e-8, "eps_rel": 1e-8})
+    first = tight.solve(w)
+    again = tight.solve(w)
     assert again.iterations < first.iterations  # warm start: the previous tick's solution is the start
+    ctl = ForceController(g, weights=[1.0, 2.0, 0.5])
     for t in range(20):
         wt = w + 0.05 * np.sin(0.3 * t + np.arange(6))
         a, b = ctl.solve(wt), rexfs.forces(g, wt, weights=[1.0, 2.0, 0.5], solver="clarabel")
@@ -311,3 +312,15 @@ def test_input_errors_name_the_field(rng):
         rexfs.forces(g, w, weights=[1, -1, 1])
     with pytest.raises(InputError, match="grasp.cone_edges: must be between"):
         rexfs.forces(g, w, edges=2)
+
+
+def test_the_benchmark_refuses_the_committed_table_for_a_quick_run(monkeypatch):
+    from pathlib import Path
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[2] / "scripts"))
+    import bench_forces
+
+    monkeypatch.setattr(bench_forces, "measure", lambda *a, **k: pytest.fail("measured before checking --out"))
+    with pytest.raises(SystemExit) as e:
+        bench_forces.main(["--quick", "--out", str(bench_forces.RESULTS)])
+    assert e.value.code == 2
