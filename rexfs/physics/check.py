@@ -311,6 +311,8 @@ def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, 
         files, run.plot_error = draw(folder / PLOT, lambda p: plot(p, res, f"{name}: MuJoCo, contacts "
                                                                         f"{list(res.contacts)}"))
         run.files = dict(files)
+        from ..viz.scene import PHYSICS_FILES, add_view, physics_scene  # the interactive view (physics.html)
+        add_view(run, folder, lambda doc: physics_scene(doc, res.plan, res.scaling.length), PHYSICS_FILES)
     run.files = {"physics": PHYSICS, **run.files}
     run.wall = time.perf_counter() - t0
     write_json_atomic(folder / PHYSICS, run.to_dict())

@@ -12,11 +12,13 @@ The scene's nodes are named ``<layer>-<item>``; a layer is what one checkbox swi
 the pushing forces drawn as arrows ending at the contact lie inside), ``forces`` (the contact
 forces at the worst vertex of W_R, N), ``rank2`` ... (the other top-K grasps), ``polished``
 (the contacts after polishing, joined to where they started), ``robot``, ``frames``, ``targets``
-(robot scenes also show the floor z = 0 in 0.1 m squares).
+(robot scenes also show the floor z = 0 in 0.1 m squares); a physics view (:func:`physics_scene`) has
+one layer ``vertex<j>`` per W_R vertex shown, our planned force and MuJoCo's at each contact.
 Lengths are the result's (m for robots); arrows are scaled so that the largest force is 0.4 of
 the object's size. The page's body carries ``data-contacts``, ``data-cones`` and
 ``data-candidates`` counted from the loaded scene (the nodes of those layers, the candidate
-points), and ``data-ready="1"`` once it is drawn (``data-error`` if it failed).
+points), ``data-layers`` (JSON: the number of nodes of each layer) and ``data-ready="1"`` once it is
+drawn (``data-error`` if it failed). The layers in the page's ``off`` list start unchecked.
 """
 
 from __future__ import annotations
@@ -33,15 +35,19 @@ import trimesh
 
 from ..io import write_text_atomic
 
-__all__ = ["Builder", "add_view", "search_scene", "closure_scene", "reach_scene", "grasp_scene", "page_html", "serve"]
+__all__ = ["Builder", "add_view", "search_scene", "closure_scene", "reach_scene", "grasp_scene", "physics_scene",
+           "page_html", "serve"]
 
 SCENE, VIEW = "scene.glb", "view.html"
+VIEW_FILES = {"scene": SCENE, "view": VIEW}  # a job's view: the ``files`` keys and names add_view writes
+PHYSICS_FILES = {"physics_scene": "physics.glb", "physics_view": "physics.html"}  # ``rexfs simulate``'s view
+PHYSICS_SHOWN = 4  # the W_R vertices a physics view shows: the worst first
 STATIC = Path(__file__).resolve().parent / "static"
 
 COLORS = {"object": "#7fb8d6", "candidates": "#707070", "in_top": "#111111", "contacts": "#d62728",
           "cones": "#f5a623", "forces": "#1f5fbf", "polished": "#2ca02c", "robot": "#555555",
           "links": "#8c8c8c", "faces": "#ff7f0e", "reachable": "#2ca02c", "unreachable": "#d62728",
-          "unknown": "#1f77b4", "numerical_failure": "#000000"}
+          "unknown": "#1f77b4", "numerical_failure": "#000000", "planned": "#1f5fbf", "mujoco": "#e6550d"}
 RANKS = ("#9467bd", "#8c564b", "#e377c2", "#17becf", "#bcbd22", "#7f7f7f")  # rank 2, 3, ... (cycled)
 AXES = ("#e41a1c", "#4daf4a", "#377eb8")  # x, y, z
 
@@ -340,6 +346,53 @@ def grasp_scene(doc: dict, chain, faces, mesh, mu) -> Builder:
     return b
 
 
+def _weakest(v: dict) -> tuple:
+    """The order of a physics view's vertices: slipped first, then the smallest largest holding scale
+    (when bisected), then the largest disagreement of MuJoCo's forces with ours."""
+    scale = v["largest_scale"]
+    return v["held"], np.inf if scale is None else scale, -(v["force_error"] or 0.0)
+
+
+def physics_scene(doc: dict, plan, length: float) -> Builder:
+    """``rexfs simulate``'s view (``doc``: its ``physics.json``; ``plan``: the simulated
+    :class:`rexfs.physics.simulate.Plan`, whose lengths are ``length`` m, origin W_R's moment origin):
+    the object, the contacts and their friction cones (nominal mu), and one layer for each of the
+    :data:`PHYSICS_SHOWN` weakest W_R vertices (:func:`_weakest`): the force each contact applies to
+    the object as we planned it (Subproblem 2, eq. 8) and as MuJoCo's contact solver reported it at
+    the end of the hold, both pushes ending at the contact, on one scale (N; a lost contact has no
+    MuJoCo arrow). Only the weakest vertex's layer starts checked."""
+    pts = plan.points * length
+    mesh = None if plan.mesh is None else plan.mesh.copy().apply_scale(length)
+    shown = sorted(doc["per_vertex"], key=_weakest)[:PHYSICS_SHOWN]
+    b = Builder(_size(pts, None if mesh is None else mesh.vertices),
+                f"{doc['name']}: MuJoCo {doc['status']}, contacts {', '.join(map(str, doc['contacts']))}",
+                f"{doc['held']}/{doc['vertices']} W_R vertices held; planned rho = {doc['rho_planned']:.4g} N; "
+                f"lengths in m from W_R's origin")
+    b.mesh(mesh, "object (MuJoCo collides its convex hull)")
+    b.spheres("contacts", pts, COLORS["contacts"])
+    b.note(COLORS["contacts"], f"contacts {', '.join(map(str, doc['contacts']))} ({', '.join(doc['collision'])})")
+    b.cones("cones", pts, plan.normals, plan.mu, label="friction cones")
+    b.note(COLORS["cones"], "friction cones, half-angle atan(mu)")
+    F = {key: [np.asarray(v[key], float) for v in shown] for key in ("planned_forces", "mujoco_forces")}
+    top = max(float(np.linalg.norm(f, axis=1).max()) for fs in F.values() for f in fs)
+    s = 0.4 * b.size / top if top > 0 else 0.0
+    for k, v in enumerate(shown):
+        j, state = v["vertex"], "held" if v["held"] else "slipped"
+        err = "" if v["force_error"] is None else f", |MuJoCo - ours| <= {v['force_error'] * doc['rho_planned']:.3g} N"
+        lost = int((~np.any(F["mujoco_forces"][k], axis=1)).sum())
+        err += f", {lost} contact(s) lost" if lost else ""
+        label = f"W_R vertex {j}{' (weakest)' if k == 0 else ''}: {state}{err}"
+        for i, (p, ours, theirs) in enumerate(zip(pts, F["planned_forces"][k], F["mujoco_forces"][k])):
+            b.add(f"vertex{j}", f"planned{i}", _arrow(p - s * ours, s * ours, 0.02 * b.size), COLORS["planned"], 0.45,
+                  label=label)
+            b.add(f"vertex{j}", f"mujoco{i}", _arrow(p - s * theirs, s * theirs, 0.008 * b.size), COLORS["mujoco"],
+                  label=label)
+    b.note(COLORS["planned"], f"our planned contact forces (Subproblem 2), N; longest arrow {top:.4g} N")
+    b.note(COLORS["mujoco"], "MuJoCo's contact forces at the end of the hold, N (same scale)")
+    b.meta["off"] = [f"vertex{v['vertex']}" for v in shown[1:]]
+    return b
+
+
 @lru_cache(maxsize=1)
 def _modules() -> dict:
     """The import map: the vendored modules as ``data:`` URLs (GLTFLoader's one relative import
@@ -428,12 +481,16 @@ try {
     let cands = 0;
     for (const o of byLayer.candidates || []) if (o.isPoints) cands += o.geometry.attributes.position.count;
     body.dataset.contacts = count('contacts'); body.dataset.cones = count('cones'); body.dataset.candidates = cands;
+    body.dataset.layers = JSON.stringify(Object.fromEntries(meta.layers.map(([l]) => [l, count(l)])));
+    const off = new Set(meta.off || []);
     const layers = document.getElementById('layers');
     for (const [layer, label] of meta.layers) {
       layers.insertAdjacentHTML('beforeend', '<label class="row"><input type="checkbox" checked><span></span></label>');
       const box = layers.lastChild.firstChild;
       box.dataset.layer = layer; layers.lastChild.lastChild.textContent = label;
-      box.addEventListener('change', () => { for (const o of byLayer[layer] || []) o.visible = box.checked; draw(); });
+      const show = () => { for (const o of byLayer[layer] || []) o.visible = box.checked; };
+      box.checked = !off.has(layer); show();
+      box.addEventListener('change', () => { show(); draw(); });
     }
     const box = new THREE.Box3().setFromObject(root);
     const c = meta.focus ? new THREE.Vector3(...meta.focus[0]) : box.getCenter(new THREE.Vector3());
@@ -475,21 +532,23 @@ def page_html(glb: bytes, page: dict) -> str:
 """
 
 
-def add_view(result, out_dir: Path, build: Callable[[dict], Builder]) -> None:
-    """Write ``scene.glb`` and ``view.html`` of ``result`` (``build(result.to_dict())``) into ``out_dir``
-    and name them in ``result.files``; guarded like a plot: a failure is noted in ``result.plot_error``
-    and the result stands."""
+def add_view(result, out_dir: Path, build: Callable[[dict], Builder], files: dict = VIEW_FILES) -> None:
+    """Write the scene and the page of ``result`` (``build(result.to_dict())``) into ``out_dir`` --
+    ``files``: their ``result.files`` keys and names, ``scene.glb`` and ``view.html`` by default --
+    and name them in ``result.files``; guarded like a plot: a failure is noted in
+    ``result.plot_error`` and the result stands."""
     try:
         b = build(result.to_dict())
         glb = b.scene.export(file_type="glb")
         page = page_html(glb, b.page())
+        scene, view = files.values()
         out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / SCENE).write_bytes(glb)
-        write_text_atomic(out_dir / VIEW, page)
+        (out_dir / scene).write_bytes(glb)
+        write_text_atomic(out_dir / view, page)
     except Exception as exc:  # report, do not fail the run
         result.plot_error = "; ".join(filter(None, [result.plot_error, f"view failed: {exc}"]))
         return
-    result.files.update({"scene": SCENE, "view": VIEW})
+    result.files.update(files)
 
 
 def serve(folder: Path):

@@ -87,14 +87,14 @@ def _run(config: Path | str, out: Path, tmp_path: Path) -> dict:
     return json.loads((out / "result.json").read_text())
 
 
-def _look(driver, out: Path, name: str) -> dict:
-    """Load ``out/view.html``; returns the body's data attributes once the scene is drawn, after the
+def _look(driver, out: Path, name: str, page: str = "view.html") -> dict:
+    """Load ``out/page``; returns the body's data attributes once the scene is drawn, after the
     checks every view passes."""
     from PIL import Image
     from selenium.webdriver.support.ui import WebDriverWait
 
     driver.get_log("performance")  # drop what came before
-    driver.get((out / "view.html").as_uri())
+    driver.get((out / page).as_uri())
     body = driver.find_element("tag name", "body")
     WebDriverWait(driver, 15).until(lambda d: body.get_attribute("data-ready") == "1"
                                     or body.get_attribute("data-error"))
@@ -111,7 +111,8 @@ def _look(driver, out: Path, name: str) -> dict:
     severe = [e for e in driver.get_log("browser") if e["level"] == "SEVERE"]
     assert not severe, severe
     layers = [b.get_attribute("data-layer") for b in driver.find_elements("css selector", "input[data-layer]")]
-    return {k: body.get_attribute(f"data-{k}") for k in ("contacts", "cones", "candidates")} | {"layers": layers}
+    return {k: body.get_attribute(f"data-{k}") for k in ("contacts", "cones", "candidates")} | {
+        "layers": layers, "nodes": json.loads(body.get_attribute("data-layers"))}
 
 
 def test_search_view(browser, tmp_path):
