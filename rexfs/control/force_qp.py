@@ -98,15 +98,19 @@ def _contact_indices(contacts, n: int, field: str = "contacts", source: str | No
 
 def grasp_of(source, contacts=None) -> Grasp:
     """The :class:`Grasp` of ``source``: a :class:`Grasp`; a search result (what :func:`rexfs.solve`
-    returns, or a search job's result); a run folder or its ``result.json`` (:func:`load_run`); a
-    :class:`GraspProblem` or :class:`GraspMap` with ``contacts`` (candidate indices)."""
+    returns, or a search job's result); a grasp job's result (:func:`grasp_job`); a run folder of
+    either job or its ``result.json`` (:func:`load_run`); a :class:`GraspProblem` or :class:`GraspMap`
+    with ``contacts`` (candidate indices)."""
     from ..jobs.search import SearchRun
+    from ..result import JobRecord
     from ..search.result import SearchResult
 
     if isinstance(source, Grasp):
         return source
     if isinstance(source, (str, Path)):
         return load_run(source)
+    if isinstance(source, JobRecord) and source.job == "grasp":
+        return grasp_job(source.to_dict(), f"the grasp result {source.name!r}")
     if isinstance(source, SearchRun):
         source = source.search
     if isinstance(source, SearchResult):
@@ -118,16 +122,44 @@ def grasp_of(source, contacts=None) -> Grasp:
         source = source.data
     if isinstance(source, GraspMap):
         return Grasp(source, _contact_indices(contacts, source.candidates.n))
-    raise TypeError(f"forces: expected a search result, a run folder, a GraspProblem, a GraspMap or a Grasp, "
-                    f"got {type(source).__name__}")
+    raise TypeError(f"forces: expected a search or grasp result, a run folder, a GraspProblem, a GraspMap or a "
+                    f"Grasp, got {type(source).__name__}")
+
+
+def _stored(value, shape: tuple, where: str, field: str) -> np.ndarray:
+    """``value`` of result.json as a finite float array of ``shape``; else an InputError naming ``field``."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        a = None
+    if a is None or a.shape != shape or not np.isfinite(a).all():
+        raise InputError(f"must be {shape} finite numbers", source=where, field=field)
+    return a
+
+
+RESOLVED = "the run's resolved problem (config.toml + candidates.csv)"
+ECHOED = "the problem its config echo rebuilds"
+
+
+def _require_match(value, rebuilt: np.ndarray, where: str, field: str, what: str = RESOLVED) -> None:
+    """result.json's ``value`` must equal ``rebuilt`` of the problem rebuilt from ``what`` (to
+    :data:`RESULT_MATCH`)."""
+    try:
+        stored = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        stored = None
+    if stored is None or stored.shape != rebuilt.shape or not np.allclose(
+            stored, rebuilt, rtol=RESULT_MATCH, atol=RESULT_MATCH * max(1.0, np.abs(rebuilt).max())):
+        raise InputError(f"differs from {what}", source=where, field=field)
 
 
 def load_run(path) -> Grasp:
-    """The grasp of a search run folder (or its ``result.json``). The problem is rebuilt from the
-    folder's resolved ``config.toml`` + ``candidates.csv`` (:mod:`rexfs.problem.resolved`, as
-    ``rexfs verify`` does; the robust problem when the run had margins) and must have the digest
-    ``result.json`` names; the contacts come from ``result.json``, whose contact points, normals and
-    mu must equal the rebuilt ones: an edited friction coefficient is refused, never used."""
+    """The grasp of a search or grasp run folder (or its ``result.json``; a grasp run: :func:`grasp_job`).
+    A search run's problem is rebuilt from the folder's resolved ``config.toml`` + ``candidates.csv``
+    (:mod:`rexfs.problem.resolved`, as ``rexfs verify`` does; the robust problem when the run had
+    margins) and must have the digest ``result.json`` names; the contacts come from ``result.json``,
+    whose contact points, normals and mu must equal the rebuilt ones: an edited friction coefficient
+    is refused, never used."""
     from ..problem.resolved import load_resolved, problem_digest
     from ..search.verify import Rejected, read_json
 
@@ -138,9 +170,11 @@ def load_run(path) -> Grasp:
         doc = read_json(folder / "result.json")
     except Rejected as e:
         raise InputError(str(e), source=str(folder)) from None
+    if isinstance(doc, dict) and doc.get("job") == "grasp":
+        return grasp_job(doc, where)
     if not isinstance(doc, dict) or doc.get("job", "search") != "search":
-        raise InputError("not a search result: rexfs.forces reads the grasp of a search run", source=where,
-                         field="job")
+        raise InputError("not a search or grasp result: rexfs.forces reads the grasp of a search or grasp run",
+                         source=where, field="job")
     problem = load_resolved(folder).problem
     if (doc.get("problem") or {}).get("digest") != problem_digest(problem):
         raise InputError("the run names another problem than its config.toml + candidates.csv rebuild", source=where,
@@ -148,15 +182,42 @@ def load_run(path) -> Grasp:
     idx = _contact_indices(doc.get("contacts"), problem.candidates.n, source=where)
     c = problem.candidates
     for key, value in (("contact_points", c.points), ("contact_normals", c.normals), ("contact_mu", c.mu)):
-        try:
-            stored = np.asarray(doc.get(key), dtype=float)
-        except (TypeError, ValueError):
-            stored = None
-        if stored is None or stored.shape != value[list(idx)].shape or not np.allclose(
-                stored, value[list(idx)], rtol=RESULT_MATCH, atol=RESULT_MATCH * max(1.0, np.abs(value).max())):
-            raise InputError("differs from the run's resolved problem (config.toml + candidates.csv)", source=where,
-                             field=key)
+        _require_match(doc.get(key), value[list(idx)], where, key)
     return Grasp(problem.data, idx)
+
+
+def grasp_job(doc: dict, where: str = "result.json") -> Grasp:
+    """The grasp a ``job = "grasp"`` run chose (:mod:`rexfs.robots.pipeline`; ``doc``: its
+    ``result.json``), in the object frame, moments about W_R's origin, as W_R itself. The problem is
+    rebuilt from the config echoed in ``doc`` (:func:`rexfs.config.grasp.parse_grasp`: the robust
+    problem under margins, the candidates ``pipeline.candidate_labels`` keeps; relative paths against
+    the config's folder as recorded) and the recorded object pose must be the config's. The chosen
+    contacts' mu come from that problem; their points and normals are ``chosen``'s (world frame),
+    which must equal the rebuilt candidates' placed by the pose -- unless the pipeline polished them:
+    then they are the polished points the fingers touch, taken back to the object frame by the pose."""
+    from ..config.grasp import parse_grasp
+
+    chosen = doc.get("chosen")
+    if not isinstance(chosen, dict):
+        raise InputError(f"no grasp chosen (status {doc.get('status')!r})", source=where, field="chosen")
+    echo = doc.get("config") if isinstance(doc.get("config"), dict) else {}
+    if not isinstance(echo.get("document"), dict) or not isinstance(echo.get("path"), str):
+        raise InputError("no config echo (path, document) to rebuild the problem from", source=where,
+                         field="config")
+    job = parse_grasp(echo["document"], echo["path"])
+    problem, R, pos = job.problem, job.rotation, job.position
+    pose = doc.get("object_pose") if isinstance(doc.get("object_pose"), dict) else {}
+    _require_match(pose.get("rotation"), R, where, "object_pose.rotation", ECHOED)
+    _require_match(pose.get("position"), pos, where, "object_pose.position", ECHOED)
+    c = problem.candidates
+    idx = list(_contact_indices(chosen.get("contacts"), c.n, "chosen.contacts", where))
+    if chosen.get("polished") is None:
+        _require_match(chosen.get("contact_points"), c.points[idx] @ R.T + pos, where, "chosen.contact_points", ECHOED)
+        _require_match(chosen.get("contact_normals"), c.normals[idx] @ R.T, where, "chosen.contact_normals", ECHOED)
+        return Grasp(problem.data, tuple(idx))
+    points = _stored(chosen.get("contact_points"), (len(idx), 3), where, "chosen.contact_points")
+    normals = _stored(chosen.get("contact_normals"), (len(idx), 3), where, "chosen.contact_normals")
+    return Grasp.from_arrays((points - pos) @ R, normals @ R, c.mu[idx], problem.contact, problem.wrench_set.origin)
 
 
 @dataclass
