@@ -368,9 +368,10 @@ def physics_scene(doc: dict, plan, length: float) -> Builder:
                 f"{doc['name']}: MuJoCo {doc['status']}, contacts {', '.join(map(str, doc['contacts']))}",
                 f"{doc['held']}/{doc['vertices']} W_R vertices held; planned rho = {doc['rho_planned']:.4g} N; "
                 f"lengths in m from W_R's origin")
-    b.mesh(mesh, "object (MuJoCo collides its convex hull)")
+    b.mesh(mesh)
     b.spheres("contacts", pts, COLORS["contacts"])
-    b.note(COLORS["contacts"], f"contacts {', '.join(map(str, doc['contacts']))} ({', '.join(doc['collision'])})")
+    b.note(COLORS["contacts"], f"contacts {', '.join(map(str, doc['contacts']))}, MuJoCo collides each with: "
+           f"{', '.join(doc['collision'])} (the convex hull, or a pad tangent at the contact)")
     b.cones("cones", pts, plan.normals, plan.mu, label="friction cones")
     b.note(COLORS["cones"], "friction cones, half-angle atan(mu)")
     F = {key: [np.asarray(v[key], float) for v in shown] for key in ("planned_forces", "mujoco_forces")}
