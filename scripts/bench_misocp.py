@@ -407,14 +407,14 @@ def main(argv=None) -> int:
     if bad:
         fail(SCRIPT, "; ".join(bad))
     md = ["# rexfs against the mixed-integer SOCP a user would write (issue 14)", "",
-          f"`python scripts/bench_misocp.py --out results` (per solver and form: a {args.time_limit:g} s limit), "
+          f"`python scripts/bench_misocp.py --time-limit {args.time_limit:g}` (per solver and form: a "
+          f"{args.time_limit:g} s limit), "
           f"{platform.node()}, {platform.processor() or platform.machine()}, measured under load (the machine's 2 "
           "cores shared by several sessions: times are indicative, ratios of an order of magnitude or more are "
           "not noise). The model and the two forms: the docstring of `scripts/bench_misocp.py`. `soc`: the exact "
           "problem, its optimum is rexfs's rho*; `linear`: the inner (inscribed-cone, box-norm) problem, its "
           "optimum is rexfs's `modified` search (REFS section IV-C), >= rho*. Big-M: the value of rexfs's "
-          "combination in each form (sound: an upper bound of the optimum). SCIP ",
-          f"{_scip_version()} (one thread), Gurobi {_gurobi_version()} (size-limited licence: larger models "
+          f"combination in each form (sound: an upper bound of the optimum). SCIP {_scip_version()} (one thread), Gurobi {_gurobi_version()} (size-limited licence: larger models "
           "'too large', not sent; `Threads = 1`).", "",
           "Checked: every dual bound <= the rexfs optimum of its form <= every incumbent (1e-5 relative); a "
           "proved optimum equals rexfs's and its contacts' own value.", "",
@@ -424,9 +424,34 @@ def main(argv=None) -> int:
         md.append(f"| {label} | {form} | {size} | {solver} | {status} | {_fmt(value)} | {_fmt(bound)} | "
                   f"{_fmt(gap, '.1%')} | {_fmt(secs, '.3g')} | {_fmt(build, '.3g')} | "
                   f"{', '.join(map(str, contacts)) or '-'} |")
+    md += ["", "Summary (the exact `soc` form against rexfs `fast`; a solver stopped at the limit proved nothing "
+           "better than its dual bound, so its ratio is a lower bound):", "",
+            "| instance | rexfs `fast` (s) | SCIP `soc` | SCIP `linear` | SCIP `soc` / rexfs |", "|---|---|---|---|---|"]
+    md += summary(rows, args.time_limit)
     write_text_atomic(out / "bench_misocp.md", "\n".join(md) + "\n")
     print(f"wrote {out / 'bench_misocp.md'}")
     return 0
+
+
+def summary(rows, limit: float) -> list[str]:
+    """One line per instance: rexfs's time, SCIP's outcome in each form, their ratio."""
+    out = []
+    for label in dict.fromkeys(r[0] for r in rows):
+        get = {(r[1], r[3]): r for r in rows if r[0] == label}
+        fast = get["soc", "rexfs `fast`"][8]
+
+        def outcome(form):
+            r = get[form, "SCIP"]
+            if r[4] == "optimal":
+                return f"optimal in {r[8]:.3g} s"
+            found = f"gap {_fmt(r[7], '.1%')}" if r[5] is not None else "no incumbent"
+            return f"{r[4]} at {r[8]:.3g} s ({found}, dual bound {_fmt(r[6], '.3g')})"
+
+        soc = get["soc", "SCIP"]
+        ratio = soc[8] / fast
+        out.append(f"| {label} | {fast:.3g} | {outcome('soc')} | {outcome('linear')} | "
+                   f"{'' if soc[4] == 'optimal' else '> '}{ratio:.0f}x |")
+    return out
 
 
 def _scip_version() -> str:

@@ -78,10 +78,12 @@ h = m d R exactly the moment interval; 3D: the box's corners are sqrt(3) h away 
 polytope outside the ball), and ``sum_i |f_i| <= m rho`` is tight only when every finger is at rho.
 
 R: the certified rho must not exceed it, and rho grows with R (W' grows). :func:`force_bound`
-iterates ``R_0 = 0``, ``R_{k+1} = (1 + SLACK) rho(R_k)`` (each a search of the robust problem) until
-``rho(R_k) (1 + BOUND_TOL) <= R_k``: the sequence increases to the fixed point of
+iterates ``R_0 = 0``, ``R_{k+1} = (1 + SLACK) rho(R_k)`` (each a search of the robust problem; or the
+fixed point of the secant through the last two ``(R, rho(R))`` where it lies beyond ``rho(R_k)``)
+until ``rho(R_k) (1 + BOUND_TOL) <= R_k``: the sequence increases to the fixed point of
 ``R = (1 + SLACK) rho(R)`` when the torque box's effect ``m d`` x (rho's growth per unit moment) is
-below 1, and stops there; otherwise it ends in an InputError after ``MAX_STEPS``. The final robust
+below 1, and stops there; otherwise it ends in an InputError after ``MAX_STEPS``. Only the stopping
+test matters for soundness: any R with ``rho(R) <= R`` certifies. The final robust
 problem is recorded with R (``rexfs verify`` checks the claimed ``rho (1 + BOUND_TOL) <= R``).
 The answer is the optimum of this conservative problem: a grasp certified to hold under every
 landing with forces <= rho, rho an upper bound of the true robust value of its contacts (for the
@@ -218,7 +220,7 @@ def force_bound(problem, margins: Margins, rho_of) -> float:
     """The force bound R of the position tolerance (module docstring): ``rho_of(robust problem)`` is the
     certified rho of a search (None: infeasible). InputError naming ``grasp.position_tolerance`` when
     no R is found in :data:`MAX_STEPS` steps or the problem has no solution."""
-    R, rho = 0.0, None
+    R, rho, last = 0.0, None, None
     for _ in range(MAX_STEPS):
         rho = rho_of(robust(problem, replace(margins, position_tolerance=margins.position_tolerance if R else 0.0,
                                              force_bound=R)))
@@ -227,7 +229,12 @@ def force_bound(problem, margins: Margins, rho_of) -> float:
                              "infeasible)", field="grasp.position_tolerance")
         if R and rho * (1 + BOUND_TOL) <= R:
             return R
-        R = (1 + SLACK) * rho
+        target = rho
+        if last is not None and R > last[0]:  # the secant's fixed point, where it lies beyond: fewer searches
+            slope = (rho - last[1]) / (R - last[0])
+            if 0 <= slope < 1:
+                target = max(rho, (rho - slope * R) / (1 - slope))
+        last, R = (R, rho), (1 + SLACK) * target
     raise InputError(f"no force bound R >= rho(R) found in {MAX_STEPS} steps (last rho {rho:.6g}): the moment "
                      "error m d rho grows as fast as the forces it needs; reduce the tolerance",
                      field="grasp.position_tolerance")

@@ -493,16 +493,20 @@ def _resolve_claimed(rep, ranked, incumbents, P, Nrm, mu, O, V, model, F) -> Non
 
 def _within_force_bound(rep: Report, result: dict, margins) -> Report:
     """A position tolerance holds only for ``rho (1 + BOUND_TOL) <= R``, the force bound its moment box
-    was built with (:mod:`rexfs.problem.margins`)."""
+    was built with (:mod:`rexfs.problem.margins`), for the claim and every ranked combination."""
     from ..problem.margins import BOUND_TOL
 
     if margins.position_tolerance == 0 or result.get("status") != "optimal":
         return rep
-    rho, R = _number(result.get("rho"), "result.json: rho"), margins.force_bound
+    R = margins.force_bound
     rep.checked["position_force_bound"] = R
-    if not rho * (1 + BOUND_TOL) <= R:
-        rep.fail(f"result.json: rho {rho!r} exceeds the force bound {R!r} of the position tolerance: its moment box "
-                 "does not cover the landing error")
+    claims = [("rho", result.get("rho"))] + [(f"top[{k}].rho", _table(e, f"result.json: top[{k}]").get("rho"))
+                                            for k, e in enumerate(result.get("top") or [])]
+    for where, value in claims:
+        rho = _number(value, f"result.json: {where}")
+        if not rho * (1 + BOUND_TOL) <= R:
+            rep.fail(f"result.json: {where} {rho!r} exceeds the force bound {R!r} of the position tolerance: its "
+                     "moment box does not cover the landing error")
     return rep
 
 
