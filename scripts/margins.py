@@ -8,10 +8,15 @@ together. Checks the identities the margins must obey (a load margin multiplies 
 with the same contacts; a friction margin equals the nominal search with mu (1 - d)) and that no
 margin lowers rho; a violation fails the run (exit 1, nothing written).
 
-    python scripts/margins.py --out results   # the committed results/margins.md
-    python scripts/margins.py                 # into a temporary folder
+Then each certified grasp is simulated in MuJoCo (:func:`rexfs.physics.check`, the model of
+``rexfs simulate``): the smallest friction factor at which it holds at every W_R vertex, at the
+certified load ``1 + load_margin``, and the largest load factor, at the certified friction
+``1 - friction_margin`` (bisections of 1/128 over all vertices, with the plan's forces). A grasp that
+survives less than it was certified for (``mu_eff / mu`` of its contacts, ``1 + load_margin``, within
+two bisection steps) fails the run too.
 
-Not here yet: the simulated survival of each grasp (``rexfs simulate``, issue 13).
+    python scripts/margins.py --out results   # the committed results/margins.md (minutes)
+    python scripts/margins.py                 # into a temporary folder
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from rexfs.config.search import parse_config
 from rexfs.data import shared_meshes
 from rexfs.errors import InputError
 from rexfs.io import write_text_atomic
+from rexfs.physics import check
 
 SCRIPT = "margins.py"
 PRISM = {"name": "prism", "object": {"type": "paper_prism"}, "sampling": {"cells": [7, 3]},
@@ -60,7 +66,16 @@ def certified(doc: dict):
     cfg = parse_config(doc, source=f"{SCRIPT}:{doc['name']}", base_dir=Path("."))
     t = time.perf_counter()
     r = solve(cfg.problem, "fast")
-    return r, time.perf_counter() - t
+    return r, time.perf_counter() - t, cfg
+
+
+def survival(cfg, contacts) -> tuple[dict, float]:
+    """The simulated survival of a certified grasp (module docstring) and the mu factor it was certified
+    for (the least ``mu_eff / mu`` over its contacts)."""
+    idx = list(contacts)
+    s = check(cfg.problem, idx, nominal=cfg.nominal, margins=cfg.margins, mesh=cfg.problem.geometry.to_trimesh(),
+              scales=False, controls=False).survival
+    return s, float((cfg.problem.candidates.mu[idx] / cfg.nominal.candidates.mu[idx]).min())
 
 
 def main(argv=None) -> int:
@@ -82,7 +97,7 @@ def main(argv=None) -> int:
     for doc in docs:
         base = None
         for label, margins in MARGINS:
-            r, secs = certified(with_margins(doc, margins))
+            r, secs, cfg = certified(with_margins(doc, margins))
             print(f"{doc['name']} {label}: {r.status} rho={r.rho} {list(r.contacts)} ({secs:.2f} s)", file=sys.stderr)
             if r.status != "optimal":
                 bad.append(f"{doc['name']} {label}: {r.status}")
@@ -97,10 +112,18 @@ def main(argv=None) -> int:
                 bad.append(f"{doc['name']} {label}: rho {r.rho:.6g} is not {(1 + load):g} x {base.rho:.6g}")
             fric = margins.get("grasp.friction_margin")
             if fric is not None and len(margins) == 1:
-                ref, _ = certified(with_margins(doc, {"grasp.mu": doc["grasp"]["mu"] * (1 - fric)}))
+                ref, _, _ = certified(with_margins(doc, {"grasp.mu": doc["grasp"]["mu"] * (1 - fric)}))
                 if not (math.isclose(r.rho, ref.rho, rel_tol=1e-6) and list(r.contacts) == list(ref.contacts)):
                     bad.append(f"{doc['name']} {label}: rho {r.rho:.6g} differs from mu x {1 - fric:g}: {ref.rho:.6g}")
-            rows.append((doc["name"], label, r.rho, r.rho / base.rho, list(r.contacts), secs))
+            sv, mu_cert = survival(cfg, r.contacts)
+            load_cert, res = 1 + margins.get("task.load_margin", 0.0), sv["resolution"]
+            print(f"  survives mu x {sv['smallest_mu_factor']} at load x {sv['at_load_factor']:g}, load x "
+                  f"{sv['largest_load_factor']:.4g} at mu x {sv['at_mu_factor']:g}", file=sys.stderr)
+            if sv["smallest_mu_factor"] is None or sv["smallest_mu_factor"] > mu_cert + 2 * res \
+                    or sv["largest_load_factor"] < load_cert - 2 * res:
+                bad.append(f"{doc['name']} {label}: simulated survival {sv} below the certified mu x {mu_cert:.4g}, "
+                           f"load x {load_cert:g}")
+            rows.append((doc["name"], label, r.rho, r.rho / base.rho, list(r.contacts), secs, sv, mu_cert))
     if bad:
         fail(SCRIPT, "; ".join(bad))
     md = ["# The price of robustness: certified rho against each margin (issue 15)", "",
@@ -109,10 +132,20 @@ def main(argv=None) -> int:
           "normals smoothed over 5 mm, a 5 N weight whose centre of mass lies anywhere in a 1 cm ball around the "
           "mesh centroid, mu = 0.5 (rho in N). Checked: a load margin d gives exactly (1 + d) rho with the same "
           "contacts; a friction margin d equals the search with mu (1 - d); no margin lowers rho.", "",
-          "| object | margin | rho | rho / nominal | contacts | search (s) |", "|---|---|---|---|---|---|"]
-    md += [f"| {o} | {lab} | {rho:.6g} | {ratio:.4f} | {', '.join(map(str, c))} | {s:.2f} |"
-           for o, lab, rho, ratio, c, s in rows]
-    md += ["", "Not yet measured: how far each grasp survives in simulation (`rexfs simulate`, issue 13)."]
+          "**Simulated survival** (MuJoCo, the model of `rexfs simulate`, `rexfs/physics/`; results/physics.md "
+          "states its settings): each certified grasp pushed with its own plan (Subproblem 2 of the problem it was "
+          "certified for) at every W_R vertex; *mu x*: the smallest factor of the nominal friction at which every "
+          "vertex holds, at the certified load (1 + load margin); *load x*: the largest factor of the nominal W_R "
+          "that every vertex holds, at the certified friction (1 - friction margin); bisections of 1/128 (the "
+          "factor just past each slipped). *certified mu x*: the least mu_eff / mu of the grasp's contacts "
+          "(friction margin and normal tolerance). Checked: every grasp survives what it was certified for "
+          "(within two bisection steps).", "",
+          "| object | margin | rho | rho / nominal | contacts | search (s) | certified mu x | survives mu x | "
+          "survives load x |", "|---|---|---|---|---|---|---|---|---|"]
+    md += [f"| {o} | {lab} | {rho:.6g} | {ratio:.4f} | {', '.join(map(str, c))} | {s:.2f} | {mc:.4f} | "
+           f"{sv['smallest_mu_factor']:.4f} (at load x {sv['at_load_factor']:g}) | "
+           f"{sv['largest_load_factor']:.4f} (at mu x {sv['at_mu_factor']:g}) |"
+           for o, lab, rho, ratio, c, s, sv, mc in rows]
     write_text_atomic(out / "margins.md", "\n".join(md) + "\n")
     print(f"wrote {out / 'margins.md'}")
     return 0

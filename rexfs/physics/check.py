@@ -2,13 +2,13 @@
 
 :func:`plan` turns a grasp of a problem into a :class:`~rexfs.physics.simulate.Plan` (the unit scaling
 of :mod:`rexfs.problem.scaling`, the planned forces of Subproblem 2 at every vertex); :func:`check` runs
-it: at every W_R vertex the nominal run (hold or slip, drift, MuJoCo's contact forces next to ours), the
+it: at every W_R vertex the nominal run (hold or slip, slip and drift, MuJoCo's contact forces next to ours), the
 largest wrench scale that holds (bisection), and the negative controls -- friction x 0.5, the wrench x
 1.5 and the wrench's sign flipped, each of which must slip (a control that holds is flagged); then over
 all vertices the grasp's survival: the smallest friction factor it holds at (at the certified load) and
 the largest load factor (at the certified friction). :func:`simulate_dir` re-derives the problem of a
 search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and
-``physics.png`` (drift against time) into it.
+``physics.png`` (the contacts' slip against time) into it.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from ..problem.scaling import UnitScaling
 from ..result import JobRecord, draw
 from ..status import HELD, SLIPPED
 from .model import Settings
-from .simulate import BISECTION_STEPS, HOLD_DRIFT, AllVertices, Plan, Simulator, largest_scale, smallest_scale
+from .simulate import BISECTION_STEPS, HOLD_SLIP, AllVertices, Plan, Simulator, largest_scale, smallest_scale
 
 PHYSICS = "physics.json"
 PLOT = "physics.png"
@@ -102,17 +102,18 @@ class Check:
         V = self.vertices
         scales = [v["largest_scale"] for v in V if v["largest_scale"] is not None]
         return {"status": self.status, "vertices": len(V), "held": self.held, "hold_rate": self.held / len(V),
-                "largest_drift": max(v["drift"] for v in V),
+                "largest_slip_held": max((v["slip"] for v in V if v["held"]), default=None),
                 "largest_drift_held": max((v["drift"] for v in V if v["held"]), default=None),
                 "force_error": max(v["force_error"] for v in V if v["held"]) if self.held else None,
                 "smallest_largest_scale": min(scales) if scales else None,
+                "median_largest_scale": float(np.median(scales)) if scales else None,
                 "controls_slipped": {k: c["slipped"] for k, c in self.controls.items()},
                 "controls_held": self.controls_held, "survival": self.survival}
 
     def to_dict(self) -> dict:
         F = self.scaling.force
         return {"contacts": list(self.contacts), "collision": self.collision, **self.summary(),
-                "hold_drift": HOLD_DRIFT, "settings": self.settings.to_dict(),
+                "hold_slip": HOLD_SLIP, "settings": self.settings.to_dict(),
                 "margins": {"friction": self.margins.friction, "load": self.margins.load,
                             "normal_tolerance_deg": self.margins.normal_tolerance_deg},
                 "rho_planned": self.plan.rho * F,
@@ -122,12 +123,14 @@ class Check:
 
 
 def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh=None,
-          settings: Settings = Settings(), scales: bool = True, survival: bool = True, push=None) -> Check:
+          settings: Settings = Settings(), scales: bool = True, survival: bool = True, controls: bool = True,
+          push=None) -> Check:
     """Simulate ``contacts`` of ``problem`` (module docstring). ``nominal``/``margins``: the problem as
     given and the margins it was certified under (the survival's friction factor is measured at load
     ``1 + margins.load``, its load factor at friction ``1 - margins.friction``); ``scales``: the
     per-vertex bisection of the largest wrench scale; ``survival``: the two bisections over all
-    vertices; ``push`` (l,): factors of the planned normal forces per vertex (e.g. a force budget)."""
+    vertices; ``controls``: the negative controls; ``push`` (l,): factors of the planned normal forces
+    per vertex (e.g. a force budget)."""
     p, sc, ev = plan(problem, contacts, nominal=nominal, mesh=mesh)
     sim = Simulator(p, settings)
     out = Check(p, sc, tuple(ev.contacts), sim.collision, settings, margins)
@@ -136,22 +139,22 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
     slipped = {name: 0 for name in CONTROLS}
     for j in range(l):
         r = sim.run(j, push=push[j], record=True)
-        out.trajectories[j] = (r.times, r.drifts)
+        out.trajectories[j] = (r.times, r.slips)
         err = float(np.nanmax(np.linalg.norm(r.forces - push[j] * p.forces[j], axis=1)) / p.rho) \
             if not np.isnan(r.forces).all() else None
-        entry = {"vertex": j, "held": r.held, "drift": r.drift, "displacement": r.displacement, "rotation": r.rotation,
+        entry = {"vertex": j, "held": r.held, "slip": r.slip, "drift": r.drift, "displacement": r.displacement, "rotation": r.rotation,
                  "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
                  "planned_forces": (push[j] * p.forces[j]).tolist(), "largest_scale": None}
         if scales:
-            entry["largest_scale"] = largest_scale(lambda x: sim.run(j, load=x, push=push[j]).held, lo=0.0,
-                                                   hi=1.0) if r.held else 0.0
-        for name, setting in CONTROLS.items():
+            entry["largest_scale"] = largest_scale(lambda x: sim.run(j, load=x, push=push[j]).held)
+        for name, setting in CONTROLS.items() if controls else ():
             c = sim.run(j, push=push[j], record=j == 0, **setting)
             slipped[name] += not c.held
             if j == 0:
-                out.trajectories[name] = (c.times, c.drifts)
+                out.trajectories[name] = (c.times, c.slips)
         out.vertices.append(entry)
-    out.controls = {name: {"slipped": k, "held": l - k, "of": l, **CONTROLS[name]} for name, k in slipped.items()}
+    out.controls = {name: {"slipped": k, "held": l - k, "of": l, **CONTROLS[name]} for name, k in slipped.items()
+                    if controls}
     if survival:
         mu_at = 1.0 - margins.friction
         load_at = 1.0 + margins.load
@@ -166,8 +169,9 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
 
 
 def plot(path: Path, result: "Check", title: str) -> Path:
-    """Drift (fraction of the object's size, log scale) against time (s, internal) of every vertex's
-    nominal run, and of the controls at vertex 0; the hold threshold dashed."""
+    """The largest tangential slip at a contact (fraction of the object's size, log scale) against time
+    (s, simulated) of every vertex's nominal run and of the controls at vertex 0; the hold threshold
+    dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -182,14 +186,14 @@ def plot(path: Path, result: "Check", title: str) -> Path:
         ax.plot(t, np.maximum(d, floor), color="tab:green" if v["held"] else "tab:red", lw=0.8, alpha=0.6,
                 label=None if label in labelled else label)
         labelled.add(label)
-    for name, color in zip(CONTROLS, ("tab:orange", "tab:purple", "tab:brown")):
+    for name, color in zip(result.controls, ("tab:orange", "tab:purple", "tab:brown")):
         t, d = result.trajectories[name]
         ax.plot(t, np.maximum(d, floor), color=color, lw=1.5, label=f"control at vertex 0: {name}")
-    ax.axhline(HOLD_DRIFT, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_DRIFT:g}")
+    ax.axhline(HOLD_SLIP, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_SLIP:g}")
     ax.axvline(result.settings.ramp, color="grey", ls=":", lw=1, label="end of the ramp")
     ax.set_yscale("log")
     ax.set_xlabel("time (s, simulated)")
-    ax.set_ylabel("drift: displacement + size x rotation (fraction of the object's size)")
+    ax.set_ylabel("largest tangential slip at a contact (fraction of the object's size)")
     s = result.summary()
     ax.set_title(f"{title}\n{s['held']}/{s['vertices']} vertices held; controls slipped: "
                  + ", ".join(f"{k} {v}/{s['vertices']}" for k, v in s["controls_slipped"].items()), fontsize=9)

@@ -6,11 +6,13 @@ grasp's contacts -- and the external wrench ``load * w_j`` acts on the object (`
 frame, at the body's centre of mass, so W_R's moment about its origin ``p_o`` is moved there:
 ``m_c = m_o + (p_o - c) x f``). Both ramp in linearly over ``Settings.ramp`` and are held for
 ``Settings.hold``; the tangential forces are MuJoCo's friction alone (the plan's tangential forces are
-not applied). The object **holds** when its drift -- the largest displacement of its origin plus its
-rotation angle (rad) times its size over the run, divided by its size ``L`` (the unit scaling's length)
--- stays below :data:`HOLD_DRIFT`; a slipping object keeps accelerating (a 1 % wrench excess moves it
-~1e-3 L during the hold; a run that is not recorded stops there), so the threshold sits well above a held grasp's drift (contact compliance,
-~1e-5) and the bisections resolve ~1 % of the scale.
+not applied). The grasp **holds** when no contact slips: the tangential part of the displacement of the
+object's material point at each contact stays below :data:`HOLD_SLIP` of the object's size ``L`` (the
+unit scaling's length) over the run. The normal part -- the fingers sinking into MuJoCo's soft contacts,
+which grows with the force -- is no slip and is left out; the object's ``drift`` (largest displacement
+of its origin plus rotation angle times L) is reported beside it. A slipping object keeps accelerating
+(a 1 % wrench excess slips ~1e-3 L during the hold; a run that is not recorded stops there), so the
+threshold sits far above a held grasp's slip (~1e-6) and the bisections resolve ~1 % of the scale.
 
 A margin-certified grasp's plan balances the robust problem's vertices ``(1 + load_margin) w_j`` inside
 the cones of ``mu (1 - friction_margin)`` (:mod:`rexfs.problem.margins`); the simulation's ``mu``
@@ -27,25 +29,26 @@ import numpy as np
 
 from .model import Settings, mjcf, require_mujoco
 
-HOLD_DRIFT = 1e-3  # the object holds while its drift stays below this fraction of its size
+HOLD_SLIP = 1e-3  # the object holds while no contact slips more than this fraction of its size
 BISECTION_STEPS = 7  # each bisection's bracket shrinks 2^7 = 128 times (~1 %)
 SCALE_CAP = 8.0  # the largest wrench scale looked for
 
 
 @dataclass
 class VertexRun:
-    """One simulation: ``held``, the ``drift`` (fraction of the size), the largest ``displacement``
-    (fraction of the size) and ``rotation`` (rad), MuJoCo's contact ``forces`` on the object at the end
-    (m, 3; internal units, NaN for a lost contact), the trajectory (``times`` s, ``drifts``) when
-    recorded."""
+    """One simulation: ``held``, the largest tangential ``slip`` at a contact and the object's ``drift``
+    (fractions of the size; module docstring), its largest ``displacement`` (fraction of the size) and
+    ``rotation`` (rad), MuJoCo's contact ``forces`` on the object at the end (m, 3; internal units, NaN
+    for a lost contact), the trajectory (``times`` s, ``slips``) when recorded."""
 
     held: bool
+    slip: float
     drift: float
     displacement: float
     rotation: float
     forces: np.ndarray
     times: np.ndarray | None = None
-    drifts: np.ndarray | None = None
+    slips: np.ndarray | None = None
 
 
 @dataclass
@@ -101,10 +104,11 @@ class Simulator:
         w = self.plan.vertices[j] * load if wrench is None else np.asarray(wrench, float)
         fn = self.plan.normal_forces[j] * push
         x0, q0 = d.xpos[self.body].copy(), d.xquat[self.body].copy()
+        P, N = self.plan.points, self.plan.normals  # the body frame is the world frame at t = 0
         steps = int(round((s.ramp + s.hold) / s.timestep))
         every = max(1, steps // 400)
-        times, drifts = [], []
-        worst = disp = rot = 0.0
+        times, slips = [], []
+        slip = drift = disp = rot = 0.0
         qdiff = np.zeros(3)
         for k in range(steps):
             ramp = min(1.0, d.time / s.ramp)
@@ -113,19 +117,21 @@ class Simulator:
             d.xfrc_applied[self.body, :3] = f
             d.xfrc_applied[self.body, 3:] = mo + np.cross(d.xpos[self.body] - d.xipos[self.body], f)
             mj.mj_step(m, d)
+            x = d.xpos[self.body]
+            u = x + P @ d.xmat[self.body].reshape(3, 3).T - P  # the object's material contact points moved
+            now = float(np.linalg.norm(u - np.einsum("md,md->m", u, N)[:, None] * N, axis=1).max())
             mj.mju_subQuat(qdiff, d.xquat[self.body], q0)
-            dx, dr = float(np.linalg.norm(d.xpos[self.body] - x0)), float(np.linalg.norm(qdiff))
-            disp, rot = max(disp, dx), max(rot, dr)
-            worst = max(worst, dx + dr)
+            dx, dr = float(np.linalg.norm(x - x0)), float(np.linalg.norm(qdiff))
+            slip, disp, rot, drift = max(slip, now), max(disp, dx), max(rot, dr), max(drift, dx + dr)
             if record and k % every == 0:
                 times.append(d.time)
-                drifts.append(dx + dr)
-            if worst > HOLD_DRIFT and not record:  # the slip is decided
+                slips.append(now)
+            if slip > HOLD_SLIP and not record:  # the slip is decided
                 break
         self.runs += 1
         self.seconds += time.perf_counter() - t0
-        return VertexRun(worst <= HOLD_DRIFT, worst, disp, rot, self.contact_forces(),
-                         np.array(times) if record else None, np.array(drifts) if record else None)
+        return VertexRun(slip <= HOLD_SLIP, slip, drift, disp, rot, self.contact_forces(),
+                         np.array(times) if record else None, np.array(slips) if record else None)
 
     def contact_forces(self) -> np.ndarray:
         """(m, 3): the force each finger's contact applies to the object now (``mj_contactForce``: the

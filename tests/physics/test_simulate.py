@@ -16,7 +16,7 @@ from rexfs.cli import main
 from rexfs.config.search import parse_config
 from rexfs.physics import check
 from rexfs.physics.check import plan
-from rexfs.physics.simulate import HOLD_DRIFT, Simulator
+from rexfs.physics.simulate import HOLD_SLIP, Simulator
 
 BOX = np.array([[1, 1, 1, 1, 1, 1], [-1, 1, -1, 1, -1, 1], [1, -1, -1, -1, 1, 1], [-1, -1, 1, 1, 1, -1]], float)
 # four vertices of eq. (12)'s box for the prism (s g = 0.16, 0.8 gamma s g = 0.12)
@@ -44,7 +44,7 @@ def test_certified_optimum_holds_with_mujocos_forces_equal_to_ours_and_controls_
     assert res.collision == ["hull"] * 3  # the prism's contacts lie on its faces
     assert res.held == len(BOX) and res.status == "held"
     for v in res.vertices:
-        assert v["drift"] < 1e-2 * HOLD_DRIFT
+        assert v["slip"] < 1e-2 * HOLD_SLIP and v["drift"] < 1e-2 * HOLD_SLIP
         assert v["force_error"] < 1e-4  # |f_mujoco - f_plan| / rho, every finger
     assert res.controls_held == [] and all(c["slipped"] == len(BOX) for c in res.controls.values())
     doc = res.to_dict()
