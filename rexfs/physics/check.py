@@ -14,7 +14,7 @@ search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -186,9 +186,9 @@ def plot(path: Path, result: "Check", title: str) -> Path:
         ax.plot(t, np.maximum(d, floor), color="tab:green" if v["held"] else "tab:red", lw=0.8, alpha=0.6,
                 label=None if label in labelled else label)
         labelled.add(label)
-    for name, color in zip(result.controls, ("tab:orange", "tab:purple", "tab:brown")):
+    for name, color, ls in zip(result.controls, ("tab:orange", "tab:purple", "tab:brown"), ("-", "--", "-.")):
         t, d = result.trajectories[name]
-        ax.plot(t, np.maximum(d, floor), color=color, lw=1.5, label=f"control at vertex 0: {name}")
+        ax.plot(t, np.maximum(d, floor), color=color, ls=ls, lw=1.5, label=f"control at vertex 0: {name}")
     ax.axhline(HOLD_SLIP, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_SLIP:g}")
     ax.axvline(result.settings.ramp, color="grey", ls=":", lw=1, label="end of the ramp")
     ax.set_yscale("log")
@@ -266,9 +266,9 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
                  plot_file: bool = True) -> PhysicsRun:
     """The physics check of a search run folder: the problem re-derived from its ``config.toml`` +
     ``candidates.csv`` (:mod:`rexfs.problem.resolved`, the margins included) and required to have the
-    digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated; writes
-    ``physics.json`` and ``physics.png`` into the folder (each atomically). InputError (one line)
-    for a folder with nothing to simulate."""
+    digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated. A robot
+    (``grasp``) run folder: :func:`_simulate_grasp`. Writes ``physics.json`` and ``physics.png`` into the
+    folder (each atomically). InputError (one line) for a folder with nothing to simulate."""
     import json
 
     from ..errors import InputError
@@ -283,9 +283,12 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
         doc = json.loads((folder / RESULT).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(f"unreadable ({type(e).__name__})", source=str(folder / RESULT)) from None
-    if not isinstance(doc, dict) or doc.get("job", "search") != "search":
-        raise InputError(f"nothing to simulate: a {doc.get('job') if isinstance(doc, dict) else 'non-search'} "
-                         "result (rexfs simulate takes a search run folder)", source=str(folder / RESULT))
+    job = doc.get("job", "search") if isinstance(doc, dict) else None
+    if job == "grasp":
+        return _simulate_grasp(folder, doc, settings, scales, survival, plot_file, t0)
+    if job != "search":
+        raise InputError(f"nothing to simulate: a {job or 'non-search'} result (rexfs simulate takes a search or "
+                         "grasp run folder)", source=str(folder / RESULT))
     contacts = doc.get("contacts")
     if doc.get("status") != "optimal" or not contacts:
         raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no certified grasp)",
@@ -302,6 +305,43 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
                 scales=scales, survival=survival)
     return write_physics(folder, cfg.name, res, {"folder": str(folder), "digest": digest, "object": what}, t0,
                          plot_file=plot_file)
+
+
+def _simulate_grasp(folder: Path, doc: dict, settings, scales, survival, plot_file, t0) -> PhysicsRun:
+    """A robot (``grasp`` job) result: spheres at the found fingertip positions -- the chosen contact
+    points and normals (polished ones included) mapped back into the object frame by ``object_pose``
+    (the pipeline's FK check puts the fingertips there within 1e-4 m) -- on the problem of the search
+    sections of its config echo (the margins included), each with the mu of the nearest candidate. The
+    hand's own geometry is not modelled."""
+    from ..config.search import SECTIONS, parse_config
+    from ..errors import InputError
+    from ..problem.candidates import Candidates
+    from ..problem.margins import robust
+    from ..result import RESULT
+
+    chosen, echo = doc.get("chosen"), doc.get("config") or {}
+    if doc.get("status") != "reachable" or not chosen:
+        raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no reachable grasp)",
+                         source=str(folder / RESULT), field="status")
+    source = str(echo.get("path"))
+    search_doc = {k: v for k, v in (echo.get("document") or {}).items() if k in SECTIONS and k != "job"}
+    cfg = parse_config(search_doc, source=source, base_dir=Path(source).parent)
+    pose = doc["object_pose"]
+    R, t = np.array(pose["rotation"], float), np.array(pose["position"], float)
+    points = (np.array(chosen["contact_points"], float) - t) @ R  # R^T (p - t), row-wise
+    normals = np.array(chosen["contact_normals"], float) @ R
+    c = cfg.nominal.candidates
+    near = np.linalg.norm(c.points[None] - points[:, None], axis=2).argmin(axis=1)
+    nominal = replace(cfg.nominal, candidates=Candidates(points, normals, c.mu[near], source="fingertips"),
+                      fingers=len(points))
+    geometry = cfg.nominal.geometry
+    mesh = geometry.to_trimesh() if hasattr(geometry, "to_trimesh") else None
+    res = check(robust(nominal, cfg.margins), range(len(points)), nominal=nominal, margins=cfg.margins, mesh=mesh,
+                settings=settings, scales=scales, survival=survival)
+    what = {"folder": str(folder), "object": f"{search_doc.get('object', {}).get('type')} of {source}",
+            "fingertips": "spheres at the found fingertip positions (chosen contact points, object frame); the "
+                          "hand's own geometry is not modelled", "candidates_nearest": near.tolist()}
+    return write_physics(folder, cfg.name, res, what, t0, plot_file=plot_file)
 
 
 def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, *, plot_file: bool = True

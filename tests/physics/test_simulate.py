@@ -73,15 +73,24 @@ def test_margin_grasp_holds_at_reduced_friction_and_raised_load_where_the_nomina
 
 
 def test_cli_simulate_writes_physics_json_and_refuses_a_bad_folder(tmp_path, capsys):
-    (tmp_path / "c.toml").write_text(
-        'name = "c"\n[object]\ntype = "paper_prism"\n[sampling]\ncells = [3, 1]\n[task]\n'
-        f'vertices = {DOC["task"]["vertices"][:2]}\n[grasp]\nfingers = 3\nmu = 0.3\n[output]\nplot = false\n')
+    text = ('name = "c"\n[object]\ntype = "paper_prism"\n[sampling]\ncells = [3, 1]\n[task]\n'
+            f'vertices = {DOC["task"]["vertices"][:2]}\n[grasp]\nfingers = 3\nmu = 0.3\n[output]\nplot = false\n'
+            '[validate]\nphysics = true\n')
+    (tmp_path / "c.toml").write_text(text)
     out = tmp_path / "run"
-    assert main(["run", str(tmp_path / "c.toml"), "--out", str(out), "--quiet"]) == 0
-    assert main(["simulate", str(out), "--no-bisection"]) == 0
+    assert main(["run", str(tmp_path / "c.toml"), "--out", str(out), "--quiet"]) == 0  # [validate] physics
+    during = json.loads((out / "physics.json").read_text())
+    assert json.loads((out / "result.json").read_text())["files"]["physics"] == "physics.json"
+    assert during["status"] == "held" and during["survival"]["largest_load_factor"] >= 1.0
+    assert main(["simulate", str(out), "--no-bisection"]) == 0  # re-derived from the folder
     doc = json.loads((out / "physics.json").read_text())
     assert doc["job"] == "simulate" and doc["status"] == "held" and doc["held"] == 2
     assert doc["controls_held"] == [] and doc["source"]["object"].startswith("paper_prism")
+    assert doc["per_vertex"] and [v["held"] for v in doc["per_vertex"]] == [v["held"] for v in during["per_vertex"]]
+    (tmp_path / "bad.toml").write_text(text.replace("physics = true", "physics = 1"))
+    capsys.readouterr()
+    assert main(["run", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "bad"), "--quiet"]) == 2
+    assert capsys.readouterr().err.count("validate.physics") == 1
     capsys.readouterr()
     assert main(["simulate", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -111,3 +120,27 @@ def test_missing_mujoco_is_one_line_naming_the_extra(nominal, monkeypatch):
 
     with pytest.raises(InputError, match=r'rexfs\[physics\]'):
         check(cfg.problem, contacts, scales=False, survival=False)
+
+
+def test_robot_result_is_simulated_with_spheres_at_the_fingertips(nominal, tmp_path):
+    """A grasp job's result (object placed by a rotation and a translation, its config echo with robot
+    keys): mapped back to the object frame, the same verdicts and forces as the search's own grasp."""
+    from rexfs.physics import simulate_dir
+    from rexfs.spatial import rpy_matrix
+
+    cfg, contacts = nominal
+    R, t = rpy_matrix(0.3, -0.2, 1.1), np.array([0.5, -0.1, 0.2])
+    c = cfg.problem.candidates
+    idx = list(contacts)
+    doc = {"job": "grasp", "status": "reachable", "object_pose": {"position": t.tolist(), "rotation": R.tolist()},
+           "chosen": {"contacts": idx, "contact_points": (c.points[idx] @ R.T + t).tolist(),
+                      "contact_normals": (c.normals[idx] @ R.T).tolist()},
+           "config": {"path": str(tmp_path / "g.toml"),
+                      "document": {**DOC, "job": "grasp", "robot": {"palm_link": "palm"}, "pipeline": {"top": 3}}}}
+    (tmp_path / "result.json").write_text(json.dumps(doc))
+    sim = simulate_dir(tmp_path, scales=False, survival=False, plot_file=False).to_dict()
+    own = check(cfg.problem, contacts, mesh=cfg.problem.geometry.to_trimesh(), scales=False, survival=False).to_dict()
+    assert sim["status"] == "held" and sim["collision"] == own["collision"] == ["hull"] * 3
+    assert sim["source"]["candidates_nearest"] == idx
+    for a, b in zip(sim["per_vertex"], own["per_vertex"]):
+        assert np.allclose(a["mujoco_forces"], b["mujoco_forces"], atol=1e-6 * own["rho_planned"])
