@@ -120,7 +120,7 @@ def main(argv=None) -> int:
             print(f"  survives mu x {sv['smallest_mu_factor']} at load x {sv['at_load_factor']:g}, load x "
                   f"{sv['largest_load_factor']:.4g} at mu x {sv['at_mu_factor']:g}", file=sys.stderr)
             if sv["smallest_mu_factor"] is None or sv["smallest_mu_factor"] > mu_cert + 2 * res \
-                    or sv["largest_load_factor"] < load_cert - 2 * res:
+                    or sv["largest_load_factor"] is None or sv["largest_load_factor"] < load_cert - 2 * res:
                 bad.append(f"{doc['name']} {label}: simulated survival {sv} below the certified mu x {mu_cert:.4g}, "
                            f"load x {load_cert:g}")
             rows.append((doc["name"], label, r.rho, r.rho / base.rho, list(r.contacts), secs, sv, mu_cert))
@@ -136,8 +136,9 @@ def main(argv=None) -> int:
           "states its settings): each certified grasp pushed with its own plan (Subproblem 2 of the problem it was "
           "certified for) at every W_R vertex; *mu x*: the smallest factor of the nominal friction at which every "
           "vertex holds, at the certified load (1 + load margin); *load x*: the largest factor of the nominal W_R "
-          "that every vertex holds, at the certified friction (1 - friction margin); bisections of 1/128 (the "
-          "factor just past each slipped). *certified mu x*: the least mu_eff / mu of the grasp's contacts "
+          "that every vertex holds, at the certified friction (1 - friction margin), looked for from the certified "
+          "load up (the committed forces of the certified load need not balance a smaller wrench inside the cones); "
+          "bisections of 1/128 (of the certified load for the load factor; the factor just past each slipped). *certified mu x*: the least mu_eff / mu of the grasp's contacts "
           "(friction margin and normal tolerance). Checked: every grasp survives what it was certified for "
           "(within two bisection steps).", "",
           "| object | margin | rho | rho / nominal | contacts | search (s) | certified mu x | survives mu x | "

@@ -2,11 +2,14 @@
 
 :func:`plan` turns a grasp of a problem into a :class:`~rexfs.physics.simulate.Plan` (the unit scaling
 of :mod:`rexfs.problem.scaling`, the planned forces of Subproblem 2 at every vertex); :func:`check` runs
-it: at every W_R vertex the nominal run (hold or slip, slip and drift, MuJoCo's contact forces next to ours), the
-largest wrench scale that holds (bisection), and the negative controls -- friction x 0.5, the wrench x
-1.5 and the wrench's sign flipped, each of which must slip (a control that holds is flagged); then over
-all vertices the grasp's survival: the smallest friction factor it holds at (at the certified load) and
-the largest load factor (at the certified friction). :func:`simulate_dir` re-derives the problem of a
+it: at every W_R vertex the run of the certified case -- friction ``mu (1 - friction_margin)``, the
+wrench ``(1 + load_margin) w_j``, the nominal ones without margins -- (hold or slip, slip and drift,
+MuJoCo's contact forces next to ours), the largest scale of that wrench that holds (bisection), and the
+negative controls -- that friction x 0.5, that wrench x 1.5 and its sign flipped, each of which must
+slip (a control that holds is flagged); then over all vertices the grasp's survival: the smallest
+friction factor it holds at (at the certified load) and the largest load factor (at the certified
+friction, from the certified load up: the fingers push the committed forces of the certified load, which
+need not balance a smaller wrench inside the cones). :func:`simulate_dir` re-derives the problem of a
 search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and
 ``physics.png`` (the contacts' slip against time) into it.
 """
@@ -137,29 +140,32 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
     l = len(p.vertices)
     push = np.ones(l) if push is None else np.asarray(push, float)
     slipped = {name: 0 for name in CONTROLS}
+    mu_at, load_at = 1.0 - margins.friction, 1.0 + margins.load  # the certified case
     for j in range(l):
-        r = sim.run(j, push=push[j], record=True)
+        r = sim.run(j, push=push[j], record=True, mu=mu_at, load=load_at)
         out.trajectories[j] = (r.times, r.slips)
         err = float(np.nanmax(np.linalg.norm(r.forces - push[j] * p.forces[j], axis=1)) / p.rho) \
             if not np.isnan(r.forces).all() else None
-        entry = {"vertex": j, "held": r.held, "slip": r.slip, "drift": r.drift, "displacement": r.displacement, "rotation": r.rotation,
-                 "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
+        entry = {"vertex": j, "held": r.held, "slip": r.slip, "drift": r.drift, "displacement": r.displacement,
+                 "rotation": r.rotation, "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
                  "planned_forces": (push[j] * p.forces[j]).tolist(), "largest_scale": None}
-        if scales:
-            entry["largest_scale"] = largest_scale(lambda x: sim.run(j, load=x, push=push[j]).held)
+        if scales:  # of the certified wrench; the committed forces hold an interval of scales around 1
+            entry["largest_scale"] = largest_scale(
+                lambda x: sim.run(j, mu=mu_at, load=x * load_at, push=push[j]).held, lo=1.0 if r.held else 0.0,
+                hi=2.0 if r.held else 1.0)
         for name, setting in CONTROLS.items() if controls else ():
-            c = sim.run(j, push=push[j], record=j == 0, **setting)
+            c = sim.run(j, push=push[j], record=j == 0, mu=mu_at * setting.get("mu", 1.0),
+                        load=load_at * setting.get("load", 1.0))
             slipped[name] += not c.held
             if j == 0:
                 out.trajectories[name] = (c.times, c.slips)
         out.vertices.append(entry)
     out.controls = {name: {"slipped": k, "held": l - k, "of": l, **CONTROLS[name]} for name, k in slipped.items()
                     if controls}
-    if survival:
-        mu_at = 1.0 - margins.friction
-        load_at = 1.0 + margins.load
+    if survival:  # larger friction keeps the plan's cones; a load above the certified one may hold too
         mu_min = smallest_scale(AllVertices(sim, lambda x: {"mu": x, "load": load_at}))
-        load_max = largest_scale(AllVertices(sim, lambda x: {"load": x, "mu": mu_at}), lo=0.0, hi=1.0)
+        load_max = largest_scale(AllVertices(sim, lambda x: {"load": x, "mu": mu_at}), lo=load_at,
+                                 hi=2 * load_at) if out.held == l else None
         out.survival = {"smallest_mu_factor": mu_min, "at_load_factor": load_at,
                         "friction_reduction": None if mu_min is None else 1.0 - mu_min,
                         "largest_load_factor": load_max, "at_mu_factor": mu_at,
