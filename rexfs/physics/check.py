@@ -2,19 +2,22 @@
 
 :func:`plan` turns a grasp of a problem into a :class:`~rexfs.physics.simulate.Plan` (the unit scaling
 of :mod:`rexfs.problem.scaling`, the planned forces of Subproblem 2 at every vertex); :func:`check` runs
-it: at every W_R vertex the nominal run (hold or slip, drift, MuJoCo's contact forces next to ours), the
-largest wrench scale that holds (bisection), and the negative controls -- friction x 0.5, the wrench x
-1.5 and the wrench's sign flipped, each of which must slip (a control that holds is flagged); then over
-all vertices the grasp's survival: the smallest friction factor it holds at (at the certified load) and
-the largest load factor (at the certified friction). :func:`simulate_dir` re-derives the problem of a
+it: at every W_R vertex the run of the certified case -- friction ``mu (1 - friction_margin)``, the
+wrench ``(1 + load_margin) w_j``, the nominal ones without margins -- (hold or slip, slip and drift,
+MuJoCo's contact forces next to ours), the largest scale of that wrench that holds (bisection), and the
+negative controls -- that friction x 0.5, that wrench x 1.5 and its sign flipped, each of which must
+slip (a control that holds is flagged); then over all vertices the grasp's survival: the smallest
+friction factor it holds at (at the certified load) and the largest load factor (at the certified
+friction, from the certified load up: the fingers push the committed forces of the certified load, which
+need not balance a smaller wrench inside the cones). :func:`simulate_dir` re-derives the problem of a
 search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and
-``physics.png`` (drift against time) into it.
+``physics.png`` (the contacts' slip against time) into it.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +27,7 @@ from ..problem.scaling import UnitScaling
 from ..result import JobRecord, draw
 from ..status import HELD, SLIPPED
 from .model import Settings
-from .simulate import BISECTION_STEPS, HOLD_DRIFT, AllVertices, Plan, Simulator, largest_scale, smallest_scale
+from .simulate import BISECTION_STEPS, HOLD_SLIP, AllVertices, Plan, Simulator, largest_scale, smallest_scale
 
 PHYSICS = "physics.json"
 PLOT = "physics.png"
@@ -102,17 +105,18 @@ class Check:
         V = self.vertices
         scales = [v["largest_scale"] for v in V if v["largest_scale"] is not None]
         return {"status": self.status, "vertices": len(V), "held": self.held, "hold_rate": self.held / len(V),
-                "largest_drift": max(v["drift"] for v in V),
+                "largest_slip_held": max((v["slip"] for v in V if v["held"]), default=None),
                 "largest_drift_held": max((v["drift"] for v in V if v["held"]), default=None),
                 "force_error": max(v["force_error"] for v in V if v["held"]) if self.held else None,
                 "smallest_largest_scale": min(scales) if scales else None,
+                "median_largest_scale": float(np.median(scales)) if scales else None,
                 "controls_slipped": {k: c["slipped"] for k, c in self.controls.items()},
                 "controls_held": self.controls_held, "survival": self.survival}
 
     def to_dict(self) -> dict:
         F = self.scaling.force
         return {"contacts": list(self.contacts), "collision": self.collision, **self.summary(),
-                "hold_drift": HOLD_DRIFT, "settings": self.settings.to_dict(),
+                "hold_slip": HOLD_SLIP, "settings": self.settings.to_dict(),
                 "margins": {"friction": self.margins.friction, "load": self.margins.load,
                             "normal_tolerance_deg": self.margins.normal_tolerance_deg},
                 "rho_planned": self.plan.rho * F,
@@ -122,41 +126,46 @@ class Check:
 
 
 def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh=None,
-          settings: Settings = Settings(), scales: bool = True, survival: bool = True, push=None) -> Check:
+          settings: Settings = Settings(), scales: bool = True, survival: bool = True, controls: bool = True,
+          push=None) -> Check:
     """Simulate ``contacts`` of ``problem`` (module docstring). ``nominal``/``margins``: the problem as
     given and the margins it was certified under (the survival's friction factor is measured at load
     ``1 + margins.load``, its load factor at friction ``1 - margins.friction``); ``scales``: the
     per-vertex bisection of the largest wrench scale; ``survival``: the two bisections over all
-    vertices; ``push`` (l,): factors of the planned normal forces per vertex (e.g. a force budget)."""
+    vertices; ``controls``: the negative controls; ``push`` (l,): factors of the planned normal forces
+    per vertex (e.g. a force budget)."""
     p, sc, ev = plan(problem, contacts, nominal=nominal, mesh=mesh)
     sim = Simulator(p, settings)
     out = Check(p, sc, tuple(ev.contacts), sim.collision, settings, margins)
     l = len(p.vertices)
     push = np.ones(l) if push is None else np.asarray(push, float)
     slipped = {name: 0 for name in CONTROLS}
+    mu_at, load_at = 1.0 - margins.friction, 1.0 + margins.load  # the certified case
     for j in range(l):
-        r = sim.run(j, push=push[j], record=True)
-        out.trajectories[j] = (r.times, r.drifts)
+        r = sim.run(j, push=push[j], record=True, mu=mu_at, load=load_at)
+        out.trajectories[j] = (r.times, r.slips)
         err = float(np.nanmax(np.linalg.norm(r.forces - push[j] * p.forces[j], axis=1)) / p.rho) \
             if not np.isnan(r.forces).all() else None
-        entry = {"vertex": j, "held": r.held, "drift": r.drift, "displacement": r.displacement, "rotation": r.rotation,
-                 "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
+        entry = {"vertex": j, "held": r.held, "slip": r.slip, "drift": r.drift, "displacement": r.displacement,
+                 "rotation": r.rotation, "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
                  "planned_forces": (push[j] * p.forces[j]).tolist(), "largest_scale": None}
-        if scales:
-            entry["largest_scale"] = largest_scale(lambda x: sim.run(j, load=x, push=push[j]).held, lo=0.0,
-                                                   hi=1.0) if r.held else 0.0
-        for name, setting in CONTROLS.items():
-            c = sim.run(j, push=push[j], record=j == 0, **setting)
+        if scales:  # of the certified wrench; the committed forces hold an interval of scales around 1
+            entry["largest_scale"] = largest_scale(
+                lambda x: sim.run(j, mu=mu_at, load=x * load_at, push=push[j]).held, lo=1.0 if r.held else 0.0,
+                hi=2.0 if r.held else 1.0)
+        for name, setting in CONTROLS.items() if controls else ():
+            c = sim.run(j, push=push[j], record=j == 0, mu=mu_at * setting.get("mu", 1.0),
+                        load=load_at * setting.get("load", 1.0))
             slipped[name] += not c.held
             if j == 0:
-                out.trajectories[name] = (c.times, c.drifts)
+                out.trajectories[name] = (c.times, c.slips)
         out.vertices.append(entry)
-    out.controls = {name: {"slipped": k, "held": l - k, "of": l, **CONTROLS[name]} for name, k in slipped.items()}
-    if survival:
-        mu_at = 1.0 - margins.friction
-        load_at = 1.0 + margins.load
+    out.controls = {name: {"slipped": k, "held": l - k, "of": l, **CONTROLS[name]} for name, k in slipped.items()
+                    if controls}
+    if survival:  # larger friction keeps the plan's cones; a load above the certified one may hold too
         mu_min = smallest_scale(AllVertices(sim, lambda x: {"mu": x, "load": load_at}))
-        load_max = largest_scale(AllVertices(sim, lambda x: {"load": x, "mu": mu_at}), lo=0.0, hi=1.0)
+        load_max = largest_scale(AllVertices(sim, lambda x: {"load": x, "mu": mu_at}), lo=load_at,
+                                 hi=2 * load_at) if out.held == l else None
         out.survival = {"smallest_mu_factor": mu_min, "at_load_factor": load_at,
                         "friction_reduction": None if mu_min is None else 1.0 - mu_min,
                         "largest_load_factor": load_max, "at_mu_factor": mu_at,
@@ -166,8 +175,9 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
 
 
 def plot(path: Path, result: "Check", title: str) -> Path:
-    """Drift (fraction of the object's size, log scale) against time (s, internal) of every vertex's
-    nominal run, and of the controls at vertex 0; the hold threshold dashed."""
+    """The largest tangential slip at a contact (fraction of the object's size, log scale) against time
+    (s, simulated) of every vertex's nominal run and of the controls at vertex 0; the hold threshold
+    dashed."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -182,14 +192,14 @@ def plot(path: Path, result: "Check", title: str) -> Path:
         ax.plot(t, np.maximum(d, floor), color="tab:green" if v["held"] else "tab:red", lw=0.8, alpha=0.6,
                 label=None if label in labelled else label)
         labelled.add(label)
-    for name, color in zip(CONTROLS, ("tab:orange", "tab:purple", "tab:brown")):
+    for name, color, ls in zip(result.controls, ("tab:orange", "tab:purple", "tab:brown"), ("-", "--", "-.")):
         t, d = result.trajectories[name]
-        ax.plot(t, np.maximum(d, floor), color=color, lw=1.5, label=f"control at vertex 0: {name}")
-    ax.axhline(HOLD_DRIFT, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_DRIFT:g}")
+        ax.plot(t, np.maximum(d, floor), color=color, ls=ls, lw=1.5, label=f"control at vertex 0: {name}")
+    ax.axhline(HOLD_SLIP, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_SLIP:g}")
     ax.axvline(result.settings.ramp, color="grey", ls=":", lw=1, label="end of the ramp")
     ax.set_yscale("log")
     ax.set_xlabel("time (s, simulated)")
-    ax.set_ylabel("drift: displacement + size x rotation (fraction of the object's size)")
+    ax.set_ylabel("largest tangential slip at a contact (fraction of the object's size)")
     s = result.summary()
     ax.set_title(f"{title}\n{s['held']}/{s['vertices']} vertices held; controls slipped: "
                  + ", ".join(f"{k} {v}/{s['vertices']}" for k, v in s["controls_slipped"].items()), fontsize=9)
@@ -262,9 +272,9 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
                  plot_file: bool = True) -> PhysicsRun:
     """The physics check of a search run folder: the problem re-derived from its ``config.toml`` +
     ``candidates.csv`` (:mod:`rexfs.problem.resolved`, the margins included) and required to have the
-    digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated; writes
-    ``physics.json`` and ``physics.png`` into the folder (each atomically). InputError (one line)
-    for a folder with nothing to simulate."""
+    digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated. A robot
+    (``grasp``) run folder: :func:`_simulate_grasp`. Writes ``physics.json`` and ``physics.png`` into the
+    folder (each atomically). InputError (one line) for a folder with nothing to simulate."""
     import json
 
     from ..errors import InputError
@@ -279,9 +289,12 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
         doc = json.loads((folder / RESULT).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(f"unreadable ({type(e).__name__})", source=str(folder / RESULT)) from None
-    if not isinstance(doc, dict) or doc.get("job", "search") != "search":
-        raise InputError(f"nothing to simulate: a {doc.get('job') if isinstance(doc, dict) else 'non-search'} "
-                         "result (rexfs simulate takes a search run folder)", source=str(folder / RESULT))
+    job = doc.get("job", "search") if isinstance(doc, dict) else None
+    if job == "grasp":
+        return _simulate_grasp(folder, doc, settings, scales, survival, plot_file, t0)
+    if job != "search":
+        raise InputError(f"nothing to simulate: a {job or 'non-search'} result (rexfs simulate takes a search or "
+                         "grasp run folder)", source=str(folder / RESULT))
     contacts = doc.get("contacts")
     if doc.get("status") != "optimal" or not contacts:
         raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no certified grasp)",
@@ -298,6 +311,43 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
                 scales=scales, survival=survival)
     return write_physics(folder, cfg.name, res, {"folder": str(folder), "digest": digest, "object": what}, t0,
                          plot_file=plot_file)
+
+
+def _simulate_grasp(folder: Path, doc: dict, settings, scales, survival, plot_file, t0) -> PhysicsRun:
+    """A robot (``grasp`` job) result: spheres at the found fingertip positions -- the chosen contact
+    points and normals (polished ones included) mapped back into the object frame by ``object_pose``
+    (the pipeline's FK check puts the fingertips there within 1e-4 m) -- on the problem of the search
+    sections of its config echo (the margins included), each with the mu of the nearest candidate. The
+    hand's own geometry is not modelled."""
+    from ..config.search import SECTIONS, parse_config
+    from ..errors import InputError
+    from ..problem.candidates import Candidates
+    from ..problem.margins import robust
+    from ..result import RESULT
+
+    chosen, echo = doc.get("chosen"), doc.get("config") or {}
+    if doc.get("status") != "reachable" or not chosen:
+        raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no reachable grasp)",
+                         source=str(folder / RESULT), field="status")
+    source = str(echo.get("path"))
+    search_doc = {k: v for k, v in (echo.get("document") or {}).items() if k in SECTIONS and k != "job"}
+    cfg = parse_config(search_doc, source=source, base_dir=Path(source).parent)
+    pose = doc["object_pose"]
+    R, t = np.array(pose["rotation"], float), np.array(pose["position"], float)
+    points = (np.array(chosen["contact_points"], float) - t) @ R  # R^T (p - t), row-wise
+    normals = np.array(chosen["contact_normals"], float) @ R
+    c = cfg.nominal.candidates
+    near = np.linalg.norm(c.points[None] - points[:, None], axis=2).argmin(axis=1)
+    nominal = replace(cfg.nominal, candidates=Candidates(points, normals, c.mu[near], source="fingertips"),
+                      fingers=len(points))
+    geometry = cfg.nominal.geometry
+    mesh = geometry.to_trimesh() if hasattr(geometry, "to_trimesh") else None
+    res = check(robust(nominal, cfg.margins), range(len(points)), nominal=nominal, margins=cfg.margins, mesh=mesh,
+                settings=settings, scales=scales, survival=survival)
+    what = {"folder": str(folder), "object": f"{search_doc.get('object', {}).get('type')} of {source}",
+            "fingertips": "spheres at the found fingertip positions (chosen contact points, object frame); the "
+                          "hand's own geometry is not modelled", "candidates_nearest": near.tolist()}
+    return write_physics(folder, cfg.name, res, what, t0, plot_file=plot_file)
 
 
 def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, *, plot_file: bool = True
