@@ -414,7 +414,8 @@ def main(argv=None) -> int:
           "not noise). The model and the two forms: the docstring of `scripts/bench_misocp.py`. `soc`: the exact "
           "problem, its optimum is rexfs's rho*; `linear`: the inner (inscribed-cone, box-norm) problem, its "
           "optimum is rexfs's `modified` search (REFS section IV-C), >= rho*. Big-M: the value of rexfs's "
-          f"combination in each form (sound: an upper bound of the optimum). SCIP {_scip_version()} (one thread), Gurobi {_gurobi_version()} (size-limited licence: larger models "
+          f"combination in each form (sound: an upper bound of the optimum). SCIP {_scip_version()} (one "
+          f"thread), Gurobi {_gurobi_version()} (size-limited licence: larger models "
           "'too large', not sent; `Threads = 1`).", "",
           "Checked: every dual bound <= the rexfs optimum of its form <= every incumbent (1e-5 relative); a "
           "proved optimum equals rexfs's and its contacts' own value.", "",
