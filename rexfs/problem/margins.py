@@ -104,6 +104,7 @@ from .wrench_set import WrenchSet
 SLACK = 1e-3  # R_{k+1} = (1 + SLACK) rho(R_k): the force bound's overshoot of the certified rho
 BOUND_TOL = 1e-6  # rho (1 + BOUND_TOL) <= R: the certified value's accuracy (rexfs verify's VALUE_TOL)
 MAX_STEPS = 30
+ON_SURFACE = 1e-7  # a candidate farther from the surface than this (times its size) is refused
 
 
 @dataclass(frozen=True)
@@ -244,7 +245,8 @@ def normal_spread_deg(points, normals, distance: float, *, segments=None, triang
     """Per candidate (n,): the largest angle (degrees) between its outward normal and the outward normal
     of a surface piece within ``distance`` of its point (module docstring): the edges ``segments`` (k, 2,
     2) of a 2D outline, or the ``triangles`` (k, 3, 3) of a 3D mesh with their ``face_normals`` (k, 3).
-    Distances are exact (point to segment, point to triangle)."""
+    Distances are exact (point to segment, point to triangle). InputError where a point lies farther
+    than ``ON_SURFACE`` (relative to the surface's size) from the surface: its landings are not known."""
     from scipy.spatial import cKDTree
 
     P, N = np.asarray(points, float), np.asarray(normals, float)
@@ -258,13 +260,16 @@ def normal_spread_deg(points, normals, distance: float, *, segments=None, triang
     fn = fn / np.linalg.norm(fn, axis=1, keepdims=True)
     reach = np.linalg.norm(pieces - centre[:, None, :], axis=2).max()  # every piece within reach of its centre
     near = cKDTree(centre).query_ball_point(P, distance + reach)
+    size = float(np.ptp(pieces.reshape(-1, pieces.shape[2]), axis=0).max())
     spread = np.zeros(len(P))
     for i, js in enumerate(near):
         js = np.asarray(js, int)
-        close = _distance(P[i], pieces[js]) <= distance
-        if close.any():
-            cos = np.clip(fn[js[close]] @ (N[i] / np.linalg.norm(N[i])), -1.0, 1.0)
-            spread[i] = math.degrees(float(np.arccos(cos.min())))
+        gap = _distance(P[i], pieces[js])
+        if not len(js) or gap.min() > ON_SURFACE * size:
+            raise InputError(f"candidate {i} lies {gap.min() if len(js) else np.inf:.3g} from the object's surface: "
+                             "where it lands is unknown", field="grasp.position_tolerance")
+        cos = np.clip(fn[js[gap <= distance]] @ (N[i] / np.linalg.norm(N[i])), -1.0, 1.0)
+        spread[i] = math.degrees(float(np.arccos(cos.min())))
     return spread
 
 

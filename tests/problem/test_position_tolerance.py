@@ -178,6 +178,8 @@ def test_normal_spread_is_the_surface_within_the_distance(sphere):
     square = np.array([[[0.0, 0.0], [1.0, 0.0]], [[1.0, 0.0], [1.0, 1.0]]])  # ccw: outward (0, -1), (1, 0)
     assert normal_spread_deg([[0.5, 0.0], [0.95, 0.0]], [[0.0, -1.0], [0.0, -1.0]], 0.1,
                              segments=square) == pytest.approx([0.0, 90.0])
+    with pytest.raises(InputError, match="from the object's surface"):  # its landings are unknown
+        normal_spread_deg([[0.5, 0.01]], [[0.0, -1.0]], 0.1, segments=square)
 
 
 def test_curved_primitives_and_bare_candidates_are_refused():
