@@ -7,7 +7,10 @@ reachability with an arm and a hand, :mod:`rexfs.robots.pipeline`) and the froze
     [object] / [sampling] / [task] / [grasp] / [search] / [refine]   # as for a search config
     [robot]                               # as for a reach config
     urdf = "..."                          # default: the built-in IRB140 + 3-finger hand
-    palm_link = "palm"
+    palm_link = "palm"                    # or model / hand / mount (rexfs.robots.models.MODELS)
+    [hand]                                # fingertips of a model hand or a URDF (rexfs.robots.fingertips)
+    fingertips = "collision"              # the fingers' collision spheres / box faces, or "points"
+    fingers = [{link = "link_3.0_tip"}, ...]   # default: the hand model's; {link, collision, normal, point}
     [pipeline]
     object_position = [0.5, 0.0, 0.08]    # object frame origin in the robot base frame (m)
     object_rpy = [0.0, 0.0, 0.0]          # object frame orientation (deg, URDF roll-pitch-yaw)
@@ -25,12 +28,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import (Integer, PositiveInt, Problems, Section, String, choice, default_name, table, validate,
-                     vector, vectors)
+from .common import (Integer, NonNegativeInt, PositiveInt, Problems, Section, String, choice, default_name, table,
+                     validate, vector, vectors)
 from .reach import RobotSection, load_robot
 from .search import RunConfig, SearchSections, build_problem, robust_problem, run_config
 
 GraspJobKind = choice("grasp")
+FingertipMode = choice("collision", "points")
 
 
 class PipelineSection(Section):
@@ -47,12 +51,32 @@ class PipelineSection(Section):
     restarts: PositiveInt = 4
 
 
+class FingerSection(Section):
+    """One fingertip: its ``link`` and, for ``fingertips = "collision"``, which collision element
+    (default 0) and, for a box, the ``normal`` of the touching face; for ``"points"`` a ``point``
+    and outward ``normal`` (link frame, m)."""
+
+    link: String
+    collision: NonNegativeInt | None = None
+    point: vector(3) | None = None
+    normal: vector(3) | None = None
+
+
+class HandSection(Section):
+    """The fingertips of a robot from a model or a URDF (rexfs.robots.fingertips); default: the hand
+    model's fingers, their collision geometry."""
+
+    fingertips: FingertipMode = "collision"
+    fingers: list[FingerSection] | None = None
+
+
 class GraspConfig(SearchSections):
     """A grasp config file (``job = "grasp"``): a search config plus the robot and the pipeline."""
 
     name: String | None = None
     job: GraspJobKind
     robot: RobotSection = table()
+    hand: HandSection | None = None
     pipeline: PipelineSection = table()
 
 
@@ -93,6 +117,20 @@ def _rpy_deg(rpy):
     return rpy_matrix(*np.radians(np.asarray(rpy, float)))
 
 
+def _fingertips(m, path, problems: Problems):
+    """The fingertips of ``[hand]`` (default: the hand model's fingers) on the URDF at ``path``."""
+    from ..robots.fingertips import fingertips
+    from ..robots.models import MODELS
+
+    hand = m.hand or HandSection()
+    fingers = ([f.model_dump(exclude_none=True) for f in hand.fingers] if hand.fingers is not None else
+               [dict(f) for f in MODELS[m.robot.hand].fingertips] if m.robot.hand is not None else None)
+    if fingers is None:
+        problems.add("hand.fingers", "name the fingertip links (the robot has no hand model)")
+        return None
+    return problems.attempt(fingertips, path, fingers, hand.fingertips)
+
+
 def _faces(links, chain, path, problems: Problems):
     """The finger faces named by ``links`` (None: the built-in hand's), each on a link of ``chain``."""
     from ..robots.models import builtin_faces
@@ -125,7 +163,13 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
         problems.add("grasp", "the grasp pipeline needs a 3D object and point contacts")
     chain, palm, path = problems.attempt(load_robot, m.robot, source, base_dir) or (None, None, None)
     p = m.pipeline
-    faces = _faces(p.finger_links, chain, path, problems)
+    if m.hand is not None or m.robot.hand is not None:
+        if p.finger_links is not None:
+            problems.add("pipeline.finger_links", "the built-in hand's faces; with [hand] or robot.hand name "
+                         "the fingers in hand.fingers")
+        faces = _fingertips(m, path, problems) if path is not None else None
+    else:
+        faces = _faces(p.finger_links, chain, path, problems)
     if faces is not None and len(faces) != m.grasp.fingers:
         problems.add("grasp.fingers", f"{len(faces)} finger faces but grasp.fingers = {m.grasp.fingers}")
     if problem is not None and p.candidate_labels is not None:
@@ -139,7 +183,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
             problem = replace(problem, candidates=Candidates(c.points[keep], c.normals[keep], c.mu[keep],
                                                              c.labels[keep], source=c.source))
     problems.report()
-    search_doc = {k: v for k, v in doc.items() if k not in ("job", "robot", "pipeline")}
+    search_doc = {k: v for k, v in doc.items() if k not in ("job", "robot", "hand", "pipeline")}
     cfg = run_config(m, name, "search", nominal, whole, search_doc)
     K = p.top if p.top is not None else (cfg.top if "top" in m.search.model_fields_set else 10)
     position = np.zeros(3) if p.object_position is None else np.array(p.object_position, dtype=float)

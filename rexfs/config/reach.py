@@ -6,6 +6,10 @@ Dai-Majumdar-Tedrake) and the frozen :class:`ReachSpec` it parses into::
     [robot]
     urdf = "arm.urdf"          # relative to this file; default: the built-in IRB140 + hand
     palm_link = "palm"         # the link whose frame origin is the palm centre
+    # or a registered arm (rexfs.robots.models.MODELS, extra `robots`) with a hand on its flange:
+    model = "ur5"              # ur5, ur10, panda
+    hand = "allegro_right"     # allegro_right, allegro_left, panda_gripper (palm_link: the hand's palm)
+    mount = {xyz = [0, 0, 0.095], rpy = [0, 0, 0]}   # the hand's root in the flange frame (m, deg)
     [reach]
     target = [0.5, 0.0, 0.4]   # one target (m, URDF base frame), or
     targets = [[...], ...]     # a list, or
@@ -50,11 +54,35 @@ def _samples(n: int) -> None:
 Samples = checked(PositiveInt, _samples, {"maximum": MAX_TARGETS})
 
 
+class MountSection(Section):
+    """The hand's root frame in the arm's flange frame (URDF convention; m, deg)."""
+
+    xyz: vector(3) = (0.0, 0.0, 0.0)
+    rpy: vector(3) = (0.0, 0.0, 0.0)
+
+
 class RobotSection(Section):
-    """The robot: a URDF and its palm link (default: the built-in IRB140 + 3-finger hand)."""
+    """The robot: a URDF and its palm link (default: the built-in IRB140 + 3-finger hand), or a
+    registered arm ``model`` with a ``hand`` model on its flange at ``mount``
+    (rexfs.robots.models.MODELS; extra ``robots``)."""
 
     urdf: String | None = None  # relative to the config file
     palm_link: String | None = None
+    model: String | None = None
+    hand: String | None = None
+    mount: MountSection | None = None
+
+    @model_validator(mode="after")
+    def _one_robot(self):
+        found = []
+        if self.model is not None and self.urdf is not None:
+            found.append(("model", "give urdf (your own robot) or model, not both"))
+        if self.hand is not None and self.model is None:
+            found.append(("hand", "a hand model mounts on an arm model: give robot.model"))
+        if self.mount is not None and self.hand is None:
+            found.append(("mount", "places robot.hand: give robot.hand"))
+        refuse(found)
+        return self
 
 
 class ReachSection(Section):
@@ -139,7 +167,9 @@ def load_robot(robot: RobotSection, source: str, base_dir: Path | None = None):
     from ..robots.chain import load_urdf
     from ..robots.models import BUILTIN_URDF, PALM_LINK
 
-    if robot.urdf is None:
+    if robot.model is not None:
+        path, palm = _compose(robot, source)
+    elif robot.urdf is None:
         path = BUILTIN_URDF
     else:
         path = Path(robot.urdf)
@@ -149,11 +179,34 @@ def load_robot(robot: RobotSection, source: str, base_dir: Path | None = None):
         chain = load_urdf(path)
     except InputError as e:
         raise InputError(e.detail, source=source, field="robot.urdf") from None
-    palm = PALM_LINK if robot.palm_link is None else robot.palm_link
+    palm = robot.palm_link or (palm if robot.model is not None else PALM_LINK)
+    if palm is None:
+        raise InputError(f"model {robot.model!r} has no hand: name the palm link", source=source,
+                         field="robot.palm_link")
     if palm not in chain.links:
         raise InputError(f"no link {palm!r} in {path} (links: {', '.join(chain.links)})", source=source,
                          field="robot.palm_link")
     return chain, palm, path
+
+
+def _compose(robot: RobotSection, source: str):
+    """(URDF file, the hand model's palm or None) of ``robot.model`` with ``robot.hand`` mounted
+    (:func:`rexfs.robots.compose.compose`); InputError naming the field (a missing package: the extra)."""
+    from ..robots.compose import Part, compose
+    from ..robots.models import model, model_urdf
+
+    try:
+        arm = model(robot.model, "arm", "robot.model")
+        hand = None if robot.hand is None else model(robot.hand, "hand", "robot.hand")
+        field = "robot.model"
+        parts = [Part(model_urdf(m), m.keep_below, m.drop_below) for m in (arm, hand) if m is not None]
+        mount = robot.mount or MountSection()
+        field = "robot.hand"
+        name = arm.name + ("" if hand is None else f"+{hand.name}")
+        path = compose(name, *parts, flange=arm.flange, mount=(mount.xyz, np.radians(mount.rpy)))
+    except InputError as e:
+        raise InputError(e.detail, source=source, field=e.field or field) from None
+    return path, None if hand is None else hand.palm
 
 
 def parse_reach(doc: dict, source: str, base_dir: Path | None = None):

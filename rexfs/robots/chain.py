@@ -1,10 +1,11 @@
-"""Kinematic trees from URDF (revolute, continuous and fixed joints) and their forward kinematics.
+"""Kinematic trees from URDF (revolute, continuous, prismatic and fixed joints) and their forward kinematics.
 
 Conventions (URDF's): a joint's ``origin`` (``xyz``, ``rpy`` = fixed-axis roll-pitch-yaw, i.e.
 ``R = Rz(yaw) Ry(pitch) Rx(roll)``) places the joint frame in the parent link's frame; the child link
 frame is the joint frame turned by ``theta`` about the joint ``axis`` (a unit vector in the joint
-frame). Poses are ``(R, p)`` with ``x_parent = R x_child + p``; world = the root link's frame. Lengths
-in metres, angles in radians; rotations and quaternions: :mod:`rexfs.spatial`.
+frame), or, for a prismatic joint, moved by ``d`` along it. A ``mimic`` joint follows its source:
+``q = multiplier q_source + offset`` (prismatic mimics only). Poses are ``(R, p)`` with ``x_parent =
+R x_child + p``; world = the root link's frame. Lengths in metres, angles in radians; rotations and quaternions: :mod:`rexfs.spatial`.
 
 Parsing is done by yourdfpy (a maintained URDF reader); the tree, limits and forward kinematics are
 ours, tested against hand-computed poses and against yourdfpy's own forward kinematics.
@@ -25,9 +26,10 @@ __all__ = ["Joint", "Chain", "load_urdf"]
 
 @dataclass(frozen=True)
 class Joint:
-    """One joint: ``kind`` "revolute" or "fixed" (continuous joints become revolute on [-pi, pi]);
-    ``origin_R``, ``origin_p`` its origin in the parent link frame; ``axis`` unit, in the joint frame;
-    ``lower``, ``upper`` the limits (rad; 0 for fixed joints)."""
+    """One joint: ``kind`` "revolute", "prismatic" or "fixed" (continuous joints become revolute on
+    [-pi, pi]); ``origin_R``, ``origin_p`` its origin in the parent link frame; ``axis`` unit, in the
+    joint frame; ``lower``, ``upper`` the limits (rad or m; 0 for fixed joints); ``mimic``
+    ``(source joint, multiplier, offset)`` or None."""
 
     name: str
     kind: str
@@ -38,6 +40,7 @@ class Joint:
     axis: np.ndarray
     lower: float
     upper: float
+    mimic: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -52,7 +55,8 @@ class Chain:
 
     @property
     def actuated(self) -> tuple:
-        return tuple(j.name for j in self.joints if j.kind == "revolute")
+        """The moving joints (revolute and prismatic, mimics included), in topological order."""
+        return tuple(j.name for j in self.joints if j.kind != "fixed")
 
     def joint(self, name: str) -> Joint:
         for j in self.joints:
@@ -82,8 +86,8 @@ class Chain:
         return tuple(j for j in self.joints if j.name in need)
 
     def fk(self, angles) -> dict:
-        """World poses ``{link: (R, p)}`` for ``angles`` (a mapping joint name -> rad; missing
-        actuated joints are 0)."""
+        """World poses ``{link: (R, p)}`` for ``angles`` (a mapping joint name -> rad or m; missing
+        actuated joints are 0, missing mimics follow their source)."""
         angles = dict(angles or {})
         unknown = set(angles) - set(self.actuated)
         if unknown:
@@ -95,16 +99,29 @@ class Chain:
             p = R0 @ j.origin_p + p0
             if j.kind == "revolute":
                 R = R @ axis_angle(j.axis, float(angles.get(j.name, 0.0)))
+            elif j.kind == "prismatic":
+                p = p + R @ j.axis * float(angles.get(j.name, self.mimicked(j, angles)))
             poses[j.child] = (R, p)
         return poses
 
+    @staticmethod
+    def mimicked(joint: Joint, angles) -> float:
+        """The value a mimic ``joint`` takes from its source in ``angles`` (0 for other joints)."""
+        if joint.mimic is None:
+            return 0.0
+        source, multiplier, offset = joint.mimic
+        return multiplier * float(angles.get(source, 0.0)) + offset
+
     def within_limits(self, angles, tol: float = 1e-9) -> bool:
-        return all(self.joint(n).lower - tol <= a <= self.joint(n).upper + tol for n, a in angles.items())
+        """Every joint of ``angles`` within its limits and every mimic joint given on its source."""
+        return all(self.joint(n).lower - tol <= a <= self.joint(n).upper + tol and
+                   (self.joint(n).mimic is None or abs(a - self.mimicked(self.joint(n), angles)) <= tol)
+                   for n, a in angles.items())
 
 
 def load_urdf(path) -> Chain:
     """Parse a URDF into a :class:`Chain`. Clear :class:`InputError` for a missing or malformed file,
-    unsupported joints (prismatic, floating, planar), missing limits, loops or several roots."""
+    unsupported joints (floating, planar, revolute mimics), missing limits, loops or several roots."""
     import yourdfpy  # noqa: PLC0415 (heavy import, only for robot jobs)
 
     path = Path(path)
@@ -138,9 +155,10 @@ def load_urdf(path) -> Chain:
         if not np.isfinite(T).all():
             raise InputError(f"{path}: joint {j.name!r}: non-finite origin (xyz / rpy)")
         kind = j.type
-        if kind in ("prismatic", "floating", "planar"):
-            raise InputError(f"{path}: joint {j.name!r} is {kind}; only revolute, continuous and fixed joints")
-        if kind not in ("revolute", "continuous", "fixed"):
+        if kind in ("floating", "planar"):
+            raise InputError(f"{path}: joint {j.name!r} is {kind}; only revolute, continuous, prismatic and fixed "
+                             "joints")
+        if kind not in ("revolute", "continuous", "prismatic", "fixed"):
             raise InputError(f"{path}: joint {j.name!r} has unknown type {kind!r}")
         if j.parent not in links or j.child not in links:
             raise InputError(f"{path}: joint {j.name!r} connects unknown links {j.parent!r} -> {j.child!r}")
@@ -152,9 +170,9 @@ def load_urdf(path) -> Chain:
         lo, hi = 0.0, 0.0
         if kind == "continuous":
             kind, lo, hi = "revolute", -np.pi, np.pi
-        elif kind == "revolute":
+        elif kind in ("revolute", "prismatic"):
             if j.limit is None or j.limit.lower is None or j.limit.upper is None:
-                raise InputError(f"{path}: revolute joint {j.name!r} has no <limit lower upper>")
+                raise InputError(f"{path}: {kind} joint {j.name!r} has no <limit lower upper>")
             lo, hi = float(j.limit.lower), float(j.limit.upper)
             if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
                 raise InputError(f"{path}: joint {j.name!r} has limits [{lo}, {hi}]")
@@ -162,8 +180,13 @@ def load_urdf(path) -> Chain:
                 raise InputError(f"{path}: joint {j.name!r}: a range of 4 pi or more cannot be encoded by half angles")
         if j.child in {x.child for x in joints.values()}:
             raise InputError(f"{path}: link {j.child!r} has two parent joints")
+        mimic = None
+        if j.mimic is not None:
+            if kind != "prismatic":
+                raise InputError(f"{path}: joint {j.name!r}: only prismatic joints may mimic another")
+            mimic = (j.mimic.joint, float(j.mimic.multiplier or 1.0), float(j.mimic.offset or 0.0))
         joints[j.name] = Joint(j.name, kind, j.parent, j.child, T[:3, :3].copy(), T[:3, 3].copy(),
-                               axis / max(np.linalg.norm(axis), 1e-300), lo, hi)
+                               axis / max(np.linalg.norm(axis), 1e-300), lo, hi, mimic)
     children = {j.child for j in joints.values()}
     roots = [link for link in links if link not in children]
     if len(roots) != 1:
@@ -178,4 +201,9 @@ def load_urdf(path) -> Chain:
                 frontier.append(j.child)
     if len(order) != len(joints):
         raise InputError(f"{path}: the joints do not form a tree from {roots[0]!r}")
+    for j in order:
+        if j.mimic is not None and (j.mimic[0] not in joints or joints[j.mimic[0]].kind != "prismatic"
+                                    or joints[j.mimic[0]].mimic is not None):
+            raise InputError(f"{path}: joint {j.name!r} mimics {j.mimic[0]!r}, which is not an independent "
+                             "prismatic joint")
     return Chain(path, model.name or path.stem, roots[0], tuple(order), links)

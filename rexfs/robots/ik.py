@@ -41,7 +41,7 @@ from ..spatial import quat_from_matrix, quat_mul, quat_rotation
 from ..status import FEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, REACHABLE, UNKNOWN, UNREACHABLE
 from .chain import Chain
 
-__all__ = ["FingerFace", "Contact", "IKResult", "IKProblem", "REACHABLE", "UNREACHABLE", "UNKNOWN",
+__all__ = ["FingerFace", "FingerSphere", "Contact", "IKResult", "IKProblem", "REACHABLE", "UNREACHABLE", "UNKNOWN",
            "POS_TOL", "ROT_TOL", "ROT_BALL", "half_angle_box"]
 
 POS_TOL, ROT_TOL = 1e-4, 1e-3  # m, rad: what "reachable" and "unreachable" are measured to
@@ -51,7 +51,8 @@ ROT_BALL = float(2 * np.sqrt(2) * np.sin(ROT_TOL / 2))  # |R - R_t|_F at rotatio
 @dataclass(frozen=True)
 class FingerFace:
     """A planar contact polygon on ``link``: ``vertices`` ``(k, 3)`` in the link frame (m), ``normal``
-    the unit outward normal of the face (pointing from the finger toward what it touches)."""
+    the unit outward normal of the face (pointing from the finger toward what it touches). One
+    vertex is a contact point with its normal (a point on a distal link, named in a config)."""
 
     link: str
     vertices: np.ndarray
@@ -60,8 +61,8 @@ class FingerFace:
     def __post_init__(self):
         V = np.asarray(self.vertices, float)
         n = np.asarray(self.normal, float)
-        if V.ndim != 2 or V.shape[1] != 3 or len(V) < 3 or not np.all(np.isfinite(V)):
-            raise InputError(f"finger face on {self.link!r}: vertices must be a finite (k >= 3, 3) array")
+        if V.ndim != 2 or V.shape[1] != 3 or len(V) == 2 or len(V) < 1 or not np.all(np.isfinite(V)):
+            raise InputError(f"finger face on {self.link!r}: vertices must be a finite (1, 3) or (k >= 3, 3) array")
         if n.shape != (3,) or not np.isfinite(n).all() or np.linalg.norm(n) < 1e-9:
             raise InputError(f"finger face on {self.link!r}: normal must be a non-zero 3-vector")
         n = n / np.linalg.norm(n)
@@ -70,12 +71,66 @@ class FingerFace:
         object.__setattr__(self, "vertices", V)
         object.__setattr__(self, "normal", n)
 
+    def constrain(self, prog: Program, R, p, point, normal) -> None:
+        """(20)-(21): ``v_k^w = p + R v_k``, ``sum alpha_k v_k^w = point``, ``sum alpha_k = 1``,
+        ``alpha >= 0``, ``R n + normal = 0`` (``R``, ``p`` the link's pose expressions)."""
+        alpha = prog.new_vars(len(self.vertices), f"alpha[{self.link}]")
+        vw = [prog.new_vars(3, f"v[{self.link}]") for _ in self.vertices]
+        for vk, vl in zip(vw, self.vertices):
+            prog.add_eq(vk - p - R @ vl)  # (20a)
+        prog.add_eq(np.array([sum(a * vk[d] for a, vk in zip(alpha, vw)) - float(point[d]) for d in range(3)],
+                             dtype=object))  # (20b)
+        prog.add_eq(sum(alpha) - 1.0)
+        prog.add_ineq(list(alpha))
+        prog.add_eq(R @ self.normal + np.asarray(normal, float))  # (21)
+
+    def errors(self, R, p, point, normal) -> tuple[float, float]:
+        """``(distance of point from the placed face (m), angle between R n and -normal (rad))``."""
+        n = R @ self.normal
+        nerr = float(np.arccos(np.clip(-n @ np.asarray(normal, float), -1, 1)))
+        return _distance_to_polygon(np.asarray(point, float), (R @ self.vertices.T).T + p), nerr
+
+
+@dataclass(frozen=True)
+class FingerSphere:
+    """A spherical fingertip on ``link``: ``centre`` (link frame, m) and ``radius`` (m), as the
+    Allegro hand's collision spheres. It touches an object point ``x`` with outward normal ``c``
+    at the sphere point whose outward normal is ``-c``, so the centre sits at ``x + radius c``
+    (eq. 20 for a sphere: one linear equation in the link pose; eq. 21 holds by construction)."""
+
+    link: str
+    centre: np.ndarray
+    radius: float
+
+    def __post_init__(self):
+        c = np.asarray(self.centre, float)
+        if c.shape != (3,) or not np.isfinite(c).all() or not (np.isfinite(self.radius) and self.radius >= 0):
+            raise InputError(f"fingertip sphere on {self.link!r}: a finite centre and a radius >= 0 (m)")
+        object.__setattr__(self, "centre", c)
+        object.__setattr__(self, "radius", float(self.radius))
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """The centre as a one-vertex outline (what the pictures mark)."""
+        return self.centre[None, :]
+
+    def constrain(self, prog: Program, R, p, point, normal) -> None:
+        """``p + R centre = point + radius normal``."""
+        prog.add_eq(p + R @ self.centre - (np.asarray(point, float) + self.radius * np.asarray(normal, float)))
+
+    def errors(self, R, p, point, normal) -> tuple[float, float]:
+        """``(distance of the touching sphere point from point (m), 0)``: the sphere's normal at
+        that point is ``-normal`` exactly."""
+        touch = R @ self.centre + p - self.radius * np.asarray(normal, float)
+        return float(np.linalg.norm(touch - np.asarray(point, float))), 0.0
+
 
 @dataclass(frozen=True)
 class Contact:
-    """Face ``face`` touches object point ``point`` (world, m) whose outward unit normal is ``normal``."""
+    """Fingertip ``face`` (a :class:`FingerFace` or :class:`FingerSphere`) touches object point
+    ``point`` (world, m) whose outward unit normal is ``normal``."""
 
-    face: FingerFace
+    face: FingerFace | FingerSphere
     point: np.ndarray
     normal: np.ndarray
 
@@ -156,7 +211,7 @@ class IKProblem:
         else:
             qb, pb = np.array([1.0, 0.0, 0.0, 0.0], dtype=object), np.zeros(3, dtype=object)
         pose = {self.base_link: (qb, pb)}
-        self.half = {}
+        self.half, self.slides = {}, {}
         for j in self.joints:
             qp, pp = pose[j.parent]
             q_o = quat_from_matrix(j.origin_R)
@@ -164,7 +219,11 @@ class IKProblem:
             const_parent = all(isinstance(v, float) for v in qp)
             p = prog.new_vars(3, f"p[{j.child}]")
             Rp = quat_rotation(qp)
-            prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
+            if j.kind == "prismatic":
+                d = self._slide(prog, j)  # (18a) moved by d along the axis
+                prog.add_eq(p - pp - Rp @ j.origin_p - np.array([d * u for u in self._axis(prog, j, Rp)], dtype=object))
+            else:
+                prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
             if j.kind == "revolute":
                 cs = prog.new_vars(2, f"cs[{j.name}]")
                 self.half[j.name] = cs
@@ -183,22 +242,12 @@ class IKProblem:
                     prog.add_eq(q - rot)
                     prog.add_eq(q @ q - 1.0)  # (18c)
             else:
-                q = m  # a fixed joint: the child's quaternion is linear in the parent's (no new variables)
+                q = m  # fixed or prismatic: the child's quaternion is linear in the parent's (no new variables)
             pose[j.child] = (q, p)
         self.pose = pose
         for c in self.contacts:  # (20)-(21)
             q, p = pose[c.face.link]
-            R = quat_rotation(q)
-            V = c.face.vertices
-            alpha = prog.new_vars(len(V), f"alpha[{c.face.link}]")
-            vw = [prog.new_vars(3, f"v[{c.face.link}]") for _ in V]
-            for vk, vl in zip(vw, V):
-                prog.add_eq(vk - p - R @ vl)  # (20a)
-            prog.add_eq(np.array([sum(a * vk[d] for a, vk in zip(alpha, vw)) - float(c.point[d]) for d in range(3)],
-                                 dtype=object))  # (20b)
-            prog.add_eq(sum(alpha) - 1.0)
-            prog.add_ineq(list(alpha))
-            prog.add_eq(R @ c.face.normal + np.asarray(c.normal, float))  # (21)
+            c.face.constrain(prog, quat_rotation(q), p, c.point, c.normal)
         if self.floating and self.target_link is None:
             for h, d in halfspaces:  # on the floating base's origin
                 prog.add_ineq(np.asarray(h, float) @ pb - float(d))
@@ -228,6 +277,32 @@ class IKProblem:
         self.x_bound = None
         if not self.floating and not self.contacts:
             self.x_bound = max(1.0, float(sum(np.linalg.norm(j.origin_p) for j in self.joints))) * (1 + 1e-9)
+
+    def _slide(self, prog: Program, j):
+        """A prismatic joint's displacement ``d`` (m): a new variable in ``[lower, upper]`` (with the
+        RLT product of its bounds), or, for a mimic, affine in its source's (the source comes first
+        in topological order only when it is an ancestor, so a sibling source is created on demand)."""
+        if j.mimic is not None:
+            source, multiplier, offset = j.mimic
+            d = multiplier * self._slide(prog, self.chain.joint(source)) + offset
+            prog.add_ineq([d - j.lower, j.upper - d])
+            return d
+        if j.name not in self.slides:
+            (d,) = prog.new_vars(1, f"d[{j.name}]")
+            prog.add_ineq([d - j.lower, j.upper - d, (d - j.lower) * (j.upper - d)])
+            self.slides[j.name] = d
+        return self.slides[j.name]
+
+    @staticmethod
+    def _axis(prog: Program, j, Rp):
+        """The joint axis in world, ``R(q_parent) a``: constants for a fixed parent, else new
+        variables ``u = R(q_parent) a`` so that ``d u`` stays bilinear (18a with a slide)."""
+        u = Rp @ j.axis
+        if all(not hasattr(e, "degree") or e.degree == 0 for e in u):
+            return u
+        w = prog.new_vars(3, f"u[{j.name}]")
+        prog.add_eq(w - u)
+        return w
 
     def _with_target(self, target, rotation, ball: bool) -> Program:
         """A copy of the base program with the target constraints: ``p_link = target`` (and
@@ -278,11 +353,16 @@ class IKProblem:
         return self._with_target(t, rotation, ball), replace(lifted, b=b)
 
     def angles_of(self, x) -> dict:
-        """Joint angles (rad) from a solution vector: ``theta = 2 atan2(s, c)``; others 0."""
-        out = dict.fromkeys(self.chain.actuated, 0.0)
+        """Joint angles (rad) from a solution vector: ``theta = 2 atan2(s, c)``; slides ``d`` (m);
+        mimics from their sources; the joints outside the problem at 0 clipped into their limits."""
+        out = {j.name: float(np.clip(0.0, j.lower, j.upper)) for j in self.chain.joints if j.kind != "fixed"}
         for name, cs in self.half.items():
             c, s = cs[0].value(x), cs[1].value(x)
             out[name] = 2.0 * float(np.arctan2(s, c))
+        out.update({name: d.value(x) for name, d in self.slides.items()})
+        for j in self.chain.joints:
+            if j.mimic is not None:
+                out[j.name] = self.chain.mimicked(j, out)
         return out
 
     def base_pose(self, x):
@@ -310,10 +390,8 @@ class IKProblem:
                 Rl = poses[self.target_link][0]
                 nerr = float(np.arccos(np.clip((np.trace(Rl.T @ np.asarray(rotation, float)) - 1) / 2, -1, 1)))
         for c in self.contacts:
-            R, p = poses[c.face.link]
-            n = R @ c.face.normal
-            nerr = max(nerr, float(np.arccos(np.clip(-n @ np.asarray(c.normal, float), -1, 1))))
-            perr = max(perr, _distance_to_polygon(np.asarray(c.point, float), (R @ c.face.vertices.T).T + p))
+            pe, ne = c.face.errors(*poses[c.face.link], c.point, c.normal)
+            perr, nerr = max(perr, pe), max(nerr, ne)
         ok = perr <= POS_TOL and nerr <= ROT_TOL
         return ok, perr, nerr, "" if ok else f"forward kinematics off by {perr:.2e} m / {nerr:.2e} rad"
 
@@ -375,6 +453,8 @@ class IKProblem:
 def _distance_to_polygon(x, V) -> float:
     """Distance from ``x`` to the convex planar polygon with vertices ``V`` (ordered or not)."""
     c = V.mean(0)
+    if len(V) == 1:
+        return float(np.linalg.norm(x - c))
     n = np.cross(V[1] - V[0], V[2] - V[0])
     n /= np.linalg.norm(n)
     # order the vertices around the centre

@@ -48,7 +48,7 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
     tries = []
     hs = [(h[:3], h[3]) for h in np.asarray(halfspaces, float).reshape(-1, 4)]
     arm = IKProblem(chain, palm, orientation=True)
-    for perm in itertools.permutations(range(len(faces))):
+    for perm in assignments(chain, palm, faces, points):
         contacts = [Contact(faces[perm[i]], points[i], normals[i]) for i in range(len(points))]
         hand = IKProblem(chain, None, contacts, hs, base_link=palm)
         for a in range(attempts):
@@ -69,7 +69,7 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
                 continue
             angles = dict(ra.joint_angles)
             for j in chain.path_to(palm):
-                if j.kind == "revolute":
+                if j.kind != "fixed":
                     angles[j.name] = rb.joint_angles[j.name]
             ok, perr, nerr, why = IKProblem(chain, None, contacts).verify(angles)  # full chain from the root
             palm_pose = chain.fk(angles)[palm]
@@ -79,6 +79,31 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
             return {"joint_angles": angles, "assignment": list(perm), "palm_position": palm_pose[1].tolist(),
                     "palm_rotation": palm_pose[0].tolist(), "position_error": perr, "normal_error": nerr}, tries
     return None, tries
+
+
+def assignments(chain, palm, faces, points) -> list:
+    """Every assignment of contacts to fingers (``perm[i]``: the finger of contact ``i``), most
+    promising first: ordered by how well the fingertips of the hand at mid-range joint angles fit
+    the contact points after the best rigid motion (Kabsch's RMS residual). Only the order of the
+    tries changes: every assignment is still tried before a combination is rejected."""
+    mid = {j.name: (j.lower + j.upper) / 2 for j in chain.joints if j.kind != "fixed"}
+    poses = chain.fk(mid)
+    tips = np.array([poses[f.link][0] @ _centre(f) + poses[f.link][1] for f in faces])
+    x = np.asarray(points, float)
+    x = x - x.mean(0)
+
+    def residual(perm):
+        y = tips[list(perm)] - tips[list(perm)].mean(0)
+        u, s, vt = np.linalg.svd(y.T @ x)  # min over rotations R of |R y - x|^2 = |x|^2 + |y|^2 - 2 (s1 + s2 +- s3)
+        s[-1] *= np.sign(np.linalg.det(u @ vt))
+        return float(max((x * x).sum() + (y * y).sum() - 2 * s.sum(), 0.0))
+
+    return sorted(itertools.permutations(range(len(faces))), key=residual)
+
+
+def _centre(face):
+    """A fingertip's reference point in its link frame: a sphere's centre, a face's centroid."""
+    return face.centre if hasattr(face, "centre") else face.vertices.mean(0)
 
 
 def _reason(tries, n_faces: int) -> str:
@@ -96,11 +121,27 @@ def _reason(tries, n_faces: int) -> str:
     return "no verified posture found (unknown)"
 
 
+def _check(job, chain, faces, ans, points, normals) -> dict:
+    """The ``check`` block of an answer (:func:`rexfs.robots.check.check_posture`): pinocchio's
+    forward kinematics of the posture on the same URDF; ``ok`` None when pinocchio is not installed."""
+    from .check import check_posture
+    from .ik import Contact
+
+    contacts = [Contact(faces[k], p, n) for k, p, n in zip(ans["assignment"], points, normals)]
+    mimics = [(j.name, *j.mimic) for j in chain.joints if j.mimic is not None]
+    try:
+        return check_posture(job.urdf, ans["joint_angles"], contacts, mimics)
+    except ImportError:
+        return {"library": "pinocchio", "ok": None, "message": "not checked: pinocchio is not installed "
+                "(pip install 'rexfs[robots]')"}
+
+
 @dataclass(repr=False)
 class GraspRun(JobRecord):
     """The result of a grasp job (:mod:`rexfs.result`): the ``search`` block (its status, rho, the top K
     and, stopped in the search, its anytime answer), the ``chosen`` grasp (None: status unreachable,
-    infeasible, or the stop's), every combination ``rejected`` with its reason, the object pose."""
+    infeasible, or the stop's), every combination ``rejected`` with its reason, the object pose and
+    the ``check`` of the chosen posture by pinocchio (:mod:`rexfs.robots.check`; None without one)."""
 
     name: str
     status: str
@@ -113,6 +154,7 @@ class GraspRun(JobRecord):
     object_pose: dict
     config: dict
     timings: dict
+    check: dict | None = None
 
     job = "grasp"
 
@@ -132,7 +174,7 @@ class GraspRun(JobRecord):
         return self.document({
             "status": self.status, "rho": self.rho, "urdf": self.urdf, "palm_link": self.palm_link,
             "search": self.search, "chosen": self.chosen, "rejected": self.rejected,
-            "object_pose": self.object_pose, "message": self.message, "config": self.config})
+            "object_pose": self.object_pose, "check": self.check, "message": self.message, "config": self.config})
 
 
 def run_grasp(doc: dict, source: str, out_dir: Path, name: str, extra: dict | None = None, progress=None,
@@ -164,7 +206,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
                                    if res.rho is not None and stopped is None else [])
     t_search = time.perf_counter() - t0
     c = problem.candidates
-    chosen, rejected = None, []
+    chosen, rejected, check = None, [], None
     for entry in top:
         idx = [int(i) for i in entry["contacts"]]
         pts, nrm, rho, polished = c.points[idx], c.normals[idx], float(entry["rho"]), None
@@ -186,8 +228,12 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
         item = {"rank": int(entry.get("rank", len(rejected) + 1)), "rho": rho, "contacts": idx,
                 "contact_points": world_p.tolist(), "contact_normals": world_n.tolist(), "polished": polished,
                 "tries": tries}
+        if ans is not None:
+            check = _check(job, chain, faces, ans, world_p, world_n)
+            if check["ok"] is False:
+                ans, item["reason"], item["check"] = None, f"pinocchio check failed: {check['message']}", check
         if ans is None:
-            item["reason"] = _reason(tries, len(faces))
+            item.setdefault("reason", _reason(tries, len(faces)))
             rejected.append(item)
             if progress:
                 progress(len(rejected), len(top))
@@ -209,7 +255,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
                f"none of the top {len(top)} combinations is reachable")
     result = GraspRun(name, status, message, urdf, palm, search, chosen, rejected,
                       {"position": pos.tolist(), "rotation": R_o.tolist()}, {"path": source, "document": doc},
-                      {"wall": time.perf_counter() - t0}, run=extra)
+                      {"wall": time.perf_counter() - t0}, check if chosen else None, run=extra)
     if cfg.plot and chosen:
         mesh = _placed(problem.geometry, pos, R_o)
 

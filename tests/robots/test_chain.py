@@ -102,8 +102,12 @@ def test_planar_two_link_fk(tmp_path):
 
 @pytest.mark.parametrize("text, needle", [
     ("<robot", "not a readable URDF"),
-    ('<robot name="x"><link name="a"/><joint name="j" type="prismatic"><parent link="a"/><child link="b"/>'
-     '<limit lower="0" upper="1" effort="1" velocity="1"/></joint><link name="b"/></robot>', "prismatic"),
+    ('<robot name="x"><link name="a"/><joint name="j" type="floating"><parent link="a"/><child link="b"/>'
+     '</joint><link name="b"/></robot>', "floating"),
+    ('<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+     '<limit lower="0" upper="1" effort="1" velocity="1"/></joint><link name="b"/>'
+     '<joint name="k" type="revolute"><parent link="a"/><child link="c"/><mimic joint="j"/>'
+     '<limit lower="0" upper="1" effort="1" velocity="1"/></joint><link name="c"/></robot>', "only prismatic"),
     ('<robot name="x"><link name="a"/><joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
      '<axis xyz="0 0 1"/></joint><link name="b"/></robot>', "limit"),
     ('<robot name="x"><link name="a"/><link name="b"/></robot>', "one root"),
