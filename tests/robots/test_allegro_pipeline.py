@@ -1,0 +1,43 @@
+"""The bundled UR5 + Allegro configs end to end (the YCB meshes of rexfs.data.shared_meshes): a
+certified 4-finger grasp, reachable, checked by pinocchio, and again here by yourdfpy's FK."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+import yourdfpy
+
+from rexfs.cli import main
+from rexfs.config.common import read_toml
+from rexfs.data import shared_meshes
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("name, mesh", [("ur5_allegro_mustard", "mustard_bottle"), ("ur5_allegro_drill", "power_drill")])
+def test_ur5_allegro_config_end_to_end(tmp_path, monkeypatch, name, mesh):
+    monkeypatch.setenv("REXFS_CACHE", str(tmp_path / "cache"))
+    doc = read_toml(ROOT / "configs" / "robot" / f"{name}.toml")
+    assert doc["object"]["file"] == f"../../../shared/meshes/ycb/{mesh}.obj"  # beside the clone
+    doc["object"]["file"] = str(shared_meshes() / f"{mesh}.obj")  # wherever the shared folder is here
+    doc["output"] = {"plot": mesh == "mustard_bottle"}  # the pictures once (a sphere tip drawn as its centre)
+    cfg = tmp_path / f"{name}.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    res = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert res["status"] == "reachable" and res["search"]["status"] == "optimal"
+    ch = res["chosen"]
+    assert len(ch["contacts"]) == 4 and sorted(ch["assignment"]) == [0, 1, 2, 3]
+    check = res["check"]
+    assert check["ok"] and check["max_position_error"] <= 1e-4 and check["joints_within_limits"]
+    u = yourdfpy.URDF.load(res["urdf"], load_meshes=False)
+    assert set(ch["joint_angles"]) == set(u.actuated_joint_names) and len(u.actuated_joint_names) == 22
+    u.update_cfg(np.array([ch["joint_angles"][n] for n in u.actuated_joint_names]))
+    for link, x, n in zip(ch["finger_faces"], ch["contact_points"], ch["contact_normals"]):
+        centre = u.get_transform(link, u.base_link)[:3, 3]  # the tip sphere's centre (r = 12 mm)
+        assert np.linalg.norm(centre - 0.012 * np.asarray(n) - x) <= 1e-4
+    for joint in u.robot.joints:
+        if joint.type == "revolute":
+            assert joint.limit.lower - 1e-7 <= ch["joint_angles"][joint.name] <= joint.limit.upper + 1e-7
