@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InputError
 from .common import (Integer, NonNegativeInt, PositiveInt, Problems, Section, String, choice, default_name, table,
                      validate, vector, vectors)
 from .reach import RobotSection, load_robot
@@ -128,7 +129,11 @@ def _fingertips(m, path, problems: Problems):
     if fingers is None:
         problems.add("hand.fingers", "name the fingertip links (the robot has no hand model)")
         return None
-    return problems.attempt(fingertips, path, fingers, hand.fingertips)
+    try:
+        return fingertips(path, fingers, hand.fingertips)
+    except InputError as e:
+        problems.add("hand.fingers", e.detail)
+        return None
 
 
 def _faces(links, chain, path, problems: Problems):

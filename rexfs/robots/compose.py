@@ -71,11 +71,13 @@ class Part:
     def _resolve_meshes(self) -> None:
         from .models import package_share
 
+        share = None
         for mesh in (m for e in self.links for m in e.iter("mesh")):
             name = mesh.get("filename", "")
             if name.startswith("package://"):
                 package, _, rest = name[len("package://"):].partition("/")
-                target = package_share() / package / rest
+                share = share or package_share()
+                target = share / package / rest
             elif "://" not in name:
                 target = (self.path.parent / name).resolve()
             else:

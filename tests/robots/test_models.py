@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+import tomli_w
 
 from rexfs.cli import main
+from rexfs.config.common import read_toml
 from rexfs.errors import InputError
 from rexfs.robots.chain import load_urdf
 from rexfs.robots.check import check_posture
@@ -168,8 +170,12 @@ def test_a_model_that_is_not_installed_names_the_extra(tmp_path, capsys, monkeyp
 
 @pytest.fixture(scope="module")
 def panda_result(tmp_path_factory):
-    out = tmp_path_factory.mktemp("panda") / "run"
-    assert main(["run", str(ROOT / "configs/robot/panda_gripper_box.toml"), "--out", str(out), "--quiet"]) == 0
+    doc = read_toml(ROOT / "configs/robot/panda_gripper_box.toml")
+    doc["output"] = {"plot": False}  # the pictures: tests/robots/test_allegro_pipeline.py
+    cfg = tmp_path_factory.mktemp("panda") / "panda_gripper_box.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    out = cfg.parent / "run"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 0
     return json.loads((out / "result.json").read_text())
 
 
@@ -214,3 +220,24 @@ def test_a_forged_posture_fails_the_check(panda_result):
     assert not bad["ok"] and not bad["joints_within_limits"]
     unequal = {**angles, "panda_finger_joint2": angles["panda_finger_joint2"] - 1e-3}
     assert not check_posture(path, unequal, contacts, mimics)["ok"]
+
+
+@pytest.mark.parametrize("edit, field, needle", [
+    (lambda d: d["hand"].update(fingertips="points"), "hand.fingers", "needs a point and a normal"),
+    (lambda d: d["hand"].update(fingers=[{"link": "panda_hand"}, {"link": "panda_leftfinger"}]), "hand.fingers",
+     "collision geometry of 'panda_hand' is a mesh"),
+    (lambda d: d["hand"].update(fingers=[{"link": "panda_leftfinger", "collision": 3},
+                                         {"link": "panda_rightfinger", "collision": 3, "normal": [0, 1, 0]}]),
+     "hand.fingers", "needs the normal"),
+    (lambda d: d["hand"].update(fingers=[{"link": "nail"}, {"link": "panda_leftfinger"}]), "hand.fingers", "nail"),
+    (lambda d: d["grasp"].update(fingers=3), "grasp.fingers", "2 finger faces"),
+    (lambda d: d["pipeline"].update(finger_links=["panda_leftfinger"]), "pipeline.finger_links", "hand.fingers"),
+])
+def test_hand_config_errors_name_the_field(tmp_path, capsys, edit, field, needle):
+    doc = read_toml(ROOT / "configs/robot/panda_gripper_box.toml")
+    edit(doc)
+    cfg = tmp_path / "bad.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert field in err and needle in err and "bad.toml" in err
