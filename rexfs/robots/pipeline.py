@@ -7,7 +7,10 @@ Algorithm 1): (A) the hand alone with a floating palm, each fingertip face on it
 the normals opposed (20-21), every assignment of contacts to fingers; (B) the arm to the palm pose
 found by (A), position and orientation. (A) infeasible proves that no palm pose and finger posture
 touches these contacts with that assignment; a failed (B) only rejects that palm pose, and (A) is
-re-run with a new seed. The chosen answer is verified by forward kinematics of the full chain.
+re-run with a new seed. The assignments are tried in the order of :func:`assignments` (the best
+rigid fit of the fingertips first). The chosen answer is verified by forward kinematics of the full
+chain, and again by pinocchio on the same URDF (:mod:`rexfs.robots.check`, the ``check`` block; a
+posture it refutes is rejected with that reason).
 
 Writes ``result.json``, ``posture.png`` and the interactive view (``scene.glb``, ``view.html``).
 Past the run's deadline (or on SIGINT / SIGTERM) the job stops where it is -- in the search (its
