@@ -175,6 +175,11 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
         faces = _fingertips(m, path, problems) if path is not None else None
     else:
         faces = _faces(p.finger_links, chain, path, problems)
+    below = [f.link for f in faces or () if chain is not None and palm not in {j.parent for j in chain.path_to(f.link)}]
+    if below:
+        problems.add("hand.fingers" if m.hand is not None or m.robot.hand is not None else "pipeline.finger_links",
+                     f"{below[0]!r} does not hang below the palm link {palm!r}")
+        faces = None
     if faces is not None and len(faces) != m.grasp.fingers:
         problems.add("grasp.fingers", f"{len(faces)} finger faces but grasp.fingers = {m.grasp.fingers}")
     if problem is not None and p.candidate_labels is not None:

@@ -168,6 +168,28 @@ def test_a_model_that_is_not_installed_names_the_extra(tmp_path, capsys, monkeyp
         model("ur5", "hand", "robot.hand")
 
 
+def test_panda_gripper_with_named_points(tmp_path, monkeypatch):
+    """fingertips = "points": a named point and normal on each finger (the pad centres) instead of
+    the pad faces; the grasp found puts both points on their contacts (pinocchio's check)."""
+    monkeypatch.setenv("REXFS_CACHE", str(tmp_path / "cache"))
+    doc = read_toml(ROOT / "configs/robot/panda_gripper_box.toml")
+    doc["hand"] = {"fingertips": "points", "fingers": [
+        {"link": "panda_leftfinger", "point": [0.0, -2e-5, 0.04525], "normal": [0.0, -1.0, 0.0]},
+        {"link": "panda_rightfinger", "point": [0.0, 2e-5, 0.04525], "normal": [0.0, 1.0, 0.0]}]}
+    doc["output"] = {"plot": False}
+    cfg = tmp_path / "points.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    res = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert res["status"] == "reachable" and res["check"]["ok"]
+    chain = load_urdf(res["urdf"])
+    poses = chain.fk(res["chosen"]["joint_angles"])
+    for link, x in zip(res["chosen"]["finger_faces"], res["chosen"]["contact_points"]):
+        R, p = poses[link]
+        local = [0.0, -2e-5 if link == "panda_leftfinger" else 2e-5, 0.04525]
+        assert np.linalg.norm(R @ local + p - x) <= 1e-4
+
+
 @pytest.fixture(scope="module")
 def panda_result(tmp_path_factory):
     doc = read_toml(ROOT / "configs/robot/panda_gripper_box.toml")
@@ -231,6 +253,7 @@ def test_a_forged_posture_fails_the_check(panda_result):
      "hand.fingers", "needs the normal"),
     (lambda d: d["hand"].update(fingers=[{"link": "nail"}, {"link": "panda_leftfinger"}]), "hand.fingers", "nail"),
     (lambda d: d["grasp"].update(fingers=3), "grasp.fingers", "2 finger faces"),
+    (lambda d: d["robot"].update(palm_link="panda_leftfinger"), "hand.fingers", "does not hang below the palm"),
     (lambda d: d["pipeline"].update(finger_links=["panda_leftfinger"]), "pipeline.finger_links", "hand.fingers"),
 ])
 def test_hand_config_errors_name_the_field(tmp_path, capsys, edit, field, needle):
