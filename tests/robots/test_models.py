@@ -264,3 +264,21 @@ def test_hand_config_errors_name_the_field(tmp_path, capsys, edit, field, needle
     assert main(["run", str(cfg), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert field in err and needle in err and "bad.toml" in err
+
+
+def test_a_reach_job_with_a_model_robot(tmp_path):
+    """``job = "reach"`` takes the same [robot] keys: the UR5 + Allegro palm reaches a target 0.5 m
+    away (pinocchio's FK agrees to 1e-4 m) and provably not one 2 m away (the UR5 reaches ~0.85 m)."""
+    cfg = tmp_path / "reach.toml"
+    cfg.write_text('job = "reach"\n[robot]\nmodel = "ur5"\nhand = "allegro_right"\nmount = {xyz = [0, 0, 0.095]}\n'
+                   '[reach]\ntargets = [[0.4, 0.1, 0.3], [2.0, 0.0, 0.0]]\nmax_iter = 40\n[output]\nplot = false\n')
+    assert main(["run", str(cfg), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    near, far = json.loads((tmp_path / "out" / "result.json").read_text())["answers"]
+    assert near["palm_link"] == "palm_link" and (near["outcome"], far["outcome"]) == ("reachable", "unreachable")
+    m = pin.buildModelFromUrdf(near["urdf"])
+    d = m.createData()
+    q = pin.neutral(m)
+    for n, v in near["joint_angles"].items():
+        q[m.joints[m.getJointId(n)].idx_q] = v
+    pin.framesForwardKinematics(m, d, q)
+    assert np.linalg.norm(d.oMf[m.getFrameId("palm_link", pin.BODY)].translation - near["target"]) <= 1e-4
