@@ -21,6 +21,7 @@ reachability with an arm and a hand, :mod:`rexfs.robots.pipeline`) and the froze
     finger_links = ["finger_a_distal", ...]   # default: the built-in hand's faces
     max_iter = 20                         # sequential-SDP iterations of each reachability BMI
     restarts = 4
+    finger_clearance = 0.005              # m: each finger's joint frames outside its contact's tangent plane
 """
 
 from dataclasses import dataclass, replace
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .common import (Integer, NonNegativeInt, PositiveInt, Problems, Section, String, choice, default_name, table,
+from .common import (Integer, NonNegative, NonNegativeInt, PositiveInt, Problems, Section, String, choice, default_name, table,
                      validate, vector, vectors)
 from .reach import RobotSection, load_robot
 from .search import RunConfig, SearchSections, build_problem, robust_problem, run_config
@@ -50,6 +51,7 @@ class PipelineSection(Section):
     finger_links: list[String] | None = None
     max_iter: PositiveInt = 20
     restarts: PositiveInt = 4
+    finger_clearance: NonNegative | None = None
 
 
 class FingerSection(Section):
@@ -200,7 +202,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     rpy = np.zeros(3) if p.object_rpy is None else np.array(p.object_rpy, dtype=float)
     hs = np.zeros((0, 4)) if p.palm_halfspaces is None else np.array(p.palm_halfspaces, dtype=float)
     return GraspJob(cfg, problem, chain, palm, path, position, _rpy_deg(rpy), K, hs, p.hand_attempts, faces,
-                    {"max_iter": p.max_iter, "restarts": p.restarts})
+                    {"max_iter": p.max_iter, "restarts": p.restarts, "clearance": p.finger_clearance})
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:

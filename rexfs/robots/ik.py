@@ -183,12 +183,14 @@ class IKProblem:
     ``(h, d)`` meaning ``h' p >= d`` for the target link's origin (or, without a target, the floating
     base's). ``orientation``: also ``R(q_target_link) = rotation`` (given to :meth:`solve`).
     ``base_link``: a link below the root whose pose becomes free (quaternion + position): the hand
-    alone with a floating palm. Only the joints on the root paths of the links
+    alone with a floating palm. ``clearance`` (m): every link origin from the base to a contact's
+    link at least this far outside that contact's tangent plane, ``n' (p - x) >= clearance`` (linear;
+    the finger's joint-to-joint segments then lie outside the half-space, so off a convex object). Only the joints on the root paths of the links
     involved are unknowns; the others are reported as 0.
     """
 
     def __init__(self, chain: Chain, target_link: str | None = None, contacts=(), halfspaces=(), *,
-                 orientation: bool = False, base_link: str | None = None):
+                 orientation: bool = False, base_link: str | None = None, clearance: float | None = None):
         self.chain = chain
         self.target_link = None if target_link is None else chain.check_link(target_link, "target link")
         self.contacts = tuple(contacts)
@@ -248,6 +250,11 @@ class IKProblem:
         for c in self.contacts:  # (20)-(21)
             q, p = pose[c.face.link]
             c.face.constrain(prog, quat_rotation(q), p, c.point, c.normal)
+            if clearance is not None:  # the finger's joint frames outside its contact's tangent plane
+                n, x = np.asarray(c.normal, float), np.asarray(c.point, float)
+                for j in chain.path_to(c.face.link):
+                    if j.name not in above:
+                        prog.add_ineq(n @ (pose[j.child][1] - x) - float(clearance))
         if self.floating and self.target_link is None:
             for h, d in halfspaces:  # on the floating base's origin
                 prog.add_ineq(np.asarray(h, float) @ pb - float(d))

@@ -42,9 +42,9 @@ def _placed(geometry, position, rotation):
 
 
 def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts: int = 3, seed: int = 0,
-                    max_iter: int = 20, restarts: int = 4):
+                    max_iter: int = 20, restarts: int = 4, clearance: float | None = None):
     """Try every assignment of the world ``points`` / outward ``normals`` to ``faces``; returns
-    ``(answer or None, tries)``: ``answer`` has ``joint_angles`` (all actuated joints), ``assignment``
+    ``(answer or None, tries)`` (``clearance``: :class:`~.ik.IKProblem`'s, for the hand); ``answer`` has ``joint_angles`` (all actuated joints), ``assignment``
     (face index per contact), ``palm_position``, ``palm_rotation``; ``tries`` lists each attempt."""
     from .ik import REACHABLE, UNREACHABLE, Contact, IKProblem
 
@@ -53,7 +53,7 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
     arm = IKProblem(chain, palm, orientation=True)
     for perm in assignments(chain, palm, faces, points):
         contacts = [Contact(faces[perm[i]], points[i], normals[i]) for i in range(len(points))]
-        hand = IKProblem(chain, None, contacts, hs, base_link=palm)
+        hand = IKProblem(chain, None, contacts, hs, base_link=palm, clearance=clearance)
         for a in range(attempts):
             ra = hand.solve(None, max_iter=max_iter, restarts=restarts, seed=seed + 97 * a)
             t = {"assignment": list(perm), "attempt": a, "hand": ra.outcome, "hand_sdp_calls": ra.sdp_calls,

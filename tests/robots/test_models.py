@@ -282,3 +282,28 @@ def test_a_reach_job_with_a_model_robot(tmp_path):
         q[m.joints[m.getJointId(n)].idx_q] = v
     pin.framesForwardKinematics(m, d, q)
     assert np.linalg.norm(d.oMf[m.getFrameId("palm_link", pin.BODY)].translation - near["target"]) <= 1e-4
+
+
+def test_finger_clearance_keeps_the_finger_outside_the_tangent_plane():
+    """``clearance``: every joint frame of the touching finger at least that far outside the contact's
+    tangent plane in the posture found; a contact whose tangent plane the finger cannot clear
+    (the palm pinned beyond it) is proved unreachable."""
+    path, chain = _robot("ur5", "allegro_right")
+    tip = fingertips(path, [{"link": "link_3.0_tip"}])[0]
+    angles = {n: (chain.joint(n).lower + chain.joint(n).upper) / 2 for n in chain.actuated}
+    poses = chain.fk(angles)
+    R, p = poses["link_3.0_tip"]
+    c = R[:, 0]  # the object's normal: across the phalanx
+    x = p - tip.radius * c
+    ik = IKProblem(chain, None, [Contact(tip, x, c)], base_link="palm_link", clearance=0.01)
+    r = ik.solve(None, max_iter=30, restarts=4)
+    assert r.outcome == "reachable"
+    Rb, pb = r.base_pose
+    found = chain.fk(r.joint_angles)
+    R0, p0 = found["palm_link"]
+    for j in chain.path_to("link_3.0_tip")[-5:]:  # the finger's frames, below the palm
+        assert c @ (Rb @ R0.T @ (found[j.child][1] - p0) + pb - x) >= 0.01 - 1e-6
+    # the palm (the floating base) held 5 cm inside the plane: the finger's first frame (link_0.0) is
+    # 4.35 cm from the palm origin, so no posture clears the plane
+    inside = IKProblem(chain, None, [Contact(tip, x, c)], [(-c, 0.05 - c @ x)], base_link="palm_link", clearance=0.0)
+    assert inside.solve(None, max_iter=30, restarts=2).outcome == "unreachable"
