@@ -69,9 +69,11 @@ def check_posture(urdf, angles: dict, contacts, mimics=(), *, tol: float = POS_T
     ok = (worst_p <= tol and worst_n <= rot_tol and all(j["ok"] for j in joints)
           and all(e <= LIMIT_TOL for e in mimic_errors.values()))
     bad = [j["joint"] for j in joints if not j["ok"]]
+    off = [j for j, e in mimic_errors.items() if e > LIMIT_TOL]
     message = ("every fingertip on its contact and every joint within its limits" if ok else
                f"fingertips off by {worst_p:.2e} m / {worst_n:.2e} rad" + (f"; joints out of limits: {bad}" if bad
-                                                                            else ""))
+                                                                            else "")
+               + (f"; mimic joints off their source: {off}" if off else ""))
     return {"library": LIBRARY, "version": pin.__version__, "ok": bool(ok), "message": message,
             "tolerance": tol, "normal_tolerance": rot_tol, "max_position_error": worst_p,
             "max_normal_error": worst_n, "joints_within_limits": not bad, "fingertips": tips,

@@ -241,7 +241,8 @@ def test_a_forged_posture_fails_the_check(panda_result):
     bad = check_posture(path, out, contacts, mimics)
     assert not bad["ok"] and not bad["joints_within_limits"]
     unequal = {**angles, "panda_finger_joint2": angles["panda_finger_joint2"] - 1e-3}
-    assert not check_posture(path, unequal, contacts, mimics)["ok"]
+    bad = check_posture(path, unequal, contacts, mimics)
+    assert not bad["ok"] and "panda_finger_joint2" in bad["message"]
 
 
 @pytest.mark.parametrize("edit, field, needle", [
