@@ -38,6 +38,7 @@ from typing import Mapping, Union
 
 from ..problem.candidates import Candidates
 from ..errors import InputError
+from ..data import shared_dir
 from .mesh import MeshObject
 from .outline import SAMPLING_KEYS, Outline
 from .paper_objects import (paper_case1, paper_case1_object, paper_case2, paper_case2_object, paper_prism,
@@ -113,15 +114,30 @@ def build_object(spec: Mapping, *, base_dir: Path, source: str, normals: str = "
     if kind == "mesh":
         if not isinstance(s["file"], str) or not s["file"]:
             raise InputError(f"must be a file name, got {s['file']!r}", source=source, field="object.file")
-        path = Path(s["file"]).expanduser()
-        path = path if path.is_absolute() else Path(base_dir) / path
-        return MeshObject(path, scale=s.get("scale", 1.0), centre=_bool(s, "centre", False, source), normals=normals,
+        return MeshObject(mesh_path(s["file"], base_dir, source), scale=s.get("scale", 1.0), centre=_bool(s, "centre", False, source), normals=normals,
                           source=source)
     if kind == "paper_prism":
         return paper_prism_object(source=source)
     if kind == "paper_case1":
         return paper_case1_object(source=source)
     return paper_case2_object(source=source)
+
+
+SHARED_PREFIX = "shared:"
+
+
+def mesh_path(name: str, base_dir: Path, source: str) -> Path:
+    """The file an ``[object] file`` names: relative to the config's folder, or ``shared:<path>`` in the
+    shared data folder beside the clone (:func:`rexfs.data.shared_dir`, e.g.
+    ``shared:meshes/ycb/mustard_bottle.obj``), wherever the clone is."""
+    if name.startswith(SHARED_PREFIX):
+        rel = Path(name[len(SHARED_PREFIX):])
+        try:
+            return shared_dir(str(rel.parent)) / rel.name
+        except InputError as e:
+            raise InputError(e.detail, source=source, field="object.file") from None
+    path = Path(name).expanduser()
+    return path if path.is_absolute() else Path(base_dir) / path
 
 
 def sample_candidates(obj: GeometricObject, sampling: Mapping | None, mu: float, *, source: str) -> Candidates:

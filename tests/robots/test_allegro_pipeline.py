@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_ur5_allegro_config_end_to_end(tmp_path, monkeypatch, name, mesh):
     monkeypatch.setenv("REXFS_CACHE", str(tmp_path / "cache"))
     doc = read_toml(ROOT / "configs" / "robot" / f"{name}.toml")
-    assert doc["object"]["file"] == f"../../../shared/meshes/ycb/{mesh}.obj"  # beside the clone
+    assert doc["object"]["file"] == f"shared:meshes/ycb/{mesh}.obj"  # the shared folder beside the clone
     doc["object"]["file"] = str(shared_meshes() / f"{mesh}.obj")  # wherever the shared folder is here
     doc["output"] = {"plot": mesh == "mustard_bottle"}  # the pictures once (a sphere tip drawn as its centre)
     cfg = tmp_path / f"{name}.toml"
