@@ -109,10 +109,23 @@ def _frame_quat(n) -> np.ndarray:
     return quat_from_matrix(np.column_stack([u, v, n]))
 
 
-def mjcf(points, normals, mu, condim: int, torsional_mu: float, mesh, settings: Settings) -> tuple[str, list]:
+def pair_attributes(mu: float, condim: int, torsional_mu: float, settings: Settings) -> dict:
+    """The attributes of one finger's contact ``<pair>`` (module docstring: ``contacts``)."""
+    return {"condim": condim, "friction": [max(mu, 1e-12)] * 2 + [max(torsional_mu, 1e-12), 1e-12, 1e-12],
+            "solref": list(settings.solref), "solimp": list(settings.solimp), "margin": 0.0}
+
+
+def object_geom(i: int, collide: list) -> str:
+    """The name of the object geom contact ``i`` collides with (``collide`` of :func:`mjcf`)."""
+    return "hull" if collide[i] == "hull" else f"pad{i}"
+
+
+def mjcf(points, normals, mu, condim: int, torsional_mu: float, mesh, settings: Settings, *,
+         spheres: bool = True) -> tuple[str, list]:
     """The MJCF text of the model (module docstring) in internal units: ``points`` / ``normals`` (m, 3)
-    the planned contacts, ``mu`` (m,), ``mesh`` the object's trimesh (None: pads only). Returns the text
-    and the collision geometry of each contact (``"hull"`` or ``"pad"``)."""
+    the planned contacts, ``mu`` (m,), ``mesh`` the object's trimesh (None: pads only); ``spheres``
+    False: the object alone (the fingers are the hand of :mod:`.hand`). Returns the text and the
+    collision geometry of each contact (``"hull"`` or ``"pad"``)."""
     points, normals = np.asarray(points, float), np.asarray(normals, float)
     if mesh is not None:
         com, inertia = mass_properties(mesh)
@@ -139,6 +152,8 @@ def mjcf(points, normals, mu, condim: int, torsional_mu: float, mesh, settings: 
             lines.append(f'<geom name="pad{i}" type="box" size="{_vec(PAD)}" pos="{_vec(p - PAD[2] * n)}" '
                          f'quat="{_vec(_frame_quat(n))}" contype="0" conaffinity="0"/>')
     lines.append("</body>")
+    if not spheres:
+        return "".join(lines) + "</worldbody></mujoco>", collide
     r, fm = FINGER_RADIUS, FINGER_MASS
     for i, (p, n) in enumerate(zip(points, normals)):
         lines.append(f'<body name="finger{i}" pos="{_vec(p + r * n)}"><joint name="slide{i}" type="slide" '
@@ -147,11 +162,32 @@ def mjcf(points, normals, mu, condim: int, torsional_mu: float, mesh, settings: 
                      f'<geom name="finger{i}" type="sphere" size="{r!r}" contype="0" conaffinity="0"/></body>')
     lines.append("</worldbody><contact>")
     for i in range(len(points)):
-        geom = "hull" if collide[i] == "hull" else f"pad{i}"
-        friction = [max(mu[i], 1e-12)] * 2 + [max(torsional_mu, 1e-12), 1e-12, 1e-12]
-        lines.append(f'<pair name="pair{i}" geom1="finger{i}" geom2="{geom}" condim="{condim}" '
-                     f'friction="{_vec(friction)}" solref="{_vec(s.solref)}" solimp="{_vec(s.solimp)}" margin="0"/>')
+        a = pair_attributes(mu[i], condim, torsional_mu, settings)
+        lines.append(f'<pair name="pair{i}" geom1="finger{i}" geom2="{object_geom(i, collide)}" '
+                     + " ".join(f'{k}="{v if isinstance(v, int) else _vec(v)}"' for k, v in a.items()) + "/>")
     lines.append("</contact><actuator>")
     lines += [f'<motor name="push{i}" joint="slide{i}" gear="1"/>' for i in range(len(points))]
     lines.append("</actuator></mujoco>")
     return "".join(lines), collide
+
+
+class Spheres:
+    """The fingers of the module docstring: a sphere per contact on a slide joint, its motor's control
+    the normal force. The interface :class:`~.simulate.Simulator` drives (as :class:`~.hand.Hand`)."""
+
+    name = "spheres"
+
+    def build(self, plan, settings: Settings):
+        """(MjModel, MJCF text, the collision geometry per contact, the finger geom names)."""
+        import mujoco
+
+        xml, collide = mjcf(plan.points, plan.normals, plan.mu, plan.condim, plan.torsional_mu, plan.mesh, settings)
+        return mujoco.MjModel.from_xml_string(xml), xml, collide, [f"finger{i}" for i in range(len(plan.points))]
+
+    def control(self, model, data, normal_forces) -> None:
+        """Each finger's motor pushes with its normal force."""
+        data.ctrl[:] = normal_forces
+
+    def describe(self) -> dict:
+        return {"fingers": self.name, "model": "a sphere per contact on a slide joint along -n, a motor "
+                "pushing with the planned normal force; fixed tangentially and in rotation"}

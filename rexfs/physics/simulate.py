@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .model import Settings, mjcf, require_mujoco
+from .model import Settings, Spheres, require_mujoco
 
 HOLD_SLIP = 1e-3  # the object holds while no contact slips more than this fraction of its size
 BISECTION_STEPS = 7  # each bisection's bracket shrinks 2^7 = 128 times (~1 %)
@@ -75,18 +75,18 @@ class Plan:
 
 
 class Simulator:
-    """The MuJoCo model of a :class:`Plan`, built once, run once per vertex and setting."""
+    """The MuJoCo model of a :class:`Plan`, built once, run once per vertex and setting; ``fingers``
+    what presses (:class:`~.model.Spheres`, default, or :class:`~.hand.Hand`)."""
 
-    def __init__(self, plan: Plan, settings: Settings = Settings()):
+    def __init__(self, plan: Plan, settings: Settings = Settings(), fingers=None):
         self.mj = require_mujoco()
         self.plan, self.settings = plan, settings
-        self.xml, self.collision = mjcf(plan.points, plan.normals, plan.mu, plan.condim, plan.torsional_mu,
-                                        plan.mesh, settings)
-        self.model = self.mj.MjModel.from_xml_string(self.xml)
+        self.fingers_model = Spheres() if fingers is None else fingers
+        self.model, self.xml, self.collision, geoms = self.fingers_model.build(plan, settings)
         self.data = self.mj.MjData(self.model)
         self.friction = self.model.pair_friction.copy()
         self.body = self.model.body("object").id
-        self.fingers = [self.model.geom(f"finger{i}").id for i in range(len(plan.points))]
+        self.fingers = [self.model.geom(g).id for g in geoms]
         self.runs = 0
         self.seconds = 0.0
 
@@ -112,7 +112,7 @@ class Simulator:
         qdiff = np.zeros(3)
         for k in range(steps):
             ramp = min(1.0, d.time / s.ramp)
-            d.ctrl[:] = ramp * fn
+            self.fingers_model.control(m, d, ramp * fn)
             f, mo = ramp * w[:3], ramp * w[3:]
             d.xfrc_applied[self.body, :3] = f
             d.xfrc_applied[self.body, 3:] = mo + np.cross(d.xpos[self.body] - d.xipos[self.body], f)
