@@ -31,6 +31,7 @@ from .simulate import BISECTION_STEPS, HOLD_SLIP, AllVertices, Plan, Simulator, 
 
 PHYSICS = "physics.json"
 PLOT = "physics.png"
+FINGERS = ("hand", "spheres")
 CONTROLS = {"friction x 0.5": {"mu": 0.5}, "wrench x 1.5": {"load": 1.5}, "wrench sign flipped": {"load": -1.0}}
 
 
@@ -68,7 +69,7 @@ def plan(problem, contacts, *, nominal=None, mesh=None) -> tuple:
         mesh.apply_scale(1.0 / sc.length)
     return Plan((c.points[idx] - W.origin) / sc.length, c.normals[idx], c.mu[idx], W.vertices * sc.wrench_factors,
                 ev.forces / sc.force, ev.rho / sc.force, condim(problem.contact),
-                nominal.contact.torsional_mu / sc.length, mesh), sc, ev
+                nominal.contact.torsional_mu / sc.length, mesh, np.array(W.origin, float), sc.length), sc, ev
 
 
 @dataclass
@@ -81,6 +82,7 @@ class Check:
     collision: list
     settings: Settings
     margins: Margins
+    fingers: dict = field(default_factory=dict)
     vertices: list = field(default_factory=list)
     controls: dict = field(default_factory=dict)
     survival: dict = field(default_factory=dict)
@@ -116,7 +118,8 @@ class Check:
 
     def to_dict(self) -> dict:
         F = self.scaling.force
-        return {"contacts": list(self.contacts), "collision": self.collision, **self.summary(),
+        return {"contacts": list(self.contacts), "collision": self.collision, "fingers": self.fingers,
+                **self.summary(),
                 "hold_slip": HOLD_SLIP, "settings": self.settings.to_dict(),
                 "margins": {"friction": self.margins.friction, "load": self.margins.load,
                             "normal_tolerance_deg": self.margins.normal_tolerance_deg},
@@ -128,16 +131,17 @@ class Check:
 
 def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh=None,
           settings: Settings = Settings(), scales: bool = True, survival: bool = True, controls: bool = True,
-          push=None) -> Check:
+          push=None, fingers=None) -> Check:
     """Simulate ``contacts`` of ``problem`` (module docstring). ``nominal``/``margins``: the problem as
     given and the margins it was certified under (the survival's friction factor is measured at load
     ``1 + margins.load``, its load factor at friction ``1 - margins.friction``); ``scales``: the
     per-vertex bisection of the largest wrench scale; ``survival``: the two bisections over all
     vertices; ``controls``: the negative controls; ``push`` (l,): factors of the planned normal forces
-    per vertex (e.g. a force budget)."""
+    per vertex (e.g. a force budget); ``fingers``: what presses (:class:`~.model.Spheres`, the default,
+    or a robot's :class:`~.hand.Hand`)."""
     p, sc, ev = plan(problem, contacts, nominal=nominal, mesh=mesh)
-    sim = Simulator(p, settings)
-    out = Check(p, sc, tuple(ev.contacts), sim.collision, settings, margins)
+    sim = Simulator(p, settings, fingers)
+    out = Check(p, sc, tuple(ev.contacts), sim.collision, settings, margins, sim.fingers_model.describe())
     l = len(p.vertices)
     push = np.ones(l) if push is None else np.asarray(push, float)
     slipped = {name: 0 for name in CONTROLS}
@@ -270,11 +274,12 @@ def object_mesh(result: dict):
 
 
 def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True, survival: bool = True,
-                 plot_file: bool = True) -> PhysicsRun:
+                 plot_file: bool = True, fingers: str | None = None) -> PhysicsRun:
     """The physics check of a search run folder: the problem re-derived from its ``config.toml`` +
     ``candidates.csv`` (:mod:`rexfs.problem.resolved`, the margins included) and required to have the
     digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated. A robot
-    (``grasp``) run folder: :func:`_simulate_grasp`. Writes ``physics.json`` and ``physics.png`` into the
+    (``grasp``) run folder: :func:`_simulate_grasp`, its ``fingers`` one of :data:`FINGERS` (None: the
+    hand where its URDF loads, else spheres; a search result has spheres only). Writes ``physics.json`` and ``physics.png`` into the
     folder (each atomically). InputError (one line) for a folder with nothing to simulate."""
     import json
 
@@ -292,7 +297,10 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
         raise InputError(f"unreadable ({type(e).__name__})", source=str(folder / RESULT)) from None
     job = doc.get("job", "search") if isinstance(doc, dict) else None
     if job == "grasp":
-        return _simulate_grasp(folder, doc, settings, scales, survival, plot_file, t0)
+        return _simulate_grasp(folder, doc, settings, scales, survival, plot_file, t0, fingers)
+    if fingers == "hand":
+        raise InputError("--fingers hand is for robot (grasp) results: a search result has no hand",
+                         source=str(folder / RESULT), field="fingers")
     if job != "search":
         raise InputError(f"nothing to simulate: a {job or 'non-search'} result (rexfs simulate takes a search or "
                          "grasp run folder)", source=str(folder / RESULT))
@@ -314,12 +322,12 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
                          plot_file=plot_file)
 
 
-def _simulate_grasp(folder: Path, doc: dict, settings, scales, survival, plot_file, t0) -> PhysicsRun:
-    """A robot (``grasp`` job) result: spheres at the found fingertip positions -- the chosen contact
-    points and normals (polished ones included) mapped back into the object frame by ``object_pose``
-    (the pipeline's FK check puts the fingertips there within 1e-4 m) -- on the problem of the search
-    sections of its config echo (the margins included), each with the mu of the nearest candidate. The
-    hand's own geometry is not modelled."""
+def _simulate_grasp(folder: Path, doc: dict, settings, scales, survival, plot_file, t0, fingers) -> PhysicsRun:
+    """A robot (``grasp`` job) result: the chosen contact points and normals (polished ones included)
+    mapped back into the object frame by ``object_pose`` (the pipeline's FK check puts the fingertips
+    there within 1e-4 m) on the problem of the search sections of its config echo (the margins
+    included), each with the mu of the nearest candidate; pressed by the hand (:func:`hand_of`, the
+    hand's own geometry at the found posture) or by spheres at the found fingertip positions."""
     from ..config.search import SECTIONS, parse_config
     from ..errors import InputError
     from ..problem.candidates import Candidates
@@ -343,12 +351,45 @@ def _simulate_grasp(folder: Path, doc: dict, settings, scales, survival, plot_fi
                       fingers=len(points))
     geometry = cfg.nominal.geometry
     mesh = geometry.to_trimesh() if hasattr(geometry, "to_trimesh") else None
+    hand, why = (None, "--fingers spheres") if fingers == "spheres" else hand_of(doc, R, t)
+    if hand is None and fingers == "hand":
+        raise InputError(f"--fingers hand: {why}", source=str(folder / RESULT), field="urdf")
     res = check(robust(nominal, cfg.margins), range(len(points)), nominal=nominal, margins=cfg.margins, mesh=mesh,
-                settings=settings, scales=scales, survival=survival)
+                settings=settings, scales=scales, survival=survival, fingers=hand)
     what = {"folder": str(folder), "object": f"{search_doc.get('object', {}).get('type')} of {source}",
-            "fingertips": "spheres at the found fingertip positions (chosen contact points, object frame); the "
-                          "hand's own geometry is not modelled", "candidates_nearest": near.tolist()}
+            "fingertips": "the hand's own geometry at the found posture (fingers.model)" if hand is not None else
+                          f"spheres at the found fingertip positions (chosen contact points, object frame); the "
+                          f"hand's own geometry is not modelled: {why}", "candidates_nearest": near.tolist()}
     return write_physics(folder, cfg.name, res, what, t0, plot_file=plot_file)
+
+
+def hand_of(doc: dict, R, t) -> tuple:
+    """(:class:`~.hand.Hand` of a grasp result, None) -- its composed ``urdf``, ``palm_link``, the
+    chosen posture (palm pose into the object frame of ``object_pose`` ``R``, ``t``) and each
+    contact's fingertip link and collision element (the config echo's ``[hand] fingers``, else the
+    hand model's) -- or (None, why not) where the URDF does not load or the fingertips are named
+    points (no collision element to touch with)."""
+    from ..errors import InputError
+    from ..robots.models import MODELS
+    from .hand import Hand
+
+    echo = (doc.get("config") or {}).get("document") or {}
+    hand_doc, robot = echo.get("hand") or {}, echo.get("robot") or {}
+    if hand_doc.get("fingertips", "collision") != "collision":
+        return None, "the fingertips are named points, not collision elements"
+    fingers = hand_doc.get("fingers") or [dict(f) for f in getattr(MODELS.get(robot.get("hand")), "fingertips", ())]
+    index = {f["link"]: int(f.get("collision", 0)) for f in fingers}
+    chosen = doc["chosen"]
+    links = chosen.get("finger_faces") or []
+    if not links or any(link not in index for link in links):
+        return None, "the result does not name each contact's fingertip link"
+    pose = (R.T @ np.array(chosen["palm_rotation"], float), (np.array(chosen["palm_position"], float) - t) @ R)
+    hand = Hand(doc.get("urdf"), doc.get("palm_link"), pose, chosen["joint_angles"], [(k, index[k]) for k in links])
+    try:
+        hand.spec()
+    except InputError as e:
+        return None, f"the URDF does not load ({e.detail})"
+    return hand, None
 
 
 def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, *, plot_file: bool = True

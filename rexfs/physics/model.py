@@ -184,6 +184,10 @@ class Spheres:
         xml, collide = mjcf(plan.points, plan.normals, plan.mu, plan.condim, plan.torsional_mu, plan.mesh, settings)
         return mujoco.MjModel.from_xml_string(xml), xml, collide, [f"finger{i}" for i in range(len(plan.points))]
 
+    def reset(self, model, data) -> None:
+        """MuJoCo's initial state (the model's own)."""
+        require_mujoco().mj_resetData(model, data)
+
     def control(self, model, data, normal_forces) -> None:
         """Each finger's motor pushes with its normal force."""
         data.ctrl[:] = normal_forces

@@ -56,7 +56,8 @@ class Plan:
     """A grasp in internal units: contact ``points`` / outward ``normals`` (m, 3), nominal ``mu`` (m,),
     the nominal W_R ``vertices`` (l, 6, moments about the origin 0), the planned ``forces`` (l, m, 3) on
     the object and their ``rho`` (the largest planned force), the contact's ``condim`` and
-    ``torsional_mu``, the object ``mesh`` (trimesh or None)."""
+    ``torsional_mu``, the object ``mesh`` (trimesh or None); ``origin`` / ``length``: where the internal
+    frame sits in the problem's (a problem point ``x`` is ``(x - origin) / length`` here)."""
 
     points: np.ndarray
     normals: np.ndarray
@@ -67,6 +68,8 @@ class Plan:
     condim: int = 3
     torsional_mu: float = 0.0
     mesh: object = None
+    origin: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    length: float = 1.0
 
     @property
     def normal_forces(self) -> np.ndarray:
@@ -99,7 +102,7 @@ class Simulator:
         mj, m, d, s = self.mj, self.model, self.data, self.settings
         m.pair_friction[:] = self.friction
         m.pair_friction[:, :3] *= mu
-        mj.mj_resetData(m, d)
+        self.fingers_model.reset(m, d)
         mj.mj_forward(m, d)
         w = self.plan.vertices[j] * load if wrench is None else np.asarray(wrench, float)
         fn = self.plan.normal_forces[j] * push
