@@ -16,19 +16,25 @@ forces through joint torques.
   meshes at the found postures (results/robot_penetration.md: the pipeline constrains the fingertips
   only), so letting them collide would start every run in deep penetration.
 * **units and masses**: the hand is scaled into the unit scaling of the object model (lengths ``/ L``
-  about W_R's origin, the object's frame); every moving link's mass is :data:`LINK_MASS` with the
-  inertia of a ball of radius :data:`LINK_RADIUS` (the verdict is quasi-static: the masses only set
-  the time scale, and a light distal link would make the tangential hold below too stiff to
-  integrate explicitly).
-* **control** (every step, computed from MuJoCo's state): each finger's joint torques
-  ``tau = J_i(q)^T f_i`` with ``J_i`` MuJoCo's translational Jacobian (``mj_jac``) at the finger's
-  contact point, a point fixed on the fingertip body (where the plan's contact is at the found
-  posture), and ``f_i = -f_n,i n_i + P_i (K (x_i* - x_i) - D v_i)``: the plan's normal force along the
-  inward normal -- the only force along the normal, so the plan's normal forces are what presses --
-  plus a stiff spring-damper in the contact's tangent plane only (``P_i = I - n_i n_i^T``) that holds
-  the contact point where the plan put it, as the spheres' slide joint does; the tangential contact
-  forces are MuJoCo's friction alone. A joint direction that moves no contact point (a finger's null
-  space) is held by the joint damping :data:`JOINT_DAMPING` only.
+  about W_R's origin, the object's frame); every moving link's mass is the spheres' ``FINGER_MASS``
+  (1 % of the object's) with the inertia of a ball of ``FINGER_RADIUS`` (the verdict is quasi-static:
+  the masses only set the time scale, and light fingers follow the object as the spheres do). The
+  URDF's joint friction and damping are replaced by :data:`JOINT_DAMPING` (the Allegro's
+  ``friction`` of 5 to 12 N m would hold the object by itself, whatever the plan's forces) and its
+  joint and effort limits are off (three Allegro joints sit on a limit at the bundled postures: a
+  limit stop would press with a force the plan does not have).
+* **the normal line**: each contact point -- a point fixed on the fingertip body, where the plan's
+  contact is at the found posture -- is held on the line through the planned point along the
+  planned normal by a MuJoCo ``connect`` equality to a slider on that line (a body of
+  ``FINGER_MASS`` on a slide joint along ``-n``, no actuator): the spheres' slide joint, solved by
+  MuJoCo's constraint solver (``solref`` / ``solimp`` of the contacts), so the fingertip is held
+  tangentially and free along the normal.
+* **control** (every step, from MuJoCo's state): the hand's joint torques ``tau = sum_i J_i(q)^T
+  (-f_n,i n_i)`` with ``J_i`` MuJoCo's translational Jacobian (``mj_jac``) at contact point ``i``:
+  the plan's normal force along the inward normal, the only force along the normal, so the plan's
+  normal forces are what presses; the tangential contact forces are MuJoCo's friction alone (the
+  line constraint carries their reaction into the world, as the spheres' joints do). A finger
+  direction that moves no contact point (its null space) is held by the joint damping only.
 """
 
 from __future__ import annotations
@@ -38,13 +44,9 @@ import xml.etree.ElementTree as ET
 import numpy as np
 
 from ..spatial import quat_from_matrix
-from .model import Settings, object_geom, pair_attributes, require_mujoco
+from .model import FINGER_DAMPING, FINGER_MASS, FINGER_RADIUS, Settings, object_geom, pair_attributes, require_mujoco
 
-LINK_MASS = 1.0  # every moving hand link (internal units: the object's mass is 1)
-LINK_RADIUS = 0.05  # its inertia: a ball of this radius (internal lengths: the object's size is 1)
-STIFFNESS = 1e5  # K: tangential hold (internal force per length): 1e-5 L under a unit force
-DAMPING = 600.0  # D: ~ critical for K and a unit mass
-JOINT_DAMPING = 0.1  # every hand joint (internal force x length per rad/s)
+JOINT_DAMPING = FINGER_DAMPING  # every hand joint (internal force x length per rad/s; MuJoCo integrates it implicitly)
 PREFIX = "hand/"
 
 
@@ -65,7 +67,7 @@ def hand_urdf(urdf, palm: str) -> str:
     for j in root.findall("joint"):
         below.setdefault(j.find("parent").get("link"), []).append(j)
     out = ET.Element("robot", name="hand")
-    ET.SubElement(ET.SubElement(out, "mujoco"), "compiler", strippath="false", fusestatic="false",
+    ET.SubElement(ET.SubElement(out, "mujoco"), "compiler", strippath="false", fusestatic="false", balanceinertia="true",
                   discardvisual="true")
     stack, joints = [palm], []
     while stack:
@@ -84,15 +86,15 @@ def hand_urdf(urdf, palm: str) -> str:
 
 def _scaled(spec, length: float) -> None:
     """Scale every length of the hand ``spec`` by ``1 / length``; every body with a joint gets
-    :data:`LINK_MASS` (module docstring)."""
+    ``FINGER_MASS``, every joint :data:`JOINT_DAMPING`, no friction, no limits (module docstring)."""
     import mujoco
 
     k = 1.0 / length
     for b in spec.bodies[1:]:
         b.pos = b.pos * k
         if b.first_joint() is not None:
-            b.explicitinertial, b.mass, b.ipos = True, LINK_MASS, np.zeros(3)
-            b.inertia, b.iquat = np.full(3, 0.4 * LINK_MASS * LINK_RADIUS ** 2), [1.0, 0.0, 0.0, 0.0]
+            b.explicitinertial, b.mass, b.ipos = True, FINGER_MASS, np.zeros(3)
+            b.inertia, b.iquat = np.full(3, 0.4 * FINGER_MASS * FINGER_RADIUS ** 2), [1.0, 0.0, 0.0, 0.0]
             b.fullinertia = [np.nan, 0.0, 0.0, 0.0, 0.0, 0.0]  # unset: the diagonal one above
         else:
             b.ipos = b.ipos * k
@@ -101,9 +103,8 @@ def _scaled(spec, length: float) -> None:
             if g.type != mujoco.mjtGeom.mjGEOM_MESH:
                 g.size = g.size * k
         for j in b.joints:
-            j.pos, j.damping, j.actfrclimited = j.pos * k, [JOINT_DAMPING, 0.0, 0.0], mujoco.mjtLimited.mjLIMITED_FALSE
-            if j.type == mujoco.mjtJoint.mjJNT_SLIDE:
-                j.range = j.range * k
+            j.pos, j.damping, j.frictionloss, j.armature = j.pos * k, [JOINT_DAMPING, 0.0, 0.0], 0.0, 0.0
+            j.limited = j.actfrclimited = mujoco.mjtLimited.mjLIMITED_FALSE
     for m in spec.meshes:
         m.scale = m.scale * k
 
@@ -157,6 +158,14 @@ class Hand:
             spec.add_pair(name=f"pair{i}", geomname1=tip.name, geomname2=object_geom(i, collide),
                           **pair_attributes(plan.mu[i], plan.condim, plan.torsional_mu, settings))
         self.joints = [j.name for j in spec.joints if j.name.startswith(PREFIX)]
+        for i, ((link, _), p, n) in enumerate(zip(self.tips, plan.points, plan.normals)):
+            line = spec.worldbody.add_body(name=f"line{i}", pos=p)
+            line.add_joint(name=f"line{i}", type=mj.mjtJoint.mjJNT_SLIDE, axis=-n, damping=[FINGER_DAMPING, 0, 0])
+            line.explicitinertial, line.mass = True, FINGER_MASS
+            line.inertia = np.full(3, 0.4 * FINGER_MASS * FINGER_RADIUS ** 2)
+            spec.add_equality(name=f"line{i}", type=mj.mjtEq.mjEQ_CONNECT, objtype=mj.mjtObj.mjOBJ_BODY,
+                              name1=f"line{i}", name2=PREFIX + link, solref=list(settings.solref),
+                              solimp=list(settings.solimp))
         for j in self.joints:
             spec.add_actuator(name=f"tau:{j[len(PREFIX):]}", target=j, trntype=mj.mjtTrn.mjTRN_JOINT)
         model = spec.compile()
@@ -171,6 +180,8 @@ class Hand:
                                  for j, s in zip(self.joints, slide)])
         self.geoms = [model.geom(g).id for g in geoms]
         self._setup(mj, model, plan)
+        for i, r in enumerate(self.local):  # the connect anchors: the slider's origin, the contact point on the tip
+            model.eq_data[model.equality(f"line{i}").id, :6] = [0.0, 0.0, 0.0, *r]
         return model, spec.to_xml(), collide, geoms
 
     def _setup(self, mj, model, plan) -> None:
@@ -219,14 +230,12 @@ class Hand:
         return np.array([data.xpos[b] + data.xmat[b].reshape(3, 3) @ r for b, r in zip(self.bodies, self.local)])
 
     def control(self, model, data, normal_forces) -> None:
-        """``tau = sum_i J_i^T f_i`` (module docstring) on the hand's joint motors."""
+        """``tau = sum_i J_i^T (-f_n,i n_i)`` (module docstring) on the hand's joint motors."""
         mj = require_mujoco()
         tau = np.zeros(model.nv)
-        for b, x, xs, n, fn in zip(self.bodies, self.contact_points(data), self.targets, self.normals, normal_forces):
+        for b, x, n, fn in zip(self.bodies, self.contact_points(data), self.normals, normal_forces):
             mj.mj_jac(model, data, self.jacp, None, x, b)
-            P = np.eye(3) - np.outer(n, n)
-            f = -fn * n + P @ (STIFFNESS * (xs - x) - DAMPING * (self.jacp @ data.qvel))
-            tau += self.jacp.T @ f
+            tau -= fn * (self.jacp.T @ n)
         data.ctrl[:] = tau[self.dofs]
 
     def describe(self) -> dict:
@@ -235,10 +244,11 @@ class Hand:
                 "joints": [j[len(PREFIX):] for j in self.joints],
                 "model": "the palm link and its subtree of the URDF (MuJoCo's URDF compiler), welded at the found "
                          "palm pose (the arm is left out: it takes no part in the contact physics); joints at the "
-                         "found angles; tau = J(q)^T (-f_n n + P_t (K (x* - x) - D v)) with J MuJoCo's mj_jac at "
-                         "the contact point on the fingertip body: the planned normal force presses, a "
-                         "tangent-plane spring holds the contact point, friction is MuJoCo's",
+                         "found angles; tau = J(q)^T (-f_n n) with J MuJoCo's mj_jac at the contact point on the "
+                         "fingertip body: the planned normal force presses; each contact point held on its "
+                         "normal line by a connect equality to a slider (as the spheres' slide joints); "
+                         "tangential forces are MuJoCo's friction; link masses FINGER_MASS; the URDF's joint "
+                         "friction, damping and limits off",
                 "collides": "only the fingertip geoms, with the object: the phalanx collision boxes cut up to "
                             "~2 cm into the YCB meshes at these postures (results/robot_penetration.md)",
-                "fk_check": self.fk, "link_mass": LINK_MASS, "link_radius": LINK_RADIUS, "stiffness": STIFFNESS, "damping": DAMPING,
-                "joint_damping": JOINT_DAMPING}
+                "fk_check": self.fk, "link_mass": FINGER_MASS, "joint_damping": JOINT_DAMPING}
