@@ -280,7 +280,7 @@ def cmd_simulate(args) -> int:
     from .physics import simulate_dir
 
     for d in args.dirs:
-        run = simulate_dir(d, scales=not args.no_bisection, survival=not args.no_bisection)
+        run = simulate_dir(d, scales=not args.no_bisection, survival=not args.no_bisection, fingers=args.fingers)
         if run.result.controls_held:
             print(f"rexfs: warning: {d}: negative control(s) held: {', '.join(run.result.controls_held)}",
                   file=sys.stderr)
@@ -381,6 +381,9 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("dirs", nargs="+")
     sm.add_argument("--no-bisection", action="store_true",
                     help="skip the largest-scale and survival bisections (the nominal runs and controls only)")
+    sm.add_argument("--fingers", choices=("hand", "spheres"),
+                    help="a robot (grasp) result's fingers: the hand's own geometry at the found posture (default "
+                         "where its URDF loads) or spheres at the found fingertip positions")
     sm.add_argument("--quiet", action="store_true", help="no summary line")
     sm.set_defaults(func=cmd_simulate)
     vw = sub.add_parser("view", help="open a result folder's interactive 3D view (view.html, served on 127.0.0.1)")

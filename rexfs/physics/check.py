@@ -296,6 +296,8 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(f"unreadable ({type(e).__name__})", source=str(folder / RESULT)) from None
     job = doc.get("job", "search") if isinstance(doc, dict) else None
+    if fingers not in (None, *FINGERS):
+        raise InputError(f"fingers must be one of {', '.join(FINGERS)}, not {fingers!r}", field="fingers")
     if job == "grasp":
         return _simulate_grasp(folder, doc, settings, scales, survival, plot_file, t0, fingers)
     if fingers == "hand":
@@ -400,7 +402,7 @@ def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, 
 
     run = PhysicsRun(name, res, source, 0.0)
     if plot_file:
-        files, run.plot_error = draw(folder / PLOT, lambda p: plot(p, res, f"{name}: MuJoCo, contacts "
+        files, run.plot_error = draw(folder / PLOT, lambda p: plot(p, res, f"{name}: MuJoCo ({res.fingers.get('fingers')}), contacts "
                                                                         f"{list(res.contacts)}"))
         run.files = dict(files)
         from ..viz.scene import PHYSICS_FILES, add_view, physics_scene  # the interactive view (physics.html)
