@@ -193,7 +193,7 @@ class Hand:
         self.bodies = [model.body(PREFIX + link).id for link, _ in self.tips]
         self.local = [data.xmat[b].reshape(3, 3).T @ (p - data.xpos[b]) for b, p in zip(self.bodies, plan.points)]
         self.dofs = np.array([model.joint(j).dofadr[0] for j in self.joints])
-        self.targets, self.normals = np.asarray(plan.points, float), np.asarray(plan.normals, float)
+        self.normals = np.asarray(plan.normals, float)
         self.jacp = np.zeros((3, model.nv))
         self.fk = self.fk_check(mj, model, data, plan)
 
