@@ -15,7 +15,7 @@ forces ``/ F``), so one set of solver settings fits a unitless prism and a YCB s
   elsewhere (a contact in a concavity, a smoothed normal on a scan, no mesh) a thin tangent pad fixed
   on the object, its outer face through the planned point with the planned normal: the point contact
   the plan is about. Each finger collides with its own geom only (one explicit ``<pair>``).
-* **fingers**: a sphere of radius :data:`FINGER_RADIUS` touching the surface at the planned point, on a
+* **fingers** (:class:`Spheres`; a robot result's hand instead: :mod:`.hand`): a sphere of radius :data:`FINGER_RADIUS` touching the surface at the planned point, on a
   slide joint along the inward normal ``-n`` (fixed in the tangential directions and in rotation),
   driven by a motor whose control is the normal force; mass :data:`FINGER_MASS`.
 * **contacts**: ``condim`` 3 with friction ``mu`` for a point contact, 4 with torsional friction
