@@ -385,6 +385,8 @@ def hand_of(doc: dict, R, t) -> tuple:
     links = chosen.get("finger_faces") or []
     if not links or any(link not in index for link in links):
         return None, "the result does not name each contact's fingertip link"
+    if any(chosen.get(k) is None for k in ("palm_rotation", "palm_position", "joint_angles")) or not doc.get("urdf"):
+        return None, "the result has no posture (palm pose, joint angles, urdf)"
     pose = (R.T @ np.array(chosen["palm_rotation"], float), (np.array(chosen["palm_position"], float) - t) @ R)
     hand = Hand(doc.get("urdf"), doc.get("palm_link"), pose, chosen["joint_angles"], [(k, index[k]) for k in links])
     try:
