@@ -59,6 +59,8 @@ SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
 POOL_MEMORY = 128 * 2**20  # bytes for the pool's per-node maxima; caps the pool size K for large n
 POOL_MIN = 32  # the pool size the cap never goes below
 SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
+HOT = 64  # duals of the screening pass (the latest batch's most frequent pruning duals)
+ROWS = 64  # tuples per block of the full bound: the block's (ROWS, K) sums stay in cache
 
 
 # --------------------------------------------------------------------------------------------------
@@ -284,8 +286,10 @@ class FastSearch:
 
     def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
                  criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
-                 stage: str = "", pool_memory: int = POOL_MEMORY):
+                 stage: str = "", pool_memory: int = POOL_MEMORY, legacy: bool = False):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
+        self.legacy = legacy  # the search before issue 14 (method ``fast-v1``): one dense bound pass
+        self._hot = np.zeros(0, np.int64)  # screening duals (see _bound)
         self.progress = progress or Progress("fast", False)
         self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
         self.progress(lambda: f"{stage}{problem.candidates.n} candidates, {problem.fingers} fingers, "
@@ -391,7 +395,8 @@ class FastSearch:
         sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
         inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse,
                            progress=self.progress, stage=f"warm start on {len(reps)} representatives: ",
-                           pool_memory=self.pool_memory // 2)  # all coarse levels together: one more budget
+                           pool_memory=self.pool_memory // 2,  # all coarse levels together: one more budget
+                           legacy=self.legacy)
         inner.pool.add(self.pool.Y)
         try:
             res = inner.run()
@@ -431,10 +436,54 @@ class FastSearch:
 
     # -- tuple bounding and splitting --------------------------------------------------------------
     def _bound(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(alive mask, lower bound) for tuples T (B, m) of node ids.
+        """(alive mask, lower bound) for tuples T (B, m) of node ids; pruned tuples get bound 0.
 
         Sums are taken in float32 over maxima rounded up, and the pruning test keeps a relative
-        safety margin of 1e-6 beyond ``tol``, so rounding never prunes a tuple it should keep."""
+        safety margin of 1e-6 beyond ``tol``, so rounding never prunes a tuple it should keep.
+        A tuple is pruned when ``min_k S_k / h_k < 1 / thr`` (``thr`` the incumbent's threshold): first
+        against the :data:`HOT` duals that pruned most tuples of the previous batch (the depth-first
+        order keeps neighbouring tuples together), then the survivors against the whole pool in
+        blocks of :data:`ROWS` tuples, whose argmin duals become the next screen."""
+        if self.legacy:
+            return self._bound_dense(T)
+        pool, m = self.pool, T.shape[1]
+        nm = pool.node_max32
+        thr = min(self._threshold(), self.rho_cap)
+        cut = np.float32(1 / (thr * (1 + SAFETY)))
+        invh = (1 / pool.h).astype(np.float32)
+        alive, lb = np.ones(len(T), bool), np.zeros(len(T))
+        if not pool.K:
+            return alive, lb
+        hot = self._hot[self._hot < pool.K]
+        if len(hot) and np.isfinite(thr):
+            nh = nm[:, hot]
+            S = nh[T[:, 0]]
+            for f in range(1, m):
+                S += nh[T[:, f]]
+            alive = (S * invh[hot]).min(axis=1) >= cut
+        rest = np.flatnonzero(alive)
+        pruners = []
+        for a in range(0, len(rest), ROWS):
+            r = rest[a: a + ROWS]
+            S = nm[T[r, 0]]
+            for f in range(1, m):
+                S += nm[T[r, f]]
+            S *= invh
+            j = S.argmin(axis=1)
+            q = S[np.arange(len(r)), j]
+            ok = q >= cut
+            alive[r] = ok
+            with np.errstate(divide="ignore"):
+                lb[r] = np.where(ok, 1 / q.astype(float), 0.0)
+            pruners.append(j[~ok])
+        pruners = np.concatenate(pruners) if pruners else np.zeros(0, np.int64)
+        if len(pruners):
+            k, count = np.unique(pruners, return_counts=True)
+            self._hot = k[np.argsort(-count, kind="stable")[:HOT]]
+        return alive, lb
+
+    def _bound_dense(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_bound` as before issue 14: every tuple against the whole pool in one pass."""
         pool = self.pool
         nm = pool.node_max32
         S = nm[T[:, 0]].copy()
@@ -618,13 +667,19 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
             engine.st.unresolved, new, open_, stopped)
 
 
+def search_legacy(problem: GraspProblem, **options) -> MethodOutcome:
+    """:func:`search` as before issue 14 (method ``fast-v1``)."""
+    return search(problem, legacy=True, **options)
+
+
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1) -> MethodOutcome:
+           jobs: int = 1, legacy: bool = False) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
-    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`)."""
+    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``legacy``: the search as
+    before issue 14 (method ``fast-v1``, the benchmarks' baseline)."""
     t0 = time.perf_counter()
     try:
-        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
+        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion, legacy=legacy)
     except SearchStopped as e:  # while building the tree or the pool
         return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
                              time.perf_counter() - t0, e.status, str(e))

@@ -513,7 +513,7 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
             rep.not_applicable = (f"result.json: status: a search that ended {result.get('status')!r}: only finished searches "
                                   "(optimal, infeasible) carry a certificate")
             return rep.fail(rep.not_applicable)
-        if result.get("method") != "fast":
+        if result.get("method") not in ("fast", "fast-v1"):  # the methods that write certificates
             rep.not_applicable = (f"result.json: method: {result.get('method')!r} writes no certificate: rerun with "
                                   "method = \"fast\" to get one")
             return rep.fail(rep.not_applicable)
