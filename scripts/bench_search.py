@@ -12,6 +12,14 @@ Fast-search times are the median of ``--repeat`` runs.
     python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv --out results   # redo one part
     python scripts/bench_search.py --quick --before /path/to/old/checkout   # a change's speed, before vs after
     python scripts/bench_search.py --quick --before <checkout of ed10709> --out results/before_after   # issue 11's
+    python scripts/bench_search.py --parts scale --rows mustard:4:1000,prism:5:7x3   # some of issue 14's rows
+
+``--parts scale`` measures issue 14's rows (:data:`SCALE`: 4 fingers on the mustard bottle at n = 1000 to
+3000, 5 fingers on the prism and the bottle, 3 fingers at n = 10,000 and the paper prism), each with
+``fast`` and with ``fast-v1`` (the search before issue 14, the baseline), alternating, in one run, each in
+its own process: their time ratio, tuple counts and peak memory (maximal RSS) side by side; ``--rows``
+picks some of them (``object:fingers:size``). A ``fast-v1`` run past ``--baseline-limit`` shows as a
+lower bound of the ratio.
 
 ``--before TREE`` measures every run twice, alternating, once with the rexfs package of ``TREE`` (an
 older checkout) and once with this one's, and adds ``before_after.md``: both times and their ratio
@@ -48,6 +56,16 @@ SCRIPT = "bench_search.py"
 MESH_FILE = "mustard_bottle.obj"
 PRISM = [(4, 2), (5, 2), (6, 2), (6, 3), (7, 3), (10, 4), (11, 5), (11, 7), (13, 7)]
 PRISM_QUICK = [(4, 2), (5, 2), (7, 3), (13, 7)]
+SCALE = [("mesh", 1000, 4), ("mesh", 2000, 4), ("mesh", 3000, 4), ("prism", (7, 3), 5), ("mesh", 300, 5),
+         ("mesh", 10000, 3), ("prism", (13, 7), 3)]  # issue 14's goals, measured against fast-v1
+BASELINE = "fast-v1"
+LONG = 30.0  # s: a fast run longer than this is not repeated (its median is itself)
+
+
+def row_label(instance) -> str:
+    """``object:fingers:size`` (``--rows``): mustard:4:1000, prism:5:7x3."""
+    kind, size, m = instance
+    return f"{'mustard' if kind == 'mesh' else 'prism'}:{m}:{size if kind == 'mesh' else '%dx%d' % size}"
 
 
 def build(instance, mesh=None):
@@ -87,6 +105,7 @@ def _child(conn, instance, method, mesh, tree=None):
     r = solve(p, method)
     wall = time.perf_counter() - t
     out = {"status": r.status, "rho": r.rho, "contacts": list(r.contacts), "wall": wall,
+           "search": r.timings.get("search"),
            "socp": r.counters.get("socp", 0), "lp": r.counters.get("lp", 0),
            "exact": r.counters.get("subproblem1", 0), "tuples": r.counters.get("tuples", 0),
            "pool": r.counters.get("pool", 0), "n": p.candidates.n, "combinations": p.combinations}
@@ -143,7 +162,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fast-limit", type=float, default=600.0)
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--out", help="output folder (default: a new temporary folder; results only for the full run)")
-    ap.add_argument("--parts", default="prism,mesh", help="what to measure now: prism, mesh or both")
+    ap.add_argument("--parts", default="prism,mesh,scale", help="what to measure now: prism, mesh, scale (comma list)")
+    ap.add_argument("--rows", help="with --parts scale: only these of issue 14's rows, e.g. mustard:4:1000,prism:5:7x3")
+    ap.add_argument("--baseline-limit", type=float, default=300.0, help=f"seconds per {BASELINE} run (--parts scale)")
     ap.add_argument("--reuse", action="append", default=[],
                     help="earlier bench_search.csv file(s) whose rows stand in for the parts not run now")
     ap.add_argument("--before", help="an older checkout: every run measured with its rexfs too (before_after.md)")
@@ -151,11 +172,15 @@ def main(argv=None) -> int:
     if args.before and not (Path(args.before) / "rexfs" / "__init__.py").is_file():
         fail(SCRIPT, f"--before {args.before}: no rexfs package there", BAD_INPUT)
     parts = set(args.parts.split(","))
-    if not parts or not parts <= {"prism", "mesh"}:
-        fail(SCRIPT, f"--parts {args.parts}: give prism, mesh or prism,mesh", BAD_INPUT)
-    full = parts == {"prism", "mesh"} or bool(args.reuse)
+    if not parts or not parts <= {"prism", "mesh", "scale"}:
+        fail(SCRIPT, f"--parts {args.parts}: give prism, mesh and/or scale (a comma list)", BAD_INPUT)
+    labels = {row_label(i): i for i in SCALE}
+    picked = args.rows.split(",") if args.rows else list(labels)
+    if args.rows and ("scale" not in parts or not set(picked) <= set(labels)):
+        fail(SCRIPT, f"--rows {args.rows}: give --parts scale and rows among {', '.join(labels)}", BAD_INPUT)
+    full = parts == {"prism", "mesh", "scale"} or bool(args.reuse)
     canonical = (not args.quick and not args.before and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
-                 and full)
+                 and full and not args.rows and args.baseline_limit == 300.0)
     if args.before:  # a before / after comparison has its own committed folder: the quick run, both parts
         canonical = args.quick and full and args.reference_limit is None and args.repeat is None
         out = output_dir(SCRIPT, args.out, RESULTS / "before_after", canonical,
@@ -164,7 +189,7 @@ def main(argv=None) -> int:
         out = output_dir(SCRIPT, args.out, RESULTS, canonical,
                          "--quick" if args.quick else "limits, repeats or parts other than the full run's")
     mesh = None
-    if "mesh" in parts:  # before any measurement: a missing mesh is an error, never a crashed row
+    if parts & {"mesh", "scale"}:  # before any measurement: a missing mesh is an error, never a crashed row
         from rexfs.data import shared_meshes
         from rexfs.errors import InputError
 
@@ -190,7 +215,9 @@ def main(argv=None) -> int:
         return {**new, **{f"before_{k}": old.get(k) for k in BEFORE_KEYS}}
 
     def fast_row(instance):
-        runs = [run(instance, "fast", args.fast_limit) for _ in range(repeat)]
+        runs = [run(instance, "fast", args.fast_limit)]
+        if runs[0]["wall"] <= LONG:  # a long run is measured once
+            runs += [run(instance, "fast", args.fast_limit) for _ in range(repeat - 1)]
         ok = [r for r in runs if "rho" in r]
         if not ok:
             return runs[0]
@@ -206,7 +233,9 @@ def main(argv=None) -> int:
     reused = {}  # a later --reuse file overrides an earlier one row by row
     for path in args.reuse:
         for r in read_rows(path):
-            if ("prism" if r["object"] == "prism" else "mesh") not in parts:
+            part = "scale" if r["method"] == BASELINE or r.get("part") == "scale" else (
+                "prism" if r["object"] == "prism" else "mesh")
+            if part not in parts:
                 reused[(r["object"], r["size"], r["fingers"], r["method"])] = r
     rows += list(reused.values())
     for fingers in (2, 3, 4) if "prism" in parts else ():
@@ -231,12 +260,21 @@ def main(argv=None) -> int:
             log(f"mesh n={n} m={fingers} fast: {r['status']} {r['wall']:.1f}s")
             if r["status"] == "timeout":
                 break
+    for inst in [labels[k] for k in picked] if "scale" in parts else ():
+        kind, size, fingers = inst
+        obj, sz = ("mustard_bottle", str(size)) if kind == "mesh" else ("prism", "%dx%d" % size)
+        new = fast_row(inst)
+        old = run(inst, BASELINE, args.baseline_limit)
+        for method, r in (("fast", new), (BASELINE, old)):
+            rows.append({"object": obj, "size": sz, "fingers": fingers, "method": method, "part": "scale", **r})
+        log(f"{row_label(inst)}: fast {new['status']} {new['wall']:.1f}s, {BASELINE} {old['status']} {old['wall']:.1f}s")
+    rows = list({(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}.values())  # the latest wins
     bad = failures(rows)
     if bad:
         for b in bad:
             log(f"FAILED: {b}")
         fail(SCRIPT, f"{len(bad)} failed measurement(s) or disagreement(s); nothing written")
-    write(rows, out, ref_limit, repeat, args.quick)
+    write(rows, out, ref_limit, repeat, args.quick, args.baseline_limit, " ".join(sys.argv[1:] if argv is None else argv))
     print(f"wrote {out / 'bench_search.md'}")
     if args.before:
         print(write_before_after(rows, out, args))
@@ -320,7 +358,7 @@ def read_rows(path) -> list[dict]:
                     continue
                 if k == "contacts":
                     row[k] = json.loads(v)
-                elif k in ("object", "size", "method", "status"):
+                elif k in ("object", "size", "method", "status", "part"):
                     row[k] = v
                 else:
                     f = float(v)
@@ -338,12 +376,36 @@ def _fmt(x, nd=3):
     return str(x)
 
 
-def write(rows, out: Path, ref_limit, repeat, quick):
+def scale_table(rows, baseline_limit) -> list[str]:
+    """The ``--parts scale`` rows: fast against fast-v1, measured side by side in the same run."""
+    by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
+    md = ["", f"## Issue 14: fast against {BASELINE} (the search before issue 14), same run", "",
+          f"Each row: `fast` then `{BASELINE}`, each in its own process (limit {baseline_limit:.0f} s for "
+          f"{BASELINE}); search = the search's own time (no problem setup, tie break or final evaluation); "
+          "peak = the process's maximal RSS. Same optimum: status, rho (1e-6) and contacts equal.", "",
+          f"| object | size | m | status | rho | fast (s) | fast search (s) | {BASELINE} (s) | {BASELINE} / fast | "
+          f"tuples | tuples {BASELINE} | peak MB | peak MB {BASELINE} | same optimum |", "|" + "---|" * 14]
+    for (obj, size, m, method), r in by.items():
+        old = by.get((obj, size, m, BASELINE))
+        if method != "fast" or old is None:
+            continue
+        timed_out = old["status"] == "timeout"
+        ratio = (f"> {_fmt(old['wall'] / r['wall'])}" if timed_out else _fmt(old["wall"] / r["wall"])) \
+            if r["status"] != "timeout" else "-"
+        md.append("| " + " | ".join([
+            obj, size, str(m), r["status"], _fmt(r.get("rho"), 4), _fmt(r["wall"]), _fmt(r.get("search")),
+            f"> {baseline_limit:.0f}" if timed_out else _fmt(old["wall"]), ratio, _fmt(r.get("tuples")),
+            _fmt(old.get("tuples")), _fmt(r.get("peak_mb")), _fmt(old.get("peak_mb")),
+            "-" if timed_out or r["status"] == "timeout" else ("yes" if _same(r, old) else "NO")]) + " |")
+    return md
+
+
+def write(rows, out: Path, ref_limit, repeat, quick, baseline_limit=300.0, command=None):
     from rexfs.io import write_text_atomic
     from rexfs.viz.plots import plot_scaling
 
-    keys = ["object", "size", "n", "fingers", "method", "status", "rho", "contacts", "wall", "socp", "lp", "exact",
-            "tuples", "pool", "combinations", "certify_reuse", "certify_fresh", "peak_mb"]
+    keys = ["object", "size", "n", "fingers", "method", "part", "status", "rho", "contacts", "wall", "search", "socp",
+            "lp", "exact", "tuples", "pool", "combinations", "certify_reuse", "certify_fresh", "peak_mb"]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=keys, extrasaction="ignore")
     w.writeheader()
@@ -351,8 +413,10 @@ def write(rows, out: Path, ref_limit, repeat, quick):
     write_text_atomic(out / "bench_search.csv", buf.getvalue())
     by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
     md = ["# Certified search benchmark", "",
-          f"`python scripts/bench_search.py{' --quick' if quick else ' --out results'}` on {platform.machine()} "
-          f"({mp.cpu_count()} cores), {time.strftime('%Y-%m-%d')}. Fast times: median of {repeat}; references: one run "
+          f"`python scripts/bench_search.py {command if command is not None else ('--quick' if quick else '--out results')}` "
+          f"on {platform.machine()} "
+          f"({mp.cpu_count()} cores), {time.strftime('%Y-%m-%d')}. Fast times: median of {repeat} (one run past "
+          f"{LONG:.0f} s); references: one run "
           f"each, limit {ref_limit:.0f} s. Certify = the optimum's own l SOCPs (reuse: on our updated clarabel "
           "template; fresh: each SOCP built anew). Peak memory: the measuring process's maximal RSS.", "",
           "| object | size | n | m | status | rho | fast (s) | exact solves | SOCPs | tuples | peak MB | paper (s) | "
@@ -394,6 +458,8 @@ def write(rows, out: Path, ref_limit, repeat, quick):
     m4 = [r for r in rows if r["object"] == "mustard_bottle" and r["fingers"] == 4 and "rho" in r and r["wall"] <= 120]
     if m4:
         md += ["", f"Largest mesh n certified with 4 fingers within 2 minutes: **{max(r['n'] for r in m4)}**."]
+    if any(r["method"] == BASELINE for r in rows):
+        md += scale_table(rows, baseline_limit)
     write_text_atomic(out / "bench_search.md", "\n".join(md) + "\n")
     pr = [r for r in rows if r["object"] == "prism" and "n" in r]
     if not pr:

@@ -134,6 +134,13 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
             result.plot_error = err
         else:
             result.files["plot"] = "grasp.png"
+    if cfg.plot and res.extra.get("trace"):
+        from ..viz.plots import plot_gap
+
+        files, _ = draw(out_dir / "gap.png", lambda p: plot_gap(
+            p, res.extra["trace"], title=f"{cfg.name}: {problem.fingers} fingers, {res.method}: anytime gap"))
+        if files:
+            result.files["gap_plot"] = "gap.png"
     if cfg.refine and res.evaluation is not None and res.status not in (TIMEOUT, INTERRUPTED):
         _refine(cfg, problem, res, out_dir, result)
     if cfg.plot and res.status not in (TIMEOUT, INTERRUPTED):  # an anytime result keeps its layout

@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from ..problem.grasp_problem import GraspProblem
-from .result import GraspEvaluation, MethodOutcome, SearchResult
+from .result import GraspEvaluation, MethodOutcome, SearchResult, _num
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from .subproblems import RelaxedLP
 from ..problem.scaling import UnitScaling
@@ -110,7 +110,6 @@ def _search(problem: GraspProblem, method: str, tol: float, progress: bool, crit
     methods = choices()
     check_search_args(problem, method, tol, top, criterion, jobs, methods)
     m = methods[method]
-    name = m.name
     t0 = time.perf_counter()
     scaling = UnitScaling.of(problem)
     if not np.abs(problem.wrench_set.vertices).any():
@@ -119,12 +118,25 @@ def _search(problem: GraspProblem, method: str, tol: float, progress: bool, crit
     _ = inner.data.blocks, inner.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
     kwargs = ({"top": top} if m.ranking else {}) | ({"jobs": jobs} if m.parallel else {})
-    reporter = Progress(name, progress, deadline=deadline, total=problem.combinations)
+    reporter = Progress(m.name, progress, deadline=deadline, total=problem.combinations)
     reporter.value_scale = scaling.force  # progress lines speak the problem's units
     try:
         out = m.search(inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
     finally:
         reporter.close()
+    res = _result(problem, m, inner, scaling, out, tol, criterion, top, t0, t_setup)
+    if out.trace:  # (s, best value, proved lower bound) in the search's units -> the problem's (None: no grasp yet)
+        res.extra["trace"] = {"time_s": [float(t) for t, _, _ in out.trace],
+                              "incumbent": [float(v * scaling.force) if np.isfinite(v) else None
+                                            for _, v, _ in out.trace],
+                              "lower_bound": [_num(b * scaling.force) for _, _, b in out.trace]}
+    return res
+
+
+def _result(problem: GraspProblem, m: Method, inner: GraspProblem, scaling: UnitScaling, out: MethodOutcome,
+            tol: float, criterion: str, top: int, t0: float, t_setup: float) -> SearchResult:
+    """The :class:`SearchResult` of a method's outcome ``out`` (internal units) in the problem's units."""
+    name = m.name
     counters = out.counters
     if "warm_start_incumbent" in counters:
         counters["warm_start_incumbent"] *= scaling.force

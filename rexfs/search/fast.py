@@ -61,6 +61,8 @@ POOL_MIN = 32  # the pool size the cap never goes below
 SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
 HOT = 64  # duals of the screening pass (the latest batch's most frequent pruning duals)
 ROWS = 64  # tuples per block of the full bound: the block's (ROWS, K) sums stay in cache
+TRACE_INTERVAL = 0.05  # s between the trace's lower-bound points (incumbent changes always make one)
+TRACE_LENGTH = 256  # the trace's most points: beyond, every other interior point is dropped
 
 
 # --------------------------------------------------------------------------------------------------
@@ -298,6 +300,12 @@ class FastSearch:
         self.criterion = criterion
         self.stack: list = []  # open tuple batches (the anytime bound covers them)
         self._pending = None  # the batch being processed, until its children are on the stack
+        # proved lower bounds of the open batches (their parents' least bound; parallel to the stack
+        # inside _dfs) and of the pending one: the anytime trace's lower bound, at no bounding cost
+        self._floors: list = []
+        self._floor, self._pending_floor = 0.0, 0.0  # the least open bound last seen; the pending batch's
+        self._t0 = time.perf_counter()
+        self.trace: list = []  # [(s since start, best value found or inf, proved lower bound)]
         self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals,
                                                 check=lambda: self.progress(lambda: f"{stage}building the cluster tree"))
         self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
@@ -331,6 +339,31 @@ class FastSearch:
             del best[next((i for i, (v, _) in enumerate(best) if i >= self.top and v > limit), len(best)):]
         if len(best) >= self.top:
             self.st.incumbent = best[self.top - 1][0]
+        if best[0][1] == combo:
+            self.trace_point(force=True)
+
+    def trace_point(self, force: bool = False, lower: float | None = None) -> None:
+        """Record (time, best value found, proved lower bound) in :attr:`trace`: when ``force``d (a new
+        incumbent; the end) or at most every :data:`TRACE_INTERVAL` s; at most :data:`TRACE_LENGTH`
+        points (every other interior one is dropped when full). ``lower``: a bound proved elsewhere
+        (:meth:`open_lower_bound`); by default the least of the best value and the open batches'
+        floors (pending included), a valid bound on every combination not yet pruned."""
+        if self.stage:  # a coarse warm start's trace is not the search's
+            return
+        t = time.perf_counter() - self._t0
+        if not force and self.trace and t - self.trace[-1][0] < TRACE_INTERVAL:
+            return
+        best = float(self.st.best[0][0]) if self.st.best else np.inf
+        if lower is None:
+            floors = self._floors + ([self._pending_floor] if self._pending is not None else [])
+            self._floor = min(floors) if floors else self._floor
+            lower = min([best, *floors])
+        point = (t, best, min(best, float(lower)))
+        if not force and self.trace and self.trace[-1][1:] == point[1:]:
+            return
+        self.trace.append(point)
+        if len(self.trace) > TRACE_LENGTH:
+            self.trace[1:-1] = self.trace[2:-1:2]
 
     # -- exact evaluation -------------------------------------------------------------------------
     def solve_exact(self, combo) -> float:
@@ -552,6 +585,8 @@ class FastSearch:
         worker processes (joblib), each with a copy of the pool and the incumbent; their pools,
         incumbents and counters are merged (the certificate holds every dual any of them used)."""
         self.stack = stack = [np.zeros((1, self.problem.fingers), np.int64)]
+        self._floors = [0.0]
+        self.trace_point(force=True)  # the start: nothing found, nothing proved
         self.warm_start()
         if np.isfinite(self.st.incumbent):
             self.st.counters["warm_start_incumbent"] = float(self.st.incumbent)
@@ -569,12 +604,18 @@ class FastSearch:
         tree = self.tree
         c = self.st.counters
         state = None if self.stage else self._progress_state  # a coarse warm start's counts are not the search's
+        if len(self._floors) != len(stack):  # a stack handed in from elsewhere: the least bound last seen
+            self._floors = [self._floor] * len(stack)
+        floors = self._floors
         while stack:
             if stop_at is not None and sum(map(len, stack)) >= stop_at:
                 return
             T = self._pending = stack.pop()
+            floor = self._pending_floor = floors.pop()
             if len(T) > BATCH:
-                stack += np.array_split(T, -(-len(T) // BATCH))[::-1]
+                parts = np.array_split(T, -(-len(T) // BATCH))[::-1]
+                stack += parts
+                floors += [floor] * len(parts)
                 self._pending = None
                 continue
             c["tuples"] += len(T)
@@ -602,7 +643,9 @@ class FastSearch:
             if len(T):
                 order = np.argsort(lb, kind="stable")  # lowest bounds first: chunked, they end on top
                 stack.append(self._split(T[order]))
+                floors.append(max(floor, float(lb[order[0]]) * (1 - SAFETY)))  # float32 bound arithmetic
             self._pending = None
+            self.trace_point()
             self.progress(lambda: f"{self.stage}incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
                                   f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
                                   f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples", state)
@@ -657,6 +700,7 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
     engine.st.solver_decided, engine.st.unresolved = [], []
     before = set(engine.st.solved)
     engine.stack, engine._pending, stopped = [tuples], None, None
+    engine.trace = []  # the parent records its own
     try:
         engine._dfs(engine.stack)
     except SearchStopped as e:  # the deadline (pickled with the progress object)
@@ -697,5 +741,9 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
         out.best, out.ties, out.ranked = rho, [combo for v, combo in best if within(v, rho, tol)], best
     if stopped is not None:
         out.stopped, out.message, out.lower_bound = stopped.status, str(stopped), fs.open_lower_bound()
+        fs.trace_point(force=True, lower=out.lower_bound)
+    else:  # finished: the optimum is proved (no grasp at all: the bound is infinite)
+        fs.trace_point(force=True, lower=best[0][0] if best else np.inf)
+    out.trace = list(fs.trace)
     out.search_time = time.perf_counter() - t0
     return out

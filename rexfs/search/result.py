@@ -92,7 +92,9 @@ class MethodOutcome:
     within ``tol`` of it; ``unresolved``: those a solver failed on; ``counters``; ``search_time`` (s).
     Stopped early: ``stopped`` (timeout / interrupted), ``message`` and ``lower_bound`` (proved over
     all combinations). A ranking method adds ``ranked`` ((value, combination) best first), a
-    certificate method its ``engine`` (what :func:`rexfs.search.certificate.build_certificate` reads)."""
+    certificate method its ``engine`` (what :func:`rexfs.search.certificate.build_certificate` reads),
+    an anytime method its ``trace``: ``(s since the start, best value found (inf: none yet), proved
+    lower bound)`` points, the last at the end (``result.json``'s ``trace``, see :func:`rexfs.search.solve`)."""
 
     best: float
     ties: list
@@ -104,6 +106,7 @@ class MethodOutcome:
     lower_bound: float = 0.0
     ranked: list = field(default_factory=list)
     engine: object = field(default=None, repr=False)
+    trace: list = field(default_factory=list)
 
 
 @dataclass(repr=False)

@@ -686,3 +686,44 @@ def plot_scaling(path, rows, *, x, ys: dict[str, str], ylabel=None, xlabel=None,
     lines = [(str(label), *_xy(rows, x, key, logy, logx)) for label, key in ys.items()]
     return _save_atomic(_line_plot(lines, title=title, xlabel=xlabel or x, ylabel=ylabel or ", ".join(map(str, ys)),
                                    logy=logy, logx=logx), path)
+
+
+def plot_gap(path, trace: Mapping, *, title=None, unit: str = "force unit") -> Path:
+    """Write the anytime trace of a search (``result.json``'s ``trace``: ``time_s``, ``incumbent``
+    (None: no grasp yet), ``lower_bound``) as a PNG: above, the incumbent's rho and the proved lower
+    bound (``unit``) against time; below, the relative gap (incumbent - bound) / incumbent on a log
+    axis. A gap of 0 (the optimum proved) cannot sit on a log axis: it is marked by a vertical line."""
+    t = np.asarray(trace["time_s"], float)
+    inc = np.array([np.nan if v is None else float(v) for v in trace["incumbent"]])
+    low = np.array([np.nan if v is None or isinstance(v, str) else float(v) for v in trace["lower_bound"]])
+    if not (len(t) == len(inc) == len(low)) or len(t) == 0:
+        raise ValueError("trace: time_s, incumbent and lower_bound must be equally long and not empty")
+    fig = _new_figure((7.0, 5.6), dpi=110, layout="constrained")
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    top.step(t, inc, where="post", marker="o", markersize=3, linewidth=1.5, label="incumbent rho (best found)")
+    top.step(t, low, where="post", marker="s", markersize=3, linewidth=1.5, label="proved lower bound")
+    top.set_ylabel(_axis("rho", unit))
+    top.legend(fontsize=8)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        gap = (inc - low) / inc
+    shown = np.isfinite(gap) & (gap > 0)
+    closed = np.flatnonzero(np.isfinite(gap) & (gap <= 0))
+    tg, gg = t[shown], gap[shown]
+    if len(closed) and len(tg):  # the last gap holds until the proof
+        tg, gg = np.append(tg, t[closed[0]]), np.append(gg, gg[-1])
+    bottom.step(tg, gg, where="post", marker="o", markersize=3, linewidth=1.5, color="C2",
+                label="relative gap (incumbent - bound) / incumbent")
+    if len(closed):
+        for ax in (top, bottom):
+            ax.axvline(t[closed[0]], color="k", linestyle="--", linewidth=1.0,
+                       label=f"gap 0: optimum proved at {t[closed[0]]:.3g} s" if ax is bottom else None)
+    if shown.any():
+        bottom.set_yscale("log")
+    bottom.set_ylabel("relative gap (1)")
+    bottom.set_xlabel("time since the search started (s)")
+    bottom.legend(fontsize=8)
+    for ax in (top, bottom):
+        ax.grid(True, which="both", linewidth=0.4, alpha=0.5)
+    if title:
+        top.set_title(title, fontsize=10)
+    return _save_atomic(fig, path)
