@@ -12,6 +12,8 @@ what it can do (ranking, certificates, parallel runs) instead of its name:
 * ``fast``       -- the certified search with dual support bounds over candidate-cluster tuples
   (:mod:`.fast`): the same optimum as ``paper`` and ``exhaustive``, orders of magnitude sooner, with
   a certificate (:mod:`rexfs.search.certificate`) and the ``top`` K combinations ranked;
+* ``fast-v1``    -- the fast search as it was before issue 14 (one dense bound pass per batch): the
+  benchmarks' baseline, with a certificate, no ranking;
 * ``auto``       -- the best available method (``fast``).
 
 and returns a :class:`rexfs.search.result.SearchResult`.
@@ -19,7 +21,10 @@ and returns a :class:`rexfs.search.result.SearchResult`.
 Stopped early -- ``deadline`` passed or an interrupt requested (:mod:`.progress`) -- every method
 returns its anytime answer instead of raising: status ``timeout`` or ``interrupted``, the incumbent
 (its exact Subproblem 1 value and contacts; none yet: rho None), ``lower_bound`` (proved over all
-combinations), ``gap`` = (rho - lower_bound) / rho and ``stopped_after_s``; no certificate.
+combinations), ``gap`` = (rho - lower_bound) / rho and ``stopped_after_s``; no certificate. A method
+that traces its progress (``fast``) adds ``trace`` to the result's extra keys, finished or not:
+``time_s`` (since the search started), ``incumbent`` (the best rho found then, in the problem's units;
+None: none yet) and ``lower_bound`` (proved then), see :meth:`rexfs.search.fast.FastSearch.trace_point`.
 """
 
 from __future__ import annotations

@@ -23,6 +23,11 @@ The incumbent comes from the same search run on a coarse subset of representativ
 (recursively), refined by a local search in the clusters of the coarse optimum's contacts
 (coarse-to-fine, the REFS paper's suggestion).
 
+Bounding a batch of tuples (:meth:`FastSearch._bound`) first screens it against the few duals that
+pruned most tuples of the previous batch (depth-first, neighbouring tuples are pruned by the same
+duals), then bounds the survivors against the whole pool in cache-sized blocks. ``legacy=True`` (method
+``fast-v1``) keeps the single dense pass of the search before issue 14, the benchmarks' baseline.
+
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
 pool's per-node maxima ((2n - 1) x K, float64 + float32) are kept within ``POOL_MEMORY`` bytes by
 capping K (later duals are dropped: the bounds stay valid, only less tight); each coarser level of
@@ -30,7 +35,9 @@ the warm start gets half its parent's budget, so all of them together stay withi
 
 Anytime: stopped by its deadline or an interrupt (:mod:`.progress`), the search keeps its incumbent
 and proves ``lower_bound`` = the least of the incumbent and the bounds of every open tuple
-(:meth:`FastSearch.open_lower_bound`).
+(:meth:`FastSearch.open_lower_bound`). Running, it keeps a trace of the incumbent and of a proved lower
+bound over time (:meth:`FastSearch.trace_point`): every open batch carries the least bound of its
+parents, valid for every combination it stands for, so the trace costs no extra bounding.
 """
 
 from __future__ import annotations
