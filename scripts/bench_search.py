@@ -223,6 +223,7 @@ def main(argv=None) -> int:
             return runs[0]
         best = dict(ok[0])
         best["wall"] = statistics.median(r["wall"] for r in ok)
+        best["search"] = statistics.median(r["search"] for r in ok)
         if args.before:
             for k in ("before_wall", "before_certify_reuse", "certify_reuse"):
                 vals = [r[k] for r in ok if r.get(k) is not None]
