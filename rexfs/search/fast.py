@@ -23,6 +23,11 @@ The incumbent comes from the same search run on a coarse subset of representativ
 (recursively), refined by a local search in the clusters of the coarse optimum's contacts
 (coarse-to-fine, the REFS paper's suggestion).
 
+Bounding a batch of tuples (:meth:`FastSearch._bound`) first screens it against the few duals that
+pruned most tuples of the previous batch (depth-first, neighbouring tuples are pruned by the same
+duals), then bounds the survivors against the whole pool in cache-sized blocks. ``legacy=True`` (method
+``fast-v1``) keeps the single dense pass of the search before issue 14, the benchmarks' baseline.
+
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
 pool's per-node maxima ((2n - 1) x K, float64 + float32) are kept within ``POOL_MEMORY`` bytes by
 capping K (later duals are dropped: the bounds stay valid, only less tight); each coarser level of
@@ -30,7 +35,9 @@ the warm start gets half its parent's budget, so all of them together stay withi
 
 Anytime: stopped by its deadline or an interrupt (:mod:`.progress`), the search keeps its incumbent
 and proves ``lower_bound`` = the least of the incumbent and the bounds of every open tuple
-(:meth:`FastSearch.open_lower_bound`).
+(:meth:`FastSearch.open_lower_bound`). Running, it keeps a trace of the incumbent and of a proved lower
+bound over time (:meth:`FastSearch.trace_point`): every open batch carries the least bound of its
+parents, valid for every combination it stands for, so the trace costs no extra bounding.
 """
 
 from __future__ import annotations
@@ -59,6 +66,10 @@ SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
 POOL_MEMORY = 128 * 2**20  # bytes for the pool's per-node maxima; caps the pool size K for large n
 POOL_MIN = 32  # the pool size the cap never goes below
 SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
+HOT = 64  # duals of the screening pass (the latest batch's most frequent pruning duals)
+ROWS = 64  # tuples per block of the full bound: the block's (ROWS, K) sums stay in cache
+TRACE_INTERVAL = 0.05  # s between the trace's lower-bound points (incumbent changes always make one)
+TRACE_LENGTH = 256  # the trace's most points: beyond, every other interior point is dropped
 
 
 # --------------------------------------------------------------------------------------------------
@@ -284,8 +295,10 @@ class FastSearch:
 
     def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
                  criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
-                 stage: str = "", pool_memory: int = POOL_MEMORY):
+                 stage: str = "", pool_memory: int = POOL_MEMORY, legacy: bool = False):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
+        self.legacy = legacy  # the search before issue 14 (method ``fast-v1``): one dense bound pass
+        self._hot = np.zeros(0, np.int64)  # screening duals (see _bound)
         self.progress = progress or Progress("fast", False)
         self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
         self.progress(lambda: f"{stage}{problem.candidates.n} candidates, {problem.fingers} fingers, "
@@ -294,6 +307,12 @@ class FastSearch:
         self.criterion = criterion
         self.stack: list = []  # open tuple batches (the anytime bound covers them)
         self._pending = None  # the batch being processed, until its children are on the stack
+        # proved lower bounds of the open batches (their parents' least bound; parallel to the stack
+        # inside _dfs) and of the pending one: the anytime trace's lower bound, at no bounding cost
+        self._floors: list = []
+        self._floor, self._pending_floor = 0.0, 0.0  # the least open bound last seen; the pending batch's
+        self._t0 = time.perf_counter()
+        self.trace: list = []  # [(s since start, best value found or inf, proved lower bound)]
         self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals,
                                                 check=lambda: self.progress(lambda: f"{stage}building the cluster tree"))
         self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
@@ -327,6 +346,31 @@ class FastSearch:
             del best[next((i for i, (v, _) in enumerate(best) if i >= self.top and v > limit), len(best)):]
         if len(best) >= self.top:
             self.st.incumbent = best[self.top - 1][0]
+        if best[0][1] == combo:
+            self.trace_point(force=True)
+
+    def trace_point(self, force: bool = False, lower: float | None = None) -> None:
+        """Record (time, best value found, proved lower bound) in :attr:`trace`: when ``force``d (a new
+        incumbent; the end) or at most every :data:`TRACE_INTERVAL` s; at most :data:`TRACE_LENGTH`
+        points (every other interior one is dropped when full). ``lower``: a bound proved elsewhere
+        (:meth:`open_lower_bound`); by default the least of the best value and the open batches'
+        floors (pending included), a valid bound on every combination not yet pruned."""
+        if self.stage:  # a coarse warm start's trace is not the search's
+            return
+        t = time.perf_counter() - self._t0
+        if not force and self.trace and t - self.trace[-1][0] < TRACE_INTERVAL:
+            return
+        best = float(self.st.best[0][0]) if self.st.best else np.inf
+        if lower is None:
+            floors = self._floors + ([self._pending_floor] if self._pending is not None else [])
+            self._floor = min(floors) if floors else self._floor
+            lower = min([best, *floors])
+        point = (t, best, min(best, float(lower)))
+        if not force and self.trace and self.trace[-1][1:] == point[1:]:
+            return
+        self.trace.append(point)
+        if len(self.trace) > TRACE_LENGTH:
+            self.trace[1:-1] = self.trace[2:-1:2]
 
     # -- exact evaluation -------------------------------------------------------------------------
     def solve_exact(self, combo) -> float:
@@ -391,7 +435,8 @@ class FastSearch:
         sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
         inner = FastSearch(sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse,
                            progress=self.progress, stage=f"warm start on {len(reps)} representatives: ",
-                           pool_memory=self.pool_memory // 2)  # all coarse levels together: one more budget
+                           pool_memory=self.pool_memory // 2,  # all coarse levels together: one more budget
+                           legacy=self.legacy)
         inner.pool.add(self.pool.Y)
         try:
             res = inner.run()
@@ -431,10 +476,54 @@ class FastSearch:
 
     # -- tuple bounding and splitting --------------------------------------------------------------
     def _bound(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(alive mask, lower bound) for tuples T (B, m) of node ids.
+        """(alive mask, lower bound) for tuples T (B, m) of node ids; pruned tuples get bound 0.
 
         Sums are taken in float32 over maxima rounded up, and the pruning test keeps a relative
-        safety margin of 1e-6 beyond ``tol``, so rounding never prunes a tuple it should keep."""
+        safety margin of 1e-6 beyond ``tol``, so rounding never prunes a tuple it should keep.
+        A tuple is pruned when ``min_k S_k / h_k < 1 / thr`` (``thr`` the incumbent's threshold): first
+        against the :data:`HOT` duals that pruned most tuples of the previous batch (the depth-first
+        order keeps neighbouring tuples together), then the survivors against the whole pool in
+        blocks of :data:`ROWS` tuples, whose argmin duals become the next screen."""
+        if self.legacy:
+            return self._bound_dense(T)
+        pool, m = self.pool, T.shape[1]
+        nm = pool.node_max32
+        thr = min(self._threshold(), self.rho_cap)
+        cut = np.float32(1 / (thr * (1 + SAFETY)))
+        invh = (1 / pool.h).astype(np.float32)
+        alive, lb = np.ones(len(T), bool), np.zeros(len(T))
+        if not pool.K:
+            return alive, lb
+        hot = self._hot[self._hot < pool.K]
+        if len(hot) and np.isfinite(thr):
+            nh = nm[:, hot]
+            S = nh[T[:, 0]]
+            for f in range(1, m):
+                S += nh[T[:, f]]
+            alive = (S * invh[hot]).min(axis=1) >= cut
+        rest = np.flatnonzero(alive)
+        pruners = []
+        for a in range(0, len(rest), ROWS):
+            r = rest[a: a + ROWS]
+            S = nm[T[r, 0]]
+            for f in range(1, m):
+                S += nm[T[r, f]]
+            S *= invh
+            j = S.argmin(axis=1)
+            q = S[np.arange(len(r)), j]
+            ok = q >= cut
+            alive[r] = ok
+            with np.errstate(divide="ignore"):
+                lb[r] = np.where(ok, 1 / q.astype(float), 0.0)
+            pruners.append(j[~ok])
+        pruners = np.concatenate(pruners) if pruners else np.zeros(0, np.int64)
+        if len(pruners):
+            k, count = np.unique(pruners, return_counts=True)
+            self._hot = k[np.argsort(-count, kind="stable")[:HOT]]
+        return alive, lb
+
+    def _bound_dense(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_bound` as before issue 14: every tuple against the whole pool in one pass."""
         pool = self.pool
         nm = pool.node_max32
         S = nm[T[:, 0]].copy()
@@ -503,6 +592,8 @@ class FastSearch:
         worker processes (joblib), each with a copy of the pool and the incumbent; their pools,
         incumbents and counters are merged (the certificate holds every dual any of them used)."""
         self.stack = stack = [np.zeros((1, self.problem.fingers), np.int64)]
+        self._floors = [0.0]
+        self.trace_point(force=True)  # the start: nothing found, nothing proved
         self.warm_start()
         if np.isfinite(self.st.incumbent):
             self.st.counters["warm_start_incumbent"] = float(self.st.incumbent)
@@ -520,12 +611,18 @@ class FastSearch:
         tree = self.tree
         c = self.st.counters
         state = None if self.stage else self._progress_state  # a coarse warm start's counts are not the search's
+        if len(self._floors) != len(stack):  # a stack handed in from elsewhere: the least bound last seen
+            self._floors = [self._floor] * len(stack)
+        floors = self._floors
         while stack:
             if stop_at is not None and sum(map(len, stack)) >= stop_at:
                 return
             T = self._pending = stack.pop()
+            floor = self._pending_floor = floors.pop()
             if len(T) > BATCH:
-                stack += np.array_split(T, -(-len(T) // BATCH))[::-1]
+                parts = np.array_split(T, -(-len(T) // BATCH))[::-1]
+                stack += parts
+                floors += [floor] * len(parts)
                 self._pending = None
                 continue
             c["tuples"] += len(T)
@@ -553,7 +650,9 @@ class FastSearch:
             if len(T):
                 order = np.argsort(lb, kind="stable")  # lowest bounds first: chunked, they end on top
                 stack.append(self._split(T[order]))
+                floors.append(max(floor, float(lb[order[0]]) * (1 - SAFETY)))  # float32 bound arithmetic
             self._pending = None
+            self.trace_point()
             self.progress(lambda: f"{self.stage}incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
                                   f"{sum(self.count_combinations(e) for e in stack):.4g} combinations left, "
                                   f"{c['subproblem1']} solved exactly, pool {self.pool.K}, {c['tuples']} tuples", state)
@@ -608,6 +707,7 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
     engine.st.solver_decided, engine.st.unresolved = [], []
     before = set(engine.st.solved)
     engine.stack, engine._pending, stopped = [tuples], None, None
+    engine.trace = []  # the parent records its own
     try:
         engine._dfs(engine.stack)
     except SearchStopped as e:  # the deadline (pickled with the progress object)
@@ -618,13 +718,19 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
             engine.st.unresolved, new, open_, stopped)
 
 
+def search_legacy(problem: GraspProblem, **options) -> MethodOutcome:
+    """:func:`search` as before issue 14 (method ``fast-v1``)."""
+    return search(problem, legacy=True, **options)
+
+
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1) -> MethodOutcome:
+           jobs: int = 1, legacy: bool = False) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
-    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`)."""
+    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``legacy``: the search as
+    before issue 14 (method ``fast-v1``, the benchmarks' baseline)."""
     t0 = time.perf_counter()
     try:
-        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
+        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion, legacy=legacy)
     except SearchStopped as e:  # while building the tree or the pool
         return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
                              time.perf_counter() - t0, e.status, str(e))
@@ -642,5 +748,9 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
         out.best, out.ties, out.ranked = rho, [combo for v, combo in best if within(v, rho, tol)], best
     if stopped is not None:
         out.stopped, out.message, out.lower_bound = stopped.status, str(stopped), fs.open_lower_bound()
+        fs.trace_point(force=True, lower=out.lower_bound)
+    else:  # finished: the optimum is proved (no grasp at all: the bound is infinite)
+        fs.trace_point(force=True, lower=best[0][0] if best else np.inf)
+    out.trace = list(fs.trace)
     out.search_time = time.perf_counter() - t0
     return out
