@@ -31,6 +31,7 @@ def figures(monkeypatch):
 
     def keep(fig, path):
         fig.canvas.draw()
+        fig.saved_as = Path(path).name  # a run draws several pictures (grasp.png, gap.png, ...)
         figs.append(fig)
         return Path(path)
 
@@ -173,7 +174,7 @@ def test_top_k_draws_every_rank(figures, tmp_path, dim):
 def test_search_top_3_grasp_png_draws_three_ranks(figures, tmp_path):
     assert main(["run", str(ROOT / "configs" / "example_case1.toml"), "--top", "3", "--out", str(tmp_path / "r"),
                  "--quiet"]) == 0
-    fig, = figures
+    fig, = [f for f in figures if f.saved_as == "grasp.png"]
     titles = [ax.get_title() for ax in fig.axes]
     assert len(titles) == 3 and all(t.startswith(f"rank {k + 1}: rho = ") for k, t in enumerate(titles))
 
@@ -196,7 +197,7 @@ def test_polished_contacts_are_not_labelled_as_candidates(figures, tmp_path):
 def test_refined_png_of_the_paper_prism_claims_no_candidate_beyond_n(figures, tmp_path):
     assert main(["run", str(ROOT / "configs" / "paper_prism3d_refined.toml"), "--out", str(tmp_path / "r"),
                  "--quiet"]) == 0
-    grasp, refined = figures
+    grasp, refined = [f for f in figures if f.saved_as != "gap.png"]
     n = 105
     claimed = [int(m) for t in _texts(refined) for m in re.findall(r"#(\d+)", t)]
     assert claimed and max(claimed) < n
