@@ -77,9 +77,13 @@ def _parse_points(text: str, dim: int) -> np.ndarray:
 
 def cmd_run(args) -> int:
     paths = [Path(p) for p in args.configs]
-    batch = len(paths) > 1 or any(p.is_dir() for p in paths) or _runner_options(args)
-    if not batch:
+    batch = len(paths) > 1 or any(p.is_dir() for p in paths) or _runner_options(args, ("jobs", "retry_failed"))
+    if not batch:  # --dask / --dask-local split its search across the cluster
         return _run_one(args, paths[0])
+    return _run_batch(args, paths)
+
+
+def _run_batch(args, paths: list[Path]) -> int:
     from .experiments.runner import run_specs, specs_from_configs
 
     out = check_output_folder(Path(args.out) if args.out else Path("results") / "batch")
@@ -127,20 +131,41 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
             spec = job.parse(doc, source, path.parent)
     except InputError as e:
         raise e.located(source) from None
-    if job.options is not None:
-        spec = job.options(spec, method=args.method, top=args.top)
+    cluster = args.dask or args.dask_local
+    if cluster and job.options is None:  # a kind without a search to split: a batch of one on the cluster
+        return _run_batch(args, [path])
     name = check_folder_name(spec.name, source=source)
     out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
-    with staged_folder(out) as tmp:
+    with _dask(args) as client, staged_folder(out) as tmp:
+        if job.options is not None:
+            spec = job.options(spec, method=args.method, top=args.top, dask=client)
         res = job.run(spec, tmp, progress=not args.quiet, deadline=deadline)
     if not args.quiet:
         print(f"{job.summary(res.to_dict())} -> {out / 'result.json'}")
     return exit_code(res.status)
 
 
-def _runner_options(args) -> bool:
-    return any(getattr(args, k, None) not in (None, False) for k in ("jobs", "dask", "dask_local",
-                                                                       "retry_failed"))
+def _runner_options(args, names=("jobs", "dask", "dask_local", "retry_failed")) -> bool:
+    return any(getattr(args, k, None) not in (None, False) for k in names)
+
+
+@contextmanager
+def _dask(args):
+    """The Dask client of ``--dask`` / ``--dask-local`` (None without them), closed at the end."""
+    if not (args.dask or args.dask_local):
+        yield None
+        return
+    from .experiments.runner import dashboard_line, dask_client
+
+    client, cluster = dask_client(args.dask, args.dask_local)
+    try:
+        if not args.quiet:
+            print(dashboard_line(client), file=sys.stderr, flush=True)
+        yield client
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
 
 
 def _runner_kwargs(args) -> dict:
@@ -324,8 +349,10 @@ def build_parser() -> argparse.ArgumentParser:
         q.add_argument("--top", type=int, help="the K best combinations, ranked and certified (method fast)")
         q.add_argument("--quiet", action="store_true", help="no progress or summary lines")
         q.add_argument("--jobs", type=int, help="parallel runs on this machine (default: all cores)")
-        q.add_argument("--dask", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786")
-        q.add_argument("--dask-local", type=int, metavar="N", help="start a local Dask cluster of N worker processes")
+        q.add_argument("--dask", metavar="ADDRESS", help="run on a dask.distributed scheduler, e.g. tcp://host:8786 "
+                       "(one config: its search split across the workers; several: the runs spread)")
+        q.add_argument("--dask-local", type=int, metavar="N", help="the same on a local Dask cluster of N worker "
+                       "processes")
         q.add_argument("--timeout", type=float, help="time limit per run, seconds: the run then writes its "
                        "anytime result (status timeout, incumbent, lower bound, gap) and exits 4")
         q.add_argument("--retry-failed", action="store_true", help="redo runs that failed before")

@@ -279,12 +279,14 @@ class RunConfig:
 
 @dataclass(frozen=True)
 class SearchSpec:
-    """A parsed search config; ``method`` / ``top``: the ``--method`` / ``--top`` overrides (None: the config's)."""
+    """A parsed search config; ``method`` / ``top``: the ``--method`` / ``--top`` overrides (None: the config's);
+    ``dask``: the ``dask.distributed.Client`` of ``--dask`` that splits the search (None: this process)."""
 
     name: str
     config: RunConfig
     method: str | None = None
     top: int | None = None
+    dask: object = None
 
 
 def _width(problems: Problems, field: str, values, width: int):

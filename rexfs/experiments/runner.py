@@ -341,10 +341,14 @@ def check_dask_address(address: str) -> str:
     return address
 
 
-def _dask_client(dask: str | None, dask_local: int | None):
-    """(client, cluster or None); a scheduler that does not answer within DASK_CONNECT_TIMEOUT is
-    an InputError naming --dask."""
-    from dask.distributed import Client, LocalCluster
+def dask_client(dask: str | None, dask_local: int | None):
+    """(client, cluster or None); a scheduler that does not answer within DASK_CONNECT_TIMEOUT, or no
+    ``dask`` installed, is an InputError naming the option."""
+    option = "--dask-local" if dask_local else "--dask"
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError("needs Dask, an optional dependency: pip install 'rexfs[dask]'", field=option) from None
 
     if dask_local:
         cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=":0")
@@ -391,7 +395,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
     validate_specs(todo)  # before any run (and before anything is written)
     client = cluster = None
     if todo and (dask or dask_local):  # a dead scheduler fails here, before anything is written or shown
-        client, cluster = _dask_client(dask, dask_local)
+        client, cluster = dask_client(dask, dask_local)
         if not quiet:
             print(dashboard_line(client), file=sys.stderr, flush=True)
     out.mkdir(parents=True, exist_ok=True)

@@ -30,8 +30,9 @@ class Job:
     * ``summary(doc) -> str``: the line ``rexfs run`` prints, from the ``result.json`` document.
     * ``row(doc) -> dict`` and ``columns``: the kind's row and its columns in ``rexfs report``;
       ``plots(out, rows) -> [paths]``: the report's figures of this kind's rows (None: none).
-    * ``options(spec, *, method, top) -> Spec``: the spec with the ``rexfs run`` options ``--method`` /
-      ``--top`` applied (None: the kind takes none, they are ignored).
+    * ``options(spec, *, method, top, dask=None) -> Spec``: the spec with the ``rexfs run`` options
+      ``--method`` / ``--top`` applied, and the Dask client of ``--dask`` splitting one run (None: the kind
+      takes none, they are ignored; ``--dask`` runs it as a batch of one on the cluster).
     * ``sections``: the top-level tables of its configs (besides ``name`` and ``job``): how
       ``rexfs sweep`` tells a config handed to it by mistake.
     * ``schema``: the pydantic model of its config files (:mod:`rexfs.config`), printed as JSON Schema

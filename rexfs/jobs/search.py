@@ -21,15 +21,15 @@ from ..status import IMPROVED, INFEASIBLE, INTERRUPTED, OPTIMAL, TIMEOUT
 from .base import Job
 
 
-def options(spec: SearchSpec, *, method: str | None = None, top: int | None = None) -> SearchSpec:
-    return replace(spec, method=method, top=top)
+def options(spec: SearchSpec, *, method: str | None = None, top: int | None = None, dask=None) -> SearchSpec:
+    return replace(spec, method=method, top=top, dask=dask)
 
 
 def run(spec: SearchSpec, out_dir: Path, *, progress: bool = True, deadline: float | None = None,
         extra: dict | None = None) -> SearchRun:
     cfg = spec.config if progress else replace(spec.config, progress=False)  # config.toml records a silent run
     return run_search(cfg, out_dir, method=spec.method, quiet=not progress, top=spec.top, deadline=deadline,
-                      extra=extra)
+                      extra=extra, dask=spec.dask)
 
 
 def write_plot(path: Path, problem, contacts, forces, rho, title, top=()) -> str | None:
@@ -100,10 +100,12 @@ class SearchRun(JobRecord):
 
 
 def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quiet: bool = False,
-               top: int | None = None, deadline: float | None = None, extra: dict | None = None) -> SearchRun:
+               top: int | None = None, deadline: float | None = None, extra: dict | None = None,
+               dask=None) -> SearchRun:
     """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``
     (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
-    result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing)."""
+    result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing).
+    ``dask``: a ``dask.distributed.Client`` to split the search across (its counters say how many workers)."""
     from ..search import solve
     from ..search.methods import check_method_top
 
@@ -114,7 +116,7 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     check_method_top(method, top, field="search.top")
     cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
-                criterion=cfg.criterion, top=top, deadline=deadline, jobs=cfg.jobs)
+                criterion=cfg.criterion, top=top, deadline=deadline, jobs=cfg.jobs, dask=dask)
     out_dir.mkdir(parents=True, exist_ok=True)
     # the resolved problem, for rexfs verify and reruns; the digest is of the problem as re-read
     for fname, text in resolved_files(cfg).items():

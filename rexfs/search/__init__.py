@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from functools import partial
 
 import numpy as np
 
@@ -86,10 +87,13 @@ def _stopped_result(problem, name: str, out: MethodOutcome, unresolved: list, co
 
 
 def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_TOL, progress: bool = False,
-          criterion: str = "max", top: int = 1, deadline: float | None = None, jobs: int = 1) -> SearchResult:
+          criterion: str = "max", top: int = 1, deadline: float | None = None, jobs: int = 1,
+          dask=None) -> SearchResult:
     """Global optimum of REFS eq. (5) over the candidates, by ``method``; with ``top`` > 1 (a ranking
     method) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads a parallel
-    method over worker processes (the others run in one).
+    method over worker processes (the others run in one); ``dask``, a ``dask.distributed.Client``,
+    splits the search across its cluster's workers instead (a method with that capability:
+    :mod:`.distributed`; the same answer, counters ``dask_workers`` and ``dask_units``).
 
     The search runs in the unit scaling of :mod:`rexfs.problem.scaling` (the answer does not depend on the
     units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,
@@ -99,16 +103,16 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     ``progress``: progress on stderr (a bar with the combinations left and the bound gap on a
     terminal, a line every ~10 s elsewhere, see :mod:`rexfs.reporters`); ``deadline``:
     ``time.monotonic()`` past which the anytime answer is returned (status ``timeout``)."""
-    res = _search(problem, method, tol, progress, criterion, top, deadline, jobs)
+    res = _search(problem, method, tol, progress, criterion, top, deadline, jobs, dask)
     res.problem = problem  # to_dict(), plot() and save() read the contacts' points, normals and mu
     return res
 
 
 def _search(problem: GraspProblem, method: str, tol: float, progress: bool, criterion: str, top: int,
-            deadline: float | None, jobs: int) -> SearchResult:
+            deadline: float | None, jobs: int, dask) -> SearchResult:
     """:func:`solve` without the problem attached to its result."""
     methods = choices()
-    check_search_args(problem, method, tol, top, criterion, jobs, methods)
+    check_search_args(problem, method, tol, top, criterion, jobs, methods, dask)
     m = methods[method]
     name = m.name
     t0 = time.perf_counter()
@@ -118,11 +122,12 @@ def _search(problem: GraspProblem, method: str, tol: float, progress: bool, crit
     inner = scaling.problem(problem)
     _ = inner.data.blocks, inner.data.generator_blocks("circumscribed")
     t_setup = time.perf_counter() - t0
-    kwargs = ({"top": top} if m.ranking else {}) | ({"jobs": jobs} if m.parallel else {})
+    kwargs = ({"top": top} if m.ranking else {}) | ({"jobs": jobs} if m.parallel and dask is None else {})
+    search = m.search if dask is None else partial(m.distributed, client=dask)
     reporter = Progress(name, progress, deadline=deadline, total=problem.combinations)
     reporter.value_scale = scaling.force  # progress lines speak the problem's units
     try:
-        out = m.search(inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
+        out = search(inner, tol=tol, progress=reporter, criterion=criterion, **kwargs)
     finally:
         reporter.close()
     counters = out.counters

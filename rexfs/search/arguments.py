@@ -26,7 +26,7 @@ def check_problem(problem) -> None:
         raise TypeError(f"problem must be a GraspProblem, got {type(problem).__name__}")
 
 
-def check_search_args(problem, method, tol, top, criterion, jobs, methods: Mapping) -> None:
+def check_search_args(problem, method, tol, top, criterion, jobs, methods: Mapping, dask=None) -> None:
     """The arguments of :func:`rexfs.search.solve` (first line of it); ``methods``: every method name it
     takes, to its :class:`~rexfs.search.methods.Method` (:func:`rexfs.search.methods.choices`)."""
     check_problem(problem)
@@ -44,6 +44,10 @@ def check_search_args(problem, method, tol, top, criterion, jobs, methods: Mappi
     if criterion not in ("max", "total"):
         raise InputError(f"unknown criterion {criterion!r} (max, total)", field="criterion")
     check_int(jobs, "jobs", minimum=1)
+    if dask is not None and methods[method].distributed is None:
+        split = ", ".join(name for name, m in methods.items() if m.distributed)
+        raise InputError(f"method {method!r} cannot split one search across a Dask cluster ({split} can)",
+                         field="method")
 
 
 def check_top(methods: Mapping, method: str, top: int, *, field: str = "top") -> None:

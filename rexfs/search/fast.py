@@ -619,12 +619,13 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1) -> MethodOutcome:
+           jobs: int = 1, engine=FastSearch) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
-    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`)."""
+    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``engine``: the class
+    that runs it (:class:`rexfs.search.distributed.DaskSearch` deals its parallel phase to Dask)."""
     t0 = time.perf_counter()
     try:
-        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion)
+        fs = engine(problem, tol=tol, top=top, progress=progress, criterion=criterion)
     except SearchStopped as e:  # while building the tree or the pool
         return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
                              time.perf_counter() - t0, e.status, str(e))

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+from . import distributed
 from . import exhaustive
 from . import fast
 from . import paper
@@ -26,6 +27,7 @@ class Method:
     * ``certificates``: its result carries a certificate that ``rexfs verify`` checks (its outcome's
       ``engine`` is what :func:`rexfs.search.certificate.build_certificate` reads).
     * ``parallel``: spreads over worker processes (its search takes ``jobs``; other methods run in one).
+    * ``distributed``: the same search split across a Dask cluster's workers (takes ``client``; None: none).
     * ``upper_bound``: its value is an upper bound of its contacts' true rho, not the optimum (the
       result says ``rho_is_upper_bound`` and gives ``rho_socp``, their exact Subproblem 1 value).
     """
@@ -36,6 +38,7 @@ class Method:
     certificates: bool = False
     parallel: bool = False
     upper_bound: bool = False
+    distributed: Callable[..., MethodOutcome] | None = None
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
@@ -43,7 +46,8 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("exhaustive", exhaustive.search),  # every combination, every vertex: the test reference
     Method("modified", paper.search_modified, upper_bound=True),  # section IV-C: LPs only, sub-optimal
     Method("paper_sp2", paper.search_sp2_elimination),  # Subproblem 2 eliminates (Fig. 15)
-    Method("fast", fast.search, ranking=True, certificates=True, parallel=True),  # dual support bounds
+    Method("fast", fast.search, ranking=True, certificates=True, parallel=True,
+           distributed=distributed.search),  # dual support bounds
 )}
 AUTO = "fast"  # the method of ``auto``: the best available
 

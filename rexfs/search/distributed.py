@@ -1,0 +1,222 @@
+"""One certified search split across the workers of a Dask cluster (``rexfs run CONFIG --dask ADDRESS``).
+
+The driver (this process) runs :class:`~rexfs.search.fast.FastSearch` as usual -- the warm start, then
+depth-first steps until the open tuples are enough to deal -- and :meth:`DaskSearch._parallel` deals
+the open tuples out as *work units*: interleaved parts of the frontier, each one Dask task
+(:func:`_run_unit`) running the same depth-first search for a *slice* of ``SLICE`` seconds and
+returning what it found (the incumbents, the duals its exact solves added to its pool, the
+combinations decided by the solver, the unresolved ones, its counters) and the tuples it left open.
+The driver merges every return into its own engine -- the one the certificate reads
+(:func:`rexfs.search.certificate.build_certificate`: every dual any unit pruned with, every
+solver-decided combination) -- and deals the open tuples out again, in as many parts as keep
+``2 x workers`` units in flight: dynamic load balancing, no unit longer than a slice, no worker idle
+while work is open.
+
+The incumbent is shared as it improves through Dask's own coordination primitives: a
+``distributed.Variable`` holds the best [(rho, contacts)] list; every unit reads it when it starts
+and every ``POLL`` seconds (at the search's progress hook), and publishes an improvement under a
+``distributed.Lock`` (read, merge, write: the shared value only decreases). Pool duals flow back
+through the driver: each unit starts with the driver's merged pool. A stale read only prunes less:
+every tuple a unit prunes has a bound above a value that some combination attains, proved by duals
+its return carries.
+
+A worker keeps its own engine per search (one copy of the scattered engine per thread): later units
+on it reuse its solved combinations and duals. Fault tolerance: Dask reruns the units of a lost
+worker elsewhere; a unit is a pure function of its tuples up to how much it prunes (the incumbent and
+duals it meets), every return is valid evidence, and a lost worker's engine goes with the returns it
+never made, so the merged certificate stays complete.
+"""
+
+from __future__ import annotations
+
+import copy
+import threading
+import time
+import uuid
+from functools import partial
+
+import numpy as np
+
+from ..errors import InputError
+from . import fast
+from .progress import Progress, SearchStopped
+
+SLICE = 2.0  # seconds a unit searches before it returns its open tuples to be dealt again
+POLL = 0.5  # seconds between reads of the shared incumbent (units and driver)
+LOCK_WAIT = 1.0  # seconds a unit waits to publish an incumbent (the driver merges its return anyway)
+FRONTIER = 256  # open tuples per unit before the driver deals the search out
+UNITS_PER_WORKER = 2  # units in flight per worker thread (one running, one queued)
+
+_ENGINES: dict = {}  # (search key, thread id) -> this worker thread's engine of that search
+
+
+def workers(client) -> int:
+    """The worker threads of the cluster (what a search is split across)."""
+    return int(sum(client.nthreads().values()))
+
+
+class DaskSearch(fast.FastSearch):
+    """:class:`~rexfs.search.fast.FastSearch` whose parallel phase runs on the Dask ``client``'s workers."""
+
+    def __init__(self, problem, *, client, **kwargs):
+        self.client = client
+        super().__init__(problem, **kwargs)
+
+    def __getstate__(self):  # the workers' copies carry no client
+        return {k: v for k, v in self.__dict__.items() if k != "client"}
+
+    def _dfs(self, stack: list, stop_at: int | None = None) -> None:
+        """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first
+        stack rarely grows to the size the worker processes of one machine wait for."""
+        super()._dfs(stack, None if stop_at is None else FRONTIER * stop_at // fast.PARALLEL_SPLIT)
+
+    def _parallel(self, tuples: np.ndarray, jobs: int) -> None:
+        from distributed import Lock, Variable, wait
+
+        client = self.client
+        key = f"rexfs-search-{uuid.uuid4().hex}"
+        shared = _Shared(Variable(key, client=client), Lock(f"{key}-lock"))
+        shared.var.set(_encode(self.st.best))
+        base = client.scatter(self, broadcast=True, hash=False)
+        target = UNITS_PER_WORKER * workers(client)
+        running: dict = {}  # future -> its tuples (open until it returns)
+        c = self.st.counters
+        c["dask_workers"], c["dask_units"] = workers(client), 0
+
+        def deal(T, parts):
+            for i in range(min(parts, len(T))):
+                fut = client.submit(_run_unit, base, key, T[i::parts], self.pool.Y, pure=False)
+                running[fut] = T[i::parts]
+                c["dask_units"] += 1
+
+        deal(tuples, jobs)
+        try:
+            while running:
+                try:
+                    done, _ = wait(list(running), timeout=POLL, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    done = ()
+                self.progress(lambda: f"incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
+                                      f"{len(running)} units on {c['dask_workers']} Dask workers, pool {self.pool.K}")
+                for fut in done:
+                    del running[fut]
+                    open_ = self._merge(fut.result())
+                    deal(open_, max(1, target - len(running)))
+                shared.exchange(self)
+        except SearchStopped:  # the deadline or an interrupt: every unit still out stays open
+            self.stack, self._pending = list(running.values()), None
+            client.cancel(list(running))
+            raise
+        finally:
+            shared.var.delete()
+            client.run(_forget, key)
+
+    def _merge(self, out) -> np.ndarray:
+        """One unit's return into this engine; returns its open tuples."""
+        best, Y, counters, decided, unresolved, solved, open_ = out
+        self.pool.add(Y)
+        for value, combo in best:
+            self._record(combo, value)
+        for k, v in counters.items():
+            self.st.counters[k] = self.st.counters.get(k, 0) + v
+        self.st.solver_decided += decided
+        self.st.unresolved += unresolved
+        self.st.solved.update(solved)
+        return open_
+
+
+class _Shared:
+    """The shared incumbent: a ``distributed.Variable`` holding the best list, written under a lock."""
+
+    def __init__(self, var, lock):
+        self.var, self.lock = var, lock
+
+    def exchange(self, engine) -> None:
+        """Merge the shared list into ``engine``'s; publish the union when ``engine`` knows more."""
+        shared = _decode(self.var.get())
+        for value, combo in shared:
+            engine._record(combo, value)
+        if set(engine.st.best) <= set(shared) or not self.lock.acquire(timeout=LOCK_WAIT):
+            return
+        try:
+            for value, combo in _decode(self.var.get()):
+                engine._record(combo, value)
+            self.var.set(_encode(engine.st.best))
+        finally:
+            self.lock.release()
+
+
+def _encode(best) -> list:  # msgpack holds lists, not tuples
+    return [[float(v), [int(i) for i in combo]] for v, combo in best]
+
+
+def _decode(data) -> list:
+    return [(float(v), tuple(int(i) for i in combo)) for v, combo in data]
+
+
+class _SliceProgress(Progress):
+    """A unit's progress hook: exchanges the incumbent every ``POLL`` seconds and ends the slice
+    (:class:`SliceOver`) between two batches once ``SLICE`` seconds have passed."""
+
+    def __init__(self, engine, shared: _Shared):
+        super().__init__("dask unit", False)
+        self.engine, self.shared = engine, shared
+        self.end = self.next_poll = time.monotonic()
+        self.end += SLICE
+
+    def __call__(self, message_fn, state=None) -> None:
+        now = time.monotonic()
+        if now >= self.next_poll:
+            self.shared.exchange(self.engine)
+            self.next_poll = now + POLL
+        if now >= self.end and self.engine._pending is None:  # between batches: nothing half done
+            raise SliceOver
+
+
+class SliceOver(SearchStopped):
+    """A unit's slice ended; its open tuples go back to the driver."""
+
+
+def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarray):
+    """One work unit on a worker: (best, new duals, counters, solver-decided, unresolved, newly
+    solved, open tuples) after at most one slice of the depth-first search from ``tuples``."""
+    from distributed import Lock, Variable
+
+    local = _ENGINES.get((key, threading.get_ident()))
+    if local is None:  # the first unit of this search on this thread: a private copy
+        local = _ENGINES[key, threading.get_ident()] = copy.deepcopy(engine)
+    local.pool.add(duals)
+    shared = _Shared(Variable(key), Lock(f"{key}-lock"))
+    local.progress = _SliceProgress(local, shared)
+    shared.exchange(local)
+    K0, before, solved0 = local.pool.K, dict(local.st.counters), set(local.st.solved)
+    local.st.solver_decided, local.st.unresolved = [], []
+    local.stack, local._pending = [tuples], None
+    try:
+        local._dfs(local.stack)
+        open_ = tuples[:0]
+    except SliceOver:  # raised between batches: the stack holds every open tuple
+        open_ = np.vstack(local.stack[::-1]) if local.stack else tuples[:0]  # the top of the stack first
+    counters = {k: v - before.get(k, 0) for k, v in local.st.counters.items() if isinstance(v, (int, float))}
+    solved = {k: v for k, v in local.st.solved.items() if k not in solved0}
+    return (list(local.st.best), local.pool.Y[K0:], counters, local.st.solver_decided, local.st.unresolved,
+            solved, open_)
+
+
+def _forget(key: str) -> None:
+    """Drop a finished search's engines on a worker (``client.run``)."""
+    for k in [k for k in _ENGINES if k[0] == key]:
+        del _ENGINES[k]
+
+
+def search(problem, *, client, tol: float, progress: Progress, criterion: str = "max", top: int = 1):
+    """:func:`rexfs.search.fast.search` with its parallel phase on the Dask ``client``'s workers
+    (the same certified answer and certificate); ``counters`` gain ``dask_workers`` and ``dask_units``."""
+    n = workers(client)
+    if n < 1:
+        raise InputError("the Dask cluster has no workers", field="--dask")
+    out = fast.search(problem, tol=tol, progress=progress, criterion=criterion, top=top,
+                      jobs=max(2, UNITS_PER_WORKER * n), engine=partial(DaskSearch, client=client))
+    out.counters.setdefault("dask_workers", n)  # also when the search ended before dealing any unit
+    out.counters.setdefault("dask_units", 0)
+    return out

@@ -1,0 +1,125 @@
+"""One search split across Dask workers (:mod:`rexfs.search.distributed`): the same status, rho and
+contacts as the search in one process, a certificate that ``rexfs verify`` accepts, and the same
+certified optimum when a worker is killed (SIGKILL) while it runs a unit of the search."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+
+import pytest
+
+from rexfs.cli import main
+from rexfs.config.search import load_config
+from rexfs.jobs.search import run_search
+from rexfs.search import distributed
+from rexfs.search.verify import verify_dir
+
+PRISM = """name = "{name}"
+[object]
+type = "paper_prism"
+[sampling]
+cells = [{a}, {b}]
+[task]
+type = "paper_box"
+[grasp]
+fingers = {m}
+mu = 0.3
+[output]
+plot = false
+"""
+
+
+def config(tmp_path, a, b, m):
+    path = tmp_path / f"prism{a}x{b}m{m}.toml"
+    path.write_text(PRISM.format(name=path.stem, a=a, b=b, m=m))
+    return path
+
+
+def answer(folder) -> tuple:
+    doc = json.loads((folder / "result.json").read_text())
+    return doc["status"], doc["rho"], doc["contacts"], doc["counters"]
+
+
+@pytest.fixture
+def small_units(monkeypatch):
+    """Deal the search out after a few tuples and end every unit after its first batch, so that
+    these small instances run on the workers and their open tuples are dealt again and again
+    (threaded workers share these constants)."""
+    monkeypatch.setattr(distributed, "FRONTIER", 4)
+    monkeypatch.setattr(distributed, "SLICE", 0.0)
+
+
+@pytest.fixture(scope="module")
+def threads():
+    from dask.distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        yield client
+
+
+@pytest.mark.parametrize("a, b, m", [(5, 2, 3), (4, 2, 4)])
+def test_same_certified_optimum_as_one_process(tmp_path, threads, small_units, a, b, m):
+    cfg = load_config(config(tmp_path, a, b, m))
+    run_search(cfg, tmp_path / "one", quiet=True)
+    run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
+    status, rho, contacts, counters = answer(tmp_path / "dask")
+    status1, rho1, contacts1, _ = answer(tmp_path / "one")
+    assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
+    assert counters["dask_workers"] == 2 and counters["dask_units"] > 2 * 2  # dealt, and dealt again
+    rep = verify_dir(tmp_path / "dask")
+    assert rep.ok, rep.problems
+
+
+def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch):
+    from dask.distributed import Client, LocalCluster
+
+    monkeypatch.setattr(distributed, "FRONTIER", 4)  # the driver's constant: deal early
+    cfg = load_config(config(tmp_path, 7, 3, 3))
+    run_search(cfg, tmp_path / "one", quiet=True)
+    killed = {}
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        pids = client.run(os.getpid)
+
+        def kill_first_busy_worker():  # SIGKILL a worker as soon as it runs a unit of the search
+            while not killed.get("stop"):
+                busy = [w for w, keys in client.processing().items() if any("_run_unit" in str(k) for k in keys)]
+                if busy:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed["at"] = time.monotonic()
+                    return
+                time.sleep(0.01)
+
+        killer = threading.Thread(target=kill_first_busy_worker)
+        killer.start()
+        try:
+            run_search(cfg, tmp_path / "dask", quiet=True, dask=client)
+        finally:
+            killed["stop"], done = True, time.monotonic()
+            killer.join()
+    assert killed.get("at", done) < done  # the worker died while the search was running
+    status, rho, contacts, _ = answer(tmp_path / "dask")
+    status1, rho1, contacts1, _ = answer(tmp_path / "one")
+    assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
+    rep = verify_dir(tmp_path / "dask")
+    assert rep.ok, rep.problems
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys, monkeypatch):
+    from rexfs.experiments import runner
+
+    monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT", 0.5)
+    path = config(tmp_path, 4, 2, 3)
+    assert main(["run", str(path), "--out", str(tmp_path / "a"), "--dask", "tcp://127.0.0.1:9", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--dask" in err[0] and "cannot reach" in err[0]
+    monkeypatch.setitem(__import__("sys").modules, "dask.distributed", None)  # as if Dask were not installed
+    assert main(["run", str(path), "--out", str(tmp_path / "b"), "--dask-local", "2", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rexfs[dask]" in err[0] and "--dask-local" in err[0]
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
