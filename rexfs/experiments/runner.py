@@ -52,6 +52,10 @@ from ..status import ERROR, FAILED
 
 DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
 DASK_CONNECT_TIMEOUT = 5.0  # seconds to reach a scheduler before giving up
+# Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536; an explicit threshold turns off glibc's
+# dynamic mmap threshold, so every large numpy temporary is mapped and zeroed anew: the fast search's
+# tuple bounds ran 1.7x slower (CPU) in such a process. The local cluster's workers keep glibc's default.
+LOCAL_WORKER_ENV = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 PATH_FIELDS = (("candidates", "file"), ("object", "file"), ("robot", "urdf"))
 
 
@@ -346,12 +350,14 @@ def dask_client(dask: str | None, dask_local: int | None):
     ``dask`` installed, is an InputError naming the option."""
     option = "--dask-local" if dask_local else "--dask"
     try:
+        import dask
         from dask.distributed import Client, LocalCluster
     except ImportError:
         raise InputError("needs Dask, an optional dependency: pip install 'rexfs[dask]'", field=option) from None
 
     if dask_local:
-        cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=":0")
+        with dask.config.set(LOCAL_WORKER_ENV):
+            cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=":0")
         return Client(cluster), cluster
     check_dask_address(dask)
     try:

@@ -76,14 +76,14 @@ def test_same_certified_optimum_as_one_process(tmp_path, threads, small_units, a
 
 
 def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch):
-    from dask.distributed import Client, LocalCluster
+    from rexfs.experiments.runner import dask_client
 
     monkeypatch.setattr(distributed, "FRONTIER", 4)  # the driver's constant: deal early
     cfg = load_config(config(tmp_path, 7, 3, 3))
     run_search(cfg, tmp_path / "one", quiet=True)
     killed = {}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
+    client, cluster = dask_client(None, 2)  # the cluster of --dask-local 2
+    with cluster, client:
         pids = client.run(os.getpid)
 
         def kill_first_busy_worker():  # SIGKILL a worker as soon as it runs a unit of the search

@@ -1,0 +1,173 @@
+"""One certified search on 1 and 2 local Dask workers (issue 14, "One search across a cluster").
+
+The instance is the one of ``scripts/bench_search.py``: the YCB mustard bottle, ``--n`` uniform
+samples (seed 0), ``--fingers`` fingers, mu = 0.5, W_R the paper box about the centroid. Measured
+side by side in one run: the search in one process (``rexfs.search.solve``), then on a
+local cluster of each ``--workers`` count (that of ``rexfs run --dask-local N``: one thread per worker process; the driver -- warm
+start, dealing, merging -- in this process), then the same with one worker SIGKILLed ``--kill-after``
+seconds into the search while it runs a unit. Every run must give the same status, rho (to 1e-9)
+and contacts as the one-process search, and its certificate must pass :func:`rexfs.search.verify.verify`;
+otherwise the script exits 1 and writes no table. CPU seconds (driver + workers) beside the wall
+times show how much of a slow-down is the machine's load.
+
+    python scripts/bench_dask_search.py --out results                  # results/dask_search.md (n = 1000, m = 4)
+    python scripts/bench_dask_search.py --n 500 --workers 1,2,4        # elsewhere: a temporary folder
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import resource
+import signal
+import statistics
+import threading
+import time
+from pathlib import Path
+
+from _outputs import RESULTS, fail, output_dir
+
+from rexfs.exit_codes import BAD_INPUT
+
+SCRIPT = "bench_dask_search.py"
+
+
+def cpu_self() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def check(res, ref, problem, label: str) -> None:
+    from rexfs.problem.resolved import problem_digest
+    from rexfs.search.verify import verify
+
+    if (res.status, tuple(res.contacts)) != (ref.status, tuple(ref.contacts)) or abs(res.rho - ref.rho) > 1e-9 * ref.rho:
+        fail(SCRIPT, f"{label}: {res.status} rho={res.rho} {res.contacts}, one process: "
+                     f"{ref.status} rho={ref.rho} {ref.contacts}")
+    claim = {**res.to_dict(), "problem": {"digest": problem_digest(problem)}}  # result.json's, as a run writes it
+    rep = verify(claim, res.certificate, problem, tol=1e-6)
+    if not rep.ok:
+        fail(SCRIPT, f"{label}: certificate rejected: {rep.problems[0]}")
+
+
+def on_cluster(problem, workers: int, kill_after: float | None = None) -> dict:
+    """One search on a fresh LocalCluster; with ``kill_after``, SIGKILL the first worker that runs a
+    unit once the search has run that long."""
+    from rexfs.experiments.runner import dask_client
+    from rexfs.search import solve
+
+    client, cluster = dask_client(None, workers)  # the cluster of --dask-local
+    with cluster, client:
+        pids = client.run(os.getpid)
+        cpu0 = client.run(cpu_self)
+        killed, stop = {}, threading.Event()
+
+        def killer():
+            t0 = time.monotonic()
+            while not stop.wait(0.02):
+                busy = [w for w, keys in client.processing().items() if any("_run_unit" in str(k) for k in keys)]
+                if busy and time.monotonic() - t0 >= kill_after:
+                    os.kill(pids[busy[0]], signal.SIGKILL)
+                    killed.update(worker=busy[0], at=time.monotonic() - t0)
+                    return
+
+        thread = threading.Thread(target=killer) if kill_after is not None else None
+        if thread:
+            thread.start()
+        c0, t0 = cpu_self(), time.perf_counter()
+        try:
+            res = solve(problem, "fast", dask=client)
+        finally:
+            wall = time.perf_counter() - t0
+            stop.set()
+            if thread:
+                thread.join()
+        cpu1 = client.run(cpu_self)
+        worker_cpu = sum(cpu1[w] - cpu0.get(w, 0.0) for w in cpu1)  # a restarted worker counts from 0
+        return {"res": res, "wall": wall, "cpu": cpu_self() - c0 + worker_cpu, "killed": killed}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=1000, help="candidates sampled on the mustard bottle")
+    ap.add_argument("--fingers", type=int, default=4)
+    ap.add_argument("--workers", default="1,2", help="comma-separated worker counts (local processes)")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per setting (medians reported)")
+    ap.add_argument("--kill-after", type=float, default=5.0,
+                    help="seconds into the 2-worker kill run (the last --workers count) before SIGKILL")
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
+    args = ap.parse_args(argv)
+    try:
+        counts = [int(w) for w in args.workers.split(",")]
+    except ValueError:
+        fail(SCRIPT, f"--workers {args.workers!r}: comma-separated integers", BAD_INPUT)
+    if not counts or min(counts) < 1 or args.n < args.fingers or args.repeat < 1:
+        fail(SCRIPT, "--workers >= 1, --n >= --fingers, --repeat >= 1", BAD_INPUT)
+    canonical = (args.fingers, counts) == (4, [1, 2])  # any n: the table names it (the issue: n = 1000, or the
+    out = output_dir(SCRIPT, args.out, RESULTS, canonical,  # largest instance taking >= 20 s in one process)
+                     f"--fingers {args.fingers} --workers {args.workers}")
+
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_search import MESH_FILE, build
+
+    from rexfs.data import shared_meshes
+    from rexfs.search import solve
+
+    problem = build(("mesh", args.n, args.fingers), shared_meshes() / MESH_FILE)
+    load0 = os.getloadavg()
+    one = []
+    for _ in range(args.repeat):
+        c0, t0 = cpu_self(), time.perf_counter()
+        ref = solve(problem, "fast")
+        one.append((time.perf_counter() - t0, cpu_self() - c0))
+        print(f"one process: {ref.status} rho={ref.rho:.6g} {list(ref.contacts)} {one[-1][0]:.1f} s", flush=True)
+    rows = [("one process (no Dask)", statistics.median(w for w, _ in one), statistics.median(c for _, c in one),
+             ref, "")]
+    walls = {}
+    for w in counts:
+        runs = []
+        for _ in range(args.repeat):
+            r = on_cluster(problem, w)
+            check(r["res"], ref, problem, f"{w} workers")
+            runs.append(r)
+            print(f"{w} workers: {r['res'].status} {r['wall']:.1f} s, {r['res'].counters['dask_units']} units", flush=True)
+        walls[w] = statistics.median(r["wall"] for r in runs)
+        rows.append((f"{w} Dask worker{'s' * (w > 1)}", walls[w], statistics.median(r["cpu"] for r in runs),
+                     runs[-1]["res"], f"{runs[-1]['res'].counters['dask_units']} units"))
+    kill = on_cluster(problem, counts[-1], args.kill_after)
+    if not kill["killed"]:
+        fail(SCRIPT, f"the kill run ended before a worker was killed ({kill['wall']:.1f} s): lower --kill-after")
+    check(kill["res"], ref, problem, "kill run")
+    print(f"kill run: worker killed at {kill['killed']['at']:.1f} s, {kill['wall']:.1f} s", flush=True)
+    rows.append((f"{counts[-1]} workers, one SIGKILLed at {kill['killed']['at']:.1f} s", kill["wall"], kill["cpu"],
+                 kill["res"], f"{kill['res'].counters['dask_units']} units"))
+    load1 = os.getloadavg()
+
+    base = walls[counts[0]]
+    md = [f"# One search across Dask workers ({SCRIPT})", "",
+          f"YCB mustard bottle, n = {args.n} uniform samples, {args.fingers} fingers, mu = 0.5 (the instance of "
+          f"scripts/bench_search.py); C(n, m) = {problem.combinations:.4g} combinations. Local Dask cluster: one "
+          "thread per worker process, the driver (warm start, dealing, merging) in the calling process.", "",
+          f"Machine: {platform.machine()}, {os.cpu_count()} cores; load average {load0[0]:.1f} before, "
+          f"{load1[0]:.1f} after (1-minute): the machine was shared, so wall times are noisy; CPU s (driver + "
+          f"workers) shows the work done. Medians of {args.repeat} run(s) per row.", "",
+          "| run | wall (s) | speed-up vs " + f"{counts[0]} worker{'s' * (counts[0] > 1)}" +
+          " | CPU (s) | status | rho | contacts | tuples | notes |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for label, wall, cpu, res, note in rows:
+        md.append(f"| {label} | {wall:.2f} | {base / wall:.2f}x | {cpu:.1f} | {res.status} | {res.rho:.10g} | "
+                  f"{' '.join(map(str, res.contacts))} | {res.counters.get('tuples')} | {note} |")
+    md += ["", "Every row: the same status, rho (to 1e-9) and contacts as the one-process search, and a "
+           "certificate accepted by rexfs.search.verify (the code behind `rexfs verify`).", "",
+           "Command: `python scripts/bench_dask_search.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"]
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "dask_search.md").write_text("\n".join(md) + "\n")
+    print(out / "dask_search.md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
