@@ -77,7 +77,7 @@ def _parse_points(text: str, dim: int) -> np.ndarray:
 
 def cmd_run(args) -> int:
     paths = [Path(p) for p in args.configs]
-    batch = len(paths) > 1 or any(p.is_dir() for p in paths) or _runner_options(args, ("jobs", "retry_failed"))
+    batch = len(paths) > 1 or any(p.is_dir() for p in paths) or args.jobs is not None or args.retry_failed
     if not batch:  # --dask / --dask-local split its search across the cluster
         return _run_one(args, paths[0])
     return _run_batch(args, paths)
@@ -131,8 +131,7 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
             spec = job.parse(doc, source, path.parent)
     except InputError as e:
         raise e.located(source) from None
-    cluster = args.dask or args.dask_local
-    if cluster and job.options is None:  # a kind without a search to split: a batch of one on the cluster
+    if (args.dask or args.dask_local) and job.options is None:  # no search to split: a batch of one on the cluster
         return _run_batch(args, [path])
     name = check_folder_name(spec.name, source=source)
     out = check_output_folder(Path(args.out) if args.out else Path("results") / name, replace=True)
@@ -143,10 +142,6 @@ def _run_one_job(args, path: Path, deadline: float | None) -> int:
     if not args.quiet:
         print(f"{job.summary(res.to_dict())} -> {out / 'result.json'}")
     return exit_code(res.status)
-
-
-def _runner_options(args, names=("jobs", "dask", "dask_local", "retry_failed")) -> bool:
-    return any(getattr(args, k, None) not in (None, False) for k in names)
 
 
 @contextmanager
@@ -408,6 +403,8 @@ def main(argv=None) -> int:
             raise InputError(f"--timeout must be > 0, got {args.timeout}", field="--timeout")
         if getattr(args, "top", None) is not None and args.top < 1:
             raise InputError(f"--top must be >= 1, got {args.top}", field="--top")
+        if getattr(args, "dask_local", None) is not None and args.dask_local < 1:
+            raise InputError(f"--dask-local must be >= 1, got {args.dask_local}", field="--dask-local")
         if getattr(args, "dask", None) is not None:
             from .experiments.runner import check_dask_address
             check_dask_address(args.dask)

@@ -2,16 +2,17 @@
 
 The instance is the one of ``scripts/bench_search.py``: the YCB mustard bottle, ``--n`` uniform
 samples (seed 0), ``--fingers`` fingers, mu = 0.5, W_R the paper box about the centroid. Measured
-side by side in one run: the search in one process (``rexfs.search.solve``), then on a
-local cluster of each ``--workers`` count (that of ``rexfs run --dask-local N``: one thread per worker process; the driver -- warm
-start, dealing, merging -- in this process), then the same with one worker SIGKILLed ``--kill-after``
-seconds into the search while it runs a unit. Every run must give the same status, rho (to 1e-9)
-and contacts as the one-process search, and its certificate must pass :func:`rexfs.search.verify.verify`;
-otherwise the script exits 1 and writes no table. CPU seconds (driver + workers) beside the wall
-times show how much of a slow-down is the machine's load.
+side by side in one run: the search in one process (``rexfs.search.solve``); on a local cluster of
+each ``--workers`` count (that of ``rexfs run --dask-local N``: one thread per worker process, the
+driver -- warm start, dealing, merging -- in this process); then on the last count with one worker
+SIGKILLed ``--kill-after`` seconds into the search while it runs a unit. Every run must give the
+same status, rho (to 1e-9) and contacts as the one-process search and a certificate that
+:func:`rexfs.search.verify.verify` accepts, else the script exits 1 and writes no table. CPU
+seconds (driver + workers) beside the wall times show how much of a slow-down is the machine's load.
 
-    python scripts/bench_dask_search.py --out results                  # results/dask_search.md (n = 1000, m = 4)
-    python scripts/bench_dask_search.py --n 500 --workers 1,2,4        # elsewhere: a temporary folder
+    python scripts/bench_dask_search.py --out results            # results/dask_search.md (n = 1000, m = 4)
+    python scripts/bench_dask_search.py --n 500 --out results    # the same at n = 500 (any n, 1 vs 2 workers)
+    python scripts/bench_dask_search.py --n 500 --workers 1,2,4  # other counts: a temporary folder
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ def check(res, ref, problem, label: str) -> None:
     from rexfs.problem.resolved import problem_digest
     from rexfs.search.verify import verify
 
-    if (res.status, tuple(res.contacts)) != (ref.status, tuple(ref.contacts)) or abs(res.rho - ref.rho) > 1e-9 * ref.rho:
+    same = (res.status, tuple(res.contacts)) == (ref.status, tuple(ref.contacts))
+    if not same or abs(res.rho - ref.rho) > 1e-9 * ref.rho:
         fail(SCRIPT, f"{label}: {res.status} rho={res.rho} {res.contacts}, one process: "
                      f"{ref.status} rho={ref.rho} {ref.contacts}")
     claim = {**res.to_dict(), "problem": {"digest": problem_digest(problem)}}  # result.json's, as a run writes it
@@ -133,7 +135,8 @@ def main(argv=None) -> int:
             r = on_cluster(problem, w)
             check(r["res"], ref, problem, f"{w} workers")
             runs.append(r)
-            print(f"{w} workers: {r['res'].status} {r['wall']:.1f} s, {r['res'].counters['dask_units']} units", flush=True)
+            print(f"{w} workers: {r['res'].status} {r['wall']:.1f} s, {r['res'].counters['dask_units']} units",
+                  flush=True)
         walls[w] = statistics.median(r["wall"] for r in runs)
         rows.append((f"{w} Dask worker{'s' * (w > 1)}", walls[w], statistics.median(r["cpu"] for r in runs),
                      runs[-1]["res"], f"{runs[-1]['res'].counters['dask_units']} units"))
@@ -162,7 +165,7 @@ def main(argv=None) -> int:
                   f"{' '.join(map(str, res.contacts))} | {res.counters.get('tuples')} | {note} |")
     md += ["", "Every row: the same status, rho (to 1e-9) and contacts as the one-process search, and a "
            "certificate accepted by rexfs.search.verify (the code behind `rexfs verify`).", "",
-           "Command: `python scripts/bench_dask_search.py " + " ".join(argv if argv is not None else sys.argv[1:]) + "`"]
+           f"Command: `python scripts/bench_dask_search.py {' '.join(sys.argv[1:] if argv is None else argv)}`"]
     out.mkdir(parents=True, exist_ok=True)
     (out / "dask_search.md").write_text("\n".join(md) + "\n")
     print(out / "dask_search.md")

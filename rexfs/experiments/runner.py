@@ -350,13 +350,13 @@ def dask_client(dask: str | None, dask_local: int | None):
     ``dask`` installed, is an InputError naming the option."""
     option = "--dask-local" if dask_local else "--dask"
     try:
-        import dask
+        from dask import config
         from dask.distributed import Client, LocalCluster
     except ImportError:
         raise InputError("needs Dask, an optional dependency: pip install 'rexfs[dask]'", field=option) from None
 
     if dask_local:
-        with dask.config.set(LOCAL_WORKER_ENV):
+        with config.set(LOCAL_WORKER_ENV):
             cluster = LocalCluster(n_workers=dask_local, threads_per_worker=1, processes=True, dashboard_address=":0")
         return Client(cluster), cluster
     check_dask_address(dask)
