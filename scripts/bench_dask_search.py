@@ -85,9 +85,11 @@ def on_cluster(problem, workers: int, kill_after: float | None = None) -> dict:
             stop.set()
             if thread:
                 thread.join()
+        driver = cpu_self() - c0
         cpu1 = client.run(cpu_self)
-        worker_cpu = sum(cpu1[w] - cpu0.get(w, 0.0) for w in cpu1)  # a restarted worker counts from 0
-        return {"res": res, "wall": wall, "cpu": cpu_self() - c0 + worker_cpu, "killed": killed}
+        each = sorted((cpu1[w] - cpu0.get(w, 0.0) for w in cpu1), reverse=True)  # a restarted worker counts from 0
+        return {"res": res, "wall": wall, "cpu": driver + sum(each), "killed": killed,
+                "split": f"driver {driver:.1f}, workers {' + '.join(f'{c:.1f}' for c in each)}"}
 
 
 def main(argv=None) -> int:
@@ -139,14 +141,14 @@ def main(argv=None) -> int:
                   flush=True)
         walls[w] = statistics.median(r["wall"] for r in runs)
         rows.append((f"{w} Dask worker{'s' * (w > 1)}", walls[w], statistics.median(r["cpu"] for r in runs),
-                     runs[-1]["res"], f"{runs[-1]['res'].counters['dask_units']} units"))
+                     runs[-1]["res"], f"{runs[-1]['res'].counters['dask_units']} units; CPU s {runs[-1]['split']}"))
     kill = on_cluster(problem, counts[-1], args.kill_after)
     if not kill["killed"]:
         fail(SCRIPT, f"the kill run ended before a worker was killed ({kill['wall']:.1f} s): lower --kill-after")
     check(kill["res"], ref, problem, "kill run")
     print(f"kill run: worker killed at {kill['killed']['at']:.1f} s, {kill['wall']:.1f} s", flush=True)
     rows.append((f"{counts[-1]} workers, one SIGKILLed at {kill['killed']['at']:.1f} s", kill["wall"], kill["cpu"],
-                 kill["res"], f"{kill['res'].counters['dask_units']} units"))
+                 kill["res"], f"{kill['res'].counters['dask_units']} units; CPU s {kill['split']} (the survivors)"))
     load1 = os.getloadavg()
 
     base = walls[counts[0]]
@@ -156,7 +158,9 @@ def main(argv=None) -> int:
           "thread per worker process, the driver (warm start, dealing, merging) in the calling process.", "",
           f"Machine: {platform.machine()}, {os.cpu_count()} cores; load average {load0[0]:.1f} before, "
           f"{load1[0]:.1f} after (1-minute): the machine was shared, so wall times are noisy; CPU s (driver + "
-          f"workers) shows the work done. Medians of {args.repeat} run(s) per row.", "",
+          f"workers) shows the work done, its split how evenly the workers shared it. Dask workers run numpy's "
+          f"BLAS on one thread (Dask's default), the one-process search on all cores. Medians of {args.repeat} "
+          "run(s) per row.", "",
           "| run | wall (s) | speed-up vs " + f"{counts[0]} worker{'s' * (counts[0] > 1)}" +
           " | CPU (s) | status | rho | contacts | tuples | notes |",
           "|---|---|---|---|---|---|---|---|---|"]

@@ -119,8 +119,10 @@ class DaskSearch(fast.FastSearch):
             self._record(combo, value)
         for k, v in counters.items():
             self.st.counters[k] = self.st.counters.get(k, 0) + v
-        self.st.solver_decided += decided
-        self.st.unresolved += unresolved
+        known = {(tuple(e["contacts"]), e["vertex"]) for e in self.st.solver_decided}
+        self.st.solver_decided += [e for e in decided if (tuple(e["contacts"]), e["vertex"]) not in known]
+        have = set(self.st.unresolved)
+        self.st.unresolved += [t for t in dict.fromkeys(unresolved) if t not in have]
         self.st.solved.update(solved)
         return open_
 
@@ -178,8 +180,12 @@ class SliceOver(SearchStopped):
 
 
 def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarray):
-    """One work unit on a worker: (best, new duals, counters, solver-decided, unresolved, newly
-    solved, open tuples) after at most one slice of the depth-first search from ``tuples``."""
+    """One work unit on a worker: (best, duals, counter increments, solver-decided, unresolved, newly
+    solved, open tuples) after at most one slice of the depth-first search from ``tuples``.
+
+    The duals, solver-decided and unresolved combinations are all those of this thread's engine, not
+    only this unit's: a later unit may prune with an earlier one's duals (or skip its solved
+    combinations), and the earlier return may be lost with the worker and recomputed elsewhere."""
     from distributed import Lock, Variable
 
     local = _ENGINES.get((key, threading.get_ident()))
@@ -189,8 +195,7 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
     shared = _Shared(Variable(key), Lock(f"{key}-lock"))
     local.progress = _SliceProgress(local, shared)
     shared.exchange(local)
-    K0, before, solved0 = local.pool.K, dict(local.st.counters), set(local.st.solved)
-    local.st.solver_decided, local.st.unresolved = [], []
+    before, solved0 = dict(local.st.counters), set(local.st.solved)
     local.stack, local._pending = [tuples], None
     try:
         local._dfs(local.stack)
@@ -199,7 +204,7 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
         open_ = np.vstack(local.stack[::-1]) if local.stack else tuples[:0]  # the top of the stack first
     counters = {k: v - before.get(k, 0) for k, v in local.st.counters.items() if isinstance(v, (int, float))}
     solved = {k: v for k, v in local.st.solved.items() if k not in solved0}
-    return (list(local.st.best), local.pool.Y[K0:], counters, local.st.solver_decided, local.st.unresolved,
+    return (list(local.st.best), local.pool.Y, counters, list(local.st.solver_decided), list(local.st.unresolved),
             solved, open_)
 
 
