@@ -23,8 +23,9 @@ its return carries.
 A worker keeps its own engine per search (one copy of the scattered engine per thread): later units
 on it reuse its solved combinations and duals. Fault tolerance: Dask reruns the units of a lost
 worker elsewhere; a unit is a pure function of its tuples up to how much it prunes (the incumbent and
-duals it meets), every return is valid evidence, and a lost worker's engine goes with the returns it
-never made, so the merged certificate stays complete.
+duals it meets), and every return carries *all* its engine's duals and solver-decided combinations,
+so the merged certificate holds the evidence of every unit even when an earlier return on the same
+worker died with it.
 """
 
 from __future__ import annotations
