@@ -724,13 +724,16 @@ def search_legacy(problem: GraspProblem, **options) -> MethodOutcome:
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1, legacy: bool = False) -> MethodOutcome:
+           jobs: int = 1, legacy: bool = False, engine=None) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
     its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``legacy``: the search as
-    before issue 14 (method ``fast-v1``, the benchmarks' baseline)."""
+    before issue 14 (method ``fast-v1``, the benchmarks' baseline). ``engine``: the class that runs it
+    (default :class:`FastSearch`; :class:`rexfs.search.distributed.DaskSearch` deals its parallel
+    phase to Dask)."""
     t0 = time.perf_counter()
     try:
-        fs = FastSearch(problem, tol=tol, top=top, progress=progress, criterion=criterion, legacy=legacy)
+        fs = (engine or FastSearch)(problem, tol=tol, top=top, progress=progress, criterion=criterion,
+                                    legacy=legacy)
     except SearchStopped as e:  # while building the tree or the pool
         return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
                              time.perf_counter() - t0, e.status, str(e))
