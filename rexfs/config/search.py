@@ -441,12 +441,18 @@ def surface_spread(problem: GraspProblem, distance: float) -> np.ndarray:
                              face_normals=np.asarray(mesh.face_normals))
 
 
+POSITION_BOUND = "a position tolerance (its force bound R bounds the optimum only)"
+
+
 def position_margins(m: SearchSections, nominal: GraspProblem, margins: Margins) -> Margins:
     """``margins`` with the position tolerance's spreads (from the object) and force bound R (by the
     config's search method, :func:`rexfs.problem.margins.force_bound`) where the config does not record them."""
     from ..problem.margins import force_bound
 
+    from ..search.methods import check_method_optimal
+
     s = m.search
+    check_method_optimal(s.method, field="search.method", why=POSITION_BOUND)
     for bad, why in ((s.criterion != "max", "criterion 'max' only (the moment error is bounded by the largest force)"),
                      (s.top > 1, "top = 1 only (each ranked combination would need its own force bound)"),
                      (m.refine.enabled, "no polishing (the polished contacts leave the candidates' spreads)")):

@@ -12,7 +12,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from ..config.search import SECTIONS, RunConfig, SearchConfig, SearchSpec, config_echo, parse
+from ..config.search import POSITION_BOUND, SECTIONS, RunConfig, SearchConfig, SearchSpec, config_echo, parse
 from ..io import write_json_atomic, write_text_atomic
 from ..problem.resolved import CANDIDATES, CONFIG, load_resolved, problem_digest, resolved_files
 from ..result import RESULT, JobRecord, draw, write_result
@@ -107,13 +107,15 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing).
     ``dask``: a ``dask.distributed.Client`` to split the search across (its counters say how many workers)."""
     from ..search import solve
-    from ..search.methods import check_method_top
+    from ..search.methods import check_method_optimal, check_method_top
 
     problem = cfg.problem
     t0 = time.perf_counter()
     top = top or cfg.top
     method = method or cfg.method
     check_method_top(method, top, field="search.top")
+    if cfg.margins.position_tolerance > 0:
+        check_method_optimal(method, field="--method", why=POSITION_BOUND)
     cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
                 criterion=cfg.criterion, top=top, deadline=deadline, jobs=cfg.jobs, dask=dask)

@@ -17,6 +17,7 @@ from . import fast
 from . import paper
 from .arguments import check_top
 from .result import MethodOutcome
+from ..errors import InputError
 
 
 @dataclass(frozen=True)
@@ -66,3 +67,12 @@ def method_names() -> tuple[str, ...]:
 def check_method_top(method: str, top: int, *, field: str = "top") -> None:
     """``top`` > 1 needs a ranking method: :class:`~rexfs.errors.InputError` on ``field`` naming those that rank."""
     check_top(choices(), method, top, field=field)
+
+
+def check_method_optimal(method: str, *, field: str, why: str) -> None:
+    """``method`` must find the optimum (not an ``upper_bound`` method), because ``why``:
+    :class:`~rexfs.errors.InputError` on ``field`` naming the methods that do."""
+    m = choices().get(method)
+    if m is not None and m.upper_bound:
+        ok = ", ".join(k for k, v in choices().items() if not v.upper_bound)
+        raise InputError(f"{method!r} returns an upper bound, not the optimum; {why} needs one of {ok}", field=field)

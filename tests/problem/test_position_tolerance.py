@@ -227,3 +227,23 @@ def test_verify_rederives_and_rejects_a_forged_tolerance(tmp_path):
     (out / "result.json").write_text(json.dumps(result))
     rep = verify_dir(out)
     assert not rep.ok and any("exceeds the force bound" in p for p in rep.problems)
+
+
+def test_an_upper_bound_method_is_refused_with_a_position_tolerance(tmp_path, capsys):
+    """R bounds the optimum only: ``modified`` may return contacts needing more than R (unsound)."""
+    doc = read_toml(EXAMPLE)
+    doc["grasp"]["position_tolerance"] = 0.05
+    doc["search"] = {"method": "modified", "progress": False}
+    with pytest.raises(InputError, match="upper bound, not the optimum") as e:
+        parse_config(doc, source="s", base_dir=EXAMPLE.parent)
+    assert "search.method" in str(e.value)
+    import tomli_w
+
+    doc["search"]["method"] = "fast"
+    cfg = tmp_path / "case.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    capsys.readouterr()
+    assert main(["run", str(cfg), "--method", "modified", "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--method" in err[0] and "upper bound" in err[0]
+    assert not (tmp_path / "run").exists()
