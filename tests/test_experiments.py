@@ -317,3 +317,29 @@ def test_dask_address_errors_are_one_line(tmp_path, capsys):
     assert time.time() - t0 < 15
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--dask" in err[0] and "Traceback" not in err[0]
+
+
+def test_a_sweep_over_margins_prices_robustness(tmp_path):
+    """Issue 15: margins are config fields like any other, so a sweep prices them; each run certifies its
+    robust problem (result.json says which margins), load exactly (1 + l) rho, friction monotone."""
+    sw = make_sweep(tmp_path, sweep="""
+        base = "case.toml"
+        name = "m"
+        [grid]
+        "grasp.fingers" = [3]
+        "grasp.friction_margin" = [0.0, 0.2]
+        "task.load_margin" = [0.0, 0.1]
+        """)
+    rows = run_sweep(sw, tmp_path / "out", jobs=1, quiet=True)
+    assert {r["status"] for r in rows} == {"optimal"}
+    rho = {}
+    for r in rows:
+        res = json.loads((tmp_path / "out" / r["folder"] / "result.json").read_text())
+        f, l = float(r["grasp.friction_margin"]), float(r["task.load_margin"])
+        margins = res.get("margins", {})  # no entry: all margins 0, the nominal problem
+        assert (margins.get("friction", 0.0), margins.get("load", 0.0)) == (f, l)
+        assert bool(margins) == (f > 0 or l > 0)
+        rho[f, l] = float(r["rho"])
+    assert rho[0.0, 0.1] == pytest.approx(1.1 * rho[0.0, 0.0], rel=1e-6)
+    assert rho[0.2, 0.1] == pytest.approx(1.1 * rho[0.2, 0.0], rel=1e-6)
+    assert rho[0.2, 0.0] > rho[0.0, 0.0]
