@@ -28,12 +28,11 @@ import sys
 import time
 from pathlib import Path
 
+from _ycb import ycb_meshes
 from _outputs import RESULTS, fail, output_dir
 
 from rexfs import solve
 from rexfs.config.search import parse_config
-from rexfs.data import shared_meshes
-from rexfs.errors import InputError
 from rexfs.io import write_text_atomic
 from rexfs.physics import check
 
@@ -83,16 +82,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="output folder (default: a new temporary folder)")
     args = ap.parse_args(argv)
     out = output_dir(SCRIPT, args.out, RESULTS, canonical=True)
-    try:
-        meshes = shared_meshes()
-    except InputError as e:
-        fail(SCRIPT, str(e), 2)
-    import trimesh
-
-    docs = [PRISM]
-    for name in ("mustard_bottle", "master_chef_can"):
-        path = meshes / f"{name}.obj"
-        docs.append(mesh_doc(name, path, trimesh.load(path, force="mesh").centroid))
+    docs = [PRISM] + [mesh_doc(*m) for m in ycb_meshes(SCRIPT, ("mustard_bottle", "master_chef_can"))]
     rows, bad = [], []
     for doc in docs:
         base = None

@@ -30,12 +30,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _ycb import ycb_meshes
 from _outputs import RESULTS, fail, output_dir
 
 from rexfs import solve
 from rexfs.config.search import parse_config
-from rexfs.data import shared_meshes
-from rexfs.errors import InputError
 from rexfs.io import write_text_atomic
 from rexfs.physics import Settings, check
 from rexfs.physics.simulate import HOLD_SLIP
@@ -79,16 +78,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="output folder (default: a new temporary folder)")
     args = ap.parse_args(argv)
     out = output_dir(SCRIPT, args.out, RESULTS, canonical=True)
-    try:
-        meshes = shared_meshes()
-    except InputError as e:
-        fail(SCRIPT, str(e), 2)
-    import trimesh
-
-    docs = [PRISM]
-    for name in ("mustard_bottle", "power_drill"):
-        path = meshes / f"{name}.obj"
-        docs.append(mesh_doc(name, path, trimesh.load(path, force="mesh").centroid))
+    docs = [PRISM] + [mesh_doc(*m) for m in ycb_meshes(SCRIPT, ("mustard_bottle", "power_drill"))]
     rows, bad = [], []
     for doc in docs:
         cfg = parse_config(doc, source=f"{SCRIPT}:{doc['name']}", base_dir=Path("."))
