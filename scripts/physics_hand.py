@@ -22,18 +22,15 @@ import tomli_w
 
 from rexfs.cli import main as rexfs
 from rexfs.config.common import read_toml
-from rexfs.data import shared_meshes
 from rexfs.io import write_text_atomic
 from _outputs import RESULTS, ROOT, fail, output_dir
 
 SCRIPT = "physics_hand.py"
-CONFIGS = (("panda_gripper_box", None), ("ur5_allegro_mustard", "mustard_bottle"), ("ur5_allegro_drill", "power_drill"))
+CONFIGS = ("panda_gripper_box", "ur5_allegro_mustard", "ur5_allegro_drill")
 
 
-def robot_result(name: str, mesh: str | None, work: Path) -> Path:
+def robot_result(name: str, work: Path) -> Path:
     doc = read_toml(ROOT / "configs" / "robot" / f"{name}.toml")
-    if mesh is not None:
-        doc["object"]["file"] = str(shared_meshes() / f"{mesh}.obj")
     doc["output"] = {"plot": False}
     cfg = work / f"{name}.toml"
     cfg.write_text(tomli_w.dumps(doc))
@@ -73,8 +70,8 @@ def main(argv=None) -> int:
     shutil.rmtree(work, ignore_errors=True)
     work.mkdir(parents=True)
     rows = []
-    for name, mesh in CONFIGS:
-        folder = robot_result(name, mesh, work)
+    for name in CONFIGS:
+        folder = robot_result(name, work)
         result = json.loads((folder / "result.json").read_text())
         for fingers in ("hand", "spheres"):
             doc, wall = simulate(folder, fingers, work)

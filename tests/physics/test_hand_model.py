@@ -14,16 +14,13 @@ import tomli_w
 
 from rexfs.cli import main
 from rexfs.config.common import read_toml
-from rexfs.data import shared_meshes
 from rexfs.physics import simulate_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run_config(tmp_path, name, mesh=None):
+def run_config(tmp_path, name):
     doc = read_toml(ROOT / "configs" / "robot" / f"{name}.toml")
-    if mesh is not None:
-        doc["object"]["file"] = str(shared_meshes() / f"{mesh}.obj")
     doc["output"] = {"plot": False}
     cfg = tmp_path / f"{name}.toml"
     cfg.write_text(tomli_w.dumps(doc))
@@ -63,7 +60,7 @@ def fingers_at(doc):
 
 def test_ur5_allegro_hand_model_holds_and_its_controls_slip(tmp_path, monkeypatch):
     monkeypatch.setenv("REXFS_CACHE", str(tmp_path / "cache"))
-    out = run_config(tmp_path, "ur5_allegro_mustard", "mustard_bottle")
+    out = run_config(tmp_path, "ur5_allegro_mustard")
     doc = assert_holds_with_the_hand(out, 4)
     assert all(link.endswith("_tip") for link in fingers_at(doc))
 

@@ -11,7 +11,6 @@ import yourdfpy
 
 from rexfs.cli import main
 from rexfs.config.common import read_toml
-from rexfs.data import shared_meshes
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -21,7 +20,6 @@ def test_ur5_allegro_config_end_to_end(tmp_path, monkeypatch, name, mesh):
     monkeypatch.setenv("REXFS_CACHE", str(tmp_path / "cache"))
     doc = read_toml(ROOT / "configs" / "robot" / f"{name}.toml")
     assert doc["object"]["file"] == f"shared:meshes/ycb/{mesh}.obj"  # the shared folder beside the clone
-    doc["object"]["file"] = str(shared_meshes() / f"{mesh}.obj")  # wherever the shared folder is here
     doc["output"] = {"plot": mesh == "mustard_bottle"}  # the pictures once (a sphere tip drawn as its centre)
     cfg = tmp_path / f"{name}.toml"
     cfg.write_text(tomli_w.dumps(doc))
