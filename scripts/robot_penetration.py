@@ -74,9 +74,8 @@ def depths(doc, mesh) -> dict:
     return out
 
 
-def run(name, mesh_name, clearance, work: Path):
+def run(name, clearance, work: Path):
     doc = read_toml(ROOT / "configs" / "robot" / f"{name}.toml")
-    doc["object"]["file"] = str(shared_meshes() / f"{mesh_name}.obj")
     doc["output"] = {"plot": False}
     if clearance is not None:
         doc["pipeline"]["finger_clearance"] = clearance
@@ -100,7 +99,7 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for name, mesh_name, clearance in cases[2:3] if args.quick else cases:
-            doc = run(name, mesh_name, clearance, Path(work))
+            doc = run(name, clearance, Path(work))
             wall = doc["timings"]["wall"]
             if doc["chosen"] is None:
                 rows.append(f"| `{name}` | {'off' if clearance is None else clearance} | {doc['status']} | {wall:.0f} | - | - | - |")
