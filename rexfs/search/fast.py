@@ -23,10 +23,10 @@ The incumbent comes from the same search run on a coarse subset of representativ
 (recursively), refined by a local search in the clusters of the coarse optimum's contacts
 (coarse-to-fine, the REFS paper's suggestion).
 
-Bounding a batch of tuples (:meth:`FastSearch._bound`) first screens it against the few duals that
-pruned most tuples of the previous batch (depth-first, neighbouring tuples are pruned by the same
-duals), then bounds the survivors against the whole pool in cache-sized blocks. ``legacy=True`` (method
-``fast-v1``) keeps the single dense pass of the search before issue 14, the benchmarks' baseline.
+Bounding a batch of tuples (:meth:`FastSearch._bound`) and splitting it (:meth:`FastSearch._split`)
+are compiled (:mod:`.kernels`, numba): each tuple's sums against the pool in L1-sized blocks of duals,
+stopped at the first block that prunes it. ``legacy=True`` (method ``fast-v1``) keeps the single
+dense numpy pass of the search before issue 14, the benchmarks' baseline.
 
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
 pool's per-node maxima ((2n - 1) x K, float64 + float32) are kept within ``POOL_MEMORY`` bytes by
@@ -45,6 +45,7 @@ from __future__ import annotations
 import heapq
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from math import comb
 
 import numpy as np
@@ -56,6 +57,7 @@ from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..status import ABOVE_BOUND
 from .subproblems import Subproblem2
 from .support import support_values
+from .kernels import bound_tuples, split_tuples
 from .common import margin, within
 from .progress import Progress, SearchStopped, SearchTimeout
 from .result import MethodOutcome
@@ -66,8 +68,6 @@ SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
 POOL_MEMORY = 128 * 2**20  # bytes for the pool's per-node maxima; caps the pool size K for large n
 POOL_MIN = 32  # the pool size the cap never goes below
 SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
-HOT = 64  # duals of the screening pass (the latest batch's most frequent pruning duals)
-ROWS = 64  # tuples per block of the full bound: the block's (ROWS, K) sums stay in cache
 TRACE_INTERVAL = 0.05  # s between the trace's lower-bound points (incumbent changes always make one)
 TRACE_LENGTH = 256  # the trace's most points: beyond, every other interior point is dropped
 
@@ -89,7 +89,7 @@ class CandidateTree:
     right: np.ndarray
     depth: np.ndarray
 
-    @property
+    @cached_property
     def size(self) -> np.ndarray:
         return self.hi - self.lo
 
@@ -182,7 +182,7 @@ class DualPool:
     def _allocate(self, cap: int) -> None:
         """(Re)allocate the per-node maxima for ``cap`` duals, keeping the first K columns."""
         K, N = self.K, len(self.tree.lo)
-        node, n32 = np.zeros((N, cap)), np.zeros((N, cap), np.float32)
+        node, n32 = np.zeros((N, cap)), np.zeros((N + 1, cap), np.float32)  # n32's last row: zeros
         if K:
             node[:, :K], n32[:, :K] = self._node[:, :K], self._n32[:, :K]
         self._cap, self._node, self._n32 = cap, node, n32
@@ -210,7 +210,12 @@ class DualPool:
     def node_max32(self) -> np.ndarray:
         """(nodes, K) float32 per-node support maxima, rounded up (sums of maxima only grow: the bound
         stays valid)."""
-        return self._n32[:, : self.K]
+        return self._n32[:-1, : self.K]
+
+    @property
+    def zero_row(self) -> int:
+        """The row of :attr:`_n32` that holds zeros (pads tuples for :func:`.kernels.bound_tuples`)."""
+        return len(self.tree.lo)
 
     def add(self, Y, check=None) -> int:
         """Add duals (rows); drops those with h <= 0 and near-duplicates, and those beyond
@@ -246,7 +251,7 @@ class DualPool:
                 if len(nodes):
                     self._node[nodes, cols] = np.maximum(self._node[self.tree.left[nodes], cols],
                                                          self._node[self.tree.right[nodes], cols])
-            self._n32[:, cols] = np.nextafter(self._node[:, cols].astype(np.float32), np.float32(np.inf),
+            self._n32[:-1, cols] = np.nextafter(self._node[:, cols].astype(np.float32), np.float32(np.inf),
                                               dtype=np.float32)
         self.Y = np.vstack([self.Y, Y])
         self.H = np.vstack([self.H, H])
@@ -298,7 +303,6 @@ class FastSearch:
                  stage: str = "", pool_memory: int = POOL_MEMORY, legacy: bool = False):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
         self.legacy = legacy  # the search before issue 14 (method ``fast-v1``): one dense bound pass
-        self._hot = np.zeros(0, np.int64)  # screening duals (see _bound)
         self.progress = progress or Progress("fast", False)
         self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
         self.progress(lambda: f"{stage}{problem.candidates.n} candidates, {problem.fingers} fingers, "
@@ -480,46 +484,22 @@ class FastSearch:
 
         Sums are taken in float32 over maxima rounded up, and the pruning test keeps a relative
         safety margin of 1e-6 beyond ``tol``, so rounding never prunes a tuple it should keep.
-        A tuple is pruned when ``min_k S_k / h_k < 1 / thr`` (``thr`` the incumbent's threshold): first
-        against the :data:`HOT` duals that pruned most tuples of the previous batch (the depth-first
-        order keeps neighbouring tuples together), then the survivors against the whole pool in
-        blocks of :data:`ROWS` tuples, whose argmin duals become the next screen."""
+        A tuple is pruned when ``min_k S_k / h_k < 1 / thr`` (``thr`` the incumbent's threshold), each
+        tuple against the pool in blocks of duals until one prunes it (the compiled
+        :func:`.kernels.bound_tuples`)."""
         if self.legacy:
             return self._bound_dense(T)
-        pool, m = self.pool, T.shape[1]
-        nm = pool.node_max32
+        pool = self.pool
+        B = len(T)
+        alive, lb = np.ones(B, bool), np.zeros(B)
+        if not pool.K:
+            return alive, lb
         thr = min(self._threshold(), self.rho_cap)
         cut = np.float32(1 / (thr * (1 + SAFETY)))
         invh = (1 / pool.h).astype(np.float32)
-        alive, lb = np.ones(len(T), bool), np.zeros(len(T))
-        if not pool.K:
-            return alive, lb
-        hot = self._hot[self._hot < pool.K]
-        if len(hot) and np.isfinite(thr):
-            nh = nm[:, hot]
-            S = nh[T[:, 0]]
-            for f in range(1, m):
-                S += nh[T[:, f]]
-            alive = (S * invh[hot]).min(axis=1) >= cut
-        rest = np.flatnonzero(alive)
-        pruners = []
-        for a in range(0, len(rest), ROWS):
-            r = rest[a: a + ROWS]
-            S = nm[T[r, 0]]
-            for f in range(1, m):
-                S += nm[T[r, f]]
-            S *= invh
-            j = S.argmin(axis=1)
-            q = S[np.arange(len(r)), j]
-            ok = q >= cut
-            alive[r] = ok
-            with np.errstate(divide="ignore"):
-                lb[r] = np.where(ok, 1 / q.astype(float), 0.0)
-            pruners.append(j[~ok])
-        pruners = np.concatenate(pruners) if pruners else np.zeros(0, np.int64)
-        if len(pruners):
-            k, count = np.unique(pruners, return_counts=True)
-            self._hot = k[np.argsort(-count, kind="stable")[:HOT]]
+        if T.shape[1] < 4:  # the kernel sums four rows at once: pad with the row of zeros
+            T = np.hstack([T, np.full((B, 4 - T.shape[1]), pool.zero_row, T.dtype)])
+        bound_tuples(pool._n32, pool.K, invh, np.ascontiguousarray(T), cut, alive, lb)
         return alive, lb
 
     def _bound_dense(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -543,26 +523,7 @@ class FastSearch:
     def _split(self, T: np.ndarray) -> np.ndarray:
         """Split the largest node of every tuple; returns the valid children (canonical order)."""
         tree = self.tree
-        size = tree.size[T]
-        col = size.argmax(axis=1)
-        rows = np.arange(len(T))
-        node = T[rows, col]
-        same = T == node[:, None]
-        q = same.sum(axis=1)
-        L, R = tree.left[node], tree.right[node]
-        sL, sR = tree.size[L], tree.size[R]
-        rank = np.cumsum(same, axis=1) - 1  # 0..q-1 at the occurrences
-        out = []
-        for a in range(self.problem.fingers + 1):  # a occurrences go to L, q - a to R
-            ok = (a <= q) & (a <= sL) & (q - a <= sR)
-            if not ok.any():
-                continue
-            Tc = T[ok].copy()
-            sm, rk = same[ok], rank[ok]
-            repl = np.where(rk < a, L[ok][:, None], R[ok][:, None])
-            Tc[sm] = repl[sm]
-            out.append(Tc)
-        return np.vstack(out) if out else np.zeros((0, T.shape[1]), T.dtype)
+        return split_tuples(np.ascontiguousarray(T), tree.size, tree.left, tree.right)
 
     def count_combinations(self, T: np.ndarray) -> float:
         """How many combinations the tuples T stand for: prod over runs of equal nodes of C(size, run)."""

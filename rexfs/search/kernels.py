@@ -1,0 +1,117 @@
+"""The compiled inner loop of the fast search: bounding a batch of tuples against the dual pool.
+
+A tuple ``(A_1, ..., A_m)`` of tree nodes is pruned when some pool dual k has
+``sum_f M[A_f, k] / h_k < cut`` (``M`` the per-node support maxima, ``cut = 1 / threshold``; see
+:mod:`rexfs.search.fast`); a surviving tuple's bound is ``1 / min_k (sum_f M[A_f, k] / h_k)``.
+In numpy that is a gather of m rows per tuple, m - 1 additions, a product and a reduction, each a
+pass over a (tuples, K) temporary; this kernel makes one pass with no temporary, in blocks of
+:data:`BLOCK` duals (their sums stay in L1), and stops a tuple's pass at the first block that prunes it.
+Splitting tuples (:func:`split_tuples`) is compiled too: per tuple it is a handful of comparisons.
+
+numba (``@njit``, cached on disk) compiles them: the bound is the search's hot path (tens of
+millions of tuples at 4 fingers and n = 1000), and nothing in numpy expresses "stop this row early".
+The arithmetic is numpy's float32 in the same order, bit for bit (asserted in
+tests/search/test_kernels.py): the caller's safety margin covers its rounding as before.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+BLOCK = 256  # duals between early-exit tests of the full pass (its sums stay in L1)
+
+
+@njit(cache=True, nogil=True, boundscheck=False, fastmath={"nnan", "nsz"})
+def bound_tuples(nm, K, invh, T, cut, alive, lb):  # pragma: no cover - compiled
+    """For tuples ``T`` (B, m) of node ids, fills ``alive[b]`` (no dual prunes it) and ``lb[b]``
+    (its bound ``1 / min_k q_k`` if alive, else 0).
+
+    ``nm`` (nodes, >= K) float32 support maxima (the first ``K`` columns are the pool's), ``invh``
+    (K,) float32 ``1 / h_k``, ``cut`` float32 >= 0. ``T`` has at least 4
+    columns: fewer fingers are padded with a row of zeros of ``nm`` (adding 0 changes no sum), so the
+    first four rows are summed in one fused loop.
+
+    The sums are numpy's (``nm[A_1] + nm[A_2] + ...`` then ``* invh``, float32, in that order);
+    their minimum is taken on the int32 bit patterns, which order non-negative floats as the floats
+    do and, unlike a float minimum, vectorize (fastmath only promises no NaN and no signed zero)."""
+    B, m = T.shape
+    acc = np.empty(BLOCK, np.float32)
+    bits = acc.view(np.int32)
+    one = np.empty(1, np.float32)
+    one[0] = cut
+    cut_bits = one.view(np.int32)[0]
+    full = K - K % BLOCK
+    for b in range(B):
+        low = np.int32(2147483647)
+        k0 = 0
+        while k0 < full and low >= cut_bits:  # whole blocks: fixed trip counts, vectorized
+            r0, r1 = nm[T[b, 0], k0:k0 + BLOCK], nm[T[b, 1], k0:k0 + BLOCK]
+            r2, r3 = nm[T[b, 2], k0:k0 + BLOCK], nm[T[b, 3], k0:k0 + BLOCK]
+            for i in range(BLOCK):
+                acc[i] = ((r0[i] + r1[i]) + r2[i]) + r3[i]
+            for f in range(4, m):
+                row = nm[T[b, f], k0:k0 + BLOCK]
+                for i in range(BLOCK):
+                    acc[i] += row[i]
+            h = invh[k0:k0 + BLOCK]
+            for i in range(BLOCK):
+                acc[i] *= h[i]
+            for i in range(BLOCK):
+                low = min(low, bits[i])
+            k0 += BLOCK
+        if low >= cut_bits:
+            for k in range(full, K):  # the last partial block
+                s = nm[T[b, 0], k]
+                for f in range(1, m):
+                    s += nm[T[b, f], k]
+                acc[0] = s * invh[k]
+                low = min(low, bits[0])
+        if low < cut_bits:
+            alive[b] = False
+            lb[b] = 0.0
+        else:
+            alive[b] = True
+            bits[0] = low
+            lb[b] = 1.0 / np.float64(acc[0]) if acc[0] > 0 else np.inf
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def split_tuples(T, size, left, right):  # pragma: no cover - compiled
+    """The children of tuples ``T`` (B, m): the largest node v of each (its first occurrence) is
+    replaced, where it occurs q times, by a copies of ``left[v]`` then q - a of ``right[v]`` for every
+    a the children's sizes allow. Grouped by a (all a = 0 children first, then a = 1, ...), each group
+    in the order of ``T``."""
+    B, m = T.shape
+    node = np.empty(B, np.int64)
+    q = np.empty(B, np.int64)
+    count = 0
+    for b in range(B):
+        best = -1
+        for f in range(m):
+            if size[T[b, f]] > best:
+                best = size[T[b, f]]
+                node[b] = T[b, f]
+        c = 0
+        for f in range(m):
+            c += T[b, f] == node[b]
+        q[b] = c
+        v = node[b]
+        for a in range(c + 1):
+            count += a <= size[left[v]] and c - a <= size[right[v]]
+    out = np.empty((count, m), T.dtype)
+    row = 0
+    for a in range(m + 1):
+        for b in range(B):
+            v = node[b]
+            if a > q[b] or a > size[left[v]] or q[b] - a > size[right[v]]:
+                continue
+            seen = 0
+            for f in range(m):
+                if T[b, f] == v:
+                    out[row, f] = left[v] if seen < a else right[v]
+                    seen += 1
+                else:
+                    out[row, f] = T[b, f]
+            row += 1
+    return out

@@ -1,0 +1,99 @@
+"""The compiled kernels of the fast search (rexfs/search/kernels.py) against numpy written out in full:
+the same pruning decisions and bounds bit for bit, the same children in the same order."""
+
+import numpy as np
+import pytest
+
+from rexfs import GraspProblem
+from rexfs import wrench_set as ws
+from rexfs.geometry import paper_prism
+from rexfs.search.fast import SAFETY, FastSearch
+from rexfs.search.kernels import BLOCK, bound_tuples, split_tuples
+
+
+def numpy_bound(nm, K, invh, T, cut):
+    """The bound as numpy's dense pass: S = nm[A_1] + ... (float32, in that order), q = S / h."""
+    S = nm[T[:, 0], :K].copy()
+    for f in range(1, T.shape[1]):
+        S += nm[T[:, f], :K]
+    q = (S * invh).min(axis=1)
+    alive = q >= cut
+    with np.errstate(divide="ignore"):
+        return alive, np.where(alive, 1 / q.astype(float), 0.0)
+
+
+def numpy_split(T, size, left, right):
+    """The split of the search before it was compiled (fast.py up to issue 14's kernels)."""
+    col = size[T].argmax(axis=1)
+    node = T[np.arange(len(T)), col]
+    same = T == node[:, None]
+    q = same.sum(axis=1)
+    L, R = left[node], right[node]
+    rank = np.cumsum(same, axis=1) - 1
+    out = []
+    for a in range(T.shape[1] + 1):
+        ok = (a <= q) & (a <= size[L]) & (q - a <= size[R])
+        if ok.any():
+            Tc = T[ok].copy()
+            repl = np.where(rank[ok] < a, L[ok][:, None], R[ok][:, None])
+            Tc[same[ok]] = repl[same[ok]]
+            out.append(Tc)
+    return np.vstack(out)
+
+
+@pytest.mark.parametrize("m", [4, 5, 6])
+@pytest.mark.parametrize("K", [7, BLOCK, 3 * BLOCK + 41])
+def test_bound_kernel_is_numpy_bit_for_bit(m, K):
+    rng = np.random.default_rng(K + m)
+    nodes = 300
+    nm = np.zeros((nodes + 1, K + 5), np.float32)  # spare columns (the pool's capacity) and the zero row
+    nm[:nodes] = rng.random((nodes, K + 5), np.float32) * rng.random(K + 5).astype(np.float32)
+    nm[: nodes // 2, 3] = 0  # a dual that tuples of the first half's nodes do not reach: S = 0, q = 0
+    invh = (1 / rng.uniform(0.1, 2, K)).astype(np.float32)
+    T = np.sort(rng.integers(0, nodes, (700, m)), axis=1)
+    q = numpy_bound(nm, K, invh, T, np.float32(0))[1]
+    for cut in [0.0, *np.quantile(1 / q[np.isfinite(q)], [0.1, 0.5, 0.9])]:
+        cut = np.float32(cut)
+        alive, lb = np.ones(len(T), bool), np.zeros(len(T))
+        bound_tuples(nm, K, invh, T, cut, alive, lb)
+        ref_alive, ref_lb = numpy_bound(nm, K, invh, T, cut)
+        assert 0 < ref_alive.sum() <= len(T) and (cut == 0 or not ref_alive.all())
+        np.testing.assert_array_equal(alive, ref_alive)
+        np.testing.assert_array_equal(lb, ref_lb)
+    # forgery: a larger support maximum at one node must raise its tuples' q, never lower it
+    alive0, lb0 = np.ones(len(T), bool), np.zeros(len(T))
+    bound_tuples(nm, K, invh, T, np.float32(0), alive0, lb0)
+    nm[T[0, 0], :K] += 1
+    alive1, lb1 = np.ones(len(T), bool), np.zeros(len(T))
+    bound_tuples(nm, K, invh, T, np.float32(0), alive1, lb1)
+    assert lb1[0] < lb0[0]
+
+
+def test_search_bound_matches_the_dense_bound_on_a_real_pool():
+    obj, cands = paper_prism(7, 3)
+    p = GraspProblem(cands, ws.paper_box(obj.measure, obj.gamma), 3)
+    fs = FastSearch(p, tol=1e-6)
+    fs.run()
+    T = np.sort(np.random.default_rng(0).integers(0, len(fs.tree.lo), (3000, 3)), axis=1)
+    for rho in [fs.st.incumbent, 0.5 * fs.st.incumbent, np.inf]:
+        fs.st.incumbent = rho  # the threshold the two passes prune against
+        a1, b1 = fs._bound(T)
+        a2, b2 = fs._bound_dense(T)
+        np.testing.assert_array_equal(a1, a2)
+        np.testing.assert_allclose(b1[a1], b2[a2], rtol=1e-6)  # dense: h / S in float32
+
+
+@pytest.mark.parametrize("m", [2, 3, 5])
+def test_split_kernel_is_the_numpy_split(m):
+    obj, cands = paper_prism(13, 7)
+    p = GraspProblem(cands, ws.paper_box(obj.measure, obj.gamma), m)
+    fs = FastSearch(p, tol=1e-6)
+    tree = fs.tree
+    T = np.zeros((1, m), np.int64)
+    for _ in range(12):
+        T = T[(tree.left[T] >= 0).any(axis=1)]
+        out = split_tuples(T, tree.size, tree.left, tree.right)
+        np.testing.assert_array_equal(out, numpy_split(T, tree.size, tree.left, tree.right))
+        assert fs.count_combinations(out) == pytest.approx(fs.count_combinations(T), rel=1e-12)
+        T = out[np.random.default_rng(len(out)).permutation(len(out))[:4000]]
+    assert (np.diff(tree.lo[T], axis=1) >= 0).all() and len(T) > 1000  # canonical: in tree order
