@@ -7,7 +7,7 @@ import pytest
 from rexfs import GraspProblem
 from rexfs import wrench_set as ws
 from rexfs.geometry import paper_prism
-from rexfs.search.fast import SAFETY, FastSearch
+from rexfs.search.fast import FastSearch
 from rexfs.search.kernels import BLOCK, bound_tuples, split_tuples
 
 
