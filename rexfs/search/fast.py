@@ -57,7 +57,7 @@ from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..status import ABOVE_BOUND
 from .subproblems import Subproblem2
 from .support import support_values
-from .kernels import bound_tuples, split_tuples
+from .kernels import bound_tuples, node_maxima, split_tuples
 from .common import margin, within
 from .progress import Progress, SearchStopped, SearchTimeout
 from .result import MethodOutcome
@@ -165,44 +165,53 @@ class CandidateTree:
 
 
 class DualPool:
-    """Dual vectors (unit rows of Y, each with h(y) > 0) and their per-node support maxima."""
+    """Dual vectors (unit rows of Y, each with h(y) > 0) and their per-node support maxima.
+
+    Every array has room for ``_cap`` duals (doubled when full, up to ``max_size``); the first
+    :attr:`K` rows / columns are the pool."""
 
     def __init__(self, problem: GraspProblem, tree: CandidateTree, memory: int = POOL_MEMORY):
         self.problem, self.tree = problem, tree
         self.V = problem.wrench_set.vertices
-        D = problem.data.D
-        self.Y = np.zeros((0, D))
-        self.H = np.zeros((0, len(self.V)))  # -w_j . y
-        self.h = np.zeros(0)
+        self.K = 0
         self.max_size = max(POOL_MIN, int(memory) // (12 * len(tree.lo)))  # float64 + float32 per node and dual
         self._allocate(min(512, self.max_size))
-        self._levels = [np.flatnonzero((tree.depth == d) & (tree.left >= 0)) for d in range(tree.depth.max() + 1)]
         self._leaf_of = tree.leaf_of
 
     def _allocate(self, cap: int) -> None:
-        """(Re)allocate the per-node maxima for ``cap`` duals, keeping the first K columns."""
-        K, N = self.K, len(self.tree.lo)
+        """(Re)allocate every array for ``cap`` duals, keeping the first K."""
+        K, N, D = self.K, len(self.tree.lo), self.problem.data.D
         node, n32 = np.zeros((N, cap)), np.zeros((N + 1, cap), np.float32)  # n32's last row: zeros
+        Y, H, h = np.zeros((cap, D)), np.zeros((cap, len(self.V))), np.zeros(cap)
         if K:
             node[:, :K], n32[:, :K] = self._node[:, :K], self._n32[:, :K]
-        self._cap, self._node, self._n32 = cap, node, n32
+            Y[:K], H[:K], h[:K] = self.Y, self.H, self.h
+        self._cap, self._node, self._n32, self._Y, self._H, self._h = cap, node, n32, Y, H, h
 
     @property
-    def K(self) -> int:
-        return len(self.h)
+    def Y(self) -> np.ndarray:
+        """(K, D) the duals."""
+        return self._Y[: self.K]
+
+    @property
+    def H(self) -> np.ndarray:
+        """(K, l) ``-w_j . y_k``."""
+        return self._H[: self.K]
+
+    @property
+    def h(self) -> np.ndarray:
+        """(K,) ``h(y_k) = max_j (-w_j . y_k)``."""
+        return self._h[: self.K]
 
     def __getstate__(self):  # ship the duals, not the derived per-node maxima
-        state = self.__dict__.copy()
-        state["_Y"] = self.Y
-        for k in ("_node", "_n32", "Y", "H", "h"):
-            state.pop(k, None)
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_node", "_n32", "_Y", "_H", "_h")}
+        state["Y"] = self.Y.copy()
         return state
 
     def __setstate__(self, state):
-        Y = state.pop("_Y")
+        Y = state.pop("Y")
         self.__dict__.update(state)
-        D = self.problem.data.D
-        self.Y, self.H, self.h = np.zeros((0, D)), np.zeros((0, len(self.V))), np.zeros(0)
+        self.K = 0
         self._allocate(min(512, self.max_size))
         self.add(Y)
 
@@ -242,32 +251,35 @@ class DualPool:
         if K0 + k > self._cap:
             self._allocate(min(self.max_size, max(2 * self._cap, K0 + k)))
         step = max(1, SUPPORT_CHUNK // max(1, self.problem.candidates.n))
+        tree = self.tree
         for a in range(0, k, step):
             if check is not None:
                 check()
-            cols = slice(K0 + a, K0 + min(k, a + step))
-            self._node[self._leaf_of, cols] = support_values(self.problem.data, Y[a: a + step])  # (n, step)
-            for nodes in reversed(self._levels):
-                if len(nodes):
-                    self._node[nodes, cols] = np.maximum(self._node[self.tree.left[nodes], cols],
-                                                         self._node[self.tree.right[nodes], cols])
-            self._n32[:-1, cols] = np.nextafter(self._node[:, cols].astype(np.float32), np.float32(np.inf),
-                                              dtype=np.float32)
-        self.Y = np.vstack([self.Y, Y])
-        self.H = np.vstack([self.H, H])
-        self.h = np.concatenate([self.h, H.max(1)])
+            sigma = support_values(self.problem.data, Y[a: a + step])  # (n, step)
+            node_maxima(self._node, self._n32, self._leaf_of, sigma, tree.left, tree.right, K0 + a)
+        self._Y[K0: K0 + k], self._H[K0: K0 + k], self._h[K0: K0 + k] = Y, H, H.max(1)
+        self.K = K0 + k
         return k
 
     def combination_sums(self, combos: np.ndarray) -> np.ndarray:
         """S_N(y_k) for candidate-index combinations (B, m) -> (B, K)."""
         return self._node[self._leaf_of[combos], : self.K].sum(axis=1)
 
-    def vertex_bounds(self, combo) -> np.ndarray:
-        """Per-vertex lower bounds max_k (-w_j . y_k) / S_N(y_k) for one combination: (l,)."""
+    def vertex_bounds(self, combo, top: int = 32) -> np.ndarray:
+        """Per-vertex lower bounds max_k (-w_j . y_k) / S_N(y_k) for one combination: (l,), over the
+        ``top`` duals with the largest bound h_k / S_k (the order in which Subproblem 1 tries the
+        vertices; the other duals rarely decide it and would cost a (K, l) division)."""
+        if not self.K:
+            return np.zeros(len(self.V))
         S = self.combination_sums(np.asarray(combo)[None, :])[0]
         with np.errstate(divide="ignore", invalid="ignore"):
-            R = np.where(S[:, None] > 0, self.H / S[:, None], np.where(self.H > 0, np.inf, -np.inf))
-        return R.max(axis=0) if self.K else np.zeros(len(self.V))
+            if self.K > top:
+                k = np.argpartition(-np.where(S > 0, self.h / S, np.inf), top)[:top]
+                S, H = S[k], self.H[k]
+            else:
+                H = self.H
+            R = np.where(S[:, None] > 0, H / S[:, None], np.where(H > 0, np.inf, -np.inf))
+        return R.max(axis=0)
 
 
 def spread_directions(D: int, count: int, seed: int = 0) -> np.ndarray:

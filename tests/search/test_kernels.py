@@ -97,3 +97,25 @@ def test_split_kernel_is_the_numpy_split(m):
         assert fs.count_combinations(out) == pytest.approx(fs.count_combinations(T), rel=1e-12)
         T = out[np.random.default_rng(len(out)).permutation(len(out))[:4000]]
     assert (np.diff(tree.lo[T], axis=1) >= 0).all() and len(T) > 1000  # canonical: in tree order
+
+
+def test_pool_maxima_are_the_numpy_maxima():
+    """Every node's column is the max of its members' support values, float32 rounded up."""
+    from rexfs.search.support import support_values
+
+    obj, cands = paper_prism(7, 3)
+    p = GraspProblem(cands, ws.paper_box(obj.measure, obj.gamma), 3)
+    fs = FastSearch(p, tol=1e-6)
+    pool, tree = fs.pool, fs.tree
+    sigma = support_values(p.data, pool.Y)  # (n, K)
+    members = [tree.order[tree.lo[v]: tree.hi[v]] for v in range(len(tree.lo))]
+    ref = np.array([sigma[idx].max(axis=0) for idx in members])
+    np.testing.assert_array_equal(pool._node[:, : pool.K], ref)
+    r32 = np.nextafter(ref.astype(np.float32), np.float32(np.inf))
+    np.testing.assert_array_equal(pool.node_max32, r32)
+    assert (pool.node_max32 >= ref).all() and not pool._n32[pool.zero_row].any()
+    K = pool.K
+    assert pool.add(-pool.Y[:3] + 1e-3) == 3 and pool.K == K + 3  # new duals land in the next columns
+    sigma = support_values(p.data, pool.Y[K:])
+    np.testing.assert_array_equal(pool._node[0, K: K + 3], sigma.max(axis=0))
+    assert pool.add(pool.Y[:5]) == 0  # duplicates are dropped
