@@ -29,9 +29,10 @@ stopped at the first block that prunes it. ``legacy=True`` (method ``fast-v1``) 
 dense numpy pass of the search before issue 14, the benchmarks' baseline.
 
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
-pool's per-node maxima ((2n - 1) x K, float64 + float32) are kept within ``POOL_MEMORY`` bytes by
-capping K (later duals are dropped: the bounds stay valid, only less tight); each coarser level of
-the warm start gets half its parent's budget, so all of them together stay within a second one.
+pool's support values (n x K float64) and per-node maxima ((2n - 1) x K float32) are kept within
+``POOL_MEMORY`` bytes by capping K (later duals are dropped: the bounds stay valid, only less tight);
+each coarser level of the warm start gets half its parent's budget, so all of them together stay
+within a second one. (``fast-v1`` keeps its cap: a quarter of the budget at 12 bytes per node and dual.)
 
 Anytime: stopped by its deadline or an interrupt (:mod:`.progress`), the search keeps its incumbent
 and proves ``lower_bound`` = the least of the incumbent and the bounds of every open tuple
@@ -65,7 +66,7 @@ from .result import MethodOutcome
 BATCH = 2048  # tuples bounded at once
 PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to worker processes
 SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
-POOL_MEMORY = 128 * 2**20  # bytes for the pool's per-node maxima; caps the pool size K for large n
+POOL_MEMORY = 512 * 2**20  # bytes for the pool's support values and per-node maxima; caps K for large n
 POOL_MIN = 32  # the pool size the cap never goes below
 SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
 TRACE_INTERVAL = 0.05  # s between the trace's lower-bound points (incumbent changes always make one)
@@ -170,23 +171,27 @@ class DualPool:
     Every array has room for ``_cap`` duals (doubled when full, up to ``max_size``); the first
     :attr:`K` rows / columns are the pool."""
 
-    def __init__(self, problem: GraspProblem, tree: CandidateTree, memory: int = POOL_MEMORY):
+    def __init__(self, problem: GraspProblem, tree: CandidateTree, memory: int = POOL_MEMORY,
+                 legacy: bool = False):
         self.problem, self.tree = problem, tree
         self.V = problem.wrench_set.vertices
         self.K = 0
-        self.max_size = max(POOL_MIN, int(memory) // (12 * len(tree.lo)))  # float64 + float32 per node and dual
+        n, N = problem.candidates.n, len(tree.lo)
+        per_dual = 8 * n + 4 * (N + 1) if not legacy else 4 * 12 * N  # fast-v1's cap (see the module)
+        self.max_size = max(POOL_MIN, int(memory) // per_dual)
         self._allocate(min(512, self.max_size))
         self._leaf_of = tree.leaf_of
 
     def _allocate(self, cap: int) -> None:
-        """(Re)allocate every array for ``cap`` duals, keeping the first K."""
+        """(Re)allocate every array for ``cap`` duals, keeping the first K: the candidates' support
+        values (float64, exact sums for single combinations) and every node's maxima (float32)."""
         K, N, D = self.K, len(self.tree.lo), self.problem.data.D
-        node, n32 = np.zeros((N, cap)), np.zeros((N + 1, cap), np.float32)  # n32's last row: zeros
-        Y, H, h = np.zeros((cap, D)), np.zeros((cap, len(self.V))), np.zeros(cap)
+        sigma, n32 = np.zeros((self.problem.candidates.n, cap)), np.zeros((N + 1, cap), np.float32)
+        Y, H, h = np.zeros((cap, D)), np.zeros((cap, len(self.V))), np.zeros(cap)  # n32's last row: zeros
         if K:
-            node[:, :K], n32[:, :K] = self._node[:, :K], self._n32[:, :K]
+            sigma[:, :K], n32[:, :K] = self._sigma[:, :K], self._n32[:, :K]
             Y[:K], H[:K], h[:K] = self.Y, self.H, self.h
-        self._cap, self._node, self._n32, self._Y, self._H, self._h = cap, node, n32, Y, H, h
+        self._cap, self._sigma, self._n32, self._Y, self._H, self._h = cap, sigma, n32, Y, H, h
 
     @property
     def Y(self) -> np.ndarray:
@@ -204,7 +209,7 @@ class DualPool:
         return self._h[: self.K]
 
     def __getstate__(self):  # ship the duals, not the derived per-node maxima
-        state = {k: v for k, v in self.__dict__.items() if k not in ("_node", "_n32", "_Y", "_H", "_h")}
+        state = {k: v for k, v in self.__dict__.items() if k not in ("_sigma", "_n32", "_Y", "_H", "_h")}
         state["Y"] = self.Y.copy()
         return state
 
@@ -256,14 +261,14 @@ class DualPool:
             if check is not None:
                 check()
             sigma = support_values(self.problem.data, Y[a: a + step])  # (n, step)
-            node_maxima(self._node, self._n32, self._leaf_of, sigma, tree.left, tree.right, K0 + a)
+            node_maxima(self._sigma, self._n32, self._leaf_of, sigma, tree.left, tree.right, K0 + a)
         self._Y[K0: K0 + k], self._H[K0: K0 + k], self._h[K0: K0 + k] = Y, H, H.max(1)
         self.K = K0 + k
         return k
 
     def combination_sums(self, combos: np.ndarray) -> np.ndarray:
         """S_N(y_k) for candidate-index combinations (B, m) -> (B, K)."""
-        return self._node[self._leaf_of[combos], : self.K].sum(axis=1)
+        return self._sigma[combos, : self.K].sum(axis=1)
 
     def vertex_bounds(self, combo, top: int = 32) -> np.ndarray:
         """Per-vertex lower bounds max_k (-w_j . y_k) / S_N(y_k) for one combination: (l,), over the
@@ -332,7 +337,7 @@ class FastSearch:
         self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals,
                                                 check=lambda: self.progress(lambda: f"{stage}building the cluster tree"))
         self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
-        self.pool = DualPool(problem, self.tree, pool_memory)
+        self.pool = DualPool(problem, self.tree, pool_memory, legacy)
         self.pool_memory = pool_memory
         D, l = problem.data.D, len(problem.wrench_set)
         spread = spread_directions(D, max(0, min(pool_size, self.pool.max_size - 2 * D - l)))  # W_R's duals fit too

@@ -118,18 +118,17 @@ def split_tuples(T, size, left, right):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, boundscheck=False)
-def node_maxima(node, n32, leaf_of, sigma, left, right, c0):  # pragma: no cover - compiled
-    """Columns ``c0 : c0 + k`` of the pool's per-node support maxima from the candidates' support
-    values ``sigma`` (n, k): each leaf its candidate's, each inner node the larger of its children's
-    (reversed node order is bottom-up), and ``n32`` their float32 values rounded up."""
+def node_maxima(store, n32, leaf_of, sigma, left, right, c0):  # pragma: no cover - compiled
+    """Columns ``c0 : c0 + k`` of the pool from the candidates' support values ``sigma`` (n, k):
+    ``store`` keeps them (float64), ``n32`` gets each leaf its candidate's value rounded up to
+    float32 and each inner node the larger of its children's (reversed node order is bottom-up;
+    rounding up commutes with the maximum, so these are the float64 maxima rounded up)."""
     n, k = sigma.shape
     for i in range(n):
         for j in range(k):
-            node[leaf_of[i], c0 + j] = sigma[i, j]
-    for v in range(node.shape[0] - 1, -1, -1):
+            store[i, c0 + j] = sigma[i, j]
+            n32[leaf_of[i], c0 + j] = np.nextafter(np.float32(sigma[i, j]), np.float32(np.inf))
+    for v in range(len(left) - 1, -1, -1):
         if left[v] >= 0:
             for j in range(k):
-                node[v, c0 + j] = max(node[left[v], c0 + j], node[right[v], c0 + j])
-    for v in range(node.shape[0]):
-        for j in range(k):
-            n32[v, c0 + j] = np.nextafter(np.float32(node[v, c0 + j]), np.float32(np.inf))
+                n32[v, c0 + j] = max(n32[left[v], c0 + j], n32[right[v], c0 + j])

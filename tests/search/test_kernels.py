@@ -110,12 +110,14 @@ def test_pool_maxima_are_the_numpy_maxima():
     sigma = support_values(p.data, pool.Y)  # (n, K)
     members = [tree.order[tree.lo[v]: tree.hi[v]] for v in range(len(tree.lo))]
     ref = np.array([sigma[idx].max(axis=0) for idx in members])
-    np.testing.assert_array_equal(pool._node[:, : pool.K], ref)
+    np.testing.assert_array_equal(pool._sigma[:, : pool.K], sigma)
     r32 = np.nextafter(ref.astype(np.float32), np.float32(np.inf))
     np.testing.assert_array_equal(pool.node_max32, r32)
     assert (pool.node_max32 >= ref).all() and not pool._n32[pool.zero_row].any()
+    assert np.array_equal(pool.combination_sums(np.array([[0, 5, 9]]))[0], sigma[[0, 5, 9]].sum(axis=0))
     K = pool.K
     assert pool.add(-pool.Y[:3] + 1e-3) == 3 and pool.K == K + 3  # new duals land in the next columns
     sigma = support_values(p.data, pool.Y[K:])
-    np.testing.assert_array_equal(pool._node[0, K: K + 3], sigma.max(axis=0))
+    new = np.nextafter(sigma.max(axis=0).astype(np.float32), np.float32(np.inf))
+    np.testing.assert_array_equal(pool.node_max32[0, K: K + 3], new)
     assert pool.add(pool.Y[:5]) == 0  # duplicates are dropped
