@@ -170,9 +170,9 @@ def test_large_instance_shows_progress_at_once_with_bounded_memory(tmp_path):
         [task]
         vertices = [[0, 0, 0.2, 0, 0, 0], [0, 0, -0.2, 0, 0, 0], [0.2, 0, 0, 0, 0.01, 0], [0, 0.2, 0, 0.01, 0, 0]]
         [grasp]
-        fingers = 3
+        fingers = 4
         mu = 0.5
-        """))
+        """))  # 4 fingers: far from done in 7 s (3 fingers on 20,000 candidates now finish in about 7 s)
     out = tmp_path / "out"
     t0 = time.monotonic()
     proc = subprocess.Popen([sys.executable, "-m", "rexfs.cli", "run", str(tmp_path / "big.toml"), "--out", str(out),

@@ -132,3 +132,17 @@ def node_maxima(store, n32, leaf_of, sigma, left, right, c0):  # pragma: no cove
         if left[v] >= 0:
             for j in range(k):
                 n32[v, c0 + j] = max(n32[left[v], c0 + j], n32[right[v], c0 + j])
+
+
+def _load() -> None:
+    """Call each kernel once on tiny inputs: numba's one-off start-up (about 0.2 s: its compiler
+    target and the cached machine code) happens at import, like any import, not in the first search."""
+    T = np.zeros((1, 4), np.int64)
+    none = np.full(1, -1, np.int64)
+    bound_tuples(np.zeros((2, 1), np.float32), 1, np.ones(1, np.float32), T, np.float32(0), np.ones(1, bool),
+                 np.zeros(1))
+    split_tuples(T, np.ones(1, np.int64), none, none)
+    node_maxima(np.zeros((1, 1)), np.zeros((2, 1), np.float32), np.zeros(1, np.int64), np.ones((1, 1)), none, none, 0)
+
+
+_load()

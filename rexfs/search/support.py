@@ -36,5 +36,7 @@ def support_values(data: GraspMap, Y: np.ndarray) -> np.ndarray:
         g = np.stack([gx, gy], axis=2)  # (n, K, 2)
     else:
         yf, ym = Y[:, :3], Y[:, 3:]
-        g = yf[None, :, :] + np.cross(ym[None, :, :], r[:, None, :])  # y_m x r, (n, K, 3)
+        g = np.empty((len(r), len(Y), 3))  # y_f + y_m x r, (n, K, 3), the cross product written out
+        for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
+            g[:, :, i] = yf[None, :, i] + ym[None, :, j] * r[:, k, None] - ym[None, :, k] * r[:, j, None]
     return data.model.support(g, -c.normals, c.mu, Y[:, d:])
