@@ -10,6 +10,7 @@ Fast-search times are the median of ``--repeat`` runs.
     python scripts/bench_search.py --out results   # full run (about an hour on 2 cores): the committed table
     python scripts/bench_search.py --quick         # minutes: small sizes, short limits (a temporary folder)
     python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv --out results   # redo one part
+    python scripts/bench_search.py --parts prism,mesh,scale --fast-only --reuse results/bench_search.csv   # fast anew, references kept
     python scripts/bench_search.py --quick --before /path/to/old/checkout   # a change's speed, before vs after
     python scripts/bench_search.py --quick --before <checkout of ed10709> --out results/before_after   # issue 11's
     python scripts/bench_search.py --parts scale --rows mustard:4:1000,prism:5:7x3   # some of issue 14's rows
@@ -60,6 +61,20 @@ SCALE = [("mesh", 1000, 4), ("mesh", 2000, 4), ("mesh", 3000, 4), ("prism", (7, 
          ("mesh", 10000, 3), ("prism", (13, 7), 3)]  # issue 14's goals, measured against fast-v1
 BASELINE = "fast-v1"
 LONG = 30.0  # s: a fast run longer than this is not repeated (its median is itself)
+
+
+def row_key(r) -> tuple:
+    """A row's identity: its instance and method, and whether it is a ``--parts scale`` row (those are
+    measured beside fast-v1 and kept apart from the prism/mesh parts' fast rows of the same instance)."""
+    return r["object"], r["size"], r["fingers"], r["method"], r.get("part") == "scale"
+
+
+def by_instance(rows) -> dict:
+    """(object, size, fingers, method) -> row, a prism/mesh part's row before a scale row of the same key."""
+    out = {}
+    for r in sorted(rows, key=lambda r: r.get("part") != "scale"):  # scale rows first: the others overwrite
+        out[row_key(r)[:4]] = r
+    return out
 
 
 def row_label(instance) -> str:
@@ -164,6 +179,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", help="output folder (default: a new temporary folder; results only for the full run)")
     ap.add_argument("--parts", default="prism,mesh,scale", help="what to measure now: prism, mesh, scale (comma list)")
     ap.add_argument("--rows", help="with --parts scale: only these of issue 14's rows, e.g. mustard:4:1000,prism:5:7x3")
+    ap.add_argument("--fast-only", action="store_true",
+                    help="with --parts prism/mesh: measure fast only; paper and exhaustive rows come from --reuse")
     ap.add_argument("--baseline-limit", type=float, default=300.0, help=f"seconds per {BASELINE} run (--parts scale)")
     ap.add_argument("--reuse", action="append", default=[],
                     help="earlier bench_search.csv file(s) whose rows stand in for the parts not run now")
@@ -180,7 +197,7 @@ def main(argv=None) -> int:
         fail(SCRIPT, f"--rows {args.rows}: give --parts scale and rows among {', '.join(labels)}", BAD_INPUT)
     full = parts == {"prism", "mesh", "scale"} or bool(args.reuse)
     canonical = (not args.quick and not args.before and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
-                 and full and not args.rows and args.baseline_limit == 300.0)
+                 and full and not args.rows)  # any --baseline-limit: the table names it
     if args.before:  # a before / after comparison has its own committed folder: the quick run, both parts
         canonical = args.quick and full and args.reference_limit is None and args.repeat is None
         out = output_dir(SCRIPT, args.out, RESULTS / "before_after", canonical,
@@ -236,8 +253,8 @@ def main(argv=None) -> int:
         for r in read_rows(path):
             part = "scale" if r["method"] == BASELINE or r.get("part") == "scale" else (
                 "prism" if r["object"] == "prism" else "mesh")
-            if part not in parts:
-                reused[(r["object"], r["size"], r["fingers"], r["method"])] = r
+            if part not in parts or (args.fast_only and part != "scale" and r["method"] != "fast"):
+                reused[row_key(r)] = r
     rows += list(reused.values())
     for fingers in (2, 3, 4) if "prism" in parts else ():
         for size in prism:
@@ -245,7 +262,7 @@ def main(argv=None) -> int:
             r = fast_row(inst)
             rows.append({"object": "prism", "size": f"{size[0]}x{size[1]}", "fingers": fingers, "method": "fast", **r})
             log(f"prism {size} m={fingers} fast: {r['status']} rho={r.get('rho')} {r['wall']:.2f}s")
-        for method in ("paper", "exhaustive"):
+        for method in ("paper", "exhaustive") if not args.fast_only else ():
             for size in prism:
                 inst = ("prism", size, fingers)
                 r = run(inst, method, ref_limit)
@@ -269,13 +286,14 @@ def main(argv=None) -> int:
         for method, r in (("fast", new), (BASELINE, old)):
             rows.append({"object": obj, "size": sz, "fingers": fingers, "method": method, "part": "scale", **r})
         log(f"{row_label(inst)}: fast {new['status']} {new['wall']:.1f}s, {BASELINE} {old['status']} {old['wall']:.1f}s")
-    rows = list({(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}.values())  # the latest wins
+    rows = list({row_key(r): r for r in rows}.values())  # the latest wins
     bad = failures(rows)
     if bad:
         for b in bad:
             log(f"FAILED: {b}")
         fail(SCRIPT, f"{len(bad)} failed measurement(s) or disagreement(s); nothing written")
-    write(rows, out, ref_limit, repeat, args.quick, args.baseline_limit, " ".join(sys.argv[1:] if argv is None else argv))
+    write(rows, out, ref_limit, repeat, args.quick, args.baseline_limit, " ".join(sys.argv[1:] if argv is None else argv),
+          args.fast_only)
     print(f"wrote {out / 'bench_search.md'}")
     if args.before:
         print(write_before_after(rows, out, args))
@@ -336,8 +354,8 @@ def failures(rows) -> list[str]:
     """What makes the benchmark fail: a measurement that crashed or ended with a status other than
     optimal, infeasible or timeout (the time limit is part of the design), and a finished reference
     (paper, exhaustive) that disagrees with fast."""
-    by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
-    out = [f"{k}: {r['status']}" for k, r in by.items() if r["status"] not in ("optimal", "infeasible", "timeout")]
+    by = by_instance(rows)
+    out = [f"{row_key(r)}: {r['status']}" for r in rows if r["status"] not in ("optimal", "infeasible", "timeout")]
     out += [f"{k}: before {r.get('before_status')} rho {r.get('before_rho')}, after {r['status']} rho {r.get('rho')}"
             for k, r in by.items() if "before_status" in r and not _same_as_before(r)]
     for (obj, size, m, method), r in by.items():
@@ -377,12 +395,12 @@ def _fmt(x, nd=3):
     return str(x)
 
 
-def scale_table(rows, baseline_limit) -> list[str]:
+def scale_table(rows) -> list[str]:
     """The ``--parts scale`` rows: fast against fast-v1, measured side by side in the same run."""
-    by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
+    by = {row_key(r)[:4]: r for r in rows if r.get("part") == "scale"}
     md = ["", f"## Issue 14: fast against {BASELINE} (the search before issue 14), same run", "",
-          f"Each row: `fast` then `{BASELINE}`, each in its own process (limit {baseline_limit:.0f} s for "
-          f"{BASELINE}); search = the search's own time (no problem setup, tie break or final evaluation); "
+          f"Each row: `fast` then `{BASELINE}`, each in its own process (`{BASELINE}` stopped at its limit: "
+          f"> the time it ran); search = the search's own time (no problem setup, tie break or final evaluation); "
           "peak = the process's maximal RSS. Same optimum: status, rho (1e-6) and contacts equal.", "",
           f"| object | size | m | status | rho | fast (s) | fast search (s) | {BASELINE} (s) | {BASELINE} / fast | "
           f"tuples | tuples {BASELINE} | peak MB | peak MB {BASELINE} | same optimum |", "|" + "---|" * 14]
@@ -395,13 +413,13 @@ def scale_table(rows, baseline_limit) -> list[str]:
             if r["status"] != "timeout" else "-"
         md.append("| " + " | ".join([
             obj, size, str(m), r["status"], _fmt(r.get("rho"), 4), _fmt(r["wall"]), _fmt(r.get("search")),
-            f"> {baseline_limit:.0f}" if timed_out else _fmt(old["wall"]), ratio, _fmt(r.get("tuples")),
+            f"> {old['wall']:.0f}" if timed_out else _fmt(old["wall"]), ratio, _fmt(r.get("tuples")),
             _fmt(old.get("tuples")), _fmt(r.get("peak_mb")), _fmt(old.get("peak_mb")),
             "-" if timed_out or r["status"] == "timeout" else ("yes" if _same(r, old) else "NO")]) + " |")
     return md
 
 
-def write(rows, out: Path, ref_limit, repeat, quick, baseline_limit=300.0, command=None):
+def write(rows, out: Path, ref_limit, repeat, quick, baseline_limit=300.0, command=None, fast_only=False):
     from rexfs.io import write_text_atomic
     from rexfs.viz.plots import plot_scaling
 
@@ -412,19 +430,21 @@ def write(rows, out: Path, ref_limit, repeat, quick, baseline_limit=300.0, comma
     w.writeheader()
     w.writerows(rows)
     write_text_atomic(out / "bench_search.csv", buf.getvalue())
-    by = {(r["object"], r["size"], r["fingers"], r["method"]): r for r in rows}
+    by = by_instance(rows)
     md = ["# Certified search benchmark", "",
           f"`python scripts/bench_search.py {command if command is not None else ('--quick' if quick else '--out results')}` "
           f"on {platform.machine()} "
           f"({mp.cpu_count()} cores), {time.strftime('%Y-%m-%d')}. Fast times: median of {repeat} (one run past "
           f"{LONG:.0f} s); references: one run "
           f"each, limit {ref_limit:.0f} s. Certify = the optimum's own l SOCPs (reuse: on our updated clarabel "
-          "template; fresh: each SOCP built anew). Peak memory: the measuring process's maximal RSS.", "",
+          "template; fresh: each SOCP built anew). Peak memory: the measuring process's maximal RSS."
+          + (" `--fast-only`: the paper and exhaustive times are an earlier run's (the --reuse file), so their "
+             "ratios to fast compare two runs, not one" if fast_only else ""), "",
           "| object | size | n | m | status | rho | fast (s) | exact solves | SOCPs | tuples | peak MB | paper (s) | "
           "exhaustive (s) | paper / fast | exhaustive / fast | fast / certify (reuse) | fast / certify (fresh) |",
           "|" + "---|" * 17]
     for r in rows:
-        if r["method"] != "fast":
+        if r["method"] != "fast" or by[row_key(r)[:4]] is not r:  # a scale row beside a part's own: its table
             continue
         key = (r["object"], r["size"], r["fingers"])
         pa, ex = by.get(key + ("paper",)), by.get(key + ("exhaustive",))
@@ -460,9 +480,9 @@ def write(rows, out: Path, ref_limit, repeat, quick, baseline_limit=300.0, comma
     if m4:
         md += ["", f"Largest mesh n certified with 4 fingers within 2 minutes: **{max(r['n'] for r in m4)}**."]
     if any(r["method"] == BASELINE for r in rows):
-        md += scale_table(rows, baseline_limit)
+        md += scale_table(rows)
     write_text_atomic(out / "bench_search.md", "\n".join(md) + "\n")
-    pr = [r for r in rows if r["object"] == "prism" and "n" in r]
+    pr = [r for r in rows if r["object"] == "prism" and "n" in r and r.get("part") != "scale"]  # scale: its table
     if not pr:
         return
     series = {}

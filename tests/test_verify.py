@@ -308,3 +308,20 @@ def test_closure_and_unfinished_folders_say_what_they_are(tmp_path, capsys):
     assert code == 2 and "'timeout'" in text
     code, text = _verify(tmp_path / "nowhere", capsys)
     assert code == 1 and "not a result folder" in text
+
+
+def test_verifier_loop_is_numpys_any():
+    """The verifier's compiled tuple check decides exactly as ``(S < t).any(axis=1)`` in numpy."""
+    from rexfs.search.verify import _unproved
+
+    rng = np.random.default_rng(3)
+    nodemax = rng.random((200, 333))  # 5 blocks of 64 and a rest
+    for m in (2, 3, 4, 5):
+        T = rng.integers(0, 200, (500, m))
+        S = nodemax[T[:, 0]].copy()
+        for f in range(1, m):
+            S += nodemax[T[:, f]]
+        t = np.quantile(S, 0.002 * m, axis=0)  # some duals prove some tuples
+        ref = ~(S < t).any(axis=1)
+        assert 0 < ref.sum() < len(T)
+        np.testing.assert_array_equal(_unproved(nodemax, T, t), ref)

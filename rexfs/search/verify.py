@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from .certificate import FORMAT
 from ..errors import InputError
@@ -281,6 +282,47 @@ def _split(tree: _Tree, T: np.ndarray, m: int) -> np.ndarray:
     return np.vstack(out) if out else np.zeros((0, m), np.int64)
 
 
+_BLOCK = 64  # duals per early-exit test of _unproved
+
+
+@njit(cache=True, nogil=True, boundscheck=False)
+def _unproved(nodemax, T, t):  # pragma: no cover - compiled
+    """For tuples ``T`` (B, m): True where no dual proves the tuple, i.e. ``S_k = sum_f nodemax[T_f, k]``
+    (float64, summed in finger order) is ``< t_k`` for no k. A tuple's duals are taken in blocks of
+    :data:`_BLOCK` (the block's sums, then a count of ``S_k < t_k``: loops of fixed length, which the
+    compiler vectorizes), stopping at the first block that proves it. (The verifier's own loop: it
+    shares no code with the search's kernels.)"""
+    B, m = T.shape
+    K = nodemax.shape[1]
+    keep = np.ones(B, np.bool_)
+    S = np.empty(_BLOCK)
+    for b in range(B):
+        for k0 in range(0, K - K % _BLOCK, _BLOCK):
+            row = nodemax[T[b, 0], k0:k0 + _BLOCK]
+            for i in range(_BLOCK):
+                S[i] = row[i]
+            for f in range(1, m):
+                row = nodemax[T[b, f], k0:k0 + _BLOCK]
+                for i in range(_BLOCK):
+                    S[i] += row[i]
+            tb = t[k0:k0 + _BLOCK]
+            proved = 0
+            for i in range(_BLOCK):
+                proved += S[i] < tb[i]
+            if proved:
+                keep[b] = False
+                break
+        if keep[b]:
+            for k in range(K - K % _BLOCK, K):
+                s = nodemax[T[b, 0], k]
+                for f in range(1, m):
+                    s += nodemax[T[b, f], k]
+                if s < t[k]:
+                    keep[b] = False
+                    break
+    return keep
+
+
 def _enumerate(tree: _Tree, nodemax, h, m, threshold, covered):
     """Depth-first over tuples of clusters. A tuple is proved when some dual gives
     ``S * threshold < h``. Yields the leaf combinations left unproved, in order; ``covered(combo)``
@@ -296,10 +338,7 @@ def _enumerate(tree: _Tree, nodemax, h, m, threshold, covered):
             continue
         visited += len(T)
         if len(h):
-            S = nodemax[T[:, 0]].copy()
-            for f in range(1, m):
-                S += nodemax[T[:, f]]
-            T = T[~(S < t).any(axis=1)]
+            T = T[_unproved(nodemax, T, t)]
         leaf = (tree.left[T] < 0).all(axis=1)
         for tup in T[leaf]:
             if not covered(tuple(sorted(int(tree.leaf_candidate[v]) for v in tup))):
