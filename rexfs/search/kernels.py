@@ -1,4 +1,5 @@
-"""The compiled inner loop of the fast search: bounding a batch of tuples against the dual pool.
+"""The compiled inner loops of the fast search: bounding a batch of tuples against the dual pool,
+splitting tuples, and the pool's per-node maxima.
 
 A tuple ``(A_1, ..., A_m)`` of tree nodes is pruned when some pool dual k has
 ``sum_f M[A_f, k] / h_k < cut`` (``M`` the per-node support maxima, ``cut = 1 / threshold``; see
@@ -6,7 +7,8 @@ A tuple ``(A_1, ..., A_m)`` of tree nodes is pruned when some pool dual k has
 In numpy that is a gather of m rows per tuple, m - 1 additions, a product and a reduction, each a
 pass over a (tuples, K) temporary; this kernel makes one pass with no temporary, in blocks of
 :data:`BLOCK` duals (their sums stay in L1), and stops a tuple's pass at the first block that prunes it.
-Splitting tuples (:func:`split_tuples`) is compiled too: per tuple it is a handful of comparisons.
+Splitting tuples (:func:`split_tuples`: per tuple a handful of comparisons) and the pool's maxima
+(:func:`node_maxima`: one bottom-up pass over the tree per batch of new duals) are compiled too.
 
 numba (``@njit``, cached on disk) compiles them: the bound is the search's hot path (tens of
 millions of tuples at 4 fingers and n = 1000), and nothing in numpy expresses "stop this row early".
