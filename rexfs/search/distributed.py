@@ -2,7 +2,7 @@
 
 The driver (this process) runs :class:`~rexfs.search.fast.FastSearch` as usual -- the warm start, then
 depth-first steps until the open tuples are enough to deal -- and :meth:`DaskSearch._parallel` deals
-the open tuples out as *work units*: contiguous parts of the frontier, each one Dask task
+the open tuples out as *work units*: interleaved parts of the frontier, each one Dask task
 (:func:`_run_unit`) running the same depth-first search for a *slice* of ``SLICE`` seconds and
 returning what it found (the incumbents, the duals its exact solves added to its pool, the
 combinations decided by the solver, the unresolved ones, its counters) and the tuples it left open.
@@ -84,10 +84,10 @@ class DaskSearch(fast.FastSearch):
         c = self.st.counters
         c["dask_workers"], c["dask_units"] = workers(client), 0
 
-        def deal(T, parts):  # contiguous parts: neighbouring tuples share nodes (their bounds share cache)
-            for part in np.array_split(T, min(parts, len(T))) if len(T) else ():
-                fut = client.submit(_run_unit, base, key, part, self.pool.Y, pure=False)
-                running[fut] = part
+        def deal(T, parts):
+            for i in range(min(parts, len(T))):
+                fut = client.submit(_run_unit, base, key, T[i::parts], self.pool.Y, pure=False)
+                running[fut] = T[i::parts]
                 c["dask_units"] += 1
 
         deal(tuples, jobs)
