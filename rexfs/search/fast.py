@@ -186,8 +186,8 @@ class DualPool:
         """(Re)allocate every array for ``cap`` duals, keeping the first K: the candidates' support
         values (float64, exact sums for single combinations) and every node's maxima (float32)."""
         K, N, D = self.K, len(self.tree.lo), self.problem.data.D
-        sigma, n32 = np.zeros((self.problem.candidates.n, cap)), np.zeros((N + 1, cap), np.float32)
-        Y, H, h = np.zeros((cap, D)), np.zeros((cap, len(self.V))), np.zeros(cap)  # n32's last row: zeros
+        sigma, n32 = np.zeros((self.problem.candidates.n, cap)), np.zeros((N + 1, cap), np.float32)  # last row: 0
+        Y, H, h = np.zeros((cap, D)), np.zeros((cap, len(self.V))), np.zeros(cap)
         if K:
             sigma[:, :K], n32[:, :K] = self._sigma[:, :K], self._n32[:, :K]
             Y[:K], H[:K], h[:K] = self.Y, self.H, self.h
