@@ -6,6 +6,8 @@ the open tuples out as *work units*: interleaved parts of the frontier, each one
 (:func:`_run_unit`) running the same depth-first search for a *slice* of ``SLICE`` seconds and
 returning what it found (the incumbents, the duals its exact solves added to its pool, the
 combinations decided by the solver, the unresolved ones, its counters) and the tuples it left open.
+The duals travel as increments: a unit is handed the driver's pool and adds only the rows its
+worker has not seen (the driver's pool only grows), and returns only the duals its worker found.
 The driver merges every return into its own engine -- the one the certificate reads
 (:func:`rexfs.search.certificate.build_certificate`: every dual any unit pruned with, every
 solver-decided combination) -- and deals the open tuples out again, in as many parts as keep
@@ -21,11 +23,13 @@ every tuple a unit prunes has a bound above a value that some combination attain
 its return carries.
 
 A worker keeps its own engine per search (one copy of the scattered engine per thread): later units
-on it reuse its solved combinations and duals. Fault tolerance: Dask reruns the units of a lost
-worker elsewhere; a unit is a pure function of its tuples up to how much it prunes (the incumbent and
-duals it meets), and every return carries *all* its engine's duals and solver-decided combinations,
-so the merged certificate holds the evidence of every unit even when an earlier return on the same
-worker died with it.
+on it reuse its solved combinations and duals. The engine is scattered as it was before the warm
+start, in the background while the driver runs the warm start. Fault tolerance: Dask reruns the
+units of a lost worker elsewhere; a unit is a pure function of its tuples up to how much it prunes
+(the incumbent and duals it meets), and every return carries *all* the duals its engine found and
+all its solver-decided combinations (the other duals came from the driver), so the merged
+certificate holds the evidence of every unit even when an earlier return on the same worker died
+with it.
 """
 
 from __future__ import annotations
@@ -34,6 +38,8 @@ import copy
 import threading
 import time
 import uuid
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from functools import partial
 
 import numpy as np
@@ -64,7 +70,23 @@ class DaskSearch(fast.FastSearch):
         super().__init__(problem, **kwargs)
 
     def __getstate__(self):  # the workers' copies carry no client
-        return {k: v for k, v in self.__dict__.items() if k != "client"}
+        return {k: v for k, v in self.__dict__.items() if k not in ("client", "_scatter")}
+
+    def run(self, jobs: int = 1) -> list:
+        """Scatters a copy of this engine as it is before the warm start (a small pool: quick to load on
+        the workers) while the driver runs the warm start; each worker's first unit adds the duals
+        the driver's pool gained since. The driver's numpy runs on one BLAS thread: otherwise the
+        idle BLAS threads spin-wait after every small product of the pool, on the workers' cores
+        (measured: ten times the product's own CPU)."""
+        snapshot = copy.deepcopy(self)
+        snapshot._driver_duals = snapshot.pool.K  # how many of the driver's duals (its first rows) it has
+        snapshot._own = snapshot.pool.Y[:0]  # the duals the copy will find itself
+        try:
+            with ThreadPoolExecutor(1) as background, _one_blas_thread():
+                self._scatter = background.submit(self.client.scatter, snapshot, broadcast=True, hash=False)
+                return super().run(jobs)
+        finally:
+            self._scatter = None  # the workers may drop the copy once the search is over
 
     def _dfs(self, stack: list, stop_at: int | None = None) -> None:
         """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first
@@ -78,7 +100,7 @@ class DaskSearch(fast.FastSearch):
         key = f"rexfs-search-{uuid.uuid4().hex}"
         shared = _Shared(Variable(key, client=client), Lock(f"{key}-lock"))
         shared.var.set(_encode(self.st.best))
-        base = client.scatter(self, broadcast=True, hash=False)
+        base = self._scatter.result()
         target = UNITS_PER_WORKER * workers(client)
         running: dict = {}  # future -> its tuples (open until it returns)
         c = self.st.counters
@@ -192,12 +214,14 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
     local = _ENGINES.get((key, threading.get_ident()))
     if local is None:  # the first unit of this search on this thread: a private copy
         local = _ENGINES[key, threading.get_ident()] = copy.deepcopy(engine)
-    local.pool.add(duals)
+    local.pool.add(duals[local._driver_duals:])  # the driver's pool only grows: its first rows are known here
+    local._driver_duals = len(duals)
     shared = _Shared(Variable(key), Lock(f"{key}-lock"))
     local.progress = _SliceProgress(local, shared)
     shared.exchange(local)
     before, solved0 = dict(local.st.counters), set(local.st.solved)
     local.stack, local._pending = [tuples], None
+    K0 = local.pool.K
     try:
         local._dfs(local.stack)
         open_ = tuples[:0]
@@ -205,8 +229,18 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
         open_ = np.vstack(local.stack[::-1]) if local.stack else tuples[:0]  # the top of the stack first
     counters = {k: v - before.get(k, 0) for k, v in local.st.counters.items() if isinstance(v, (int, float))}
     solved = {k: v for k, v in local.st.solved.items() if k not in solved0}
-    return (list(local.st.best), local.pool.Y, counters, list(local.st.solver_decided), list(local.st.unresolved),
+    local._own = np.vstack([local._own, local.pool.Y[K0:]])
+    return (list(local.st.best), local._own, counters, list(local.st.solver_decided), list(local.st.unresolved),
             solved, open_)
+
+
+def _one_blas_thread():
+    """numpy's BLAS limited to one thread in this process (a no-op without threadpoolctl)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # installed without the dask extra: the search is the same, the driver slower
+        return nullcontext()
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 def _forget(key: str) -> None:

@@ -43,6 +43,7 @@ parents, valid for every combination it stands for, so the trace costs no extra 
 
 from __future__ import annotations
 
+import copy
 import heapq
 import time
 from dataclasses import dataclass, field
@@ -219,6 +220,13 @@ class DualPool:
         self.K = 0
         self._allocate(min(512, self.max_size))
         self.add(Y)
+
+    def __deepcopy__(self, memo):  # a copy in the same process: the arrays, not recomputed from the duals
+        out = object.__new__(DualPool)
+        arrays = ("_sigma", "_n32", "_Y", "_H", "_h")
+        out.__dict__.update({k: copy.deepcopy(v, memo) for k, v in self.__dict__.items() if k not in arrays})
+        out.__dict__.update({k: getattr(self, k).copy() for k in arrays})
+        return out
 
     @property
     def node_max32(self) -> np.ndarray:
