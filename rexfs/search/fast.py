@@ -252,7 +252,10 @@ class DualPool:
         if len(Y) and self.K:
             dup = (Y @ self.Y.T).max(1) > 1 - 1e-12
             Y, H = Y[~dup], H[~dup]
-        if len(Y) > 1:
+        if 1 < len(Y) <= 1024:  # near-duplicates within the batch, by the same test (a solve's few duals)
+            new = ~np.triu(Y @ Y.T > 1 - 1e-12, 1).any(axis=0)
+            Y, H = Y[new], H[new]
+        elif len(Y) > 1:  # a whole pool (a copy shipped to a worker): sorting beats the k x k products
             _, first = np.unique(np.round(Y, 12), axis=0, return_index=True)
             first = np.sort(first)
             Y, H = Y[first], H[first]

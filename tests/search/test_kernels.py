@@ -121,3 +121,21 @@ def test_pool_maxima_are_the_numpy_maxima():
     new = np.nextafter(sigma.max(axis=0).astype(np.float32), np.float32(np.inf))
     np.testing.assert_array_equal(pool.node_max32[0, K: K + 3], new)
     assert pool.add(pool.Y[:5]) == 0  # duplicates are dropped
+
+
+@pytest.mark.parametrize("copies", [3, 1200])  # a solve's few duals (the k x k test), a whole pool (sorted)
+def test_pool_drops_near_duplicates_within_a_batch_and_keeps_the_first(copies):
+    obj, cands = paper_prism(7, 3)
+    p = GraspProblem(cands, ws.paper_box(obj.measure, obj.gamma), 3)
+    pool = FastSearch(p, tol=1e-6).pool
+    rng = np.random.default_rng(1)
+    Y = rng.normal(size=(copies, p.data.D))
+    Y /= np.linalg.norm(Y, axis=1)[:, None]
+    Y = Y[(-Y @ pool.V.T).max(axis=1) > 1e-9]  # only duals the pool keeps (h > 0)
+    batch = np.vstack([Y, Y[::-1] * (1 + 1e-14), 2 * Y[:1]])  # each again, reversed and rescaled: duplicates
+    assert (len(batch) > 1024) == (copies > 3)  # both paths of DualPool.add
+    K = pool.K
+    assert pool.add(batch) == len(Y)
+    np.testing.assert_allclose(pool.Y[K:], Y, rtol=0, atol=1e-15)  # the first of each, in batch order
+    moved = Y[:1] + 1e-4 * rng.normal(size=(1, p.data.D))  # a forgery: a nearby dual is not a duplicate
+    assert pool.add(moved) == 1
