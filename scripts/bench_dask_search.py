@@ -10,9 +10,9 @@ same status, rho (to 1e-9) and contacts as the one-process search and a certific
 :func:`rexfs.search.verify.verify` accepts, else the script exits 1 and writes no table. CPU
 seconds (driver + workers) beside the wall times show how much of a slow-down is the machine's load.
 
-    python scripts/bench_dask_search.py --out results            # results/dask_search.md (n = 1000, m = 4)
-    python scripts/bench_dask_search.py --n 500 --out results    # the same at n = 500 (any n, 1 vs 2 workers)
-    python scripts/bench_dask_search.py --n 500 --workers 1,2,4  # other counts: a temporary folder
+    python scripts/bench_dask_search.py --n 2000 --out results    # results/dask_search.md (n = 2000, m = 4)
+    python scripts/bench_dask_search.py --n 3000 --out results    # results/dask_search_n3000.md (any n, 1 vs 2)
+    python scripts/bench_dask_search.py --n 500 --workers 1,2,4   # other counts: a temporary folder
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ from _outputs import RESULTS, fail, output_dir
 from rexfs.exit_codes import BAD_INPUT
 
 SCRIPT = "bench_dask_search.py"
+README_N = 2000  # the instance of the README's command (results/dask_search.md); others: dask_search_n<N>.md
 
 
 def cpu_self() -> float:
@@ -94,7 +95,7 @@ def on_cluster(problem, workers: int, kill_after: float | None = None) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=1000, help="candidates sampled on the mustard bottle")
+    ap.add_argument("--n", type=int, default=README_N, help="candidates sampled on the mustard bottle")
     ap.add_argument("--fingers", type=int, default=4)
     ap.add_argument("--workers", default="1,2", help="comma-separated worker counts (local processes)")
     ap.add_argument("--repeat", type=int, default=1, help="runs per setting (medians reported)")
@@ -171,8 +172,9 @@ def main(argv=None) -> int:
            "certificate accepted by rexfs.search.verify (the code behind `rexfs verify`).", "",
            f"Command: `python scripts/bench_dask_search.py {' '.join(sys.argv[1:] if argv is None else argv)}`"]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "dask_search.md").write_text("\n".join(md) + "\n")
-    print(out / "dask_search.md")
+    name = "dask_search.md" if args.n == README_N else f"dask_search_n{args.n}.md"
+    (out / name).write_text("\n".join(md) + "\n")
+    print(out / name)
     return 0
 
 
