@@ -7,7 +7,8 @@ the open tuples out as *work units*: interleaved parts of the frontier, each one
 returning what it found (the incumbents, the duals its exact solves added to its pool, the
 combinations decided by the solver, the unresolved ones, its counters) and the tuples it left open.
 The duals travel as increments: a unit is handed the driver's pool and adds only the rows its
-worker has not seen (the driver's pool only grows), and returns only the duals its worker found.
+worker has not seen (the driver's pool only grows), and returns only the duals its worker found
+that the driver did not have yet.
 The driver merges every return into its own engine -- the one the certificate reads
 (:func:`rexfs.search.certificate.build_certificate`: every dual any unit pruned with, every
 solver-decided combination) -- and deals the open tuples out again, in as many parts as keep
@@ -26,10 +27,10 @@ A worker keeps its own engine per search (one copy of the scattered engine per t
 on it reuse its solved combinations and duals. The engine is scattered as it was before the warm
 start, in the background while the driver runs the warm start. Fault tolerance: Dask reruns the
 units of a lost worker elsewhere; a unit is a pure function of its tuples up to how much it prunes
-(the incumbent and duals it meets), and every return carries *all* the duals its engine found and
-all its solver-decided combinations (the other duals came from the driver), so the merged
-certificate holds the evidence of every unit even when an earlier return on the same worker died
-with it.
+(the incumbent and duals it meets), and every return carries all the duals its engine found that
+the driver's pool did not yet hold when the unit was dealt, and all its solver-decided combinations,
+so the merged certificate holds the evidence of every unit even when an earlier return on the same
+worker died with it.
 """
 
 from __future__ import annotations
@@ -214,8 +215,11 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
     local = _ENGINES.get((key, threading.get_ident()))
     if local is None:  # the first unit of this search on this thread: a private copy
         local = _ENGINES[key, threading.get_ident()] = copy.deepcopy(engine)
-    local.pool.add(duals[local._driver_duals:])  # the driver's pool only grows: its first rows are known here
+    new = duals[local._driver_duals:]  # the driver's pool only grows: its first rows are known here
+    local.pool.add(new)
     local._driver_duals = len(duals)
+    if len(local._own) and len(new):  # the driver has merged these: later returns need not carry them
+        local._own = local._own[(local._own @ new.T).max(axis=1) <= 1 - 1e-12]
     shared = _Shared(Variable(key), Lock(f"{key}-lock"))
     local.progress = _SliceProgress(local, shared)
     shared.exchange(local)
