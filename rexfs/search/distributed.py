@@ -219,7 +219,7 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
     local.pool.add(new)
     local._driver_duals = len(duals)
     if len(local._own) and len(new):  # the driver has merged these: later returns need not carry them
-        local._own = local._own[(local._own @ new.T).max(axis=1) <= 1 - 1e-12]
+        local._own = local._own[(local._own @ new.T).max(axis=1) <= fast.SAME_DUAL]
     shared = _Shared(Variable(key), Lock(f"{key}-lock"))
     local.progress = _SliceProgress(local, shared)
     shared.exchange(local)

@@ -69,6 +69,7 @@ PARALLEL_SPLIT = 4096  # open tuples per worker before the search is dealt to wo
 SAFETY = 1e-6  # extra relative margin for the float32 bound arithmetic
 POOL_MEMORY = 512 * 2**20  # bytes for the pool's support values and per-node maxima; caps K for large n
 POOL_MIN = 32  # the pool size the cap never goes below
+SAME_DUAL = 1 - 1e-12  # unit duals with a larger dot product are one dual (the pool keeps the first)
 SUPPORT_CHUNK = 2**20  # candidates x duals evaluated at once by support_values (bounds its temporaries)
 TRACE_INTERVAL = 0.05  # s between the trace's lower-bound points (incumbent changes always make one)
 TRACE_LENGTH = 256  # the trace's most points: beyond, every other interior point is dropped
@@ -250,10 +251,10 @@ class DualPool:
         keep = H.max(1) > 1e-12
         Y, H = Y[keep], H[keep]
         if len(Y) and self.K:
-            dup = (Y @ self.Y.T).max(1) > 1 - 1e-12
+            dup = (Y @ self.Y.T).max(1) > SAME_DUAL
             Y, H = Y[~dup], H[~dup]
         if 1 < len(Y) <= 1024:  # near-duplicates within the batch, by the same test (a solve's few duals)
-            new = ~np.triu(Y @ Y.T > 1 - 1e-12, 1).any(axis=0)
+            new = ~np.triu(Y @ Y.T > SAME_DUAL, 1).any(axis=0)
             Y, H = Y[new], H[new]
         elif len(Y) > 1:  # a whole pool (a copy shipped to a worker): sorting beats the k x k products
             _, first = np.unique(np.round(Y, 12), axis=0, return_index=True)
