@@ -1,5 +1,5 @@
 """The compiled inner loops of the fast search: bounding a batch of tuples against the dual pool,
-splitting tuples, and the pool's per-node maxima.
+splitting tuples, the pool's per-node maxima and the support values' lever arms.
 
 A tuple ``(A_1, ..., A_m)`` of tree nodes is pruned when some pool dual k has
 ``sum_f M[A_f, k] / h_k < cut`` (``M`` the per-node support maxima, ``cut = 1 / threshold``; see
@@ -136,6 +136,25 @@ def node_maxima(store, n32, leaf_of, sigma, left, right, c0):  # pragma: no cove
                 n32[v, c0 + j] = max(n32[left[v], c0 + j], n32[right[v], c0 + j])
 
 
+@njit(cache=True, nogil=True, boundscheck=False)
+def lever_arms(Y, r):  # pragma: no cover - compiled
+    """g (n, K, d): ``G_i^T y_k`` for every candidate lever ``r_i`` (n, d) and dual ``y_k`` (rows of Y):
+    3D ``y_f + y_m x r_i``, 2D ``(y_fx - r_y y_m, y_fy + r_x y_m)`` (:mod:`rexfs.search.support`),
+    each term in numpy's order."""
+    n, d, K = r.shape[0], r.shape[1], Y.shape[0]
+    g = np.empty((n, K, d))
+    for i in range(n):
+        for k in range(K):
+            if d == 2:
+                g[i, k, 0] = Y[k, 0] - r[i, 1] * Y[k, 2]
+                g[i, k, 1] = Y[k, 1] + r[i, 0] * Y[k, 2]
+            else:
+                g[i, k, 0] = Y[k, 0] + Y[k, 4] * r[i, 2] - Y[k, 5] * r[i, 1]
+                g[i, k, 1] = Y[k, 1] + Y[k, 5] * r[i, 0] - Y[k, 3] * r[i, 2]
+                g[i, k, 2] = Y[k, 2] + Y[k, 3] * r[i, 1] - Y[k, 4] * r[i, 0]
+    return g
+
+
 def _load() -> None:
     """Call each kernel once on tiny inputs: numba's one-off start-up (about 0.2 s: its compiler
     target and the cached machine code) happens at import, like any import, not in the first search."""
@@ -145,6 +164,10 @@ def _load() -> None:
                  np.zeros(1))
     split_tuples(T, np.ones(1, np.int64), none, none)
     node_maxima(np.zeros((1, 1)), np.zeros((2, 1), np.float32), np.zeros(1, np.int64), np.ones((1, 1)), none, none, 0)
+    lever_arms(np.zeros((1, 6)), np.zeros((1, 3)))
+    from ..problem.contacts import PointContact  # its support is compiled too (every new dual of the pool)
+
+    PointContact().support(np.zeros((1, 1, 3)), np.zeros((1, 3)), np.zeros(1), np.zeros((1, 3)))
 
 
 _load()

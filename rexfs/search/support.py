@@ -21,22 +21,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..problem.grasp_map import GraspMap
+from .kernels import lever_arms
 
 
 def support_values(data: GraspMap, Y: np.ndarray) -> np.ndarray:
     """sigma (n, K) for every candidate of ``data`` and every row of ``Y`` (K, D)."""
-    Y = np.atleast_2d(np.asarray(Y, dtype=float))
+    Y = np.ascontiguousarray(np.atleast_2d(np.asarray(Y, dtype=float)))
     c = data.candidates
-    r = c.points - data.origin
-    d = data.dim
-    if d == 2:
-        yf, ym = Y[:, :2], Y[:, 2]
-        gx = yf[None, :, 0] - r[:, 1, None] * ym[None, :]
-        gy = yf[None, :, 1] + r[:, 0, None] * ym[None, :]
-        g = np.stack([gx, gy], axis=2)  # (n, K, 2)
-    else:
-        yf, ym = Y[:, :3], Y[:, 3:]
-        g = np.empty((len(r), len(Y), 3))  # y_f + y_m x r, (n, K, 3), the cross product written out
-        for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1))):
-            g[:, :, i] = yf[None, :, i] + ym[None, :, j] * r[:, k, None] - ym[None, :, k] * r[:, j, None]
-    return data.model.support(g, -c.normals, c.mu, Y[:, d:])
+    g = lever_arms(Y, np.ascontiguousarray(c.points - data.origin, dtype=float))  # (n, K, d)
+    return data.model.support(g, -c.normals, c.mu, Y[:, data.dim:])

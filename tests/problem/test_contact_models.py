@@ -73,7 +73,7 @@ CASES = [("point", 2), ("point", 3), ("frictionless", 2), ("frictionless", 3), (
 def test_the_registry_lists_every_model_module():
     assert CONTACT_MODELS == BUILT_IN
     for f in sorted(PACKAGE.glob("*.py")):
-        if f.stem in ("__init__", "base"):
+        if f.stem == "base" or f.stem.startswith("_"):  # the shared base, private helpers (_compiled)
             continue
         module = importlib.import_module(f"rexfs.problem.contacts.{f.stem}")
         models = [c for _, c in inspect.getmembers(module, inspect.isclass)
@@ -203,3 +203,28 @@ def test_a_model_registered_by_a_test_runs_end_to_end(rough, tmp_path, capsys):
         assert rexfs.solve(problem, method).rho == pytest.approx(result["rho"], rel=1e-6)
     point = rexfs.load_problem(write_square(tmp_path, SQUARE_CONFIG, name="point.toml"))
     assert result["rho"] <= rexfs.solve(point).rho * (1 + 1e-9)  # a larger cone never needs more force
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_compiled_point_support_is_the_numpy_formula(d):
+    """PointContact.support (compiled, rexfs/problem/contacts/_compiled.py) against its numpy formula
+    written out, to rounding (the sums' order differs from einsum's): g inside the cone, outside it,
+    behind it and zero."""
+    rng = np.random.default_rng(3)
+    n, K = 40, 9
+    n_in = rng.normal(size=(n, d))
+    n_in /= np.linalg.norm(n_in, axis=1)[:, None]
+    mu = rng.uniform(0.1, 1.5, n)
+    g = rng.normal(size=(n, K, d))
+    g[:, 0] = 3 * n_in  # on the axis: inside
+    g[:, 1] = -n_in  # behind: 0
+    g[:, 2] = 0.0
+    gn = np.einsum("nkd,nd->nk", g, n_in)
+    gsq = np.einsum("nkd,nkd->nk", g, g)
+    gt = np.sqrt(np.maximum(gsq - gn * gn, 0.0))
+    m = mu[:, None]
+    ref = np.where(gt <= m * gn, np.sqrt(gsq), np.maximum(0.0, (gn + m * gt) / np.sqrt(1.0 + m * m)))
+    out = PointContact().support(g, n_in, mu, np.zeros((K, 1)))
+    np.testing.assert_allclose(out, ref, rtol=1e-14, atol=0)
+    assert np.allclose(out[:, 0], 3, rtol=1e-14) and (out[:, 1:3] == 0).all()
+    assert (out[:, 3:] > 0).any() and (out[:, 3:] == 0).any()  # both sides of the cone's dual met

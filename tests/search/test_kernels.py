@@ -139,3 +139,21 @@ def test_pool_drops_near_duplicates_within_a_batch_and_keeps_the_first(copies):
     np.testing.assert_allclose(pool.Y[K:], Y, rtol=0, atol=1e-15)  # the first of each, in batch order
     moved = Y[:1] + 1e-4 * rng.normal(size=(1, p.data.D))  # a forgery: a nearby dual is not a duplicate
     assert pool.add(moved) == 1
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_lever_arms_are_the_numpy_lever_arms(d):
+    """support_values' g = G_i^T y (kernels.lever_arms) against numpy written out, bit for bit."""
+    from rexfs.search.kernels import lever_arms
+
+    rng = np.random.default_rng(2)
+    Y, r = rng.normal(size=(7, 3 if d == 2 else 6)), rng.normal(size=(11, d))
+    if d == 2:
+        ref = np.stack([Y[None, :, 0] - r[:, 1, None] * Y[None, :, 2],
+                        Y[None, :, 1] + r[:, 0, None] * Y[None, :, 2]], axis=2)
+    else:
+        yf, ym = Y[:, :3], Y[:, 3:]
+        ref = np.stack([yf[None, :, i] + ym[None, :, j] * r[:, k, None] - ym[None, :, k] * r[:, j, None]
+                        for i, (j, k) in enumerate(((1, 2), (2, 0), (0, 1)))], axis=2)
+        np.testing.assert_allclose(ref, yf[None] + np.cross(ym[None], r[:, None]), rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(lever_arms(Y, r), ref)

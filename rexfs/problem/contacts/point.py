@@ -45,11 +45,10 @@ class PointContact(ContactModel):
     def support(self, g, n_in, mu, y_moment):
         """``|g|`` if ``g_t <= mu g_n`` (g inside the cone), else ``max(0, (g_n + mu g_t) / sqrt(1 + mu^2))``
         (``|g| cos(angle - atan mu)``), with ``g_n = g . n_in``, ``g_t = |g - g_n n_in|``."""
-        gn = np.einsum("nkd,nd->nk", g, n_in)
-        gsq = np.einsum("nkd,nkd->nk", g, g)
-        gt = np.sqrt(np.maximum(gsq - gn * gn, 0.0))
-        mu = mu[:, None]
-        return np.where(gt <= mu * gn, np.sqrt(gsq), np.maximum(0.0, (gn + mu * gt) / np.sqrt(1.0 + mu * mu)))
+        from ._compiled import coulomb_support  # one compiled pass (numpy made a dozen over (n, K))
+
+        f = np.ascontiguousarray
+        return coulomb_support(f(g, float), f(n_in, float), f(np.broadcast_to(mu, len(n_in)), float))
 
     def verifier_violation(self, forces, torsions, normals, mu):
         fn, ft = normal_tangential(forces, normals)
