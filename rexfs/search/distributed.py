@@ -23,9 +23,10 @@ through the driver: each unit starts with the driver's merged pool. A stale read
 every tuple a unit prunes has a bound above a value that some combination attains, proved by duals
 its return carries.
 
-A worker keeps its own engine per search (one copy of the scattered engine per thread): later units
-on it reuse its solved combinations and duals. The engine is scattered as it was before the warm
-start, in the background while the driver runs the warm start. Fault tolerance: Dask reruns the
+A worker keeps its own engine per search (one copy per thread of the engine the driver sent): later
+units on it reuse its solved combinations and duals. The driver sends the engine as it was before
+the warm start, as a task's result (recomputed if its worker dies), while it runs the warm start.
+Fault tolerance: Dask reruns the
 units of a lost worker elsewhere; a unit is a pure function of its tuples up to how much it prunes
 (the incumbent and duals it meets), and every return carries all the duals its engine found that
 the driver's pool did not yet hold when the unit was dealt, and all its solver-decided combinations,
@@ -39,7 +40,6 @@ import copy
 import threading
 import time
 import uuid
-from concurrent.futures import ThreadPoolExecutor
 from contextlib import nullcontext
 from functools import partial
 
@@ -71,23 +71,26 @@ class DaskSearch(fast.FastSearch):
         super().__init__(problem, **kwargs)
 
     def __getstate__(self):  # the workers' copies carry no client
-        return {k: v for k, v in self.__dict__.items() if k not in ("client", "_scatter")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("client", "_base")}
 
     def run(self, jobs: int = 1) -> list:
-        """Scatters a copy of this engine as it is before the warm start (a small pool: quick to load on
-        the workers) while the driver runs the warm start; each worker's first unit adds the duals
-        the driver's pool gained since. The driver's numpy runs on one BLAS thread: otherwise the
-        idle BLAS threads spin-wait after every small product of the pool, on the workers' cores
-        (measured: ten times the product's own CPU)."""
+        """Sends the workers a copy of this engine as it is before the warm start (a small pool: quick
+        to load), while the driver runs the warm start; each worker's first unit adds the duals the
+        driver's pool gained since. The copy is a task's result, not scattered data: if the worker
+        holding it dies, Dask recomputes it (Dask's memory manager keeps one replica of scattered
+        data, which a dead worker takes with it). The driver's numpy runs on one BLAS thread:
+        otherwise the idle BLAS threads spin-wait after every small product of the pool, on the
+        workers' cores (measured: ten times the product's own CPU)."""
         snapshot = copy.deepcopy(self)
         snapshot._driver_duals = snapshot.pool.K  # how many of the driver's duals (its first rows) it has
         snapshot._own = snapshot.pool.Y[:0]  # the duals the copy will find itself
+        self.client.run(_import, wait=False)  # every worker loads the search meanwhile
+        self._base = self.client.submit(_engine, snapshot, pure=False)
         try:
-            with ThreadPoolExecutor(1) as background, _one_blas_thread():
-                self._scatter = background.submit(self.client.scatter, snapshot, broadcast=True, hash=False)
+            with _one_blas_thread():
                 return super().run(jobs)
         finally:
-            self._scatter = None  # the workers may drop the copy once the search is over
+            self._base = None  # the workers may drop the copy once the search is over
 
     def _dfs(self, stack: list, stop_at: int | None = None) -> None:
         """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first
@@ -101,7 +104,7 @@ class DaskSearch(fast.FastSearch):
         key = f"rexfs-search-{uuid.uuid4().hex}"
         shared = _Shared(Variable(key, client=client), Lock(f"{key}-lock"))
         shared.var.set(_encode(self.st.best))
-        base = self._scatter.result()
+        base = self._base
         target = UNITS_PER_WORKER * workers(client)
         running: dict = {}  # future -> its tuples (open until it returns)
         c = self.st.counters
@@ -236,6 +239,17 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
     local._own = np.vstack([local._own, local.pool.Y[K0:]])
     return (list(local.st.best), local._own, counters, list(local.st.solver_decided), list(local.st.unresolved),
             solved, open_)
+
+
+async def _import() -> None:
+    """Load the search on a worker (``client.run``) before the first engine arrives: unpickling this
+    function imports this module, and with it the search and its compiled kernels. A coroutine:
+    ``client.run(..., wait=False)`` takes only those."""
+
+
+def _engine(snapshot: DaskSearch) -> DaskSearch:
+    """The engine the units copy (a task, so that Dask can recompute it if its worker dies)."""
+    return snapshot
 
 
 def _one_blas_thread():
