@@ -26,12 +26,12 @@ its return carries.
 A worker keeps its own engine per search (one copy per thread of the engine the driver sent): later
 units on it reuse its solved combinations and duals. The driver sends the engine as it was before
 the warm start, as a task's result (recomputed if its worker dies), while it runs the warm start.
-Fault tolerance: Dask reruns the
-units of a lost worker elsewhere; a unit is a pure function of its tuples up to how much it prunes
-(the incumbent and duals it meets), and every return carries all the duals its engine found that
-the driver's pool did not yet hold when the unit was dealt, and all its solver-decided combinations,
-so the merged certificate holds the evidence of every unit even when an earlier return on the same
-worker died with it.
+
+Fault tolerance: Dask reruns the units of a lost worker elsewhere; a unit is a pure function of its
+tuples up to how much it prunes (the incumbent and duals it meets), and every return carries all the
+duals its engine found that the driver's pool did not yet hold when the unit was dealt, and all its
+solver-decided combinations, so the merged certificate holds the evidence of every unit even when an
+earlier return on the same worker died with it.
 """
 
 from __future__ import annotations
