@@ -1,6 +1,11 @@
-"""Nonlinear IK by bounded least squares (scipy's trust-region reflective), from random starts: the
-gradient-based peer of the BMI formulation in the reachability cross-check. It can find angles, never
-prove that none exist."""
+"""Nonlinear IK by bounded least squares (scipy's dogleg with rectangular trust regions, ``dogbox``),
+from random starts: the gradient-based peer of the BMI formulation in the reachability cross-check.
+It can find angles, never prove that none exist.
+
+``dogbox``, not the default trust-region reflective: at the edge of the reach (a singular Jacobian,
+a residual that cannot vanish) scipy 1.17's ``trf`` reached the tolerance from 11 of 30 random
+starts in 100 evaluations, ``dogbox`` from 15 in 50, in a third of the time (random reachable
+targets: 23 against 26 of 30)."""
 
 from __future__ import annotations
 
@@ -40,8 +45,8 @@ def nonlinear_ik(chain: Chain, link: str, target, *, starts: int = 5, seed: int 
     best = np.inf
     for k in range(starts):
         a0 = rng.uniform(lo, hi)
-        sol = least_squares(residual, a0, jac=jacobian, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12,
-                            max_nfev=50)
+        sol = least_squares(residual, a0, jac=jacobian, bounds=(lo, hi), method="dogbox",
+                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=50)
         err = float(np.linalg.norm(residual(sol.x)))
         best = min(best, err)
         if err <= tol:

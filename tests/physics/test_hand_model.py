@@ -73,7 +73,9 @@ def test_mujoco_fk_check_fails_off_the_found_posture(panda, tmp_path):
     doc["chosen"]["joint_angles"]["panda_finger_joint1"] += 1e-3
     (moved / "result.json").write_text(json.dumps(doc))
     fk = simulate_dir(moved, scales=False, survival=False, plot_file=False, fingers="hand").to_dict()["fingers"]["fk_check"]
-    assert fk["position_errors"][0] == pytest.approx(1e-3, rel=1e-6) and fk["position_errors"][1] <= 1e-4
+    found = doc["check"]["max_position_error"]  # pinocchio's FK at the found posture: its own error e
+    # 1 mm along the pad's normal on top of e: |e + d| is within e of |d|
+    assert abs(fk["position_errors"][0] - 1e-3) <= found + 1e-9 and fk["position_errors"][1] <= 1e-4
 
 
 def test_spheres_option_and_a_urdf_that_does_not_load(panda, tmp_path, capsys):

@@ -227,14 +227,16 @@ def test_a_forged_posture_fails_the_check(panda_result):
                                                             ch["contact_normals"])]
     mimics = [("panda_finger_joint2", "panda_finger_joint1", 1.0, 0.0)]
     angles = dict(ch["joint_angles"])
-    assert check_posture(path, angles, contacts, mimics)["ok"]
+    found = check_posture(path, angles, contacts, mimics)
+    assert found["ok"]
     moved = {**angles, "panda_joint2": angles["panda_joint2"] + 0.01}  # the shoulder: the pads tilt by 0.01 rad
     bad = check_posture(path, moved, contacts, mimics)
     assert not bad["ok"] and bad["max_position_error"] > 1e-4 and bad["max_normal_error"] > 1e-3
     wider = {**angles, "panda_finger_joint1": angles["panda_finger_joint1"] + 1e-3,
              "panda_finger_joint2": angles["panda_finger_joint2"] + 1e-3}  # both pads 1 mm off the box
     bad = check_posture(path, wider, contacts, mimics)
-    assert not bad["ok"] and bad["max_position_error"] == pytest.approx(1e-3, rel=1e-6)
+    # 1 mm along each pad's normal, on top of the found posture's own error e: |e + d| is within e of |d|
+    assert not bad["ok"] and abs(bad["max_position_error"] - 1e-3) <= found["max_position_error"] + 1e-9
     swapped = [Contact(c.face, d.point, d.normal) for c, d in zip(contacts, contacts[::-1])]
     assert not check_posture(path, angles, swapped, mimics)["ok"]
     out = {**angles, "panda_joint6": -0.1}  # below the limit -0.0175 rad
