@@ -5,7 +5,10 @@ samples (seed 0), ``--fingers`` fingers, mu = 0.5, W_R the paper box about the c
 side by side in one run: the search in one process (``rexfs.search.solve``); on a local cluster of
 each ``--workers`` count (that of ``rexfs run --dask-local N``: one thread per worker process, the
 driver -- warm start, dealing, merging -- in this process); then on the last count with one worker
-SIGKILLed ``--kill-after`` seconds into the search while it runs a unit. Every run must give the
+SIGKILLed ``--kill-after`` seconds into the search while it runs a unit. ``--repeat`` rounds, each
+running every setting once (one process, then each worker count), so that a slow spell of the shared
+machine falls on one round rather than on one setting; the speed-up is the median of the rounds'
+ratios. Every run must give the
 same status, rho (to 1e-9) and contacts as the one-process search and a certificate that
 :func:`rexfs.search.verify.verify` accepts, else the script exits 1 and writes no table. CPU
 seconds (driver + workers) beside the wall times show how much of a slow-down is the machine's load.
@@ -98,7 +101,7 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=README_N, help="candidates sampled on the mustard bottle")
     ap.add_argument("--fingers", type=int, default=4)
     ap.add_argument("--workers", default="1,2", help="comma-separated worker counts (local processes)")
-    ap.add_argument("--repeat", type=int, default=1, help="runs per setting (medians reported)")
+    ap.add_argument("--repeat", type=int, default=1, help="rounds: each runs every setting once (medians reported)")
     ap.add_argument("--kill-after", type=float, default=5.0,
                     help="seconds into the 2-worker kill run (the last --workers count) before SIGKILL")
     ap.add_argument("--out", help="output folder (default: a new temporary folder)")
@@ -123,36 +126,40 @@ def main(argv=None) -> int:
 
     problem = build(("mesh", args.n, args.fingers), shared_meshes() / MESH_FILE)
     load0 = os.getloadavg()
-    one = []
-    for _ in range(args.repeat):
-        c0, t0 = cpu_self(), time.perf_counter()
+    one, runs = [], {w: [] for w in counts}
+    for k in range(args.repeat):  # rounds: every setting once per round, so that a slow spell of the
+        c0, t0 = cpu_self(), time.perf_counter()  # shared machine hits one round, not one setting
         ref = solve(problem, "fast")
         one.append((time.perf_counter() - t0, cpu_self() - c0))
-        print(f"one process: {ref.status} rho={ref.rho:.6g} {list(ref.contacts)} {one[-1][0]:.1f} s", flush=True)
-    rows = [("one process (no Dask)", statistics.median(w for w, _ in one), statistics.median(c for _, c in one),
-             ref, "")]
-    walls = {}
-    for w in counts:
-        runs = []
-        for _ in range(args.repeat):
+        print(f"round {k + 1}, one process: {ref.status} rho={ref.rho:.6g} {list(ref.contacts)} {one[-1][0]:.1f} s",
+              flush=True)
+        for w in counts:
             r = on_cluster(problem, w)
+            runs[w].append(r)
+            print(f"round {k + 1}, {w} workers: {r['res'].status} {r['wall']:.1f} s, "
+                  f"{r['res'].counters['dask_units']} units", flush=True)
             check(r["res"], ref, problem, f"{w} workers")
-            runs.append(r)
-            print(f"{w} workers: {r['res'].status} {r['wall']:.1f} s, {r['res'].counters['dask_units']} units",
-                  flush=True)
-        walls[w] = statistics.median(r["wall"] for r in runs)
-        rows.append((f"{w} Dask worker{'s' * (w > 1)}", walls[w], statistics.median(r["cpu"] for r in runs),
-                     runs[-1]["res"], f"{runs[-1]['res'].counters['dask_units']} units; CPU s {runs[-1]['split']}"))
+    base_runs = [r["wall"] for r in runs[counts[0]]]
+    rows = [("one process (no Dask)", [w for w, _ in one], statistics.median(c for _, c in one), ref, "")]
+    for w in counts:
+        last = runs[w][-1]
+        rows.append((f"{w} Dask worker{'s' * (w > 1)}", [r["wall"] for r in runs[w]],
+                     statistics.median(r["cpu"] for r in runs[w]), last["res"],
+                     f"{last['res'].counters['dask_units']} units; CPU s {last['split']}"))
     kill = on_cluster(problem, counts[-1], args.kill_after)
     if not kill["killed"]:
         fail(SCRIPT, f"the kill run ended before a worker was killed ({kill['wall']:.1f} s): lower --kill-after")
     check(kill["res"], ref, problem, "kill run")
     print(f"kill run: worker killed at {kill['killed']['at']:.1f} s, {kill['wall']:.1f} s", flush=True)
-    rows.append((f"{counts[-1]} workers, one SIGKILLed at {kill['killed']['at']:.1f} s", kill["wall"], kill["cpu"],
+    rows.append((f"{counts[-1]} workers, one SIGKILLed at {kill['killed']['at']:.1f} s", [kill["wall"]], kill["cpu"],
                  kill["res"], f"{kill['res'].counters['dask_units']} units; CPU s {kill['split']} (the survivors)"))
     load1 = os.getloadavg()
 
-    base = walls[counts[0]]
+    def speedup(walls: list) -> float:  # the median of the rounds' ratios (a single run: against the median)
+        if len(walls) == len(base_runs):
+            return statistics.median(b / w for b, w in zip(base_runs, walls))
+        return statistics.median(base_runs) / statistics.median(walls)
+
     md = [f"# One search across Dask workers ({SCRIPT})", "",
           f"YCB mustard bottle, n = {args.n} uniform samples, {args.fingers} fingers, mu = 0.5 (the instance of "
           f"scripts/bench_search.py); C(n, m) = {problem.combinations:.4g} combinations. Local Dask cluster: one "
@@ -160,13 +167,16 @@ def main(argv=None) -> int:
           f"Machine: {platform.machine()}, {os.cpu_count()} cores; load average {load0[0]:.1f} before, "
           f"{load1[0]:.1f} after (1-minute): the machine was shared, so wall times are noisy; CPU s (driver + "
           f"workers) shows the work done, its split how evenly the workers shared it. Dask workers run numpy's "
-          f"BLAS on one thread (Dask's default), the one-process search on all cores. Medians of {args.repeat} "
-          "run(s) per row.", "",
-          "| run | wall (s) | speed-up vs " + f"{counts[0]} worker{'s' * (counts[0] > 1)}" +
+          f"BLAS on one thread (Dask's default), the one-process search on all cores. {args.repeat} round(s): "
+          "each round runs every setting once, in table order, so that a slow spell of the machine falls on "
+          "one round rather than on one setting. Wall and CPU: medians over the rounds; speed-up: the median "
+          "of the rounds' ratios (the kill run, once: against the median).", "",
+          "| run | wall (s) | runs (s) | speed-up vs " + f"{counts[0]} worker{'s' * (counts[0] > 1)}" +
           " | CPU (s) | status | rho | contacts | tuples | notes |",
-          "|---|---|---|---|---|---|---|---|---|"]
-    for label, wall, cpu, res, note in rows:
-        md.append(f"| {label} | {wall:.2f} | {base / wall:.2f}x | {cpu:.1f} | {res.status} | {res.rho:.10g} | "
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for label, walls, cpu, res, note in rows:
+        md.append(f"| {label} | {statistics.median(walls):.2f} | {', '.join(f'{w:.1f}' for w in walls)} | "
+                  f"{speedup(walls):.2f}x | {cpu:.1f} | {res.status} | {res.rho:.10g} | "
                   f"{' '.join(map(str, res.contacts))} | {res.counters.get('tuples')} | {note} |")
     md += ["", "Every row: the same status, rho (to 1e-9) and contacts as the one-process search, and a "
            "certificate accepted by rexfs.search.verify (the code behind `rexfs verify`).", "",

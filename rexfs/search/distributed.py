@@ -25,7 +25,10 @@ its return carries.
 
 A worker keeps its own engine per search (one copy per thread of the engine the driver sent): later
 units on it reuse its solved combinations and duals. The driver sends the engine as it was before
-the warm start, as a task's result (recomputed if its worker dies), while it runs the warm start.
+the warm start, while it runs the warm start, as a Dask worker plugin
+(:class:`~rexfs.search._dask_engine.EnginePlugin`): the scheduler hands it to every worker, also to
+those that join or restart later, and a unit carries no data dependency, so Dask runs it on
+whichever worker thread is free.
 
 Fault tolerance: Dask reruns the units of a lost worker elsewhere; a unit is a pure function of its
 tuples up to how much it prunes (the incumbent and duals it meets), and every return carries all the
@@ -55,8 +58,6 @@ LOCK_WAIT = 1.0  # seconds a unit waits to publish an incumbent (the driver merg
 FRONTIER = 256  # open tuples per unit before the driver deals the search out
 UNITS_PER_WORKER = 2  # units in flight per worker thread (one running, one queued)
 
-_ENGINES: dict = {}  # (search key, thread id) -> this worker thread's engine of that search
-
 
 def workers(client) -> int:
     """The worker threads of the cluster (what a search is split across)."""
@@ -71,26 +72,34 @@ class DaskSearch(fast.FastSearch):
         super().__init__(problem, **kwargs)
 
     def __getstate__(self):  # the workers' copies carry no client
-        return {k: v for k, v in self.__dict__.items() if k not in ("client", "_base")}
+        return {k: v for k, v in self.__dict__.items() if k not in ("client", "_sending")}
 
     def run(self, jobs: int = 1) -> list:
-        """Sends the workers a copy of this engine as it is before the warm start (a small pool: quick
+        """Sends every worker a copy of this engine as it is before the warm start (a small pool: quick
         to load), while the driver runs the warm start; each worker's first unit adds the duals the
-        driver's pool gained since. The copy is a task's result, not scattered data: if the worker
-        holding it dies, Dask recomputes it (Dask's memory manager keeps one replica of scattered
-        data, which a dead worker takes with it). The driver's numpy runs on one BLAS thread:
-        otherwise the idle BLAS threads spin-wait after every small product of the pool, on the
-        workers' cores (measured: ten times the product's own CPU)."""
+        driver's pool gained since.
+
+        The copy is a worker plugin, registered from a thread: the scheduler keeps it and hands it to
+        every worker, those that join or restart later included. Not scattered data (Dask's memory
+        manager kept one replica, which a killed worker took with it), nor a task's result (the units
+        depending on it queued on the worker holding it, and the other worker started only once work
+        stealing moved one, 0.4-1.6 s later at n = 2000; a copy pinned to each worker was never
+        recomputed once its worker died). The driver's numpy runs on one BLAS thread: otherwise the
+        idle BLAS threads spin-wait after every small product of the pool, on the workers' cores
+        (measured: ten times the product's own CPU)."""
         snapshot = copy.deepcopy(self)
         snapshot._driver_duals = snapshot.pool.K  # how many of the driver's duals (its first rows) it has
         snapshot._own = snapshot.pool.Y[:0]  # the duals the copy will find itself
-        self.client.run(_import, wait=False)  # every worker loads the search meanwhile
-        self._base = self.client.submit(_engine, snapshot, pure=False)
+        from ._dask_engine import EnginePlugin
+
+        self.key = f"rexfs-search-{uuid.uuid4().hex}"  # the plugin's, the shared incumbent's and its lock's name
+        self._sending = _Sending(self.client, EnginePlugin(snapshot), self.key)
         try:
             with _one_blas_thread():
                 return super().run(jobs)
         finally:
-            self._base = None  # the workers may drop the copy once the search is over
+            self._sending.join()  # a registration that failed raises here
+            self.client.unregister_worker_plugin(self.key)  # the workers drop their engines
 
     def _dfs(self, stack: list, stop_at: int | None = None) -> None:
         """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first
@@ -100,11 +109,10 @@ class DaskSearch(fast.FastSearch):
     def _parallel(self, tuples: np.ndarray, jobs: int) -> None:
         from distributed import Lock, Variable, wait
 
-        client = self.client
-        key = f"rexfs-search-{uuid.uuid4().hex}"
+        client, key = self.client, self.key
         shared = _Shared(Variable(key, client=client), Lock(f"{key}-lock"))
         shared.var.set(_encode(self.st.best))
-        base = self._base
+        self._sending.join()  # every worker holds the engine
         target = UNITS_PER_WORKER * workers(client)
         running: dict = {}  # future -> its tuples (open until it returns)
         c = self.st.counters
@@ -112,7 +120,7 @@ class DaskSearch(fast.FastSearch):
 
         def deal(T, parts):
             for i in range(min(parts, len(T))):
-                fut = client.submit(_run_unit, base, key, T[i::parts], self.pool.Y, pure=False)
+                fut = client.submit(_run_unit, key, T[i::parts], self.pool.Y, pure=False)
                 running[fut] = T[i::parts]
                 c["dask_units"] += 1
 
@@ -136,7 +144,6 @@ class DaskSearch(fast.FastSearch):
             raise
         finally:
             shared.var.delete()
-            client.run(_forget, key)
 
     def _merge(self, out) -> np.ndarray:
         """One unit's return into this engine; returns its open tuples."""
@@ -206,18 +213,16 @@ class SliceOver(SearchStopped):
     """A unit's slice ended; its open tuples go back to the driver."""
 
 
-def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarray):
+def _run_unit(key: str, tuples: np.ndarray, duals: np.ndarray):
     """One work unit on a worker: (best, duals, counter increments, solver-decided, unresolved, newly
     solved, open tuples) after at most one slice of the depth-first search from ``tuples``.
 
     The duals, solver-decided and unresolved combinations are all those of this thread's engine, not
     only this unit's: a later unit may prune with an earlier one's duals (or skip its solved
     combinations), and the earlier return may be lost with the worker and recomputed elsewhere."""
-    from distributed import Lock, Variable
+    from distributed import Lock, Variable, get_worker
 
-    local = _ENGINES.get((key, threading.get_ident()))
-    if local is None:  # the first unit of this search on this thread: a private copy
-        local = _ENGINES[key, threading.get_ident()] = copy.deepcopy(engine)
+    local = get_worker().plugins[key].copy_for(threading.get_ident())
     new = duals[local._driver_duals:]  # the driver's pool only grows: its first rows are known here
     local.pool.add(new)
     local._driver_duals = len(duals)
@@ -241,15 +246,25 @@ def _run_unit(engine: DaskSearch, key: str, tuples: np.ndarray, duals: np.ndarra
             solved, open_)
 
 
-async def _import() -> None:
-    """Load the search on a worker (``client.run``) before the first engine arrives: unpickling this
-    function imports this module, and with it the search and its compiled kernels. A coroutine:
-    ``client.run(..., wait=False)`` takes only those."""
+class _Sending(threading.Thread):
+    """Registers the worker ``plugin`` under ``name`` on every worker while the driver goes on;
+    :meth:`join` re-raises what the registration raised."""
 
+    def __init__(self, client, plugin, name: str):
+        super().__init__(daemon=True)
+        self.client, self.plugin, self.name, self.error = client, plugin, name, None
+        self.start()
 
-def _engine(snapshot: DaskSearch) -> DaskSearch:
-    """The engine the units copy (a task, so that Dask can recompute it if its worker dies)."""
-    return snapshot
+    def run(self) -> None:
+        try:
+            self.client.register_plugin(self.plugin, name=self.name)
+        except BaseException as e:  # noqa: BLE001 -- handed to the driver at join
+            self.error = e
+
+    def join(self, timeout=None) -> None:
+        super().join(timeout)
+        if self.error is not None:
+            raise self.error
 
 
 def _one_blas_thread():
@@ -259,12 +274,6 @@ def _one_blas_thread():
     except ImportError:  # installed without the dask extra: the search is the same, the driver slower
         return nullcontext()
     return threadpool_limits(limits=1, user_api="blas")
-
-
-def _forget(key: str) -> None:
-    """Drop a finished search's engines on a worker (``client.run``)."""
-    for k in [k for k in _ENGINES if k[0] == key]:
-        del _ENGINES[k]
 
 
 def search(problem, *, client, tol: float, progress: Progress, criterion: str = "max", top: int = 1):

@@ -75,14 +75,17 @@ def test_same_certified_optimum_as_one_process(tmp_path, threads, small_units, a
     assert rep.ok, rep.problems
 
 
-def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch):
+@pytest.mark.parametrize("workers", [2, 1])
+def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch, workers):
+    """One of two workers, or the only one: its nanny restarts it, and the new process, which has
+    never seen the search, must be handed the engine the units start from."""
     from rexfs.experiments.runner import dask_client
 
     monkeypatch.setattr(distributed, "FRONTIER", 4)  # the driver's constant: deal early
     cfg = load_config(config(tmp_path, 7, 3, 3))
     run_search(cfg, tmp_path / "one", quiet=True)
     killed = {}
-    client, cluster = dask_client(None, 2)  # the cluster of --dask-local 2
+    client, cluster = dask_client(None, workers)  # the cluster of --dask-local N
     with cluster, client:
         pids = client.run(os.getpid)
 
