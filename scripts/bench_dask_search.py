@@ -43,6 +43,16 @@ def cpu_self() -> float:
     return r.ru_utime + r.ru_stime
 
 
+def steal() -> float:
+    """CPU seconds the hypervisor has given other guests since boot, all cores together (the eighth
+    field of /proc/stat's cpu line); NaN where there is no such file (not Linux)."""
+    try:
+        with open("/proc/stat") as f:
+            return int(f.readline().split()[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
 def check(res, ref, problem, label: str) -> None:
     from rexfs.problem.resolved import problem_digest
     from rexfs.search.verify import verify
@@ -81,18 +91,18 @@ def on_cluster(problem, workers: int, kill_after: float | None = None) -> dict:
         thread = threading.Thread(target=killer) if kill_after is not None else None
         if thread:
             thread.start()
-        c0, t0 = cpu_self(), time.perf_counter()
+        c0, s0, t0 = cpu_self(), steal(), time.perf_counter()
         try:
             res = solve(problem, "fast", dask=client)
         finally:
-            wall = time.perf_counter() - t0
+            wall, stolen = time.perf_counter() - t0, steal() - s0
             stop.set()
             if thread:
                 thread.join()
         driver = cpu_self() - c0
         cpu1 = client.run(cpu_self)
         each = sorted((cpu1[w] - cpu0.get(w, 0.0) for w in cpu1), reverse=True)  # a restarted worker counts from 0
-        return {"res": res, "wall": wall, "cpu": driver + sum(each), "killed": killed,
+        return {"res": res, "wall": wall, "cpu": driver + sum(each), "killed": killed, "steal": stolen,
                 "split": f"driver {driver:.1f}, workers {' + '.join(f'{c:.1f}' for c in each)}"}
 
 
@@ -128,9 +138,9 @@ def main(argv=None) -> int:
     load0 = os.getloadavg()
     one, runs = [], {w: [] for w in counts}
     for k in range(args.repeat):  # rounds: every setting once per round, so that a slow spell of the
-        c0, t0 = cpu_self(), time.perf_counter()  # shared machine hits one round, not one setting
+        c0, s0, t0 = cpu_self(), steal(), time.perf_counter()  # shared machine hits one round, not one setting
         ref = solve(problem, "fast")
-        one.append((time.perf_counter() - t0, cpu_self() - c0))
+        one.append((time.perf_counter() - t0, cpu_self() - c0, steal() - s0))
         print(f"round {k + 1}, one process: {ref.status} rho={ref.rho:.6g} {list(ref.contacts)} {one[-1][0]:.1f} s",
               flush=True)
         for w in counts:
@@ -140,11 +150,13 @@ def main(argv=None) -> int:
                   f"{r['res'].counters['dask_units']} units", flush=True)
             check(r["res"], ref, problem, f"{w} workers")
     base_runs = [r["wall"] for r in runs[counts[0]]]
-    rows = [("one process (no Dask)", [w for w, _ in one], statistics.median(c for _, c in one), ref, "")]
+    rows = [("one process (no Dask)", [w for w, _, _ in one], statistics.median(c for _, c, _ in one),
+             statistics.median(s for _, _, s in one), ref, "")]
     for w in counts:
         last = runs[w][-1]
         rows.append((f"{w} Dask worker{'s' * (w > 1)}", [r["wall"] for r in runs[w]],
-                     statistics.median(r["cpu"] for r in runs[w]), last["res"],
+                     statistics.median(r["cpu"] for r in runs[w]), statistics.median(r["steal"] for r in runs[w]),
+                     last["res"],
                      f"{last['res'].counters['dask_units']} units; CPU s {last['split']}"))
     kill = on_cluster(problem, counts[-1], args.kill_after)
     if not kill["killed"]:
@@ -152,7 +164,7 @@ def main(argv=None) -> int:
     check(kill["res"], ref, problem, "kill run")
     print(f"kill run: worker killed at {kill['killed']['at']:.1f} s, {kill['wall']:.1f} s", flush=True)
     rows.append((f"{counts[-1]} workers, one SIGKILLed at {kill['killed']['at']:.1f} s", [kill["wall"]], kill["cpu"],
-                 kill["res"], f"{kill['res'].counters['dask_units']} units; CPU s {kill['split']} (the survivors)"))
+                 kill["steal"], kill["res"], f"{kill['res'].counters['dask_units']} units; CPU s {kill['split']} (the survivors)"))
     load1 = os.getloadavg()
 
     def speedup(walls: list) -> float:  # the median of the rounds' ratios (a single run: against the median)
@@ -166,17 +178,18 @@ def main(argv=None) -> int:
           "thread per worker process, the driver (warm start, dealing, merging) in the calling process.", "",
           f"Machine: {platform.machine()}, {os.cpu_count()} cores; load average {load0[0]:.1f} before, "
           f"{load1[0]:.1f} after (1-minute): the machine was shared, so wall times are noisy; CPU s (driver + "
-          f"workers) shows the work done, its split how evenly the workers shared it. Dask workers run numpy's "
+          f"workers) shows the work done, its split how evenly the workers shared it; steal (s) is the CPU time the hypervisor "
+          f"gave other guests during the run (both cores, /proc/stat). Dask workers run numpy's "
           f"BLAS on one thread (Dask's default), the one-process search on all cores. {args.repeat} round(s): "
           "each round runs every setting once, in table order, so that a slow spell of the machine falls on "
           "one round rather than on one setting. Wall and CPU: medians over the rounds; speed-up: the median "
           "of the rounds' ratios (the kill run, once: against the median).", "",
           "| run | wall (s) | runs (s) | speed-up vs " + f"{counts[0]} worker{'s' * (counts[0] > 1)}" +
-          " | CPU (s) | status | rho | contacts | tuples | notes |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
-    for label, walls, cpu, res, note in rows:
+          " | CPU (s) | steal (s) | status | rho | contacts | tuples | notes |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for label, walls, cpu, stolen, res, note in rows:
         md.append(f"| {label} | {statistics.median(walls):.2f} | {', '.join(f'{w:.1f}' for w in walls)} | "
-                  f"{speedup(walls):.2f}x | {cpu:.1f} | {res.status} | {res.rho:.10g} | "
+                  f"{speedup(walls):.2f}x | {cpu:.1f} | {stolen:.1f} | {res.status} | {res.rho:.10g} | "
                   f"{' '.join(map(str, res.contacts))} | {res.counters.get('tuples')} | {note} |")
     md += ["", "Every row: the same status, rho (to 1e-9) and contacts as the one-process search, and a "
            "certificate accepted by rexfs.search.verify (the code behind `rexfs verify`).", "",
