@@ -13,12 +13,7 @@ The driver merges every return into its own engine -- the one the certificate re
 (:func:`rexfs.search.certificate.build_certificate`: every dual any unit pruned with, every
 solver-decided combination) -- and deals the open tuples out again, in as many parts as keep
 ``2 x workers`` units in flight: dynamic load balancing, no unit longer than a slice, no worker idle
-while work is open. Near the end the open tuples run out and a worker goes idle while another's unit
-still holds a large subtree (measured at n = 2000: one worker idle for the last 2.2 s of 24.5): the
-driver then raises a shared *hungry* flag (a ``distributed.Variable``, set while the scheduler has a
-worker with no unit running or queued: counting the units out is not enough, since Dask may queue
-two on one worker while another idles), and every unit that has run ``POLL`` seconds ends its slice
-at its next poll, so that its open tuples are dealt again across all the workers.
+while work is open.
 
 The incumbent is shared as it improves through Dask's own coordination primitives: a
 ``distributed.Variable`` holds the best [(rho, contacts)] list; every unit reads it when it starts
@@ -117,9 +112,6 @@ class DaskSearch(fast.FastSearch):
         client, key = self.client, self.key
         shared = _Shared(Variable(key, client=client), Lock(f"{key}-lock"))
         shared.var.set(_encode(self.st.best))
-        hungry = Variable(f"{key}-hungry", client=client)  # a worker thread has nothing to do
-        hungry.set(False)
-        was_hungry = False
         self._sending.join()  # every worker holds the engine
         target = UNITS_PER_WORKER * workers(client)
         running: dict = {}  # future -> its tuples (open until it returns)
@@ -146,17 +138,12 @@ class DaskSearch(fast.FastSearch):
                     open_ = self._merge(fut.result())
                     deal(open_, max(1, target - len(running)))
                 shared.exchange(self)
-                idle = bool(running) and not all(client.processing().values())  # a worker with no unit to run
-                if idle != was_hungry:
-                    was_hungry = idle
-                    hungry.set(idle)
         except SearchStopped:  # the deadline or an interrupt: every unit still out stays open
             self.stack, self._pending = list(running.values()), None
             client.cancel(list(running))
             raise
         finally:
             shared.var.delete()
-            hungry.delete()
 
     def _merge(self, out) -> np.ndarray:
         """One unit's return into this engine; returns its open tuples."""
@@ -212,27 +199,19 @@ def _decode(data) -> list:
 
 class _SliceProgress(Progress):
     """A unit's progress hook: exchanges the incumbent every ``POLL`` seconds and ends the slice
-    (:class:`SliceOver`) between two batches once ``SLICE`` seconds have passed, or, after ``POLL``
-    seconds, once the driver's ``hungry`` flag says a worker thread has nothing to do."""
+    (:class:`SliceOver`) between two batches once ``SLICE`` seconds have passed."""
 
-    def __init__(self, engine, shared: _Shared, hungry):
+    def __init__(self, engine, shared: _Shared):
         super().__init__("dask unit", False)
-        self.engine, self.shared, self.hungry = engine, shared, hungry
+        self.engine, self.shared = engine, shared
         self.end = self.next_poll = time.monotonic()
         self.end += SLICE
-        self.next_poll += POLL
 
     def __call__(self, message_fn, state=None) -> None:
         now = time.monotonic()
         if now >= self.next_poll:
             self.shared.exchange(self.engine)
             self.next_poll = now + POLL
-            try:
-                hungry = self.hungry.get(timeout=LOCK_WAIT)
-            except TimeoutError:  # deleted: the search has ended
-                hungry = True
-            if hungry:
-                self.end = now
         if now >= self.end and self.engine._pending is None:  # between batches: nothing half done
             raise SliceOver
 
@@ -257,7 +236,7 @@ def _run_unit(key: str, tuples: np.ndarray, duals: np.ndarray):
     if len(local._own) and len(new):  # the driver has merged these: later returns need not carry them
         local._own = local._own[(local._own @ new.T).max(axis=1) <= fast.SAME_DUAL]
     shared = _Shared(Variable(key), Lock(f"{key}-lock"))
-    local.progress = _SliceProgress(local, shared, Variable(f"{key}-hungry"))
+    local.progress = _SliceProgress(local, shared)
     shared.exchange(local)
     before, solved0 = dict(local.st.counters), set(local.st.solved)
     local.stack, local._pending = [tuples], None

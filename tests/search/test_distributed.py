@@ -75,64 +75,26 @@ def test_same_certified_optimum_as_one_process(tmp_path, threads, small_units, a
     assert rep.ok, rep.problems
 
 
-def test_an_idle_worker_ends_the_other_units_slices(tmp_path, threads, monkeypatch):
-    """Slices that never end on time (``SLICE`` huge): only the driver's *hungry* flag, raised when a
-    worker has no unit to run, can end a unit early and have its open tuples dealt again, so more
-    units than the first deal (4: two per worker) mean the flag was seen; the answer and its
-    certificate stay those of the search in one process."""
-    monkeypatch.setattr(distributed, "FRONTIER", 4)
-    monkeypatch.setattr(distributed, "SLICE", 1e9)
-    monkeypatch.setattr(distributed, "POLL", 0.01)  # units read the flag often (the driver waits this long)
-    cfg = load_config(config(tmp_path, 8, 4, 3))
-    run_search(cfg, tmp_path / "one", quiet=True)
-    run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
-    status, rho, contacts, counters = answer(tmp_path / "dask")
-    status1, rho1, contacts1, _ = answer(tmp_path / "one")
-    assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
-    assert counters["dask_units"] > 2 * 2
-    rep = verify_dir(tmp_path / "dask")
-    assert rep.ok, rep.problems
+def test_a_unit_outliving_its_search_neither_waits_forever_nor_writes(threads, monkeypatch):
+    """Dask does not stop a cancelled unit that is already running: its next exchange finds the
+    search's shared incumbent deleted (here: a name never set, as Dask sees a deleted one), waits
+    ``LOCK_WAIT`` at most (a ``get`` without a timeout would block that worker thread for good),
+    changes nothing and returns."""
+    from dask.distributed import Lock, Variable
 
-
-class _Flag:
-    """A stand-in for a ``distributed.Variable``: ``get`` returns ``value`` or, unset, times out."""
-
-    def __init__(self, value=None):
-        self.value = value
-
-    def get(self, timeout=None):
-        if self.value is None:
-            raise TimeoutError
-        return self.value
-
-
-class _Engine:
-    def __init__(self):
-        self.st, self._pending = type("St", (), {"best": []})(), None
-
-
-def test_a_unit_ends_its_slice_only_between_batches_once_the_driver_is_hungry(monkeypatch):
-    """The unit's side of the flag: read every ``POLL`` seconds, never mid-batch; a deleted flag (the
-    search has ended) ends the slice too, after ``LOCK_WAIT`` at most, never a wait forever."""
-    monkeypatch.setattr(distributed, "SLICE", 1e9)
-    monkeypatch.setattr(distributed, "POLL", 0.0)
-    exchanged = []
-    shared = type("Shared", (), {"exchange": lambda self, engine: exchanged.append(engine)})()
-    engine, flag = _Engine(), _Flag(False)
-    progress = distributed._SliceProgress(engine, shared, flag)
-    progress(lambda: "")  # not hungry: the slice goes on
-    flag.value, engine._pending = True, object()  # hungry, but a batch is half done
-    progress(lambda: "")
-    engine._pending = None
-    with pytest.raises(distributed.SliceOver):
-        progress(lambda: "")
-    assert len(exchanged) == 3  # the incumbent is exchanged at every poll
-    gone = distributed._SliceProgress(_Engine(), shared, _Flag(None))
-    with pytest.raises(distributed.SliceOver):
-        gone(lambda: "")
-    monkeypatch.setattr(distributed, "POLL", 60.0)
-    later = distributed._SliceProgress(_Engine(), shared, _Flag(True))
-    later(lambda: "")  # hungry, but its first poll is a minute away: a unit runs POLL seconds first
+    monkeypatch.setattr(distributed, "LOCK_WAIT", 0.2)
+    engine = type("Engine", (), {})()
+    engine.st = type("St", (), {"best": [(1.0, (0, 1, 2))]})()
+    engine._record = lambda combo, value: pytest.fail("merged a deleted incumbent")
+    name = f"rexfs-test-{time.monotonic_ns()}"
+    shared = distributed._Shared(Variable(name, client=threads), Lock(f"{name}-lock"))
+    unit = threading.Thread(target=shared.exchange, args=(engine,), daemon=True)
+    unit.start()
+    unit.join(timeout=5)
+    assert not unit.is_alive()  # returned, not waiting
+    assert engine.st.best == [(1.0, (0, 1, 2))]
+    with pytest.raises(TimeoutError):  # nothing was written either
+        Variable(name, client=threads).get(timeout=0.1)
 
 
 @pytest.mark.parametrize("workers", [2, 1])
