@@ -164,7 +164,8 @@ def main(argv=None) -> int:
     check(kill["res"], ref, problem, "kill run")
     print(f"kill run: worker killed at {kill['killed']['at']:.1f} s, {kill['wall']:.1f} s", flush=True)
     rows.append((f"{counts[-1]} workers, one SIGKILLed at {kill['killed']['at']:.1f} s", [kill["wall"]], kill["cpu"],
-                 kill["steal"], kill["res"], f"{kill['res'].counters['dask_units']} units; CPU s {kill['split']} (the survivors)"))
+                 kill["steal"], kill["res"],
+                 f"{kill['res'].counters['dask_units']} units; CPU s {kill['split']} (the survivors)"))
     load1 = os.getloadavg()
 
     def speedup(walls: list) -> float:  # the median of the rounds' ratios (a single run: against the median)
@@ -178,8 +179,8 @@ def main(argv=None) -> int:
           "thread per worker process, the driver (warm start, dealing, merging) in the calling process.", "",
           f"Machine: {platform.machine()}, {os.cpu_count()} cores; load average {load0[0]:.1f} before, "
           f"{load1[0]:.1f} after (1-minute): the machine was shared, so wall times are noisy; CPU s (driver + "
-          f"workers) shows the work done, its split how evenly the workers shared it; steal (s) is the CPU time the hypervisor "
-          f"gave other guests during the run (both cores, /proc/stat). Dask workers run numpy's "
+          f"workers) shows the work done, its split how evenly the workers shared it; steal (s) is the CPU "
+          f"time the hypervisor gave other guests during the run (both cores, /proc/stat). Dask workers run numpy's "
           f"BLAS on one thread (Dask's default), the one-process search on all cores. {args.repeat} round(s): "
           "each round runs every setting once, in table order, so that a slow spell of the machine falls on "
           "one round rather than on one setting. Wall and CPU: medians over the rounds; speed-up: the median "
