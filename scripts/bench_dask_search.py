@@ -6,9 +6,9 @@ side by side in one run: the search in one process (``rexfs.search.solve``); on 
 each ``--workers`` count (that of ``rexfs run --dask-local N``: one thread per worker process, the
 driver -- warm start, dealing, merging -- in this process); then on the last count with one worker
 SIGKILLed ``--kill-after`` seconds into the search while it runs a unit. ``--repeat`` rounds, each
-running every setting once (one process, then each worker count), so that a slow spell of the shared
-machine falls on one round rather than on one setting; the speed-up is the median of the rounds'
-ratios. Every run must give the same status, rho (to 1e-9) and contacts as the one-process search
+running every setting once (one process, then each worker count, in reverse order every other round),
+so that a slow spell of the shared machine falls on one round rather than on one setting; the
+speed-up is the median of the rounds' ratios. Every run must give the same status, rho (to 1e-9) and contacts as the one-process search
 and a certificate that :func:`rexfs.search.verify.verify` accepts, else the script exits 1 and
 writes no table. CPU seconds (driver + workers) beside the wall times show how much of a slow-down
 is the machine's load.
@@ -143,8 +143,8 @@ def main(argv=None) -> int:
         one.append((time.perf_counter() - t0, cpu_self() - c0, steal() - s0))
         print(f"round {k + 1}, one process: {ref.status} rho={ref.rho:.6g} {list(ref.contacts)} {one[-1][0]:.1f} s",
               flush=True)
-        for w in counts:
-            r = on_cluster(problem, w)
+        for w in counts if k % 2 == 0 else counts[::-1]:  # every other round reversed: a drift of the
+            r = on_cluster(problem, w)  # machine's speed during a round favours no setting
             runs[w].append(r)
             print(f"round {k + 1}, {w} workers: {r['res'].status} {r['wall']:.1f} s, "
                   f"{r['res'].counters['dask_units']} units", flush=True)
@@ -182,8 +182,9 @@ def main(argv=None) -> int:
           f"workers) shows the work done, its split how evenly the workers shared it; steal (s) is the CPU "
           f"time the hypervisor gave other guests during the run (both cores, /proc/stat). Dask workers run numpy's "
           f"BLAS on one thread (Dask's default), the one-process search on all cores. {args.repeat} round(s): "
-          "each round runs every setting once, in table order, so that a slow spell of the machine falls on "
-          "one round rather than on one setting. Wall and CPU: medians over the rounds; speed-up: the median "
+          "each round runs every setting once (the one-process search first, then the worker counts in "
+          "table order, reversed every other round), so that a slow spell of the machine falls on one round "
+          "rather than on one setting. Wall and CPU: medians over the rounds; speed-up: the median "
           "of the rounds' ratios (the kill run, once: against the median).", "",
           "| run | wall (s) | runs (s) | speed-up vs " + f"{counts[0]} worker{'s' * (counts[0] > 1)}" +
           " | CPU (s) | steal (s) | status | rho | contacts | tuples | notes |",

@@ -57,6 +57,7 @@ POLL = 0.5  # seconds between reads of the shared incumbent (units and driver)
 LOCK_WAIT = 1.0  # seconds a unit waits to publish an incumbent (the driver merges its return anyway)
 FRONTIER = 256  # open tuples per unit before the driver deals the search out
 UNITS_PER_WORKER = 2  # units in flight per worker thread (one running, one queued)
+COARSE_DEALT = 300  # a warm start's coarse level of at least this many candidates is dealt out too
 
 
 def workers(client) -> int:
@@ -92,6 +93,7 @@ class DaskSearch(fast.FastSearch):
         snapshot._own = snapshot.pool.Y[:0]  # the duals the copy will find itself
         from ._dask_engine import EnginePlugin
 
+        self._jobs = jobs  # a coarse level dealt out runs with as many
         self.key = f"rexfs-search-{uuid.uuid4().hex}"  # the plugin's, the shared incumbent's and its lock's name
         self._sending = _Sending(self.client, EnginePlugin(snapshot), self.key)
         try:
@@ -100,6 +102,23 @@ class DaskSearch(fast.FastSearch):
         finally:
             self._sending.join()  # a registration that failed raises here
             self.client.unregister_worker_plugin(self.key)  # the workers drop their engines
+
+    def _coarse_engine(self, sub, **options):
+        """The warm start's coarse search is dealt to the workers too when there are two or more and
+        it has at least ``COARSE_DEALT`` candidates (at n = 2000, 4 fingers, its 500 representatives
+        took 2.2 s of the driver's 2.8 s of warm start, while the workers waited); its own, smaller,
+        coarse levels run here."""
+        if workers(self.client) < 2 or sub.candidates.n < COARSE_DEALT:
+            return super()._coarse_engine(sub, **options)
+        self._coarse = DaskSearch(sub, client=self.client, **options)
+        return self._coarse, self._jobs
+
+    def warm_start(self) -> None:
+        self._coarse = None
+        super().warm_start()
+        if self._coarse is not None:  # how many units its coarse search was dealt in
+            self.st.counters["warm_start_dask_units"] = self._coarse.st.counters.get("dask_units", 0)
+            self._coarse = None  # the driver's engine keeps no copy of it
 
     def _dfs(self, stack: list, stop_at: int | None = None) -> None:
         """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first
