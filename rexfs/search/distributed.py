@@ -15,6 +15,12 @@ solver-decided combination) -- and deals the open tuples out again, in as many p
 ``2 x workers`` units in flight: dynamic load balancing, no unit longer than a slice, no worker idle
 while work is open.
 
+The warm start's coarse search (the same search on a few hundred representative candidates) is
+dealt out the same way when the cluster has two or more worker threads and it has at least
+``COARSE_DEALT`` candidates (:meth:`DaskSearch._coarse_engine`): its own smaller coarse levels and
+the local search that refines its optimum run in the driver. At n = 2000 and 4 fingers it took 2.2 s
+of the driver's 2.8 s of warm start, while the workers only waited.
+
 The incumbent is shared as it improves through Dask's own coordination primitives: a
 ``distributed.Variable`` holds the best [(rho, contacts)] list; every unit reads it when it starts
 and every ``POLL`` seconds (at the search's progress hook), and publishes an improvement under a
@@ -34,7 +40,11 @@ Fault tolerance: Dask reruns the units of a lost worker elsewhere; a unit is a p
 tuples up to how much it prunes (the incumbent and duals it meets), and every return carries all the
 duals its engine found that the driver's pool did not yet hold when the unit was dealt, and all its
 solver-decided combinations, so the merged certificate holds the evidence of every unit even when an
-earlier return on the same worker died with it.
+earlier return on the same worker died with it. The driver releases a unit's future as soon as it has
+merged its return: a merged future still referenced (until the garbage collector frees it) is one Dask
+recomputes when its worker dies, and the bench's SIGKILL at n = 2000 had four of them, the coarse
+search's, recomputed after that search had unregistered its engine. Such a unit, finding no engine
+under its search's key, returns None at once; a None return is dealt again, so none goes unsearched.
 """
 
 from __future__ import annotations
@@ -153,15 +163,17 @@ class DaskSearch(fast.FastSearch):
                 self.progress(lambda: f"incumbent {self.st.incumbent * self.progress.value_scale:.6g}, "
                                       f"{len(running)} units on {c['dask_workers']} Dask workers, pool {self.pool.K}")
                 for fut in done:
-                    del running[fut]
-                    open_ = self._merge(fut.result())
+                    tuples = running.pop(fut)
+                    out = fut.result()
+                    fut.release()  # now: a reference left to the garbage collector keeps it wanted
+                    open_ = tuples if out is None else self._merge(out)  # None: not run, deal it again
                     deal(open_, max(1, target - len(running)))
                 shared.exchange(self)
         except SearchStopped:  # the deadline or an interrupt: every unit still out stays open
             self.stack, self._pending = list(running.values()), None
-            client.cancel(list(running))
             raise
         finally:
+            client.cancel(list(running))
             shared.var.delete()
 
     def _merge(self, out) -> np.ndarray:
@@ -241,14 +253,19 @@ class SliceOver(SearchStopped):
 
 def _run_unit(key: str, tuples: np.ndarray, duals: np.ndarray):
     """One work unit on a worker: (best, duals, counter increments, solver-decided, unresolved, newly
-    solved, open tuples) after at most one slice of the depth-first search from ``tuples``.
+    solved, open tuples) after at most one slice of the depth-first search from ``tuples``; None,
+    having done nothing, when this worker holds no engine under ``key`` (the driver deals a None
+    unit's tuples again: a unit never ends a search's tuples without searching them).
 
     The duals, solver-decided and unresolved combinations are all those of this thread's engine, not
     only this unit's: a later unit may prune with an earlier one's duals (or skip its solved
     combinations), and the earlier return may be lost with the worker and recomputed elsewhere."""
     from distributed import Lock, Variable, get_worker
 
-    local = get_worker().plugins[key].copy_for(threading.get_ident())
+    plugin = get_worker().plugins.get(key)
+    if plugin is None:  # its search has ended (Dask recomputing a lost result nobody waits for)
+        return None
+    local = plugin.copy_for(threading.get_ident())
     new = duals[local._driver_duals:]  # the driver's pool only grows: its first rows are known here
     local.pool.add(new)
     local._driver_duals = len(duals)

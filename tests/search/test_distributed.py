@@ -89,6 +89,38 @@ def test_a_coarse_search_dealt_out_too_gives_the_same_certified_optimum(tmp_path
     assert rep.ok, rep.problems
 
 
+def test_a_unit_whose_search_has_ended_does_nothing_and_a_none_return_is_dealt_again(tmp_path, threads, small_units,
+                                                                                     monkeypatch):
+    """Dask recomputes a lost result that a future still wants, also after its search has ended and
+    unregistered its engine: such a unit returns None at once (no error on the worker). The driver deals
+    a None unit's tuples again: here the first units return None, and the search still ends with the
+    certified optimum of one process."""
+    import numpy as np
+
+    assert threads.submit(distributed._run_unit, "rexfs-search-ended", np.zeros((1, 3), np.int64),
+                          np.zeros((0, 6)), pure=False).result() is None
+    # Dask pickles a task's function by value: its state lives in the module (threaded workers: this
+    # process's), the original under another name (by reference, "_run_unit" would be the stand-in)
+    monkeypatch.setattr(distributed, "_test_calls", [], raising=False)
+    monkeypatch.setattr(distributed, "_test_real_unit", distributed._run_unit, raising=False)
+
+    def first_ones_not_run(key, tuples, duals):
+        distributed._test_calls.append(len(tuples))
+        return None if len(distributed._test_calls) <= 3 else distributed._test_real_unit(key, tuples, duals)
+
+    monkeypatch.setattr(distributed, "_run_unit", first_ones_not_run)
+    cfg = load_config(config(tmp_path, 5, 2, 3))
+    run_search(cfg, tmp_path / "one", quiet=True)
+    run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
+    status, rho, contacts, counters = answer(tmp_path / "dask")
+    status1, rho1, contacts1, _ = answer(tmp_path / "one")
+    calls = distributed._test_calls
+    assert len(calls) > 3 and counters["dask_units"] == len(calls)
+    assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
+    rep = verify_dir(tmp_path / "dask")
+    assert rep.ok, rep.problems
+
+
 def test_a_unit_outliving_its_search_neither_waits_forever_nor_writes(threads, monkeypatch):
     """Dask does not stop a cancelled unit that is already running: its next exchange finds the
     search's shared incumbent deleted (here: a name never set, as Dask sees a deleted one), waits
