@@ -44,7 +44,8 @@ earlier return on the same worker died with it. The driver releases a unit's fut
 merged its return: a merged future still referenced (until the garbage collector frees it) is one Dask
 recomputes when its worker dies, and the bench's SIGKILL at n = 2000 had four of them, the coarse
 search's, recomputed after that search had unregistered its engine. Such a unit, finding no engine
-under its search's key, returns None at once; a None return is dealt again, so none goes unsearched.
+under its search's key, returns None at once; a None return is dealt again, so none goes unsearched
+(``NOT_RUN_LIMIT`` of them per worker thread, then a RuntimeError: workers that never got the engine).
 """
 
 from __future__ import annotations
@@ -68,6 +69,7 @@ LOCK_WAIT = 1.0  # seconds a unit waits to publish an incumbent (the driver merg
 FRONTIER = 256  # open tuples per unit before the driver deals the search out
 UNITS_PER_WORKER = 2  # units in flight per worker thread (one running, one queued)
 COARSE_DEALT = 300  # a warm start's coarse level of at least this many candidates is dealt out too
+NOT_RUN_LIMIT = 50  # units per worker thread that may return None (no engine on the worker) before it is an error
 
 
 def workers(client) -> int:
@@ -166,7 +168,12 @@ class DaskSearch(fast.FastSearch):
                     tuples = running.pop(fut)
                     out = fut.result()
                     fut.release()  # now: a reference left to the garbage collector keeps it wanted
-                    open_ = tuples if out is None else self._merge(out)  # None: not run, deal it again
+                    if out is None:  # not run: dealt again (a worker that never gets the engine: an error)
+                        c["dask_units_not_run"] = c.get("dask_units_not_run", 0) + 1
+                        if c["dask_units_not_run"] > NOT_RUN_LIMIT * c["dask_workers"]:
+                            raise RuntimeError(f"{c['dask_units_not_run']} units of the search ran on Dask workers "
+                                               "that never received its engine (the worker plugin)")
+                    open_ = tuples if out is None else self._merge(out)
                     deal(open_, max(1, target - len(running)))
                 shared.exchange(self)
         except SearchStopped:  # the deadline or an interrupt: every unit still out stays open

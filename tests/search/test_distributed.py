@@ -121,6 +121,17 @@ def test_a_unit_whose_search_has_ended_does_nothing_and_a_none_return_is_dealt_a
     assert rep.ok, rep.problems
 
 
+def test_workers_that_never_get_the_engine_end_the_search_with_an_error_not_a_spin(tmp_path, threads, small_units,
+                                                                                   monkeypatch):
+    """Every unit returning None (no worker holds the engine) is re-dealt only so often: then one error."""
+    monkeypatch.setattr(distributed, "NOT_RUN_LIMIT", 3)
+    monkeypatch.setattr(distributed, "_run_unit", lambda key, tuples, duals: None)
+    cfg = load_config(config(tmp_path, 5, 2, 3))
+    with pytest.raises(RuntimeError, match="never received its engine"):
+        run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
+    assert not (tmp_path / "dask").exists()  # no half-written run folder
+
+
 def test_a_unit_outliving_its_search_neither_waits_forever_nor_writes(threads, monkeypatch):
     """Dask does not stop a cancelled unit that is already running: its next exchange finds the
     search's shared incumbent deleted (here: a name never set, as Dask sees a deleted one), waits
@@ -143,7 +154,8 @@ def test_a_unit_outliving_its_search_neither_waits_forever_nor_writes(threads, m
         Variable(name, client=threads).get(timeout=0.1)
 
 
-@pytest.mark.parametrize("workers, coarse_dealt", [(2, distributed.COARSE_DEALT), (1, distributed.COARSE_DEALT), (2, 8)])
+@pytest.mark.parametrize("workers, coarse_dealt",
+                         [(2, distributed.COARSE_DEALT), (1, distributed.COARSE_DEALT), (2, 8)])
 def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch, workers, coarse_dealt):
     """One of two workers, or the only one: its nanny restarts it, and the new process, which has
     never seen the search, must be handed the engine the units start from. With ``coarse_dealt`` 8
