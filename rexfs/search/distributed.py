@@ -168,12 +168,13 @@ class DaskSearch(fast.FastSearch):
                     tuples = running.pop(fut)
                     out = fut.result()
                     fut.release()  # now: a reference left to the garbage collector keeps it wanted
-                    if out is None:  # not run: dealt again (a worker that never gets the engine: an error)
-                        c["dask_units_not_run"] = c.get("dask_units_not_run", 0) + 1
+                    if out is not None:
+                        open_ = self._merge(out)
+                    else:  # not run: dealt again (a worker that never gets the engine: an error)
+                        open_, c["dask_units_not_run"] = tuples, c.get("dask_units_not_run", 0) + 1
                         if c["dask_units_not_run"] > NOT_RUN_LIMIT * c["dask_workers"]:
                             raise RuntimeError(f"{c['dask_units_not_run']} units of the search ran on Dask workers "
                                                "that never received its engine (the worker plugin)")
-                    open_ = tuples if out is None else self._merge(out)
                     deal(open_, max(1, target - len(running)))
                 shared.exchange(self)
         except SearchStopped:  # the deadline or an interrupt: every unit still out stays open
