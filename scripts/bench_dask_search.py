@@ -10,8 +10,8 @@ running every setting once (one process, then each worker count, in reverse orde
 so that a slow spell of the shared machine falls on one round rather than on one setting; the
 speed-up is the median of the rounds' ratios. Every run must give the same status, rho (to 1e-9)
 and contacts as the one-process search and a certificate that :func:`rexfs.search.verify.verify`
-accepts, else the script exits 1 and writes no table. CPU seconds (driver + workers) beside the wall times show how much of a slow-down
-is the machine's load.
+accepts, else the script exits 1 and writes no table. CPU seconds (driver + workers) beside the
+wall times show how much of a slow-down is the machine's load.
 
     python scripts/bench_dask_search.py --n 2000 --out results    # results/dask_search.md (n = 2000, m = 4)
     python scripts/bench_dask_search.py --n 3000 --out results    # results/dask_search_n3000.md (any n, 1 vs 2)
