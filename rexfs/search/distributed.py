@@ -15,11 +15,11 @@ solver-decided combination) -- and deals the open tuples out again, in as many p
 ``2 x workers`` units in flight: dynamic load balancing, no unit longer than a slice, no worker idle
 while work is open.
 
-The warm start's coarse search (the same search on a few hundred representative candidates) is
-dealt out the same way when the cluster has two or more worker threads and it has at least
-``COARSE_DEALT`` candidates (:meth:`DaskSearch._coarse_engine`): its own smaller coarse levels and
-the local search that refines its optimum run in the driver. At n = 2000 and 4 fingers it took 2.2 s
-of the driver's 2.8 s of warm start, while the workers only waited.
+The warm start (its coarse search on a few hundred representatives included) runs in the driver, while
+the workers load the engine. Dealing the coarse search out too (tried for issue 14) saved the workers'
+wait but made the whole search slower: its units, each missing the others' latest duals, solved more
+coarse combinations, and all their duals joined the fine pool (at n = 2000, 4 fingers: pool 3600 duals
+instead of 3000, 14 % more bound blocks in all, the 2-worker search 29.1 s against 26.5 s, medians of 3).
 
 The incumbent is shared as it improves through Dask's own coordination primitives: a
 ``distributed.Variable`` holds the best [(rho, contacts)] list; every unit reads it when it starts
@@ -42,8 +42,8 @@ duals its engine found that the driver's pool did not yet hold when the unit was
 solver-decided combinations, so the merged certificate holds the evidence of every unit even when an
 earlier return on the same worker died with it. The driver releases a unit's future as soon as it has
 merged its return: a merged future still referenced (until the garbage collector frees it) is one Dask
-recomputes when its worker dies, and the bench's SIGKILL at n = 2000 had four of them, the coarse
-search's, recomputed after that search had unregistered its engine. Such a unit, finding no engine
+recomputes when its worker dies (the bench's SIGKILL at n = 2000 once had four of them recomputed, units
+of a search that had already ended and unregistered its engine). Such a unit, finding no engine
 under its search's key, returns None at once; a None return is dealt again, so none goes unsearched
 (``NOT_RUN_LIMIT`` of them per worker thread, then a RuntimeError: workers that never got the engine).
 """
@@ -68,7 +68,6 @@ POLL = 0.5  # seconds between reads of the shared incumbent (units and driver)
 LOCK_WAIT = 1.0  # seconds a unit waits to publish an incumbent (the driver merges its return anyway)
 FRONTIER = 256  # open tuples per unit before the driver deals the search out
 UNITS_PER_WORKER = 2  # units in flight per worker thread (one running, one queued)
-COARSE_DEALT = 300  # a warm start's coarse level of at least this many candidates is dealt out too
 NOT_RUN_LIMIT = 50  # units per worker thread that may return None (no engine on the worker) before it is an error
 
 
@@ -105,7 +104,6 @@ class DaskSearch(fast.FastSearch):
         snapshot._own = snapshot.pool.Y[:0]  # the duals the copy will find itself
         from ._dask_engine import EnginePlugin
 
-        self._jobs = jobs  # a coarse level dealt out runs with as many
         self.key = f"rexfs-search-{uuid.uuid4().hex}"  # the plugin's, the shared incumbent's and its lock's name
         self._sending = _Sending(self.client, EnginePlugin(snapshot), self.key)
         try:
@@ -114,23 +112,6 @@ class DaskSearch(fast.FastSearch):
         finally:
             self._sending.join()  # a registration that failed raises here
             self.client.unregister_worker_plugin(self.key)  # the workers drop their engines
-
-    def _coarse_engine(self, sub, **options):
-        """The warm start's coarse search is dealt to the workers too when there are two or more and
-        it has at least ``COARSE_DEALT`` candidates (at n = 2000, 4 fingers, its 500 representatives
-        took 2.2 s of the driver's 2.8 s of warm start, while the workers waited); its own, smaller,
-        coarse levels run here."""
-        if workers(self.client) < 2 or sub.candidates.n < COARSE_DEALT:
-            return super()._coarse_engine(sub, **options)
-        self._coarse = DaskSearch(sub, client=self.client, **options)
-        return self._coarse, self._jobs
-
-    def warm_start(self) -> None:
-        self._coarse = None
-        super().warm_start()
-        if self._coarse is not None:  # how many units its coarse search was dealt in
-            self.st.counters["warm_start_dask_units"] = self._coarse.st.counters.get("dask_units", 0)
-            self._coarse = None  # the driver's engine keeps no copy of it
 
     def _dfs(self, stack: list, stop_at: int | None = None) -> None:
         """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first

@@ -466,14 +466,14 @@ class FastSearch:
             return
         nodes, reps = self.tree.representatives(target)
         sub = GraspProblem(p.candidates.subset(reps), p.wrench_set, m, p.contact, p.name)
-        inner, jobs = self._coarse_engine(
+        inner = FastSearch(
             sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse, progress=self.progress,
             stage=f"warm start on {len(reps)} representatives: ",
             pool_memory=self.pool_memory // 2,  # all coarse levels together: one more budget
             legacy=self.legacy)
         inner.pool.add(self.pool.Y)
         try:
-            res = inner.run(jobs)
+            res = inner.run()
         except SearchStopped:  # its incumbent is a combination of this problem too
             for value, combo in inner.st.best:
                 self._record(tuple(sorted(int(reps[i]) for i in combo)), value)
@@ -486,12 +486,6 @@ class FastSearch:
         combo = tuple(sorted(int(reps[i]) for i in res[0][1]))
         self.solve_exact(combo)
         self.local_search(combo)
-
-    def _coarse_engine(self, sub: GraspProblem, **options) -> tuple["FastSearch", int]:
-        """The engine that searches the warm start's coarse problem ``sub``, and its ``jobs``: here a
-        plain search in this process (:class:`~rexfs.search.distributed.DaskSearch` deals a large
-        one to its workers)."""
-        return FastSearch(sub, **options), 1
 
     def local_search(self, combo, neighbours: int = 12) -> tuple:
         """First-improvement descent: move one contact at a time to one of its nearest candidates

@@ -75,20 +75,6 @@ def test_same_certified_optimum_as_one_process(tmp_path, threads, small_units, a
     assert rep.ok, rep.problems
 
 
-def test_a_coarse_search_dealt_out_too_gives_the_same_certified_optimum(tmp_path, threads, small_units, monkeypatch):
-    """The warm start's coarse search (24 representatives of 50) is itself dealt to the workers."""
-    monkeypatch.setattr(distributed, "COARSE_DEALT", 8)
-    cfg = load_config(config(tmp_path, 5, 2, 3))
-    run_search(cfg, tmp_path / "one", quiet=True)
-    run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
-    status, rho, contacts, counters = answer(tmp_path / "dask")
-    status1, rho1, contacts1, counters1 = answer(tmp_path / "one")
-    assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
-    assert counters["warm_start_dask_units"] > 2 and "warm_start_dask_units" not in counters1
-    rep = verify_dir(tmp_path / "dask")
-    assert rep.ok, rep.problems
-
-
 def test_a_unit_whose_search_has_ended_does_nothing_and_a_none_return_is_dealt_again(tmp_path, threads, small_units,
                                                                                      monkeypatch):
     """Dask recomputes a lost result that a future still wants, also after its search has ended and
@@ -154,16 +140,13 @@ def test_a_unit_outliving_its_search_neither_waits_forever_nor_writes(threads, m
         Variable(name, client=threads).get(timeout=0.1)
 
 
-@pytest.mark.parametrize("workers, coarse_dealt",
-                         [(2, distributed.COARSE_DEALT), (1, distributed.COARSE_DEALT), (2, 8)])
-def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch, workers, coarse_dealt):
+@pytest.mark.parametrize("workers", [2, 1])
+def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeypatch, workers):
     """One of two workers, or the only one: its nanny restarts it, and the new process, which has
-    never seen the search, must be handed the engine the units start from. With ``coarse_dealt`` 8
-    the warm start's coarse search is dealt out too, and the worker dies running one of its units."""
+    never seen the search, must be handed the engine the units start from."""
     from rexfs.experiments.runner import dask_client
 
     monkeypatch.setattr(distributed, "FRONTIER", 4)  # the driver's constants: deal early
-    monkeypatch.setattr(distributed, "COARSE_DEALT", coarse_dealt)
     cfg = load_config(config(tmp_path, 7, 3, 3))
     run_search(cfg, tmp_path / "one", quiet=True)
     killed = {}
@@ -191,7 +174,7 @@ def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeyp
     status, rho, contacts, counters = answer(tmp_path / "dask")
     status1, rho1, contacts1, _ = answer(tmp_path / "one")
     assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
-    assert (counters.get("warm_start_dask_units", 0) > 0) == (coarse_dealt == 8 and workers > 1)
+    assert counters["dask_units"] > 0
     rep = verify_dir(tmp_path / "dask")
     assert rep.ok, rep.problems
 
