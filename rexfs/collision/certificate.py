@@ -49,11 +49,12 @@ def _balls_apart(A, B, gap: float) -> bool:
     return float(np.linalg.norm(ca - cb)) - ra - rb >= gap
 
 
-def _plane(A, B, a) -> tuple[np.ndarray, float, float]:
-    """The plane of normal ``a`` (from B toward A) halfway between B's and A's supports, and A's gap from B along it."""
+def _plane(A, B, a, gap: float) -> tuple[np.ndarray, float, float]:
+    """The plane of normal ``a`` (from B toward A) with the slack beyond ``gap`` split evenly on its two
+    sides (``b = h_B(a) + (lo_A - h_B(a) - gap) / 2``), and A's distance from B along it."""
     a = np.asarray(a, float) / np.linalg.norm(a)
     hi_b, lo_a = float(B.support(a)), float(-A.support(-a))
-    return a, (hi_b + lo_a) / 2, lo_a - hi_b
+    return a, hi_b + (lo_a - hi_b - gap) / 2, lo_a - hi_b
 
 
 def _witness_direction(A, B) -> np.ndarray:
@@ -82,7 +83,7 @@ def separating_planes(chain, shapes, angles, scene: Scene, rules: Rules) -> list
             gap = 0.0 if (piece and is_tip) else rules.clearance
             if _balls_apart(A, B, gap):
                 continue
-            a, b, g = _plane(A, B, _witness_direction(A, B))
+            a, b, g = _plane(A, B, _witness_direction(A, B), gap)
             out.append({"element": name, "body": body, "normal": [float(v) for v in a], "offset": b, "gap": g})
     return out
 

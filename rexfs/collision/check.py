@@ -3,7 +3,8 @@ did not write: pinocchio builds its own model and collision geometry from the UR
 meshes as coal BVH models, not our hulls) and coal measures each link's distance to the object's
 mesh (a BVH of its triangles) and to the table; trimesh's signed distance measures how deep each
 link's collision geometry reaches inside the mesh (points on and inside every element, positive
-inside). It is the ``check.collision`` block of a grasp's ``result.json``.
+inside; an element that does not cross a watertight mesh's surface and has a point outside is
+wholly outside, at coal's distance). It is the ``check.collision`` block of a grasp's ``result.json``.
 
 ``ok``: no link other than a fingertip body deeper than ``PENETRATION_TOL`` inside the mesh, no
 fingertip body deeper than its ``tip_depth``, and every link not mounted on the table above it.
@@ -48,6 +49,15 @@ def _element_points(geometry, seed: int = 0) -> np.ndarray:
     return np.vstack([m.vertices, surface, inside])
 
 
+def _one_point(geometry, M) -> np.ndarray:
+    """A point of a placed coal geometry (world): a primitive's centre, a mesh's first vertex."""
+    import coal
+
+    if isinstance(geometry, (coal.Sphere, coal.Box, coal.Capsule, coal.Cylinder)):
+        return np.asarray(M.translation, float)
+    return M.rotation @ np.asarray(geometry.vertices(), float)[0] + M.translation
+
+
 def check_collisions(urdf, angles: dict, scene: Scene, rules: Rules, chain) -> dict:
     """The ``check.collision`` block (module docstring) of the posture ``angles`` (joint name -> value)."""
     import coal
@@ -71,6 +81,7 @@ def check_collisions(urdf, angles: dict, scene: Scene, rules: Rules, chain) -> d
         bvh.addVertices(np.asarray(mesh.vertices, float))
         bvh.addTriangles(np.asarray(mesh.faces, np.int64))
         bvh.endModel()
+    watertight = mesh is not None and mesh.is_watertight
     tips, mounted = set(tip_links(chain, rules.tips)), set(mounted_links(chain))
     links, deepest, deepest_tip, table_min = {}, -np.inf, -np.inf, np.inf
     where, where_tip = None, None
@@ -82,10 +93,13 @@ def check_collisions(urdf, angles: dict, scene: Scene, rules: Rules, chain) -> d
         entry = links.setdefault(link, {"distance": np.inf, "depth": -np.inf, "fingertip": link in tips})
         if bvh is not None:
             res = coal.DistanceResult()
-            entry["distance"] = min(entry["distance"], float(coal.distance(go.geometry, T, bvh, identity,
-                                                                           coal.DistanceRequest(), res)))
-            pts = _element_points(go.geometry, seed=k) @ M.rotation.T + M.translation
-            depth = float(trimesh.proximity.signed_distance(mesh, pts).max()) if len(pts) else -np.inf
+            gap = float(coal.distance(go.geometry, T, bvh, identity, coal.DistanceRequest(), res))
+            entry["distance"] = min(entry["distance"], gap)
+            if gap > 0 and watertight and not mesh.contains(_one_point(go.geometry, M)[None])[0]:
+                depth = -gap  # off the surface with a point outside: the whole element is outside
+            else:
+                pts = _element_points(go.geometry, seed=k) @ M.rotation.T + M.translation
+                depth = float(trimesh.proximity.signed_distance(mesh, pts).max()) if len(pts) else -np.inf
             entry["depth"] = max(entry["depth"], depth)
         if scene.table is not None and link not in mounted:
             res = coal.DistanceResult()

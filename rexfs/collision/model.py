@@ -8,6 +8,8 @@ the scene, 0 for a fingertip's element eroded by ``tip_depth`` against the objec
 two links. Self-collision excludes, as an SRDF does, pairs on one rigid body (links joined by fixed
 joints), pairs on bodies joined by one moving joint, and pairs that already overlap at the URDF's
 zero posture (clipped into the limits): the hand's designed overlaps (:attr:`CollisionModel.excluded`).
+Pairs that can never meet are left out as well: each element's bounding ball swept up to the two
+links' deepest common ancestor over the joints' ranges (:func:`swept_ball`) apart from the other's.
 
 :meth:`CollisionModel.evaluate` gives the signed distance of every pair (coal's GJK/EPA: negative
 inside) and, on request, its gradient in the free joints: for witness points ``p1`` (on the link)
@@ -23,7 +25,39 @@ import numpy as np
 from .scene import Rules, Scene, mounted_links, tip_links
 from .shapes import coal_geometry, urdf_collision_shapes
 
-__all__ = ["Pair", "CollisionModel"]
+__all__ = ["Pair", "CollisionModel", "swept_ball"]
+
+
+def _arc_ball(c, a, lo: float, hi: float) -> tuple[np.ndarray, float]:
+    """The least ball holding the arc of the point ``c`` turned about the unit axis ``a`` (through the
+    origin) by every angle in ``[lo, hi]``: for a span ``s <= pi`` centred on the chord's midpoint with
+    radius ``rho sin(s/2)``, else the circle's centre and radius."""
+    from ..spatial import axis_angle
+
+    along = (c @ a) * a
+    v = c - along
+    rho, span = float(np.linalg.norm(v)), hi - lo
+    if span >= np.pi:
+        return along, rho
+    return along + axis_angle(a, (lo + hi) / 2) @ v * np.cos(span / 2), rho * np.sin(span / 2)
+
+
+def swept_ball(chain, link: str, centre, radius: float, ancestor: str) -> tuple[np.ndarray, float]:
+    """A ball in ``ancestor``'s frame holding the ball ``(centre, radius)`` of ``link``'s frame in every
+    posture within the joint limits (revolute joints sweep its centre's arc, :func:`_arc_ball`;
+    prismatic joints its stroke)."""
+    by_child = {j.child: j for j in chain.joints}
+    c, r = np.asarray(centre, float), float(radius)
+    while link != ancestor:
+        j = by_child[link]
+        if j.kind == "revolute":
+            c, extra = _arc_ball(c, j.axis / np.linalg.norm(j.axis), j.lower, j.upper)
+            r += extra
+        elif j.kind == "prismatic":
+            c, r = c + j.axis * (j.lower + j.upper) / 2, r + float(np.linalg.norm(j.axis)) * (j.upper - j.lower) / 2
+        c = j.origin_R @ c + j.origin_p
+        link = j.parent
+    return c, r
 
 
 @dataclass(frozen=True)
@@ -97,6 +131,12 @@ class CollisionModel:
         by_name = {j.name: j for j in chain.joints}
         self.free = tuple(n for n in chain.actuated if by_name[n].mimic is None)
         self._v = {n: model.joints[model.getJointId(n)].idx_v for n in chain.actuated}
+        self._support = np.zeros((model.njoints, model.nv))  # joint id -> the columns that move it
+        for jid in range(1, model.njoints):
+            for k in model.supports[jid]:
+                if k > 0:
+                    jm = model.joints[k]
+                    self._support[jid, jm.idx_v:jm.idx_v + jm.nv] = 1.0
         self._parent = np.array([gm.geometryObjects[gm.getGeometryId(p.first)].parentJoint for p in pairs])
         self._parent2 = np.array([gm.geometryObjects[gm.getGeometryId(p.second)].parentJoint for p in pairs])
 
@@ -104,15 +144,22 @@ class CollisionModel:
         """Pairs of link elements that may meet, and the ``(a, b)`` names excluded (module docstring)."""
         import pinocchio as pin
 
-        body = self.chain.rigid_bodies()
-        adjacent = {frozenset((body[j.parent], body[j.child])) for j in self.chain.joints if j.kind != "fixed"}
+        chain = self.chain
+        body = chain.rigid_bodies()
+        adjacent = {frozenset((body[j.parent], body[j.child])) for j in chain.joints if j.kind != "fixed"}
+        above = {link: [link] + [j.parent for j in reversed(chain.path_to(link))] for link in chain.links}
         candidates = []
         for a in range(len(self.shapes)):
             for b in range(a + 1, len(self.shapes)):
                 A, B = self.shapes[a], self.shapes[b]
                 ba, bb = body[A.link], body[B.link]
-                if ba != bb and frozenset((ba, bb)) not in adjacent:
-                    candidates.append((A.name, B.name))
+                if ba == bb or frozenset((ba, bb)) in adjacent:
+                    continue
+                common = next(x for x in above[A.link] if x in above[B.link])
+                (ca, ra), (cb, rb) = (swept_ball(chain, S.link, *S.shape.ball(), common) for S in (A, B))
+                if np.linalg.norm(ca - cb) > ra + rb:
+                    continue  # they never meet
+                candidates.append((A.name, B.name))
         zero = {j.name: float(np.clip(0.0, j.lower, j.upper)) for j in self.chain.joints if j.kind != "fixed"}
         q = self.configuration(zero)
         gd = pin.GeometryData(gm)
@@ -156,34 +203,42 @@ class CollisionModel:
 
     def point_jacobians(self, joints, points) -> np.ndarray:
         """``(k, 3, n_free)``: d(point)/d(free joints) of world ``points`` (k, 3) rigidly attached to
-        ``joints`` (pinocchio joint ids; 0 = the world, a zero Jacobian). Call after :meth:`evaluate`."""
-        import pinocchio as pin
-
-        out = np.zeros((len(points), 3, self.model.nv))
-        for jid in set(int(j) for j in joints) - {0}:
-            J = pin.getJointJacobian(self.model, self.data, jid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            rows = np.flatnonzero(np.asarray(joints) == jid)
-            r = points[rows] - self.data.oMi[jid].translation
-            # v_p = v + w x r = Jv qd - r x (Jw qd)
-            out[rows] = J[:3][None] - np.cross(r[:, :, None], J[3:][None], axis=1)
+        ``joints`` (pinocchio joint ids; 0 = the world, a zero Jacobian). Call after :meth:`evaluate`
+        (``data.J``: every joint's motion in the world frame, so ``v_p = v_O + w x p`` over the columns
+        of the joints that support the point's joint)."""
+        J = self.data.J
+        P = np.asarray(points, float).reshape(-1, 3)
+        out = J[:3][None] - np.cross(P[:, :, None], J[3:][None], axis=1)
+        out *= self._support[np.asarray(joints, int)][:, None, :]
         return self._free_columns(out)
 
-    def evaluate(self, angles: dict, jacobian: bool = False):
-        """``(d, grad, witnesses)`` at joint values ``angles``: signed distances ``d`` (one per pair, m),
-        ``grad`` ``(pairs, n_free)`` (None unless asked) and the witness points ``(p1, p2)`` (world)."""
+    def distances(self, angles: dict) -> np.ndarray:
+        """The signed distance of every pair at joint values ``angles`` (m; coal's GJK/EPA, negative inside)."""
+        import pinocchio as pin
+
+        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self.configuration(angles))
+        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+
+    def evaluate(self, angles: dict, jacobian: bool = False, rows=None):
+        """``(d, grad, witnesses)`` at joint values ``angles`` for the pairs ``rows`` (indices; None: all):
+        signed distances ``d`` (m), ``grad`` ``(rows, n_free)`` (None unless asked) and the witness
+        points ``(p1, p2)`` (world). coal measures every pair (fast); reading its answers back is what
+        costs, so only ``rows`` are read."""
         import pinocchio as pin
 
         q = self.configuration(angles)
         pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
         results = self.geometry_data.distanceResults
-        d = np.array([r.min_distance for r in results])
-        p1 = np.array([r.getNearestPoint1() for r in results]).reshape(-1, 3)
-        p2 = np.array([r.getNearestPoint2() for r in results]).reshape(-1, 3)
+        rows = np.arange(len(self.pairs)) if rows is None else np.asarray(rows, int)
+        picked = [results[int(k)] for k in rows]
+        d = np.array([r.min_distance for r in picked])
+        p1 = np.array([r.getNearestPoint1() for r in picked]).reshape(-1, 3)
+        p2 = np.array([r.getNearestPoint2() for r in picked]).reshape(-1, 3)
         if not jacobian:
             return d, None, (p1, p2)
-        n = np.array([r.normal for r in results]).reshape(-1, 3)
+        n = np.array([r.normal for r in picked]).reshape(-1, 3)
         pin.computeJointJacobians(self.model, self.data, q)
-        J1 = self.point_jacobians(self._parent, p1)
-        J2 = self.point_jacobians(self._parent2, p2)
+        J1 = self.point_jacobians(self._parent[rows], p1)
+        J2 = self.point_jacobians(self._parent2[rows], p2)
         grad = np.einsum("kd,kdn->kn", n, J2 - J1)
         return d, grad, (p1, p2)

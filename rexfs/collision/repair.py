@@ -11,8 +11,9 @@ Jacobians) of
 ``d_k`` the pairs' signed distances: a squared hinge keeps the problem smooth and solvable from a
 start deep inside the object, where hard constraints ``d_k >= gap_k`` leave SQP methods no feasible
 step. A posture is accepted only with every tip within ``TIP_TOL`` and every gap kept;
-with ``u_i, t_i`` a sphere tip's centre and ``x_i + r c_i``, or a face tip's contact point as the
-start posture placed it and ``x_i``. The pairs are added lazily: each round keeps only the pairs
+with ``u_i, t_i`` a sphere tip's centre and ``x_i + r c_i``, or a point of a face tip and ``x_i``:
+where the start posture puts the contact, projected onto the face's plane, or the face's centroid
+when that falls off the face. The pairs are added lazily: each round keeps only the pairs
 closer than ``ACTIVE`` at its start, and a round whose answer leaves a dropped pair too close adds it
 and goes again. What it proves: nothing about the postures it does not find (a local method); what
 it finds is checked by the separating planes (:mod:`.certificate`) and by the independent check
@@ -68,6 +69,8 @@ class _Tips:
     def __init__(self, cm: CollisionModel, contacts, angles: dict):
         import pinocchio as pin
 
+        from ..robots.ik import _distance_to_polygon  # the contacts' own module (rexfs.robots imports this one)
+
         self.cm = cm
         model, data = cm.model, cm.data
         pin.framesForwardKinematics(model, data, cm.configuration(angles))
@@ -78,8 +81,11 @@ class _Tips:
             x, n = np.asarray(c.point, float), np.asarray(c.normal, float)
             if hasattr(c.face, "radius"):
                 u, t, nf = c.face.centre, x + c.face.radius * n, None
-            else:
-                u, t, nf = M.rotation.T @ (x - M.translation), x, c.face.normal
+            else:  # the start's contact point on the face's plane, or the face's centroid when off it
+                V, nf = c.face.vertices, c.face.normal
+                u = M.rotation.T @ (x - M.translation)
+                u = u - ((u - V.mean(0)) @ nf) * nf
+                u, t = (u if _distance_to_polygon(u, V) < 1e-9 else V.mean(0)), x
             self.frames.append(fid)
             self.local.append(np.asarray(u, float))
             self.targets.append(t)
@@ -131,12 +137,12 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
     evaluations = [0]
     cache = {}
 
-    def at(x):
-        key = x.tobytes()
+    def at(x, rows=None):  # the pairs ``rows`` only (None: all)
+        key = (x.tobytes(), None if rows is None else rows.tobytes())
         if key not in cache:
             cache.clear()
             evaluations[0] += 1
-            d, grad, _ = cm.evaluate(dict(zip(cm.free, x)), jacobian=True)
+            d, grad, _ = cm.evaluate(dict(zip(cm.free, x)), jacobian=True, rows=rows)
             r, Jr = tips.values(jacobian=True)
             cache[key] = (d, grad, r, Jr)
         return cache[key]
@@ -155,9 +161,9 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
         active = np.flatnonzero((d - need < ACTIVE) & ~fixed)
 
         def residuals(x, a=active):
-            d, grad, r, Jr = at(x)
-            short = np.maximum(need[a] - d[a], 0.0)
-            J = np.vstack([Jr / TIP_SCALE, np.where((short > 0)[:, None], -grad[a], 0.0) / GAP_SCALE,
+            d, grad, r, Jr = at(x, a)
+            short = np.maximum(need[a] - d, 0.0)
+            J = np.vstack([Jr / TIP_SCALE, np.where((short > 0)[:, None], -grad, 0.0) / GAP_SCALE,
                            REGULAR * np.eye(len(x))])
             return np.concatenate([r / TIP_SCALE, short / GAP_SCALE, REGULAR * (x - x0)]), J
 

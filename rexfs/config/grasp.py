@@ -124,6 +124,9 @@ class CollisionSection(Section):
                                 "(relative to its bounding box; smaller: more pieces, a tighter cover)")
     self_collision: Boolean = Field(True, description="also keep the links apart from each other (adjacent links "
                                     "and the URDF's zero-posture overlaps excluded)")
+    hand_starts: PositiveInt = Field(1, description="palm poses outside the object that the floating hand's "
+                                     "collision-free posture search starts from, per finger assignment "
+                                     "(rexfs.robots.floating)")
 
 
 class GraspConfig(SearchSections):

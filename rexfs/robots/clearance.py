@@ -132,15 +132,54 @@ def touchable(faces, points, normals, scene: Scene, rules: Rules) -> tuple[np.nd
 
 
 class CollisionGuard:
-    """The collision side of one grasp job's scene: the pinocchio + coal model, built once, and
-    :meth:`accept` for each posture the BMIs find."""
+    """The collision side of one grasp job's scene: the pinocchio + coal model, built once,
+    :meth:`hand_postures` for a floating hand's collision-free postures (with ``palm``) and
+    :meth:`accept` for each whole-robot posture."""
 
-    def __init__(self, chain, scene: Scene, rules: Rules, self_collision: bool = True):
+    def __init__(self, chain, scene: Scene, rules: Rules, self_collision: bool = True, palm: str | None = None,
+                 starts: int = 1):
         from ..collision.model import CollisionModel
+        from .floating import FloatingHand
 
-        self.chain, self.scene, self.rules = chain, scene, rules
+        self.chain, self.scene, self.rules, self.palm, self.starts = chain, scene, rules, palm, starts
         self.model = CollisionModel(chain, scene, rules, self_collision=self_collision)
         self.shapes = urdf_collision_shapes(chain.urdf)
+        self.floating = None if palm is None else FloatingHand(chain, palm, scene, rules, self_collision)
+
+    def _inside(self, x, r) -> float:
+        """How deep a ball of radius ``r`` (m) at ``x`` lies inside the object's pieces (0: outside)."""
+        import coal
+
+        from ..collision.shapes import coal_geometry
+
+        if not hasattr(self, "_pieces"):
+            self._pieces = [(coal_geometry(s), coal.Transform3s(s.R, s.p)) for s in self.scene.pieces]
+        ball, at = coal.Sphere(float(r)), coal.Transform3s(np.eye(3), np.asarray(x, float))
+        d = min((coal.distance(ball, at, g, T, coal.DistanceRequest(), coal.DistanceResult())
+                 for g, T in self._pieces), default=np.inf)
+        return max(0.0, -float(d))
+
+    def hand_postures(self, contacts):
+        """Collision-free postures of the hand alone touching ``contacts`` (:mod:`.floating`): per palm
+        start (:func:`~.floating.palm_starts`, the best ``starts``) yields ``(pose, repair)``, ``pose``
+        ``(R_palm, p_palm, finger joints)`` or None when the repair from that start found none."""
+        from ..collision.repair import repair_posture
+        from .floating import FLOAT_JOINTS, palm_starts
+
+        points = np.array([c.point for c in contacts], float)
+        centre = np.mean([s.vertices.mean(0) for s in self.scene.pieces], axis=0) if self.scene.mesh is None \
+            else self.scene.mesh.centroid
+        up = None if self.scene.table is None else self.scene.table.normal
+        starts = palm_starts(self.chain, self.palm, [c.face for c in contacts], points, centre=centre, up=up,
+                             inside=self._inside)
+        for _, R, p, fingers in starts[:self.starts]:
+            turn, angles = self.floating.angles(R, p, fingers)
+            rep = repair_posture(self.floating.model(turn), contacts, angles)
+            if rep.angles is None:
+                yield None, rep
+                continue
+            Rb, pb = self.floating.palm_pose(turn, rep.angles)
+            yield (Rb, pb, {n: v for n, v in rep.angles.items() if n not in FLOAT_JOINTS}), rep
 
     def accept(self, angles: dict, contacts) -> tuple[dict | None, dict]:
         """``(angles or None, block)``: the repaired posture (every actuated joint) or None, and the
@@ -246,7 +285,8 @@ def prepare(job) -> Prepared:
     rules = rules_of(job)
     keep, counts = touchable(job.faces, c.points @ R.T + p, c.normals @ R.T, scene, rules)
     kept = np.flatnonzero(keep)
-    guard = CollisionGuard(job.chain, scene, rules, job.collision.self_collision)
+    guard = CollisionGuard(job.chain, scene, rules, job.collision.self_collision, job.palm,
+                           job.collision.hand_starts)
     block = {"enabled": True, "rules": rules.to_dict(), "self_collision": job.collision.self_collision,
              "self_excluded": [list(pair) for pair in guard.model.excluded], "scene": info, "placement": placed,
              "candidates": counts, "elements": len(guard.shapes),

@@ -47,44 +47,46 @@ def _placed(geometry, position, rotation):
 
 def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts: int = 3, seed: int = 0,
                     max_iter: int = 20, restarts: int = 4, clearance: float | None = None, accept=None,
-                    link_halfspaces=(), max_assignments: int | None = None):
+                    link_halfspaces=(), max_assignments: int | None = None, hands=None):
     """Try every assignment of the world ``points`` / outward ``normals`` to ``faces``; returns
     ``(answer or None, tries)`` (``clearance``: :class:`~.ik.IKProblem`'s, for the hand); ``answer`` has
     ``joint_angles`` (all actuated joints), ``assignment`` (face index per contact), ``palm_position``,
-    ``palm_rotation``; ``tries`` lists each attempt. ``accept(angles, contacts) -> (angles or None,
-    block)`` (:meth:`~.clearance.CollisionGuard.accept`) turns a verified posture into a collision-free
-    one or rejects it; its block is the answer's ``collision``. ``link_halfspaces``: both BMIs'
-    (:class:`~.ik.IKProblem`), e.g. the links above a table; ``max_assignments``: only the first of
-    :func:`assignments` (None: all)."""
-    from .ik import REACHABLE, UNREACHABLE, Contact, IKProblem
+    ``palm_rotation``; ``tries`` lists each attempt. The hand's postures come from its BMI (A), or,
+    given ``hands(contacts)`` (:meth:`~.clearance.CollisionGuard.hand_postures`), from the floating
+    hand's collision-free search (:mod:`.floating`) instead. ``accept(angles, contacts) -> (angles or
+    None, block)`` (:meth:`~.clearance.CollisionGuard.accept`) turns a verified posture into a
+    collision-free one or rejects it; its block is the answer's ``collision``. ``link_halfspaces``:
+    both BMIs' (:class:`~.ik.IKProblem`), e.g. the links above a table; ``max_assignments``: only the
+    first of :func:`assignments` (None: all)."""
+    from .ik import REACHABLE, Contact, IKProblem
 
     tries = []
     hs = [(h[:3], h[3]) for h in np.asarray(halfspaces, float).reshape(-1, 4)]
     arm = IKProblem(chain, palm, orientation=True, link_halfspaces=link_halfspaces)
+    above = {j.name for j in chain.path_to(palm)}  # the arm's joints: the palm pose's
     for perm in assignments(chain, palm, faces, points)[:max_assignments]:
         contacts = [Contact(faces[perm[i]], points[i], normals[i]) for i in range(len(points))]
-        hand = IKProblem(chain, None, contacts, hs, base_link=palm, clearance=clearance,
-                         link_halfspaces=link_halfspaces)
-        for a in range(attempts):
-            ra = hand.solve(None, max_iter=max_iter, restarts=restarts, seed=seed + 97 * a)
-            t = {"assignment": list(perm), "attempt": a, "hand": ra.outcome, "hand_sdp_calls": ra.sdp_calls,
-                 "time": ra.time}
-            if ra.outcome != REACHABLE:
-                tries.append(t)
-                if ra.outcome == UNREACHABLE:
-                    t["reason"] = "hand relaxation infeasible for this assignment (proof)"
-                    break
-                continue
-            Rb, pb = ra.base_pose
-            rb = arm.solve(pb, Rb, max_iter=max_iter, restarts=restarts, seed=seed + a)
-            t.update(arm=rb.outcome, arm_sdp_calls=rb.sdp_calls, time=ra.time + rb.time)
+        if hands is None:
+            hand = IKProblem(chain, None, contacts, hs, base_link=palm, clearance=clearance,
+                             link_halfspaces=link_halfspaces)
+            found = _bmi_postures(hand, attempts, seed, max_iter, restarts)
+        else:
+            found = _floating_postures(hands(contacts))
+        for a, (t, pose) in enumerate(found):
+            t = {"assignment": list(perm), "attempt": a, **t}
             tries.append(t)
+            if pose is None:
+                continue
+            Rb, pb, fingers = pose
+            rb = arm.solve(pb, Rb, max_iter=max_iter, restarts=restarts, seed=seed + a)
+            t.update(arm=rb.outcome, arm_sdp_calls=rb.sdp_calls, time=t["time"] + rb.time)
             if rb.outcome != REACHABLE:
                 continue
-            angles = dict(ra.joint_angles)
-            for j in chain.path_to(palm):
-                if j.kind != "fixed":
-                    angles[j.name] = rb.joint_angles[j.name]
+            angles = dict(rb.joint_angles)
+            angles.update({n: v for n, v in fingers.items() if n in angles and n not in above})
+            for j in chain.joints:
+                if j.mimic is not None:
+                    angles[j.name] = chain.mimicked(j, angles)
             block = None
             if accept is not None and IKProblem(chain, None, contacts).verify(angles)[0]:
                 repaired, block = accept(angles, contacts)
@@ -102,6 +104,28 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
                       "palm_rotation": palm_pose[0].tolist(), "position_error": perr, "normal_error": nerr}
             return ({**answer, "collision": block} if block is not None else answer), tries
     return None, tries
+
+
+def _bmi_postures(hand, attempts, seed, max_iter, restarts):
+    """The hand BMI's postures (A): per attempt ``(try, (R_palm, p_palm, joints) or None)``; an
+    infeasible relaxation ends the assignment (a proof)."""
+    from .ik import REACHABLE, UNREACHABLE
+
+    for a in range(attempts):
+        ra = hand.solve(None, max_iter=max_iter, restarts=restarts, seed=seed + 97 * a)
+        t = {"hand": ra.outcome, "hand_sdp_calls": ra.sdp_calls, "time": ra.time}
+        if ra.outcome == UNREACHABLE:
+            yield {**t, "reason": "hand relaxation infeasible for this assignment (proof)"}, None
+            return
+        yield t, ((*ra.base_pose, ra.joint_angles) if ra.outcome == REACHABLE else None)
+
+
+def _floating_postures(found):
+    """The floating hand's collision-free postures (:meth:`~.clearance.CollisionGuard.hand_postures`)
+    as tries: ``hand`` "reachable" with a posture, "unknown" without (a local search proves nothing)."""
+    for pose, rep in found:
+        t = {"hand": "reachable" if pose is not None else "unknown", "floating": rep.to_dict(), "time": rep.time}
+        yield ({**t, "reason": f"collision: the floating hand: {rep.message}"} if pose is None else t), pose
 
 
 def assignments(chain, palm, faces, points) -> list:
@@ -135,6 +159,9 @@ def _reason(tries, n_faces: int) -> str:
     hand_proofs = sum(t.get("hand") == "unreachable" for t in tries)
     if hand_proofs == n_perm:
         return f"unreachable (proof): the hand relaxation is infeasible for all {n_perm} finger assignments"
+    if tries and all("floating" in t and t["hand"] != "reachable" for t in tries):
+        return (f"no collision-free posture of the hand found from {len(tries)} palm starts (a local search: "
+                "not a proof)")
     poses = [t for t in tries if t.get("hand") == "reachable"]
     if poses and all(t.get("arm") == "unreachable" for t in poses):
         return (f"the arm provably cannot reach any of the {len(poses)} palm poses the hand BMI found "
@@ -264,6 +291,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     problem, pos, R_o, kept = prep.problem, prep.position, prep.rotation, prep.kept
     collision = prep.collision
     accept = prep.guard.accept if prep.guard is not None and prep.guard.shapes else None
+    hands = prep.guard.hand_postures if accept is not None else None
     c = job.problem.candidates.subset(kept)
     if problem is None:
         res = Untouchable(f"infeasible: {len(kept)} candidates a fingertip can touch without entering the object or "
@@ -293,7 +321,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
         try:
             with time_limit(deadline):
                 ans, tries = check_reachable(chain, palm, faces, world_p, world_n, job.halfspaces, job.attempts,
-                                             accept=accept, link_halfspaces=prep.link_halfspaces,
+                                             accept=accept, hands=hands, link_halfspaces=prep.link_halfspaces,
                                              **job.ik_options)
         except SearchStopped as e:
             stopped = e.status
