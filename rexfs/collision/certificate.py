@@ -1,12 +1,14 @@
 """A collision-free certificate: one separating plane per close pair, checked by support functions.
 
-For a link's collision element L (placed by the posture; a fingertip body's elements eroded by
-``tip_depth``, :class:`~.scene.Rules`) and a convex scene body P (a piece of the object, an obstacle),
-a unit ``a`` and offset ``b`` prove that L keeps ``gap`` from P when
+For a link's collision element L (placed by the posture) and a convex scene body P (a piece of the
+object, an obstacle), a unit ``a`` and offset ``b`` prove that L keeps ``gap`` from P when
 
     h_P(a) <= b   and   -h_L(-a) >= b + gap
 
-(every vertex of P on one side, every point of L at least ``gap`` beyond). A pair whose bounding
+(every vertex of P on one side, every point of L at least ``gap`` beyond). The gap is the rules'
+clearance (:class:`~.scene.Rules`), or ``-tip_depth`` for a fingertip body's element against a
+piece: P lies in the half-space ``a'y <= b``, so a point x of L is no deeper inside P than
+``b - a'x <= tip_depth``. A pair whose bounding
 balls are already ``gap`` apart needs no plane. Since the pieces cover the object (the hulls of a
 partition of its mesh, :mod:`.decompose`), planes for every piece prove that no link enters the
 object deeper than the rules allow; the table is its own plane (``normal' x >= height + clearance``
@@ -32,16 +34,11 @@ PLANE_TOL = 1e-9  # m: rounding allowed in the two support inequalities
 
 
 def _placed_elements(chain, shapes, angles, rules: Rules):
-    """``[(element name, placed shape, gap against the object's pieces, eroded?)]``."""
+    """``[(element name, link, placed shape, gap against the object's pieces)]``."""
     poses = chain.fk(angles)
     tips = set(tip_links(chain, rules.tips))
-    out = []
-    for ls in shapes:
-        R, p = poses[ls.link]
-        shape = ls.shape.placed(R, p)
-        out.append((ls.name, ls.link, shape, shape.eroded(rules.tip_depth) if ls.link in tips else shape,
-                    ls.link in tips))
-    return out
+    return [(ls.name, ls.link, ls.shape.placed(*poses[ls.link]),
+             -rules.tip_depth if ls.link in tips else rules.clearance) for ls in shapes]
 
 
 def _balls_apart(A, B, gap: float) -> bool:
@@ -58,8 +55,8 @@ def _plane(A, B, a, gap: float) -> tuple[np.ndarray, float, float]:
 
 
 def _witness_direction(A, B) -> np.ndarray:
-    """The direction from B's nearest point to A's (coal's GJK/EPA on the two shapes): the normal of
-    the plane that separates them best."""
+    """The direction from B toward A that separates them best among coal's GJK/EPA normal of the pair,
+    its opposite (a pair that just touches has no reliable sign) and the line between their centres."""
     import coal
 
     from .shapes import coal_geometry
@@ -67,8 +64,9 @@ def _witness_direction(A, B) -> np.ndarray:
     res = coal.DistanceResult()
     coal.distance(coal_geometry(A), coal.Transform3s(A.R, A.p), coal_geometry(B), coal.Transform3s(B.R, B.p),
                   coal.DistanceRequest(), res)
-    a = -np.asarray(res.normal, float)  # coal's normal points from A toward B
-    return a if np.linalg.norm(a) > 1e-12 else A.ball()[0] - B.ball()[0]
+    n = -np.asarray(res.normal, float)  # coal's normal points from A toward B
+    options = [a for a in (n, -n, A.ball()[0] - B.ball()[0]) if np.all(np.isfinite(a)) and np.linalg.norm(a) > 1e-12]
+    return max(options, key=lambda a: _plane(A, B, a, 0.0)[2])
 
 
 def separating_planes(chain, shapes, angles, scene: Scene, rules: Rules) -> list[dict]:
@@ -76,11 +74,9 @@ def separating_planes(chain, shapes, angles, scene: Scene, rules: Rules) -> list
     "normal", "offset", "gap"}``, each normal from coal's nearest points of the pair."""
     out = []
     bodies = scene.bodies
-    for name, link, shape, eroded, is_tip in _placed_elements(chain, shapes, angles, rules):
+    for name, link, A, piece_gap in _placed_elements(chain, shapes, angles, rules):
         for body, B in bodies:
-            piece = body.startswith("piece")
-            A = eroded if piece else shape
-            gap = 0.0 if (piece and is_tip) else rules.clearance
+            gap = piece_gap if body.startswith("piece") else rules.clearance
             if _balls_apart(A, B, gap):
                 continue
             a, b, g = _plane(A, B, _witness_direction(A, B), gap)
@@ -107,12 +103,10 @@ def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes) -> 
     min_gap, worst = np.inf, None
     table_gap = np.inf
     mounted = set(mounted_links(chain))
-    for name, link, shape, eroded, is_tip in _placed_elements(chain, shapes, angles, rules):
+    for name, link, A, piece_gap in _placed_elements(chain, shapes, angles, rules):
         for body, B in bodies:
             pairs += 1
-            piece = body.startswith("piece")
-            A = eroded if piece else shape
-            gap = 0.0 if (piece and is_tip) else rules.clearance
+            gap = piece_gap if body.startswith("piece") else rules.clearance
             if _balls_apart(A, B, gap):
                 continue
             if (name, body) not in by_pair:
@@ -122,12 +116,12 @@ def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes) -> 
             a, b = by_pair[(name, body)]
             hi_b, lo_a = float(B.support(a)), float(-A.support(-a))
             if hi_b > b + PLANE_TOL or lo_a < b + gap - PLANE_TOL:
-                problems.append(f"{name} / {body}: the plane does not separate them with {gap * 1e3:g} mm "
+                problems.append(f"{name} / {body}: the plane does not keep them {gap * 1e3:g} mm apart "
                                 f"(body's side {hi_b - b:+.2e} m, element's side {lo_a - b - gap:+.2e} m)")
             if lo_a - hi_b - gap < min_gap:
                 min_gap, worst = lo_a - hi_b - gap, f"{name} / {body}"
         if scene.table is not None and link not in mounted:
-            g = scene.table.gap(shape)
+            g = scene.table.gap(A)
             table_gap = min(table_gap, g)
             if g < rules.clearance - PLANE_TOL:
                 problems.append(f"{name}: {(rules.clearance - g) * 1e3:.2f} mm too close to the table")

@@ -4,8 +4,9 @@ convex hulls) placed by pinocchio's forward kinematics, against the object's con
 table and the obstacles, and against each other (self-collision, adjacent links excluded).
 
 Every pair carries the gap it must keep (:class:`~.scene.Rules`): ``clearance`` for a link against
-the scene, 0 for a fingertip's element eroded by ``tip_depth`` against the object's pieces, 0 for
-two links. Self-collision excludes, as an SRDF does, pairs on one rigid body (links joined by fixed
+the scene, ``-tip_depth`` for a fingertip body's element against the object's pieces (coal's
+signed distance of two convex bodies is minus their penetration depth, the least translation that
+parts them; no point of the element can lie deeper than that inside the piece), 0 for two links. Self-collision excludes, as an SRDF does, pairs on one rigid body (links joined by fixed
 joints), pairs on bodies joined by one moving joint, and pairs that already overlap at the URDF's
 zero posture (clipped into the limits): the hand's designed overlaps (:attr:`CollisionModel.excluded`).
 Pairs that can never meet are left out as well: each element's bounding ball swept up to the two
@@ -91,14 +92,6 @@ class CollisionModel:
             gm.addGeometryObject(pin.GeometryObject(ls.name, frame.parentJoint, fid, links[ls.name][2],
                                                     coal_geometry(ls.shape)))
         tips = set(tip_links(chain, rules.tips))
-        eroded = {}
-        for ls in self.shapes:  # a fingertip body's elements, eroded, are what meet the object's pieces
-            if ls.link in tips:
-                joint, fid, placement = links[ls.name]
-                name = f"{ls.name}~eroded"
-                gm.addGeometryObject(pin.GeometryObject(name, joint, fid, placement,
-                                                        coal_geometry(ls.shape.eroded(rules.tip_depth))))
-                eroded[ls.name] = name
         for name, shape in scene.bodies:
             gm.addGeometryObject(pin.GeometryObject(name, 0, 0, pin.SE3(shape.R, shape.p), coal_geometry(shape)))
         if scene.table is not None:
@@ -111,8 +104,8 @@ class CollisionModel:
         for ls in self.shapes:
             for name, _ in scene.bodies:
                 if name.startswith("piece"):
-                    pairs.append(Pair(eroded.get(ls.name, ls.name), name, 0.0 if ls.name in eroded else
-                                      rules.clearance, "object"))
+                    pairs.append(Pair(ls.name, name, -rules.tip_depth if ls.link in tips else rules.clearance,
+                                      "object"))
                 else:
                     pairs.append(Pair(ls.name, name, rules.clearance, "obstacle"))
             if scene.table is not None and ls.link not in mounted:

@@ -40,7 +40,7 @@ class Rules:
     """How close the robot may come to its scene: ``clearance`` (m) for every link against the
     object's pieces, the obstacles and the table; the collision elements of a fingertip's rigid body
     (the ``tips`` links and every link fixed to one, e.g. the distal phalanx that carries the tip
-    sphere) are eroded by ``tip_depth`` (m) against the object's pieces instead, since they touch it.
+    sphere) may instead press up to ``tip_depth`` (m) into the object's pieces, since they touch it.
     The links mounted on the table (:func:`mounted_links`) are never checked against it."""
 
     clearance: float = CLEARANCE

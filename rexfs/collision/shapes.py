@@ -48,26 +48,6 @@ class Shape:
         R, p = np.asarray(R, float), np.asarray(p, float)
         return replace(self, R=R @ self.R, p=R @ self.p + p)
 
-    def eroded(self, depth: float) -> "Shape":
-        """A convex shape ``E`` inside this one ``B`` with ``B`` within ``depth`` of ``E`` (``B`` inside
-        ``E`` grown by a ball of radius ``depth``): when ``E`` stays out of a convex body, no point of
-        ``B`` lies deeper than ``depth`` inside it. Spheres and capsules lose ``depth`` of radius (exact);
-        a box's half extents shrink by ``depth / sqrt 3`` and a cylinder's radius and half length by
-        ``depth / sqrt 2`` (so a corner moves by ``depth``); a hull's vertices move ``depth`` toward their
-        centroid (every vertex within ``depth`` of ``E``, hence the whole hull)."""
-        if depth <= 0:
-            return self
-        if self.kind == "box":
-            return replace(self, half=np.maximum(self.half - depth / np.sqrt(3), 0.0))
-        if self.kind == "cylinder":
-            d = depth / np.sqrt(2)
-            return replace(self, radius=max(self.radius - d, 0.0), length=max(self.length - 2 * d, 0.0))
-        if self.kind == "hull":
-            c = self.vertices.mean(axis=0)
-            r = np.linalg.norm(self.vertices - c, axis=1, keepdims=True)
-            return replace(self, vertices=c + (self.vertices - c) * np.maximum(1 - depth / np.maximum(r, 1e-300), 0))
-        return replace(self, radius=max(self.radius - depth, 0.0))
-
     def support(self, a) -> np.ndarray:
         """``h(a) = max_{x in shape} a' x`` for directions ``a`` (k, 3) (or one (3,))."""
         a = np.asarray(a, float)

@@ -40,6 +40,7 @@ from .search import RunConfig, SearchSections, build_problem, robust_problem, ru
 
 GraspJobKind = choice("grasp")
 FingertipMode = choice("collision", "points")
+HandSearch = choice("floating", "bmi")
 TaskFrame = choice("object", "world")
 
 
@@ -124,7 +125,10 @@ class CollisionSection(Section):
                                 "(relative to its bounding box; smaller: more pieces, a tighter cover)")
     self_collision: Boolean = Field(True, description="also keep the links apart from each other (adjacent links "
                                     "and the URDF's zero-posture overlaps excluded)")
-    hand_starts: PositiveInt = Field(1, description="palm poses outside the object that the floating hand's "
+    hand_search: HandSearch = Field("floating", description="where the hand's postures come from: \"floating\", "
+                                    "the hand alone with a free palm started outside the object (rexfs.robots.floating), "
+                                    "or \"bmi\", the hand BMI's posture repaired")
+    hand_starts: PositiveInt = Field(2, description="palm poses outside the object that the floating hand's "
                                      "collision-free posture search starts from, per finger assignment "
                                      "(rexfs.robots.floating)")
 

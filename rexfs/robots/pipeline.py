@@ -291,7 +291,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     problem, pos, R_o, kept = prep.problem, prep.position, prep.rotation, prep.kept
     collision = prep.collision
     accept = prep.guard.accept if prep.guard is not None and prep.guard.shapes else None
-    hands = prep.guard.hand_postures if accept is not None else None
+    hands = prep.guard.hand_postures if accept is not None and job.collision.hand_search == "floating" else None
     c = job.problem.candidates.subset(kept)
     if problem is None:
         res = Untouchable(f"infeasible: {len(kept)} candidates a fingertip can touch without entering the object or "

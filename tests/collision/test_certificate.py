@@ -27,7 +27,7 @@ def test_a_joint_turned_into_the_object_fails_both_checks(finger, block_scene, r
     shapes = urdf_collision_shapes(finger.urdf)
     planes = separating_planes(finger, shapes, CLEAR, block_scene, rules)  # the planes of the clear posture
     rep = verify_planes(finger, shapes, INSIDE, block_scene, rules, planes)
-    assert not rep["ok"] and "does not separate" in rep["message"]
+    assert not rep["ok"] and "does not keep them" in rep["message"]
     fresh = separating_planes(finger, shapes, INSIDE, block_scene, rules)  # the best planes of the forged posture
     assert not verify_planes(finger, shapes, INSIDE, block_scene, rules, fresh)["ok"]
     check = check_collisions(finger.urdf, INSIDE, block_scene, rules, finger)

@@ -51,10 +51,31 @@ def test_gradients_match_finite_differences(finger, block_scene, rules):
         assert np.allclose((d2 - d) / eps, grad[:, k], atol=1e-4)
 
 
-def test_the_fingertip_body_is_eroded_against_the_object_only(finger, block_scene, rules):
+def test_the_fingertip_body_may_press_into_the_object_only(finger, block_scene, rules):
     cm = CollisionModel(finger, block_scene, rules)
     names = {(p.first, p.second): p for p in cm.pairs}
-    # the tip and the distal link (fixed to it) meet the block eroded, with no gap; the proximal link keeps 1 mm
-    assert names[("tip#0~eroded", "piece0")].gap == 0 and names[("distal#0~eroded", "piece0")].gap == 0
+    # the tip and the distal link (fixed to it) may press tip_depth into the block; the proximal link keeps 1 mm
+    assert names[("tip#0", "piece0")].gap == -rules.tip_depth and names[("distal#0", "piece0")].gap == -rules.tip_depth
     assert names[("proximal#0", "piece0")].gap == rules.clearance
-    assert names[("tip#0", "table")].gap == rules.clearance  # the table: not eroded
+    assert names[("tip#0", "table")].gap == rules.clearance  # the table: the clearance for every link
+
+
+@pytest.mark.parametrize("depth", [0.0005, 0.0015, 0.003])
+def test_the_signed_distance_is_minus_the_deepest_point_of_a_box_pressed_in(depth):
+    """A box pressed ``depth`` into a block, tilted so that a corner leads: coal's signed distance is
+    minus the penetration depth, and no point of the box lies deeper inside the block than that (the
+    fingertip rule's bound, checked against trimesh's signed distance of the box's corners)."""
+    import coal
+    import trimesh
+
+    from rexfs.spatial import rpy_matrix
+
+    block = trimesh.creation.box([0.1, 0.1, 0.04])  # top at z = 0.02
+    R = rpy_matrix(0.4, 0.3, 0.2)
+    half = np.array([0.01, 0.015, 0.02])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half @ R.T
+    p = np.array([0.0, 0.0, 0.02 - depth - corners[:, 2].min()])  # the lowest corner depth below the top
+    d = coal.distance(coal.Box(*(2 * half)), coal.Transform3s(R, p), coal.Box(0.1, 0.1, 0.04), coal.Transform3s(),
+                      coal.DistanceRequest(), coal.DistanceResult())
+    deepest = float(trimesh.proximity.signed_distance(block, corners + p).max())
+    assert deepest == pytest.approx(depth, abs=1e-9) and d == pytest.approx(-depth, abs=1e-6)

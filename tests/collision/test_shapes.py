@@ -1,4 +1,4 @@
-"""Support functions against dense samples of each shape, erosion, and the URDF reader."""
+"""Support functions against dense samples of each shape, and the URDF reader."""
 
 import numpy as np
 import pytest
@@ -44,28 +44,6 @@ def test_support_matches_samples(shape):
     assert np.allclose(exact, sampled, atol=2e-4 * np.linalg.norm(A, axis=1).max())  # and is attained
     c, r = placed.ball()
     assert np.linalg.norm(X - c, axis=1).max() <= r + 1e-12
-
-
-@pytest.mark.parametrize("shape", SHAPES, ids=[s.kind for s in SHAPES])
-def test_erosion_bounds_the_penetration(shape):
-    """Every point of the shape lies within the depth of its eroded shape (coal's distances), and the
-    eroded shape lies inside it: an eroded fingertip outside a body bounds how deep the tip presses."""
-    import coal
-
-    from rexfs.collision.shapes import coal_geometry
-
-    depth = 0.004
-    B = shape.placed(R, P)
-    E = B.eroded(depth)
-    a = np.random.default_rng(2).normal(size=(50, 3))
-    assert np.all(E.support(a) <= B.support(a) + 1e-12)
-    X = _samples(shape) @ R.T + P  # the boundary, corners and rims included
-    g, T = coal_geometry(E), coal.Transform3s(E.R, E.p)
-    far = max(coal.distance(coal.Sphere(1e-9), coal.Transform3s(np.eye(3), x), g, T, coal.DistanceRequest(),
-                            coal.DistanceResult()) for x in X[:: max(1, len(X) // 400)])
-    assert far <= depth + 1e-6
-    if shape.kind in ("sphere", "capsule"):  # exact there: the inner parallel body
-        assert np.allclose(E.support(a), B.support(a) - depth * np.linalg.norm(a, axis=1))
 
 
 def test_urdf_collision_shapes_reads_every_kind(tmp_path):

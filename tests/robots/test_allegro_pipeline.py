@@ -45,3 +45,27 @@ def test_ur5_allegro_config_end_to_end(tmp_path, monkeypatch, name, mesh):
     for joint in u.robot.joints:
         if joint.type == "revolute":
             assert joint.limit.lower - 1e-7 <= ch["joint_angles"][joint.name] <= joint.limit.upper + 1e-7
+
+
+def test_ur5_allegro_picks_the_banana_from_the_table_collision_free(tmp_path, monkeypatch, capsys):
+    """Collision avoidance on (the default): a verified grasp with no link inside the banana or the
+    table by the independent check against the real mesh, the fingertips pressing at most tip_depth,
+    and ``rexfs verify`` re-deriving the planes' proof from the URDF and the joint angles."""
+    monkeypatch.setenv("REXFS_CACHE", str(tmp_path / "cache"))
+    src = ROOT / "configs" / "robot" / "tabletop" / "ur5_allegro_banana_table.toml"
+    doc = resolve_paths(read_toml(src), src.parent)
+    doc["output"] = {"plot": False}
+    cfg = tmp_path / "banana.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 0
+    res = json.loads((out / "result.json").read_text())
+    assert res["status"] == "reachable" and res["collision"]["enabled"]
+    check = res["check"]["collision"]
+    assert check["ok"] and check["deepest_penetration"] <= 1e-3 and check["deepest_fingertip_penetration"] <= 2e-3
+    assert check["table_clearance"] >= 1e-3 - 1e-6
+    assert res["check"]["ok"] and res["check"]["max_position_error"] <= 1e-4
+    floating = [t for e in res["rejected"] for t in e["tries"]] + res["chosen"]["tries"]
+    assert all("floating" in t for t in floating)  # the hand's postures came from the floating hand
+    assert main(["verify", str(out)]) == 0
+    assert "collision certificate verified" in capsys.readouterr().out
