@@ -360,8 +360,9 @@ def cmd_verify(args) -> int:
         else:
             rep = verify_dir(d, tol=tol, config=args.config)
         if rep.ok and grasp:
+            others = ", the table and the other links" if rep.checked.get("self_collision") else " and the table"
             print(f"{d}: collision certificate verified: {rep.checked.get('planes')} separating planes, every "
-                  "fingertip on its contact, every link clear of the object's pieces and the table")
+                  f"fingertip on its contact, every link clear of the object's pieces{others}")
         elif rep.ok:
             c = rep.checked
             print(f"{d}: certificate verified: {c.get('claimed')} claimed combination(s) exact, every other "

@@ -28,15 +28,11 @@ from _outputs import RESULTS, ROOT, fail, output_dir
 
 SCRIPT = "physics_hand.py"
 CONFIGS = ("panda_gripper_box", "ur5_allegro_mustard", "ur5_allegro_drill")
-WITHOUT_COLLISION = ("ur5_allegro_mustard", "ur5_allegro_drill")  # no collision-free posture found (results/collision.md)
 
 
 def robot_result(name: str, work: Path) -> Path:
     doc = resolve_paths(read_toml(ROOT / "configs" / "robot" / f"{name}.toml"), ROOT / "configs" / "robot")
     doc["output"] = {"plot": False}
-    if name in WITHOUT_COLLISION:  # the posture the fingertips-only pipeline finds, as before collision avoidance
-        doc["collision"] = {"enabled": False}
-        doc["pipeline"] |= {"assignments": 24, "hand_attempts": 2}
     cfg = work / f"{name}.toml"
     cfg.write_text(tomli_w.dumps(doc))
     out = work / name
@@ -99,10 +95,10 @@ def main(argv=None) -> int:
         "with symmetric normal forces holds -w as well as w: that control cannot fail there); survival: the "
         "smallest friction factor and the largest load factor that hold at every vertex (bisection, 1/128). "
         "Simulator settings: rexfs.physics.Settings defaults (timestep 5e-4 s, elliptic cones, impratio 100, "
-        "noslip 50, Newton, ramp 0.2 s, hold 0.3 s). The Panda's posture is collision-free (rexfs.collision); the "
-        "UR5 + Allegro postures are found with `[collision] enabled = false`, since the pipeline finds no "
-        "collision-free one for them (results/collision.md): their phalanges are inside the object, which is "
-        "why only the fingertip geoms collide here.", "",
+        "noslip 50, Newton, ramp 0.2 s, hold 0.3 s). Every posture is collision-free (rexfs.collision, the "
+        "default: no link inside the object's convex pieces, proved by separating planes and checked against the "
+        "real mesh); the simulation still lets only the fingertip geoms collide (the whole hand in physics is "
+        "issue 27).", "",
         "| config | fingers | FK pinocchio (m) | FK MuJoCo (m) | held | slip | force error | scale | "
         "controls slipped | mu factor | load factor | simulate (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""])

@@ -12,7 +12,9 @@ piece: P lies in the half-space ``a'y <= b``, so a point x of L is no deeper ins
 balls are already ``gap`` apart needs no plane. Since the pieces cover the object (the hulls of a
 partition of its mesh, :mod:`.decompose`), planes for every piece prove that no link enters the
 object deeper than the rules allow; the table is its own plane (``normal' x >= height + clearance``
-for every link not mounted on it).
+for every link not mounted on it). With ``self_collision``, two link elements that may meet
+(:func:`self_pairs`: on different rigid bodies, not joined by one moving joint, not overlapping by
+design at the URDF's zero posture) need a plane too, with gap 0.
 
 :func:`verify_planes` trusts nothing the optimizer computed: it reads the URDF's collision elements
 itself (:func:`~.shapes.urdf_collision_shapes`), places them by our forward kinematics
@@ -28,7 +30,7 @@ import numpy as np
 
 from .scene import Rules, Scene, mounted_links, tip_links
 
-__all__ = ["PLANE_TOL", "mounted_links", "tip_links", "separating_planes", "verify_planes"]
+__all__ = ["PLANE_TOL", "mounted_links", "tip_links", "self_pairs", "separating_planes", "verify_planes"]
 
 PLANE_TOL = 1e-9  # m: rounding allowed in the two support inequalities
 
@@ -39,6 +41,33 @@ def _placed_elements(chain, shapes, angles, rules: Rules):
     tips = set(tip_links(chain, rules.tips))
     return [(ls.name, ls.link, ls.shape.placed(*poses[ls.link]),
              -rules.tip_depth if ls.link in tips else rules.clearance) for ls in shapes]
+
+
+def self_pairs(chain, shapes) -> tuple[list, list]:
+    """``(pairs, excluded)``: the pairs of link elements (names) that must stay apart, as an SRDF
+    would list them -- elements on different rigid bodies that no single moving joint joins -- and
+    those of them excluded because they already overlap at the URDF's zero posture (clipped into the
+    limits; the hand's designed overlaps), measured by coal on the placed shapes."""
+    import coal
+
+    from .shapes import coal_geometry
+
+    body = chain.rigid_bodies()
+    adjacent = {frozenset((body[j.parent], body[j.child])) for j in chain.joints if j.kind != "fixed"}
+    zero = {j.name: float(np.clip(0.0, j.lower, j.upper)) for j in chain.joints if j.kind != "fixed"}
+    poses = chain.fk(zero)
+    placed = [(ls, ls.shape.placed(*poses[ls.link])) for ls in shapes]
+    geometry = {ls.name: (coal_geometry(S), coal.Transform3s(S.R, S.p)) for ls, S in placed}
+    keep, excluded = [], []
+    for a in range(len(placed)):
+        for b in range(a + 1, len(placed)):
+            A, B = placed[a][0], placed[b][0]
+            if body[A.link] == body[B.link] or frozenset((body[A.link], body[B.link])) in adjacent:
+                continue
+            ga, gb = geometry[A.name], geometry[B.name]
+            d = coal.distance(ga[0], ga[1], gb[0], gb[1], coal.DistanceRequest(), coal.DistanceResult())
+            (excluded if d < 0 else keep).append((A.name, B.name))
+    return keep, excluded
 
 
 def _balls_apart(A, B, gap: float) -> bool:
@@ -69,12 +98,21 @@ def _witness_direction(A, B) -> np.ndarray:
     return max(options, key=lambda a: _plane(A, B, a, 0.0)[2])
 
 
-def separating_planes(chain, shapes, angles, scene: Scene, rules: Rules) -> list[dict]:
+def separating_planes(chain, shapes, angles, scene: Scene, rules: Rules, self_collision: bool = True) -> list[dict]:
     """The planes of the module docstring for every close pair at ``angles``: ``{"element", "body",
-    "normal", "offset", "gap"}``, each normal from coal's nearest points of the pair."""
+    "normal", "offset", "gap"}`` (``body`` a scene body or, for self-collision, another element),
+    each normal from coal's nearest points of the pair."""
     out = []
     bodies = scene.bodies
-    for name, link, A, piece_gap in _placed_elements(chain, shapes, angles, rules):
+    placed = _placed_elements(chain, shapes, angles, rules)
+    if self_collision:
+        by_name = {name: A for name, _, A, _ in placed}
+        for a, b in self_pairs(chain, shapes)[0]:
+            A, B = by_name[a], by_name[b]
+            if not _balls_apart(A, B, 0.0):
+                n, off, g = _plane(A, B, _witness_direction(A, B), 0.0)
+                out.append({"element": a, "body": b, "normal": [float(v) for v in n], "offset": off, "gap": g})
+    for name, link, A, piece_gap in placed:
         for body, B in bodies:
             gap = piece_gap if body.startswith("piece") else rules.clearance
             if _balls_apart(A, B, gap):
@@ -84,9 +122,10 @@ def separating_planes(chain, shapes, angles, scene: Scene, rules: Rules) -> list
     return out
 
 
-def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes) -> dict:
+def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes, self_collision: bool = True) -> dict:
     """Check ``planes`` (module docstring) for the posture ``angles``: ``{"ok", "message", "pairs",
-    "planes_used", "min_gap", "worst", "table_gap"}``; every close pair needs a valid plane."""
+    "planes_used", "min_gap", "worst", "table_gap", "self_pairs"}``; every close pair needs a valid
+    plane, the pairs of links among them with ``self_collision`` (:func:`self_pairs`, re-derived here)."""
     by_pair = {}
     for k, pl in enumerate(planes or ()):
         try:
@@ -103,7 +142,26 @@ def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes) -> 
     min_gap, worst = np.inf, None
     table_gap = np.inf
     mounted = set(mounted_links(chain))
-    for name, link, A, piece_gap in _placed_elements(chain, shapes, angles, rules):
+    placed = _placed_elements(chain, shapes, angles, rules)
+    self_required = self_pairs(chain, shapes)[0] if self_collision else []
+    by_name = {name: A for name, _, A, _ in placed}
+    for a, b in self_required:
+        pairs += 1
+        A, B = by_name[a], by_name[b]
+        if _balls_apart(A, B, 0.0):
+            continue
+        if (a, b) not in by_pair:
+            problems.append(f"{a} / {b}: close, and no separating plane")
+            continue
+        used += 1
+        n, off = by_pair[(a, b)]
+        hi_b, lo_a = float(B.support(n)), float(-A.support(-n))
+        if hi_b > off + PLANE_TOL or lo_a < off - PLANE_TOL:
+            problems.append(f"{a} / {b}: the plane does not keep them apart (one side {hi_b - off:+.2e} m, "
+                            f"the other {lo_a - off:+.2e} m)")
+        if lo_a - hi_b < min_gap:
+            min_gap, worst = lo_a - hi_b, f"{a} / {b}"
+    for name, link, A, piece_gap in placed:
         for body, B in bodies:
             pairs += 1
             gap = piece_gap if body.startswith("piece") else rules.clearance
@@ -130,4 +188,5 @@ def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes) -> 
                                   f"{len(problems)} problem(s); first: {problems[0]}"),
             "pairs": pairs, "planes_used": used, "min_gap": None if worst is None else float(min_gap),
             "worst": worst, "table_gap": None if scene.table is None else float(table_gap),
+            "self_pairs": len(self_required),
             "problems": problems[:20]}

@@ -114,7 +114,7 @@ class CollisionModel:
         self._mimics = [(j.name, *j.mimic) for j in chain.joints if j.mimic is not None]
         self.excluded = ()
         if self_collision:
-            self_pairs, self.excluded = self._self_pairs(gm)
+            self_pairs, self.excluded = self._self_pairs()
             pairs += self_pairs
         for p in pairs:
             gm.addCollisionPair(pin.CollisionPair(gm.getGeometryId(p.first), gm.getGeometryId(p.second)))
@@ -133,42 +133,24 @@ class CollisionModel:
         self._parent = np.array([gm.geometryObjects[gm.getGeometryId(p.first)].parentJoint for p in pairs])
         self._parent2 = np.array([gm.geometryObjects[gm.getGeometryId(p.second)].parentJoint for p in pairs])
 
-    def _self_pairs(self, gm):
-        """Pairs of link elements that may meet, and the ``(a, b)`` names excluded (module docstring)."""
-        import pinocchio as pin
+    def _self_pairs(self):
+        """Pairs of link elements that may meet, and the ``(a, b)`` names excluded (module docstring;
+        :func:`~.certificate.self_pairs`, the certificate's own list, less the pairs whose swept balls
+        never meet)."""
+        from .certificate import self_pairs
 
         chain = self.chain
-        body = chain.rigid_bodies()
-        adjacent = {frozenset((body[j.parent], body[j.child])) for j in chain.joints if j.kind != "fixed"}
+        keep, excluded = self_pairs(chain, self.shapes)
         above = {link: [link] + [j.parent for j in reversed(chain.path_to(link))] for link in chain.links}
-        candidates = []
-        for a in range(len(self.shapes)):
-            for b in range(a + 1, len(self.shapes)):
-                A, B = self.shapes[a], self.shapes[b]
-                ba, bb = body[A.link], body[B.link]
-                if ba == bb or frozenset((ba, bb)) in adjacent:
-                    continue
-                common = next(x for x in above[A.link] if x in above[B.link])
-                (ca, ra), (cb, rb) = (swept_ball(chain, S.link, *S.shape.ball(), common) for S in (A, B))
-                if np.linalg.norm(ca - cb) > ra + rb:
-                    continue  # they never meet
-                candidates.append((A.name, B.name))
-        zero = {j.name: float(np.clip(0.0, j.lower, j.upper)) for j in self.chain.joints if j.kind != "fixed"}
-        q = self.configuration(zero)
-        gd = pin.GeometryData(gm)
-        pin.updateGeometryPlacements(self.model, self.data, gm, gd, q)
-        keep, excluded = [], []
-        for a, b in candidates:
-            import coal
-
-            ia, ib = gm.getGeometryId(a), gm.getGeometryId(b)
-            res = coal.DistanceResult()
-            Ma, Mb = gd.oMg[ia], gd.oMg[ib]
-            d = coal.distance(gm.geometryObjects[ia].geometry, coal.Transform3s(Ma.rotation, Ma.translation),
-                              gm.geometryObjects[ib].geometry, coal.Transform3s(Mb.rotation, Mb.translation),
-                              coal.DistanceRequest(), res)
-            (excluded if d < 0 else keep).append((a, b))
-        return [Pair(a, b, 0.0, "self") for a, b in keep], tuple(excluded)
+        shape = {ls.name: ls for ls in self.shapes}
+        pairs = []
+        for a, b in keep:
+            A, B = shape[a], shape[b]
+            common = next(x for x in above[A.link] if x in above[B.link])
+            (ca, ra), (cb, rb) = (swept_ball(chain, S.link, *S.shape.ball(), common) for S in (A, B))
+            if np.linalg.norm(ca - cb) <= ra + rb:  # else they never meet
+                pairs.append(Pair(a, b, 0.0, "self"))
+        return pairs, tuple(excluded)
 
     def configuration(self, angles: dict) -> np.ndarray:
         """pinocchio's configuration vector for joint values ``angles`` (by name; mimics follow their source)."""

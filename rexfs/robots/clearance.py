@@ -142,6 +142,7 @@ class CollisionGuard:
         from .floating import FloatingHand
 
         self.chain, self.scene, self.rules, self.palm, self.starts = chain, scene, rules, palm, starts
+        self.self_collision = self_collision
         self.model = CollisionModel(chain, scene, rules, self_collision=self_collision)
         self.shapes = urdf_collision_shapes(chain.urdf)
         self.floating = None if palm is None else FloatingHand(chain, palm, scene, rules, self_collision)
@@ -195,8 +196,8 @@ class CollisionGuard:
         for j in self.chain.joints:
             if j.mimic is not None:
                 full[j.name] = self.chain.mimicked(j, full)
-        planes = separating_planes(self.chain, self.shapes, full, self.scene, self.rules)
-        verified = verify_planes(self.chain, self.shapes, full, self.scene, self.rules, planes)
+        planes = separating_planes(self.chain, self.shapes, full, self.scene, self.rules, self.self_collision)
+        verified = verify_planes(self.chain, self.shapes, full, self.scene, self.rules, planes, self.self_collision)
         block.update(planes=planes, verified=verified)
         if not verified["ok"]:
             return None, {**block, "reason": f"collision certificate failed: {verified['message']}"}

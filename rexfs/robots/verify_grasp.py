@@ -9,7 +9,8 @@ elements read by :func:`rexfs.collision.urdf_collision_shapes`, it checks that
 * every fingertip touches its contact (to the IK's tolerance) and every joint is within its limits;
 * every contact is one of the run's candidates that a fingertip can touch, at the recorded pose;
 * every separating plane of ``chosen.collision.planes`` separates its pair, every close pair has
-  one, every link clears the table (:func:`rexfs.collision.verify_planes`);
+  one (the links' pairs among them, unless ``[collision] self_collision = false``), every link
+  clears the table (:func:`rexfs.collision.verify_planes`);
 * what ``result.json`` says about the scene (object pose, rules, pieces) is what was rebuilt.
 
 It trusts no solver output: the planes are data, checked by support functions.
@@ -88,7 +89,8 @@ def verify_grasp(result: dict, config: dict, source: str) -> list[str]:
         shapes = urdf_collision_shapes(chain.urdf)
     except InputError as e:
         return problems + [f"cannot read the robot's collision geometry: {e}"]
-    rep = verify_planes(chain, shapes, angles, scene, rules, (chosen.get("collision") or {}).get("planes"))
+    rep = verify_planes(chain, shapes, angles, scene, rules, (chosen.get("collision") or {}).get("planes"),
+                        job.collision.self_collision)
     if not rep["ok"]:
         problems.append(f"collision certificate: {rep['message']}")
     return problems
@@ -132,5 +134,6 @@ def verify_grasp_dir(path, *, config=None):
         rep.fail(p)
     if not problems:
         planes = (result["chosen"].get("collision") or {}).get("planes") or []
-        rep.checked = {"planes": len(planes), "job": "grasp"}
+        rep.checked = {"planes": len(planes), "job": "grasp",
+                       "self_collision": bool((doc.get("collision") or {}).get("self_collision", True))}
     return rep

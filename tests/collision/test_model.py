@@ -1,4 +1,5 @@
-"""The pinocchio + coal collision model: distances and their gradients, self-collision, erosion."""
+"""The pinocchio + coal collision model: distances and their gradients, self-collision (in the model and
+in the plane certificate), the fingertip rule."""
 
 import numpy as np
 import pytest
@@ -30,6 +31,29 @@ def test_a_finger_folded_into_the_palm_is_a_self_collision(allegro):
     worst = cm.pairs[int(np.argmin(d))]
     assert d.min() < -0.01 and {worst.first, worst.second} == {"palm_link#0", "link_15.0_tip#0"}
     assert worst.kind == "self"
+
+
+def test_the_certificate_proves_the_open_hand_apart_and_refutes_the_folded_one(allegro):
+    """Self-collision in the plane certificate: the open hand's planes verify (the verifier derives the
+    pairs itself), the folded thumb has no plane that keeps it out of the palm, and the open hand's
+    planes do not carry over to the folded posture."""
+    from rexfs.collision import separating_planes, urdf_collision_shapes, verify_planes
+
+    chain, cm = allegro
+    shapes, scene, rules = urdf_collision_shapes(chain.urdf), Scene(()), Rules()
+    open_hand = _zero(chain)
+    planes = separating_planes(chain, shapes, open_hand, scene, rules)
+    rep = verify_planes(chain, shapes, open_hand, scene, rules, planes)
+    assert rep["ok"] and rep["self_pairs"] > 0 and rep["planes_used"] == len(planes) > 0
+    fold = open_hand | {j: chain.joint(j).upper for j in ("joint_12.0", "joint_13.0", "joint_14.0", "joint_15.0")}
+    own = verify_planes(chain, shapes, fold, scene, rules, separating_planes(chain, shapes, fold, scene, rules))
+    assert not own["ok"] and any("link_15.0_tip#0" in p and "palm_link#0" in p for p in own["problems"])
+    carried = verify_planes(chain, shapes, fold, scene, rules, planes)
+    assert not carried["ok"]
+    # a close pair without its plane is refused (every plane here is between two links: the scene is empty)
+    assert "no separating plane" in verify_planes(chain, shapes, open_hand, scene, rules, planes[1:])["message"]
+    off = verify_planes(chain, shapes, fold, scene, rules, [], self_collision=False)
+    assert off["ok"] and off["self_pairs"] == 0  # self_collision = false: nothing to prove between links
 
 
 def test_adjacent_links_are_never_paired(allegro):
