@@ -122,8 +122,10 @@ class _Tips:
         return np.concatenate(rows), (np.vstack(Jrows) if jacobian else None)
 
 
-def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluations: int = 300) -> Repair:
-    """The posture of the module docstring nearest ``angles`` (joint name -> value), or None."""
+def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluations: int = 300,
+                   frozen=()) -> Repair:
+    """The posture of the module docstring nearest ``angles`` (joint name -> value), or None; the
+    joints named in ``frozen`` stay at their values in ``angles``."""
     from scipy.optimize import least_squares
 
     t0 = time.perf_counter()
@@ -131,8 +133,15 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
     joints = {j.name: j for j in chain.joints}
     lo = np.array([joints[n].lower for n in cm.free])
     hi = np.array([joints[n].upper for n in cm.free])
-    x0 = np.clip(np.array([float(angles.get(n, 0.0)) for n in cm.free]), lo, hi)
-    tips = _Tips(cm, contacts, dict(zip(cm.free, x0)))
+    full0 = np.clip(np.array([float(angles.get(n, 0.0)) for n in cm.free]), lo, hi)
+    tips = _Tips(cm, contacts, dict(zip(cm.free, full0)))
+    moving = np.array([n not in set(frozen) for n in cm.free])
+    lo, hi, x0 = lo[moving], hi[moving], full0[moving]
+
+    def posture(x):  # every free joint's value
+        out = full0.copy()
+        out[moving] = x
+        return dict(zip(cm.free, out))
     need = cm.gaps + MARGIN
     evaluations = [0]
     cache = {}
@@ -142,9 +151,9 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
         if key not in cache:
             cache.clear()
             evaluations[0] += 1
-            d, grad, _ = cm.evaluate(dict(zip(cm.free, x)), jacobian=True, rows=rows)
+            d, grad, _ = cm.evaluate(posture(x), jacobian=True, rows=rows)
             r, Jr = tips.values(jacobian=True)
-            cache[key] = (d, grad, r, Jr)
+            cache[key] = (d, grad[:, moving], r, Jr[:, moving])
         return cache[key]
 
     x = x0.copy()
@@ -179,7 +188,7 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
     tip_error = float(np.abs(r).max()) if len(r) else 0.0
     min_gap = float((d - cm.gaps).min()) if len(d) else np.inf
     ok = tip_error <= TIP_TOL and min_gap >= 0
-    return Repair(dict(zip(cm.free, map(float, x))) if ok else None, min_gap, tip_error,
+    return Repair({n: float(v) for n, v in posture(x).items()} if ok else None, min_gap, tip_error,
                   float(np.linalg.norm(x - x0)), rounds, evaluations[0], time.perf_counter() - t0,
                   "collision-free posture found" if ok else
                   f"no collision-free posture near the start (least gap {min_gap * 1e3:.2f} mm, fingertips off by "

@@ -70,10 +70,12 @@ FALLBACK_QP = "clarabel"
 @dataclass(frozen=True, eq=False)
 class Grasp:
     """The ``contacts`` (candidate indices) of one :class:`~rexfs.problem.grasp_map.GraspMap`: the
-    grasp whose forces are wanted."""
+    grasp whose forces are wanted; for a robot grasp folder, its ``postures`` (pregrasp, grasp and
+    squeeze joint angles of a position-controlled hand, :mod:`rexfs.robots.squeeze`; None otherwise)."""
 
     data: GraspMap
     contacts: tuple
+    postures: dict | None = None
 
     @classmethod
     def from_arrays(cls, points, normals, mu, contact="point", origin=None) -> "Grasp":
@@ -206,20 +208,25 @@ def grasp_job(doc: dict, where: str = "result.json") -> Grasp:
     if not isinstance(echo.get("document"), dict) or not isinstance(echo.get("path"), str):
         raise InputError("no config echo (path, document) to rebuild the problem from", source=where,
                          field="config")
+    from ..robots.clearance import place_object, task_in_object_frame
+
     job = parse_grasp(echo["document"], echo["path"])
-    problem, R, pos = job.problem, job.rotation, job.position
+    R, pos, _ = place_object(job)  # on its table in a stable pose, or where the config puts it
+    problem = task_in_object_frame(job, R)  # W_R as the search saw it
     pose = doc.get("object_pose") if isinstance(doc.get("object_pose"), dict) else {}
     _require_match(pose.get("rotation"), R, where, "object_pose.rotation", ECHOED)
     _require_match(pose.get("position"), pos, where, "object_pose.position", ECHOED)
     c = problem.candidates
     idx = list(_contact_indices(chosen.get("contacts"), c.n, "chosen.contacts", where))
+    postures = chosen.get("postures") if isinstance(chosen.get("postures"), dict) else None
     if chosen.get("polished") is None:
         _require_match(chosen.get("contact_points"), c.points[idx] @ R.T + pos, where, "chosen.contact_points", ECHOED)
         _require_match(chosen.get("contact_normals"), c.normals[idx] @ R.T, where, "chosen.contact_normals", ECHOED)
-        return Grasp(problem.data, tuple(idx))
+        return Grasp(problem.data, tuple(idx), postures)
     points = _stored(chosen.get("contact_points"), (len(idx), 3), where, "chosen.contact_points")
     normals = _stored(chosen.get("contact_normals"), (len(idx), 3), where, "chosen.contact_normals")
-    return Grasp.from_arrays((points - pos) @ R, normals @ R, c.mu[idx], problem.contact, problem.wrench_set.origin)
+    moved = Grasp.from_arrays((points - pos) @ R, normals @ R, c.mu[idx], problem.contact, problem.wrench_set.origin)
+    return replace(moved, postures=postures)
 
 
 @dataclass
@@ -228,7 +235,8 @@ class ForceSolution:
     apply to the object in the object frame (N; None unless optimal), ``torsions`` (m,) about the
     inward normals (N m; soft fingers only), ``value`` = sum_i weight_i |f_i|^2 (N^2), ``residual``
     (the balance's, relative to the wrench's largest component), the ``solver``, its ``raw_status``
-    and ``iterations`` (osqp)."""
+    and ``iterations`` (osqp); from :func:`forces` on a robot grasp folder, its ``postures``
+    (:attr:`Grasp.postures`)."""
 
     status: str
     forces: np.ndarray | None
@@ -238,6 +246,7 @@ class ForceSolution:
     solver: str
     raw_status: str = ""
     iterations: int = -1
+    postures: dict | None = None  # a robot grasp folder's (Grasp.postures), from forces()
 
     def __repr__(self) -> str:
         top = "None" if self.forces is None else f"{np.linalg.norm(self.forces, axis=1).max():.4g} N"
@@ -366,9 +375,12 @@ def forces(grasp, wrench, contacts=None, *, edges: int | None = None, weights=No
     check_solver(solver)
     if settings is not None and not isinstance(settings, Mapping):
         raise InputError(f"must be a mapping of the backend's options, got {type(settings).__name__}", field="settings")
-    qp = ForceQP(grasp_of(grasp, contacts), edges=edges, weights=weights)
+    g = grasp_of(grasp, contacts)
+    qp = ForceQP(g, edges=edges, weights=weights)
     b, s = qp.rhs(wrench)
-    return qp.zero(solver) if s == 0 else _solve_once(qp, b, s, solver, settings)
+    sol = qp.zero(solver) if s == 0 else _solve_once(qp, b, s, solver, settings)
+    sol.postures = g.postures
+    return sol
 
 
 def _solve_once(qp: ForceQP, b, s: float, solver: str, settings: dict | None = None) -> ForceSolution:
@@ -397,7 +409,9 @@ class ForceController:
         if fallback is not None:
             check_solver(fallback, field="fallback")
         self.fallback = fallback
-        self.qp = ForceQP(grasp_of(grasp, contacts), edges=edges, weights=weights)
+        g = grasp_of(grasp, contacts)
+        self.postures = g.postures  # a robot grasp folder's pregrasp / grasp / squeeze (None otherwise)
+        self.qp = ForceQP(g, edges=edges, weights=weights)
         self._template = OsqpTemplate(self.qp.P, self.qp.A, self.qp.G, settings={**CONTROLLER_OSQP, **(settings or {})})
 
     def solve(self, wrench) -> ForceSolution:

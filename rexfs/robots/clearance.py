@@ -31,7 +31,8 @@ from ..collision.shapes import Shape
 from ..errors import InputError
 from ..spatial import rpy_matrix
 
-__all__ = ["place_object", "build_scene", "rules_of", "touchable", "CollisionGuard", "Prepared", "prepare"]
+__all__ = ["place_object", "task_in_object_frame", "build_scene", "rules_of", "touchable", "CollisionGuard",
+           "Prepared", "prepare"]
 
 
 def _align(normal) -> np.ndarray:
@@ -224,7 +225,7 @@ class Prepared:
     link_halfspaces: tuple = ()
 
 
-def _task_in_object_frame(job, R):
+def task_in_object_frame(job, R):
     """The job's problem with its W_R turned from the world into the object frame (``[scene]
     task_frame = "world"``: ``f_o = R' f_w``, ``m_o = R' m_w``), else as it is."""
     if job.scene is None or job.scene.task_frame != "world":
@@ -260,7 +261,7 @@ def above_table(job, scene: Scene, rules: Rules) -> tuple:
 def prepare(job) -> Prepared:
     """Steps 1-3 of the module docstring for ``job`` (a :class:`~rexfs.config.grasp.GraspJob`)."""
     R, p, placed = place_object(job)
-    problem = _task_in_object_frame(job, R)
+    problem = task_in_object_frame(job, R)
     c = problem.candidates
     every = np.arange(c.n)
     if job.collision is None or not job.collision.enabled:

@@ -343,6 +343,12 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
             continue
         chosen = {**item, **ans, "outcome": REACHABLE, "target": ans["palm_position"],
                   "finger_faces": [faces[k].link for k in ans["assignment"]]}
+        if accept is not None:  # pregrasp -> grasp -> squeeze for a position-controlled hand (.squeeze)
+            from .ik import Contact
+            from .squeeze import squeeze_postures
+
+            contacts = [Contact(faces[k], x, n) for k, x, n in zip(ans["assignment"], world_p, world_n)]
+            chosen["postures"] = squeeze_postures(prep.guard, contacts, ans["joint_angles"], c.mu[idx], rho)
         break
     if progress:
         progress(len(rejected) + (chosen is not None), len(rejected) + (chosen is not None))

@@ -358,19 +358,23 @@ def grasp_scene(doc: dict, chain, faces, mesh, mu) -> Builder:
 
 def _planes(b: Builder, chain, chosen: dict, check: dict, side: float = 0.03) -> None:
     """The collision certificate's separating planes (a translucent 3 cm square each, at the foot of
-    its link's origin on the plane) and, in the legend, the links nearest the object by the
+    its link element's centre on the plane) and, in the legend, the links nearest the object by the
     independent check (mm)."""
+    from ..collision import urdf_collision_shapes
+
     planes = (chosen.get("collision") or {}).get("planes") or []
     if planes:
         poses = chain.fk(chosen["joint_angles"])
+        centre = {ls.name: ls.shape.placed(*poses[ls.link]).ball()[0] for ls in urdf_collision_shapes(chain.urdf)}
         for k, pl in enumerate(planes):
             a, off = np.asarray(pl["normal"], float), float(pl["offset"])
-            origin = poses[pl["element"].split("#")[0]][1]
+            origin = centre.get(pl["element"], poses[pl["element"].split("#")[0]][1])
             foot = origin - (a @ origin - off) * a
             square = _along(trimesh.creation.box([side, side, 2e-4]), foot, a)
             b.add("planes", k, square, COLORS["planes"], 0.3, label="separating planes (collision certificate)")
-        b.note(COLORS["planes"], f"{len(planes)} separating planes: every close link/piece pair, "
-               f"least gap {1e3 * min(pl['gap'] for pl in planes):.1f} mm")
+        scene = sum(str(pl["body"]).startswith(("piece", "obstacle")) for pl in planes)
+        b.note(COLORS["planes"], f"{len(planes)} separating planes, one per close pair: {scene} of a link and the "
+               f"object or an obstacle, {len(planes) - scene} of two links")
     links = ((check.get("collision") or {}).get("links")) or {}
     near = sorted((v["distance"], k) for k, v in links.items()
                   if v.get("distance") is not None and not v.get("fingertip"))[:4]

@@ -69,3 +69,59 @@ def test_ur5_allegro_picks_the_banana_from_the_table_collision_free(tmp_path, mo
     assert all("floating" in t for t in floating)  # the hand's postures came from the floating hand
     assert main(["verify", str(out)]) == 0
     assert "collision certificate verified" in capsys.readouterr().out
+    _check_postures(res)
+    import rexfs
+    from rexfs.control import ForceController, grasp_of
+
+    # the folder's grasp for a controller: on its table (the stable pose), W_R turned into the object frame
+    assert grasp_of(out).postures == res["chosen"]["postures"] == ForceController(out).postures
+    sol = rexfs.forces(out, [0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
+    assert sol.status == "optimal" and sol.postures["squeeze"] == res["chosen"]["postures"]["squeeze"]
+
+
+def _check_postures(res):
+    """pregrasp -> grasp -> squeeze (rexfs.robots.squeeze), checked with pinocchio's own Jacobians:
+    K (q_squeeze - q_grasp) = J(q_grasp)' f for the grip forces f, the grip internal, the pregrasp's
+    fingertips opened back along their contacts' normals, the arm and the palm held."""
+    import pinocchio as pin
+
+    ch = res["chosen"]
+    P = ch["postures"]
+    grasp, squeeze, pregrasp = P["grasp"], P["squeeze"], P["pregrasp"]
+    assert grasp == ch["joint_angles"] and P["stiffness"] == 5.0
+    f = np.array(P["grip"]["forces"])
+    X, N = np.array(ch["contact_points"]), np.array(ch["contact_normals"])
+    assert np.abs(f.sum(0)).max() <= 1e-7 and (np.einsum("kd,kd->k", -f, N) >= P["grip"]["min_normal"] - 1e-9).all()
+    assert P["grip"]["min_normal"] > 0
+    model = pin.buildModelFromUrdf(res["urdf"])
+    data = model.createData()
+
+    def q_of(angles):
+        q = pin.neutral(model)
+        for name, value in angles.items():
+            q[model.joints[model.getJointId(name)].idx_q] = value
+        return q
+
+    q = q_of(grasp)
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    tau = np.zeros(model.nv)
+    for link, x, fi in zip(ch["finger_faces"], X, f):
+        fid = model.getFrameId(link)
+        J = pin.getFrameJacobian(model, data, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        r = x - data.oMf[fid].translation
+        Jp = J[:3] - np.cross(r[:, None], J[3:], axis=0)
+        tau += Jp.T @ fi
+    for name in P["joints"]:
+        j = model.joints[model.getJointId(name)]
+        lo, hi = model.lowerPositionLimit[j.idx_q], model.upperPositionLimit[j.idx_q]
+        expected = np.clip(grasp[name] + tau[j.idx_v] / P["stiffness"], lo, hi)
+        assert squeeze[name] == pytest.approx(expected, abs=1e-9)
+    arm = set(grasp) - set(P["joints"])
+    assert arm and all(squeeze[n] == grasp[n] for n in arm)
+    if pregrasp is not None:  # as far back as the hand could open, collision-free
+        assert all(pregrasp[n] == grasp[n] for n in arm) and P["pregrasp_distance"] > 0
+        pin.framesForwardKinematics(model, data, q_of(pregrasp))
+        for link, x, n in zip(ch["finger_faces"], X, N):  # a 12 mm tip sphere's centre
+            centre = data.oMf[model.getFrameId(link)].translation
+            assert np.linalg.norm(centre - (x + (0.012 + P["pregrasp_distance"]) * n)) <= 1e-4
