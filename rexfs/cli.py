@@ -24,6 +24,7 @@ import copy
 import json
 import os
 import signal
+import math
 import sys
 import threading
 import time
@@ -388,6 +389,8 @@ def cmd_simulate(args) -> int:
     simulate. A negative control that held is a warning line (the check could not fail there)."""
     from .physics import simulate_dir
 
+    if args.protocol == "fc":
+        return _simulate_fc(args)
     for d in args.dirs:
         if Path(d).is_dir():  # physics.json and physics.png go into it: a read-only one is refused first
             check_output_folder(d, field="DIR")
@@ -401,6 +404,30 @@ def cmd_simulate(args) -> int:
             more = "" if not sv else (f"; survives mu x {sv['smallest_mu_factor']}, load x "
                                       f"{sv['largest_load_factor']:.4g}")
             print(f"{d}: {run.status}: {run.message}{more} -> {Path(d) / 'physics.json'}")
+    return OK
+
+
+def _simulate_fc(args) -> int:
+    """``rexfs simulate --protocol fc``: the benchmark's force-closure test of each robot grasp folder
+    (:mod:`rexfs.physics.benchmark`), ``benchmark.json`` written into it; exit 0 with an answer."""
+    from .physics.benchmark import Protocol, run_fc
+
+    fields = {"kp": args.kp, "accel": args.accel, "hold": args.hold, "mass": args.mass, "max_move": args.max_move,
+              "max_turn": args.max_turn, "max_start_penetration": args.max_start_penetration}
+    if args.friction is not None:
+        fields["friction"] = tuple(args.friction)
+    for name, value in fields.items():
+        if name != "friction" and value is not None and not (math.isfinite(value) and value > 0):
+            raise InputError(f"must be a positive number, got {value}", field=f"--{name.replace('_', '-')}")
+    protocol = Protocol(**{k: v for k, v in fields.items() if v is not None})
+    for d in args.dirs:
+        if Path(d).is_dir():
+            check_output_folder(d, field="DIR")
+        block = run_fc(d, protocol)
+        if not args.quiet:
+            held = sum(o["held"] for o in block["directions"])
+            print(f"{d}: fc {'success' if block['success'] else 'failure'}: {block['message']} ({held}/6 directions, "
+                  f"start penetration {block['start_penetration'] * 1e3:.1f} mm) -> {Path(d) / 'benchmark.json'}")
     return OK
 
 
@@ -518,6 +545,24 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--fingers", choices=("hand", "spheres"),
                     help="a robot (grasp) result's fingers: the hand's own geometry at the found posture (default "
                          "where its URDF loads) or spheres at the found fingertip positions")
+    sm.add_argument("--protocol", choices=("wrench", "fc"), default="wrench",
+                    help="wrench (default): every W_R vertex held, and the slip and survival checks; fc: the "
+                         "dexterous-grasp benchmark's force-closure test of a robot grasp folder (the whole hand, "
+                         "position-controlled, pushed along +-x, +-y, +-z; writes benchmark.json)")
+    from .physics.benchmark import Protocol
+
+    fc = Protocol()
+    sm.add_argument("--kp", type=float, help=f"fc: each hand joint's position gain (N m/rad; default {fc.kp:g})")
+    sm.add_argument("--accel", type=float, help=f"fc: the push, as an acceleration of the object (m/s^2; default "
+                                                f"{fc.accel:g})")
+    sm.add_argument("--hold", type=float, help=f"fc: each push's duration (s; default {fc.hold:g})")
+    sm.add_argument("--mass", type=float, help=f"fc: the object's mass (kg; default {fc.mass:g})")
+    sm.add_argument("--friction", type=float, nargs=2, metavar=("MU", "TORSIONAL"),
+                    help=f"fc: friction, tangential and torsional (default {fc.friction[0]:g} {fc.friction[1]:g})")
+    sm.add_argument("--max-move", type=float, help=f"fc: the most the object may move (m; default {fc.max_move:g})")
+    sm.add_argument("--max-turn", type=float, help=f"fc: the most it may turn (deg; default {fc.max_turn:g})")
+    sm.add_argument("--max-start-penetration", type=float,
+                    help=f"fc: the deepest the hand may start inside the object (m; default {fc.max_start_penetration:g})")
     sm.add_argument("--quiet", action="store_true", help="no summary line")
     sm.set_defaults(func=cmd_simulate)
     vw = sub.add_parser("view", help="open a result folder's interactive 3D view (view.html, served on 127.0.0.1)")

@@ -1,7 +1,7 @@
 """Postures a position-controlled hand can execute: pregrasp -> grasp -> squeeze (issue 27 item 1).
 
 A hand whose joints are position-controlled with stiffness ``K`` (N m / rad; DexGraspBench's
-``kp = 5`` by default) presses only where its targets lie beyond the object. At the grasp posture
+``kp = 5`` by default; a prismatic joint's in N / m, 1000 by default) presses only where its targets lie beyond the object. At the grasp posture
 ``q`` the targets
 
     q_squeeze = q + K^-1 J(q)' f
@@ -29,9 +29,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["STIFFNESS", "PREGRASP", "FACETS", "grip_force", "squeeze_postures"]
+__all__ = ["STIFFNESS", "SLIDE_STIFFNESS", "PREGRASP", "FACETS", "grip_force", "squeeze_postures"]
 
-STIFFNESS = 5.0   # N m / rad: every hand joint's position gain (DexGraspBench's kp)
+STIFFNESS = 5.0   # N m / rad: every revolute hand joint's position gain (DexGraspBench's kp)
+SLIDE_STIFFNESS = 1000.0  # N / m: every prismatic one's (a parallel gripper's fingers)
 PREGRASP = 0.01   # m: how far the pregrasp opens each fingertip back along its contact's normal
 FACETS = 8        # faces of the friction pyramid inscribed in each cone
 
@@ -89,7 +90,7 @@ def grip_force(points, normals, mu, rho: float) -> tuple[np.ndarray | None, floa
 
 
 def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, *, stiffness: float = STIFFNESS,
-                     distance: float = PREGRASP) -> dict:
+                     slide_stiffness: float = SLIDE_STIFFNESS, distance: float = PREGRASP) -> dict:
     """The ``postures`` block of a chosen grasp (module docstring): ``grasp``, ``squeeze`` and
     ``pregrasp`` (every actuated joint, rad or m; the pregrasp None when not found), ``stiffness``,
     ``pregrasp_distance``, ``grip`` (the forces, N, world frame, and the least normal force) and the
@@ -116,7 +117,8 @@ def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, *, stiffness
         index = {n: k for k, n in enumerate(cm.free)}
         for n in hand:
             j = chain.joint(n)
-            squeeze[n] = float(np.clip(angles[n] + tau[index[n]] / stiffness, j.lower, j.upper))
+            k = slide_stiffness if j.kind == "prismatic" else stiffness
+            squeeze[n] = float(np.clip(angles[n] + tau[index[n]] / k, j.lower, j.upper))
         for j in chain.joints:
             if j.mimic is not None:
                 squeeze[j.name] = chain.mimicked(j, squeeze)
@@ -135,7 +137,7 @@ def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, *, stiffness
                     if j.mimic is not None:
                         pregrasp[j.name] = chain.mimicked(j, pregrasp)
                 break
-    return {"stiffness": stiffness, "pregrasp_distance": opened, "joints": hand,
+    return {"stiffness": stiffness, "slide_stiffness": slide_stiffness, "pregrasp_distance": opened, "joints": hand,
             "grasp": dict(angles), "squeeze": squeeze, "pregrasp": pregrasp,
             "pregrasp_message": why if pregrasp is None else "collision-free",
             "grip": {"forces": None if f is None else f.tolist(), "min_normal": least,

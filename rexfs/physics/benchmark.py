@@ -1,0 +1,245 @@
+"""The whole hand in MuJoCo under the force-closure protocol of the dexterous-grasp benchmark
+(DexGraspBench, from the BODex paper, ICRA 2025; our own implementation of its published protocol):
+``rexfs simulate DIR --protocol fc`` on a robot grasp folder (issue 27).
+
+* **the hand**: the palm link and its subtree of the composed URDF (MuJoCo's URDF compiler, visual
+  elements dropped, :func:`~.hand.hand_urdf`), the palm fixed at the found pose (the benchmark holds
+  it by a mocap body; fixed is the stiff limit of that hold). **Every** link's collision geometry
+  collides with the object (not with the other links); the URDF's masses and limits are kept, its
+  joint friction dropped, each joint damped by ``damping``.
+* **control**: a position actuator per hand joint (a mimic joint follows its source by an equality:
+  one motor drives both, as the squeeze posture assumes) with stiffness ``kp`` (N m / rad; ``kp_slide``, N / m, for a prismatic one), its target
+  moved from the pregrasp to the grasp posture in ``approach`` s, then to the squeeze posture in as
+  long (:mod:`rexfs.robots.squeeze`: ``q_squeeze = q_grasp + K^-1 J' f``). Nothing else pushes: no
+  constraint holds a contact, no force is injected at one.
+* **the object**: a free body of ``mass`` kg (its inertia the mesh's, scaled), its geometry the convex
+  pieces of the collision model (:mod:`rexfs.collision.decompose`), friction ``friction`` (tangential,
+  torsional), no gravity.
+* **the test**: after the squeeze settles, a force of ``accel`` x ``mass`` pushes the object's centre of
+  mass along -x, +x, -y, +y, -z, +z in turn (world frame), each from the settled state, for ``hold``
+  s. A direction holds when the object moves less than ``max_move`` m and turns less than
+  ``max_turn`` deg, and has stopped creeping: its speed over the last ``creep_window`` s below
+  ``max_creep`` m/s. The grasp succeeds when all six hold.
+* **the solver**: elliptic cones, ``impratio`` and ``noslip`` as :class:`rexfs.physics.Settings` (a soft
+  contact otherwise creeps under a tangential load its friction holds).
+* **at the door**: a grasp posture whose hand starts deeper than ``max_start_penetration`` m inside the
+  object's pieces (MuJoCo's contact distances at the grasp posture) fails before anything moves.
+
+Every parameter is a field of :class:`Protocol`, with the benchmark's value by default where it
+publishes one (kp 5, 10 m/s^2, 2 s holds, 5 cm, 15 deg, 100 g, friction 0.6 / 0.02, 1 cm).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["Protocol", "DIRECTIONS", "fc_test", "run_fc"]
+
+DIRECTIONS = (("-x", (-1, 0, 0)), ("+x", (1, 0, 0)), ("-y", (0, -1, 0)), ("+y", (0, 1, 0)), ("-z", (0, 0, -1)),
+              ("+z", (0, 0, 1)))
+FILE = "benchmark.json"
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """The force-closure protocol's parameters (module docstring); units N, m, s, kg, deg."""
+
+    kp: float = 5.0
+    kp_slide: float = 1000.0
+    damping: float = 0.1
+    accel: float = 10.0
+    hold: float = 2.0
+    max_move: float = 0.05
+    max_turn: float = 15.0
+    mass: float = 0.1
+    friction: tuple = (0.6, 0.02)
+    max_start_penetration: float = 0.01
+    approach: float = 0.25
+    settle: float = 0.5
+    timestep: float = 0.001
+    creep_window: float = 0.5
+    max_creep: float = 0.005
+    impratio: float = 100.0   # MuJoCo's: frictional vs normal constraint stiffness (rexfs.physics.Settings')
+    noslip: int = 50          # MuJoCo's post-processing iterations that remove the soft contacts' residual slip
+
+
+def _hand_spec(urdf: str, palm: str, R, p, protocol: Protocol, joints):
+    import mujoco
+
+    from ..spatial import quat_from_matrix
+    from .hand import hand_urdf
+
+    try:
+        spec = mujoco.MjSpec.from_string(hand_urdf(urdf, palm))
+    except ValueError as e:
+        raise InputError(f"MuJoCo cannot read the hand: {str(e).splitlines()[0]}", source=urdf) from None
+    root = spec.body(palm) or spec.worldbody.first_body()
+    root.pos, root.quat = np.asarray(p, float), quat_from_matrix(np.asarray(R, float))
+    mu, torsional = protocol.friction
+    for b in spec.bodies[1:]:
+        for g in b.geoms:
+            g.contype, g.conaffinity, g.condim = 2, 1, 4
+            g.friction = [mu, torsional, 1e-4]
+        for j in b.joints:
+            j.damping, j.frictionloss, j.armature = [protocol.damping, 0.0, 0.0], 0.0, 1e-3
+    slides = {j.name for b in spec.bodies[1:] for j in b.joints if j.type == mujoco.mjtJoint.mjJNT_SLIDE}
+    for name in joints:
+        kp = protocol.kp_slide if name in slides else protocol.kp
+        a = spec.add_actuator()
+        a.name, a.target, a.trntype = f"kp/{name}", name, mujoco.mjtTrn.mjTRN_JOINT
+        a.gainprm[0] = kp
+        a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+        a.biasprm[:3] = [0.0, -kp, 0.0]
+    return spec
+
+
+def _add_object(spec, pieces, mesh, protocol: Protocol):
+    """The object as a free body at its mesh's centre of mass (world frame), one convex mesh geom per piece."""
+    import mujoco
+
+    com = np.asarray(mesh.center_mass, float)
+    body = spec.worldbody.add_body()
+    body.name, body.pos = "object", com
+    body.add_freejoint()
+    inertia = np.asarray(mesh.moment_inertia, float) * (protocol.mass / max(float(mesh.mass), 1e-12))
+    body.explicitinertial, body.mass, body.ipos = True, protocol.mass, np.zeros(3)
+    body.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2], inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    mu, torsional = protocol.friction
+    for k, piece in enumerate(pieces):
+        m = spec.add_mesh()
+        m.name, m.uservert = f"piece{k}", (piece.world_vertices() - com).ravel().tolist()
+        g = body.add_geom()
+        g.type, g.meshname, g.contype, g.conaffinity, g.condim = mujoco.mjtGeom.mjGEOM_MESH, m.name, 1, 2, 4
+        g.friction, g.density = [mu, torsional, 1e-4], 0.0
+
+
+def _turned(q0, q1) -> float:
+    """The angle (deg) between two unit quaternions (w first)."""
+    return float(np.degrees(2 * np.arccos(np.clip(abs(np.dot(q0, q1)), 0.0, 1.0))))
+
+
+def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, protocol: Protocol = Protocol()) -> dict:
+    """The protocol of the module docstring for the hand of ``urdf`` below ``palm`` at ``palm_pose``
+    ``(R, p)`` (world), with ``postures`` (:func:`rexfs.robots.squeeze.squeeze_postures`), the object's
+    convex ``pieces`` (world) and its real ``mesh`` (world; its mass properties): the block
+    ``benchmark.json`` holds."""
+    import mujoco
+
+    from ..robots.chain import load_urdf
+
+    chain = load_urdf(urdf)
+    probe = _hand_spec(urdf, palm, *palm_pose, protocol, [])  # every joint of the hand, mimics included
+    every = [j.name for b in probe.bodies[1:] for j in b.joints if j.name in postures["grasp"]]
+    mimics = {j.name: j.mimic for j in chain.joints if j.mimic is not None and j.name in every}
+    joints = [n for n in every if n not in mimics]  # the actuated ones
+    spec = _hand_spec(urdf, palm, *palm_pose, protocol, joints)
+    for name, (source, multiplier, offset) in mimics.items():  # a mimic follows its source: one motor drives both
+        e = spec.add_equality()
+        e.type, e.name1, e.name2 = mujoco.mjtEq.mjEQ_JOINT, name, source
+        e.data[:5] = [offset, multiplier, 0.0, 0.0, 0.0]
+    _add_object(spec, pieces, mesh, protocol)
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.option.timestep = protocol.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio, spec.option.noslip_iterations = protocol.impratio, protocol.noslip
+    try:
+        model = spec.compile()
+    except ValueError as e:
+        raise InputError(f"MuJoCo cannot compile the benchmark scene: {str(e).splitlines()[0]}", source=urdf) from None
+    data = mujoco.MjData(model)
+    qadr = [model.jnt_qposadr[model.joint(n).id] for n in every]
+    grasp = np.array([postures["grasp"][n] for n in every])
+    squeeze = np.array([postures["squeeze"][n] for n in every])
+    pre = postures.get("pregrasp")
+    pregrasp = grasp if pre is None else np.array([pre[n] for n in every])
+    actuated = np.array([n not in mimics for n in every])
+    obj = model.body("object").id
+    hand_geoms = model.geom_contype == 2
+
+    data.qpos[qadr] = grasp  # at the door: how deep the grasp posture starts inside the object
+    mujoco.mj_forward(model, data)
+    depth = max((-float(c.dist) for c in data.contact[:data.ncon] if hand_geoms[c.geom1] != hand_geoms[c.geom2]),
+                default=0.0)
+    base = {"protocol": "fc", "parameters": asdict(protocol), "start_penetration": max(depth, 0.0),
+            "pregrasp_used": pre is not None, "joints": joints}
+    if depth > protocol.max_start_penetration:
+        return {**base, "success": False, "directions": [],
+                "message": f"the hand starts {depth * 1e3:.1f} mm inside the object (at most "
+                           f"{protocol.max_start_penetration * 1e3:g} mm): failed at the door"}
+    mujoco.mj_resetData(model, data)
+    data.qpos[qadr] = pregrasp
+    mujoco.mj_forward(model, data)
+    steps = int(round(protocol.approach / protocol.timestep))
+    for target_from, target_to in ((pregrasp, grasp), (grasp, squeeze)):
+        for k in range(steps):
+            data.ctrl[:] = (target_from + (target_to - target_from) * (k + 1) / steps)[actuated]
+            mujoco.mj_step(model, data)
+    for _ in range(int(round(protocol.settle / protocol.timestep))):
+        mujoco.mj_step(model, data)
+    settled = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION)
+    state = np.empty(settled)
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    p0, q0 = data.xpos[obj].copy(), data.xquat[obj].copy()
+    out = []
+    hold_steps = int(round(protocol.hold / protocol.timestep))
+    window = max(1, int(round(protocol.creep_window / protocol.timestep)))
+    for name, d in DIRECTIONS:
+        mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        mujoco.mj_forward(model, data)
+        force = protocol.accel * protocol.mass * np.asarray(d, float)
+        moved = turned = 0.0
+        trail = []
+        for k in range(hold_steps):
+            data.xfrc_applied[obj, :3] = force
+            mujoco.mj_step(model, data)
+            moved = max(moved, float(np.linalg.norm(data.xpos[obj] - p0)))
+            turned = max(turned, _turned(q0, data.xquat[obj]))
+            if k >= hold_steps - window - 1:
+                trail.append(data.xpos[obj].copy())
+            if moved > 5 * protocol.max_move:  # thrown: no need to watch it fly
+                break
+        creep = float(np.linalg.norm(trail[-1] - trail[0]) / protocol.creep_window) if len(trail) > window else None
+        held = moved < protocol.max_move and turned < protocol.max_turn and creep is not None and \
+            creep < protocol.max_creep
+        out.append({"direction": name, "held": bool(held), "moved": moved, "turned": turned, "creep": creep})
+    ok = all(o["held"] for o in out)
+    failed = [o["direction"] for o in out if not o["held"]]
+    return {**base, "success": ok, "directions": out,
+            "message": "held in all six directions" if ok else f"lost along {', '.join(failed)}"}
+
+
+def run_fc(folder, protocol: Protocol = Protocol()) -> dict:
+    """:func:`fc_test` for the robot grasp folder ``folder`` (its ``result.json`` and ``config.toml``),
+    written to ``benchmark.json`` there and returned."""
+    from ..config.common import read_toml
+    from ..config.grasp import parse_grasp
+    from ..io import write_text_atomic
+    from ..problem.resolved import CONFIG
+    from ..robots.clearance import build_scene, place_object
+
+    folder = Path(folder)
+    try:
+        result = json.loads((folder / "result.json").read_text())
+    except (OSError, ValueError) as e:
+        raise InputError(f"no readable result.json ({type(e).__name__})", source=str(folder)) from None
+    chosen = result.get("chosen")
+    if result.get("job") != "grasp" and "palm_link" not in result:
+        raise InputError("--protocol fc needs a robot grasp folder (job = \"grasp\")", source=str(folder))
+    if not isinstance(chosen, dict) or not isinstance(chosen.get("postures"), dict):
+        raise InputError("no chosen grasp with postures (a grasp run with collision avoidance on writes them)",
+                         source=str(folder / "result.json"), field="chosen.postures")
+    job = parse_grasp(read_toml(folder / CONFIG), str(folder / CONFIG))
+    R, p, _ = place_object(job)
+    scene, _ = build_scene(job, R, p)
+    palm_pose = (np.asarray(chosen["palm_rotation"], float), np.asarray(chosen["palm_position"], float))
+    block = fc_test(result["urdf"], result["palm_link"], palm_pose, chosen["postures"], scene.pieces, scene.mesh,
+                    protocol)
+    write_text_atomic(folder / FILE, json.dumps(block, indent=2) + "\n")
+    return block

@@ -1,0 +1,83 @@
+"""The benchmark's force-closure protocol (rexfs.physics.benchmark, ``rexfs simulate --protocol fc``)
+on the Panda gripper's box grasp: the whole gripper colliding, position-controlled to its squeeze
+posture, holds against pushes along all six directions; and the negative controls fail: the fingers
+lifted off (the gripper's two are one joint), friction x 0.3, and a posture 2 cm inside the box
+(refused at the door)."""
+
+import copy
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import tomli_w
+
+from rexfs.cli import main
+from rexfs.config.common import read_toml
+from rexfs.config.grasp import parse_grasp
+from rexfs.experiments.runner import resolve_paths
+from rexfs.physics.benchmark import DIRECTIONS, Protocol, fc_test
+from rexfs.robots.clearance import build_scene, place_object
+
+ROOT = Path(__file__).resolve().parents[2]
+PANDA = ROOT / "configs" / "robot" / "panda_gripper_box.toml"
+
+
+@pytest.fixture(scope="module")
+def panda(tmp_path_factory):
+    work = tmp_path_factory.mktemp("fc")
+    doc = resolve_paths(read_toml(PANDA), PANDA.parent)
+    doc["output"] = {"plot": False}
+    cfg = work / "box.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    out = work / "box"
+    assert main(["run", str(cfg), "--out", str(out), "--quiet"]) == 0
+    result = json.loads((out / "result.json").read_text())
+    job = parse_grasp(doc, str(cfg))
+    R, p, _ = place_object(job)
+    scene, _ = build_scene(job, R, p)
+    ch = result["chosen"]
+    pose = (np.array(ch["palm_rotation"]), np.array(ch["palm_position"]))
+    return out, result, (result["urdf"], result["palm_link"], pose), scene
+
+
+def test_the_box_grasp_holds_in_all_six_directions(panda, capsys):
+    out, result, _, _ = panda
+    assert main(["simulate", str(out), "--protocol", "fc"]) == 0
+    block = json.loads((out / "benchmark.json").read_text())
+    assert block["success"] and [d["direction"] for d in block["directions"]] == [n for n, _ in DIRECTIONS]
+    assert block["start_penetration"] <= 1e-3 and block["parameters"]["kp"] == 5.0
+    for d in block["directions"]:
+        assert d["moved"] < 0.05 and d["turned"] < 15 and d["creep"] < 0.005
+    assert "fc success" in capsys.readouterr().out
+
+
+def test_fingers_lifted_off_fail(panda):
+    _, result, hand, scene = panda
+    postures = copy.deepcopy(result["chosen"]["postures"])
+    for key in ("pregrasp", "grasp", "squeeze"):  # the fingers held wide open but for 2 mm of the box
+        if postures[key] is not None:
+            postures[key]["panda_finger_joint1"] = postures[key]["panda_finger_joint2"] = 0.027
+    block = fc_test(*hand, postures, scene.pieces, scene.mesh)
+    assert not block["success"] and sum(not d["held"] for d in block["directions"]) >= 2
+
+
+def test_friction_times_a_third_fails(panda):
+    _, result, hand, scene = panda
+    block = fc_test(*hand, result["chosen"]["postures"], scene.pieces, scene.mesh, Protocol(friction=(0.18, 0.006)))
+    assert not block["success"]
+
+
+def test_a_posture_2_cm_inside_is_refused_at_the_door(panda):
+    _, result, (urdf, palm, (R, p)), scene = panda
+    down = p + 0.02 * R[:, 2]  # the gripper pushed 2 cm further along its approach axis, into the box
+    block = fc_test(urdf, palm, (R, down), result["chosen"]["postures"], scene.pieces, scene.mesh)
+    assert not block["success"] and block["directions"] == [] and block["start_penetration"] > 0.01
+    assert "failed at the door" in block["message"]
+
+
+def test_a_folder_without_postures_is_one_error_line(tmp_path, capsys):
+    (tmp_path / "result.json").write_text(json.dumps({"job": "grasp", "palm_link": "p", "chosen": {}}))
+    assert main(["simulate", str(tmp_path), "--protocol", "fc"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "chosen.postures" in err[0]
