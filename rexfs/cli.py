@@ -1,5 +1,5 @@
-"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``simulate``, ``schema``,
-``view``.
+"""Command line: ``rexfs run``, ``sweep``, ``report``, ``evaluate``, ``verify``, ``simulate``, ``export``,
+``schema``, ``view``.
 
 Exit status (:mod:`rexfs.exit_codes`): 0 when the run ends with an answer (``optimal``,
 ``infeasible``, ...); 2 on bad input (one line on stderr per problem, each naming the file and the
@@ -431,6 +431,18 @@ def _simulate_fc(args) -> int:
     return OK
 
 
+def cmd_export(args) -> int:
+    """A robot grasp folder in another tool's format (:mod:`rexfs.robots.export`)."""
+    from .robots.export import export_dir
+
+    if args.out is not None:
+        check_output_folder(Path(args.out).parent, field="--out")
+    path = export_dir(args.dir, args.format, args.out)
+    if not args.quiet:
+        print(f"{args.dir}: exported ({args.format}) -> {path}")
+    return OK
+
+
 def cmd_view(args) -> int:
     """Serve DIR's ``view.html`` on 127.0.0.1 (a free port), print its address and open it in the
     browser (not with ``--no-browser``); serve until Ctrl-C or ``--timeout`` seconds."""
@@ -565,6 +577,16 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"fc: the deepest the hand may start inside the object (m; default {fc.max_start_penetration:g})")
     sm.add_argument("--quiet", action="store_true", help="no summary line")
     sm.set_defaults(func=cmd_simulate)
+    ex = sub.add_parser("export", help="a robot grasp folder for other tools: a neutral JSON record, or the "
+                        "dexgraspbench per-grasp dictionary (Menagerie Allegro qpos)")
+    ex.add_argument("dir")
+    from .robots.export import FORMATS
+
+    ex.add_argument("--format", choices=FORMATS, default="json", help="json (default: grasp.export.json) or "
+                    "dexgraspbench (grasp.dexgraspbench.npy, numpy.save of a dict)")
+    ex.add_argument("--out", help="the file to write (default: into the folder)")
+    ex.add_argument("--quiet", action="store_true", help="no summary line")
+    ex.set_defaults(func=cmd_export)
     vw = sub.add_parser("view", help="open a result folder's interactive 3D view (view.html, served on 127.0.0.1)")
     vw.add_argument("dir")
     vw.add_argument("--no-browser", action="store_true", help="only print the address and serve")

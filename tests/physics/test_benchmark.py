@@ -81,3 +81,12 @@ def test_a_folder_without_postures_is_one_error_line(tmp_path, capsys):
     assert main(["simulate", str(tmp_path), "--protocol", "fc"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "chosen.postures" in err[0]
+
+
+def test_the_dexgraspbench_export_refuses_a_hand_it_cannot_map(panda, capsys):
+    out = panda[0]
+    assert main(["export", str(out), "--format", "dexgraspbench"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "chosen.joint_angles" in err[0] and "Allegro" in err[0]
+    assert main(["export", str(out), "--quiet"]) == 0  # the neutral record takes any robot
+    assert json.loads((out / "grasp.export.json").read_text())["robot"]["palm_link"] == "panda_hand"

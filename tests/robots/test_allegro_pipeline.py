@@ -77,6 +77,31 @@ def test_ur5_allegro_picks_the_banana_from_the_table_collision_free(tmp_path, mo
     assert grasp_of(out).postures == res["chosen"]["postures"] == ForceController(out).postures
     sol = rexfs.forces(out, [0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
     assert sol.status == "optimal" and sol.postures["squeeze"] == res["chosen"]["postures"]["squeeze"]
+    _check_export(out, res)
+
+
+def _check_export(out, res):
+    """``rexfs export``: the benchmark's dictionary (numpy, allow_pickle) in the Menagerie Allegro qpos
+    order, and the neutral JSON record."""
+    from rexfs.robots.export import MENAGERIE_ALLEGRO
+    from rexfs.spatial import quat_rotation
+
+    ch, P = res["chosen"], res["chosen"]["postures"]
+    assert main(["export", str(out), "--format", "dexgraspbench", "--quiet"]) == 0
+    d = np.load(out / "grasp.dexgraspbench.npy", allow_pickle=True).item()
+    assert set(d) == {"obj_path", "obj_scale", "obj_pose", "pregrasp_qpos", "grasp_qpos", "squeeze_qpos"}
+    assert d["obj_path"].endswith("data/ycb/banana.obj") and d["obj_scale"] == 1.0
+    assert np.allclose(quat_rotation(d["obj_pose"][3:]), res["object_pose"]["rotation"], atol=1e-9)
+    assert list(MENAGERIE_ALLEGRO.values())[:5] == ["ffj0", "ffj1", "ffj2", "ffj3", "mfj0"]
+    for key in ("grasp", "squeeze"):
+        q = d[f"{key}_qpos"]
+        assert q.shape == (23,) and np.allclose(q[:3], ch["palm_position"])
+        assert np.allclose(quat_rotation(q[3:7]), ch["palm_rotation"], atol=1e-9)
+        assert np.allclose(q[7:], [P[key][n] for n in MENAGERIE_ALLEGRO])
+    assert main(["export", str(out), "--quiet"]) == 0
+    record = json.loads((out / "grasp.export.json").read_text())
+    assert record["format"] == "rexfs-grasp-export/1" and record["joint_angles"] == ch["joint_angles"]
+    assert [c["finger_link"] for c in record["contacts"]] == ch["finger_faces"] and record["rho"] == ch["rho"]
 
 
 def _check_postures(res):
