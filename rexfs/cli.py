@@ -389,8 +389,8 @@ def cmd_simulate(args) -> int:
     simulate. A negative control that held is a warning line (the check could not fail there)."""
     from .physics import simulate_dir
 
-    if args.protocol == "fc":
-        return _simulate_fc(args)
+    if args.protocol in ("fc", "tabletop"):
+        return _simulate_benchmark(args)
     for d in args.dirs:
         if Path(d).is_dir():  # physics.json and physics.png go into it: a read-only one is refused first
             check_output_folder(d, field="DIR")
@@ -407,10 +407,11 @@ def cmd_simulate(args) -> int:
     return OK
 
 
-def _simulate_fc(args) -> int:
-    """``rexfs simulate --protocol fc``: the benchmark's force-closure test of each robot grasp folder
-    (:mod:`rexfs.physics.benchmark`), ``benchmark.json`` written into it; exit 0 with an answer."""
-    from .physics.benchmark import Protocol, run_fc
+def _simulate_benchmark(args) -> int:
+    """``rexfs simulate --protocol fc | tabletop``: the benchmark's force-closure or lifting test of
+    each robot grasp folder (:mod:`rexfs.physics.benchmark`), ``benchmark.json`` written into it; exit
+    0 with an answer."""
+    from .physics.benchmark import Protocol, run_protocol
 
     fields = {"kp": args.kp, "accel": args.accel, "hold": args.hold, "mass": args.mass, "max_move": args.max_move,
               "max_turn": args.max_turn, "max_start_penetration": args.max_start_penetration}
@@ -423,10 +424,10 @@ def _simulate_fc(args) -> int:
     for d in args.dirs:
         if Path(d).is_dir():
             check_output_folder(d, field="DIR")
-        block = run_fc(d, protocol)
+        block = run_protocol(d, args.protocol, protocol)
         if not args.quiet:
-            held = sum(o["held"] for o in block["directions"])
-            print(f"{d}: fc {'success' if block['success'] else 'failure'}: {block['message']} ({held}/6 directions, "
+            held = f"{sum(o['held'] for o in block['directions'])}/6 directions, " if args.protocol == "fc" else ""
+            print(f"{d}: {args.protocol} {'success' if block['success'] else 'failure'}: {block['message']} ({held}"
                   f"start penetration {block['start_penetration'] * 1e3:.1f} mm) -> {Path(d) / 'benchmark.json'}")
     return OK
 
@@ -557,10 +558,11 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--fingers", choices=("hand", "spheres"),
                     help="a robot (grasp) result's fingers: the hand's own geometry at the found posture (default "
                          "where its URDF loads) or spheres at the found fingertip positions")
-    sm.add_argument("--protocol", choices=("wrench", "fc"), default="wrench",
+    sm.add_argument("--protocol", choices=("wrench", "fc", "tabletop"), default="wrench",
                     help="wrench (default): every W_R vertex held, and the slip and survival checks; fc: the "
                          "dexterous-grasp benchmark's force-closure test of a robot grasp folder (the whole hand, "
-                         "position-controlled, pushed along +-x, +-y, +-z; writes benchmark.json)")
+                         "position-controlled, pushed along +-x, +-y, +-z); tabletop: its lift of the object 10 cm "
+                         "off the config's table (both write benchmark.json)")
     from .physics.benchmark import Protocol
 
     fc = Protocol()

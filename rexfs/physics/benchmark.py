@@ -39,7 +39,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Protocol", "DIRECTIONS", "fc_test", "run_fc"]
+__all__ = ["Protocol", "DIRECTIONS", "fc_test", "tabletop_test", "run_protocol"]
 
 DIRECTIONS = (("-x", (-1, 0, 0)), ("+x", (1, 0, 0)), ("-y", (0, -1, 0)), ("+y", (0, 1, 0)), ("-z", (0, 0, -1)),
               ("+z", (0, 0, 1)))
@@ -52,6 +52,11 @@ class Protocol:
 
     kp: float = 5.0
     kp_slide: float = 1000.0
+    kp_lift: float = 20000.0   # N / m: the palm's lift (tabletop)
+    hand_mass: float = 1.0     # kg: the lift's damping is critical for this mass
+    gravity: float = 9.81      # m/s^2 (tabletop)
+    lift: float = 0.1          # m (tabletop)
+    lift_time: float = 1.0     # s (tabletop): the lift's ramp, then as long held
     damping: float = 0.1
     accel: float = 10.0
     hold: float = 2.0
@@ -124,6 +129,131 @@ def _turned(q0, q1) -> float:
     return float(np.degrees(2 * np.arccos(np.clip(abs(np.dot(q0, q1)), 0.0, 1.0))))
 
 
+class _Scene:
+    """The MuJoCo scene of one protocol run (module docstring): the hand, the object, optionally the
+    table with the palm on a lift (a slide along the table's normal, ``lift`` its actuator)."""
+
+    def __init__(self, urdf, palm, palm_pose, postures, pieces, mesh, protocol: Protocol, table=None):
+        import mujoco
+
+        from ..robots.chain import load_urdf
+
+        chain = load_urdf(urdf)
+        probe = _hand_spec(urdf, palm, *palm_pose, protocol, [])  # every joint of the hand, mimics included
+        every = [j.name for b in probe.bodies[1:] for j in b.joints if j.name in postures["grasp"]]
+        mimics = {j.name: j.mimic for j in chain.joints if j.mimic is not None and j.name in every}
+        self.joints = [n for n in every if n not in mimics]  # the actuated ones
+        spec = _hand_spec(urdf, palm, *palm_pose, protocol, self.joints)
+        for name, (source, multiplier, offset) in mimics.items():  # a mimic follows its source: one motor
+            e = spec.add_equality()
+            e.type, e.name1, e.name2 = mujoco.mjtEq.mjEQ_JOINT, name, source
+            e.data[:5] = [offset, multiplier, 0.0, 0.0, 0.0]
+        _add_object(spec, pieces, mesh, protocol)
+        spec.option.gravity = [0.0, 0.0, 0.0]
+        if table is not None:
+            n = np.asarray(table.normal, float)
+            spec.option.gravity = (-protocol.gravity * n).tolist()
+            plane = spec.worldbody.add_geom()
+            plane.type, plane.size, plane.pos = mujoco.mjtGeom.mjGEOM_PLANE, [2.0, 2.0, 0.01], n * table.height
+            plane.quat = _quat_z_to(n)
+            plane.contype = plane.conaffinity = 3
+            plane.condim, plane.friction = 4, [protocol.friction[0], protocol.friction[1], 1e-4]
+            root = spec.body(palm) or spec.worldbody.first_body()
+            lift = root.add_joint()
+            lift.name, lift.type, lift.axis = "lift", mujoco.mjtJoint.mjJNT_SLIDE, (root_axis(root, n))
+            lift.damping = [2 * np.sqrt(protocol.kp_lift * protocol.hand_mass), 0.0, 0.0]
+            a = spec.add_actuator()
+            a.name, a.target, a.trntype = "lift", "lift", mujoco.mjtTrn.mjTRN_JOINT
+            a.gainprm[0], a.biastype = protocol.kp_lift, mujoco.mjtBias.mjBIAS_AFFINE
+            a.biasprm[:3] = [0.0, -protocol.kp_lift, 0.0]
+            for b in spec.bodies[1:]:
+                if b.name != "object":
+                    b.gravcomp = 1.0  # the hand carries its own weight: the lift moves it, gravity loads the object
+        spec.option.timestep = protocol.timestep
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio, spec.option.noslip_iterations = protocol.impratio, protocol.noslip
+        try:
+            self.model = model = spec.compile()
+        except ValueError as e:
+            raise InputError(f"MuJoCo cannot compile the benchmark scene: {str(e).splitlines()[0]}",
+                             source=urdf) from None
+        self.data = mujoco.MjData(model)
+        self.qadr = [model.jnt_qposadr[model.joint(n).id] for n in every]
+        self.grasp = np.array([postures["grasp"][n] for n in every])
+        self.squeeze = np.array([postures["squeeze"][n] for n in every])
+        pre = postures.get("pregrasp")
+        self.pregrasp_used = pre is not None
+        self.pregrasp = self.grasp if pre is None else np.array([pre[n] for n in every])
+        self.actuated = np.array([n not in mimics for n in every])
+        self.obj = model.body("object").id
+        self.hand_geoms = model.geom_contype == 2
+        self.lifted = table is not None
+        self.protocol = protocol
+
+    def start_penetration(self) -> float:
+        """How deep the hand starts inside the object at the grasp posture (MuJoCo's contact distances)."""
+        import mujoco
+
+        m, d = self.model, self.data
+        d.qpos[self.qadr] = self.grasp
+        mujoco.mj_forward(m, d)
+        depth = 0.0
+        for c in d.contact[:d.ncon]:
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            if (self.hand_geoms[c.geom1] and b2 == self.obj) or (self.hand_geoms[c.geom2] and b1 == self.obj):
+                depth = max(depth, -float(c.dist))
+        return depth
+
+    def close(self, lift: float = 0.0) -> None:
+        """From the pregrasp, the targets moved to the grasp, then to the squeeze, then settled."""
+        import mujoco
+
+        m, d, pr = self.model, self.data, self.protocol
+        mujoco.mj_resetData(m, d)
+        d.qpos[self.qadr] = self.pregrasp
+        mujoco.mj_forward(m, d)
+        steps = int(round(pr.approach / pr.timestep))
+        for target_from, target_to in ((self.pregrasp, self.grasp), (self.grasp, self.squeeze)):
+            for k in range(steps):
+                self.set_targets(target_from + (target_to - target_from) * (k + 1) / steps, lift)
+                mujoco.mj_step(m, d)
+        for _ in range(int(round(pr.settle / pr.timestep))):
+            mujoco.mj_step(m, d)
+
+    def set_targets(self, q, lift: float = 0.0) -> None:
+        n = int(self.actuated.sum())
+        self.data.ctrl[:n] = np.asarray(q)[self.actuated]
+        if self.lifted:
+            self.data.ctrl[n] = lift
+
+
+def root_axis(root, n) -> list:
+    """The table normal ``n`` (world) in the hand root body's frame (its slide joint's axis)."""
+    from ..spatial import quat_rotation
+
+    return (quat_rotation(np.asarray(root.quat, float)).T @ np.asarray(n, float)).tolist()
+
+
+def _quat_z_to(n) -> list:
+    """A quaternion (w first) turning +z onto the unit ``n``."""
+    from ..spatial import quat_from_matrix, tangent_frame
+
+    u, v = tangent_frame(np.asarray(n, float))
+    R = np.column_stack([u, v, n]) if np.linalg.det(np.column_stack([u, v, n])) > 0 else np.column_stack([v, u, n])
+    return [float(x) for x in quat_from_matrix(R)]
+
+
+def _door(scene: _Scene, base: dict) -> dict | None:
+    depth = scene.start_penetration()
+    base["start_penetration"] = depth
+    if depth > scene.protocol.max_start_penetration:
+        return {**base, "success": False, "directions": [],
+                "message": f"the hand starts {depth * 1e3:.1f} mm inside the object (at most "
+                           f"{scene.protocol.max_start_penetration * 1e3:g} mm): failed at the door"}
+    return None
+
+
 def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, protocol: Protocol = Protocol()) -> dict:
     """The protocol of the module docstring for the hand of ``urdf`` below ``palm`` at ``palm_pose``
     ``(R, p)`` (world), with ``postures`` (:func:`rexfs.robots.squeeze.squeeze_postures`), the object's
@@ -131,58 +261,14 @@ def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, proto
     ``benchmark.json`` holds."""
     import mujoco
 
-    from ..robots.chain import load_urdf
-
-    chain = load_urdf(urdf)
-    probe = _hand_spec(urdf, palm, *palm_pose, protocol, [])  # every joint of the hand, mimics included
-    every = [j.name for b in probe.bodies[1:] for j in b.joints if j.name in postures["grasp"]]
-    mimics = {j.name: j.mimic for j in chain.joints if j.mimic is not None and j.name in every}
-    joints = [n for n in every if n not in mimics]  # the actuated ones
-    spec = _hand_spec(urdf, palm, *palm_pose, protocol, joints)
-    for name, (source, multiplier, offset) in mimics.items():  # a mimic follows its source: one motor drives both
-        e = spec.add_equality()
-        e.type, e.name1, e.name2 = mujoco.mjtEq.mjEQ_JOINT, name, source
-        e.data[:5] = [offset, multiplier, 0.0, 0.0, 0.0]
-    _add_object(spec, pieces, mesh, protocol)
-    spec.option.gravity = [0.0, 0.0, 0.0]
-    spec.option.timestep = protocol.timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-    spec.option.impratio, spec.option.noslip_iterations = protocol.impratio, protocol.noslip
-    try:
-        model = spec.compile()
-    except ValueError as e:
-        raise InputError(f"MuJoCo cannot compile the benchmark scene: {str(e).splitlines()[0]}", source=urdf) from None
-    data = mujoco.MjData(model)
-    qadr = [model.jnt_qposadr[model.joint(n).id] for n in every]
-    grasp = np.array([postures["grasp"][n] for n in every])
-    squeeze = np.array([postures["squeeze"][n] for n in every])
-    pre = postures.get("pregrasp")
-    pregrasp = grasp if pre is None else np.array([pre[n] for n in every])
-    actuated = np.array([n not in mimics for n in every])
-    obj = model.body("object").id
-    hand_geoms = model.geom_contype == 2
-
-    data.qpos[qadr] = grasp  # at the door: how deep the grasp posture starts inside the object
-    mujoco.mj_forward(model, data)
-    depth = max((-float(c.dist) for c in data.contact[:data.ncon] if hand_geoms[c.geom1] != hand_geoms[c.geom2]),
-                default=0.0)
-    base = {"protocol": "fc", "parameters": asdict(protocol), "start_penetration": max(depth, 0.0),
-            "pregrasp_used": pre is not None, "joints": joints}
-    if depth > protocol.max_start_penetration:
-        return {**base, "success": False, "directions": [],
-                "message": f"the hand starts {depth * 1e3:.1f} mm inside the object (at most "
-                           f"{protocol.max_start_penetration * 1e3:g} mm): failed at the door"}
-    mujoco.mj_resetData(model, data)
-    data.qpos[qadr] = pregrasp
-    mujoco.mj_forward(model, data)
-    steps = int(round(protocol.approach / protocol.timestep))
-    for target_from, target_to in ((pregrasp, grasp), (grasp, squeeze)):
-        for k in range(steps):
-            data.ctrl[:] = (target_from + (target_to - target_from) * (k + 1) / steps)[actuated]
-            mujoco.mj_step(model, data)
-    for _ in range(int(round(protocol.settle / protocol.timestep))):
-        mujoco.mj_step(model, data)
+    scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol)
+    model, data, obj = scene.model, scene.data, scene.obj
+    base = {"protocol": "fc", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
+            "joints": scene.joints}
+    refused = _door(scene, base)
+    if refused is not None:
+        return refused
+    scene.close()
     settled = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION)
     state = np.empty(settled)
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -215,9 +301,45 @@ def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, proto
             "message": "held in all six directions" if ok else f"lost along {', '.join(failed)}"}
 
 
-def run_fc(folder, protocol: Protocol = Protocol()) -> dict:
-    """:func:`fc_test` for the robot grasp folder ``folder`` (its ``result.json`` and ``config.toml``),
-    written to ``benchmark.json`` there and returned."""
+def tabletop_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, table,
+                  protocol: Protocol = Protocol()) -> dict:
+    """The tabletop protocol: the object resting on ``table`` (a :class:`rexfs.collision.Table`) under
+    gravity (``gravity`` m/s^2, its mass ``mass``), the hand closed to its squeeze posture as in
+    :func:`fc_test`, then the palm lifted ``lift`` m along the table's normal in ``lift_time`` s and held
+    as long (a slide driven by a stiff position actuator; the hand's weight compensated). Success: the
+    object ends within ``max_move`` m of where a rigid hold would carry it and turned less than
+    ``max_turn`` deg."""
+    import mujoco
+
+    scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol, table=table)
+    model, data, obj, pr = scene.model, scene.data, scene.obj, protocol
+    base = {"protocol": "tabletop", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
+            "joints": scene.joints}
+    refused = _door(scene, base)
+    if refused is not None:
+        return {**refused, "lifted": None}
+    scene.close()
+    p0, q0 = data.xpos[obj].copy(), data.xquat[obj].copy()
+    n = np.asarray(table.normal, float)
+    steps = int(round(pr.lift_time / pr.timestep))
+    turned = 0.0
+    for k in range(2 * steps):
+        scene.set_targets(scene.squeeze, pr.lift * min(1.0, (k + 1) / steps))
+        mujoco.mj_step(model, data)
+        turned = max(turned, _turned(q0, data.xquat[obj]))
+    off = float(np.linalg.norm(data.xpos[obj] - (p0 + pr.lift * n)))
+    rose = float((data.xpos[obj] - p0) @ n)
+    ok = off < pr.max_move and turned < pr.max_turn
+    return {**base, "success": bool(ok), "directions": [], "lifted": {"rose": rose, "off": off, "turned": turned},
+            "message": (f"lifted {rose * 1e3:.0f} mm of {pr.lift * 1e3:.0f}" if ok else
+                        f"lost: the object rose {rose * 1e3:.0f} mm of {pr.lift * 1e3:.0f}, {off * 1e3:.0f} mm off a "
+                        f"rigid hold, turned {turned:.1f} deg")}
+
+
+def run_protocol(folder, name: str = "fc", protocol: Protocol = Protocol()) -> dict:
+    """:func:`fc_test` (``name`` "fc") or :func:`tabletop_test` ("tabletop", the config's table) for the
+    robot grasp folder ``folder`` (its ``result.json`` and ``config.toml``), written to
+    ``benchmark.json`` there and returned."""
     from ..config.common import read_toml
     from ..config.grasp import parse_grasp
     from ..io import write_text_atomic
@@ -231,7 +353,7 @@ def run_fc(folder, protocol: Protocol = Protocol()) -> dict:
         raise InputError(f"no readable result.json ({type(e).__name__})", source=str(folder)) from None
     chosen = result.get("chosen")
     if result.get("job") != "grasp" and "palm_link" not in result:
-        raise InputError("--protocol fc needs a robot grasp folder (job = \"grasp\")", source=str(folder))
+        raise InputError(f"--protocol {name} needs a robot grasp folder (job = \"grasp\")", source=str(folder))
     if not isinstance(chosen, dict) or not isinstance(chosen.get("postures"), dict):
         raise InputError("no chosen grasp with postures (a grasp run with collision avoidance on writes them)",
                          source=str(folder / "result.json"), field="chosen.postures")
@@ -239,7 +361,13 @@ def run_fc(folder, protocol: Protocol = Protocol()) -> dict:
     R, p, _ = place_object(job)
     scene, _ = build_scene(job, R, p)
     palm_pose = (np.asarray(chosen["palm_rotation"], float), np.asarray(chosen["palm_position"], float))
-    block = fc_test(result["urdf"], result["palm_link"], palm_pose, chosen["postures"], scene.pieces, scene.mesh,
-                    protocol)
+    args = (result["urdf"], result["palm_link"], palm_pose, chosen["postures"], scene.pieces, scene.mesh)
+    if name == "tabletop":
+        if scene.table is None:
+            raise InputError("--protocol tabletop needs a table ([scene] table_height in the config)",
+                             source=str(folder / CONFIG), field="scene.table_height")
+        block = tabletop_test(*args, scene.table, protocol)
+    else:
+        block = fc_test(*args, protocol)
     write_text_atomic(folder / FILE, json.dumps(block, indent=2) + "\n")
     return block

@@ -90,3 +90,19 @@ def test_the_dexgraspbench_export_refuses_a_hand_it_cannot_map(panda, capsys):
     assert len(err) == 1 and "chosen.joint_angles" in err[0] and "Allegro" in err[0]
     assert main(["export", str(out), "--quiet"]) == 0  # the neutral record takes any robot
     assert json.loads((out / "grasp.export.json").read_text())["robot"]["palm_link"] == "panda_hand"
+
+
+def test_the_tabletop_lift_carries_the_box_and_open_fingers_leave_it(panda, capsys):
+    from rexfs.physics.benchmark import tabletop_test
+
+    out, result, hand, scene = panda
+    assert main(["simulate", str(out), "--protocol", "tabletop"]) == 0
+    block = json.loads((out / "benchmark.json").read_text())
+    assert block["success"] and block["lifted"]["rose"] > 0.095 and block["lifted"]["turned"] < 15
+    assert "tabletop success" in capsys.readouterr().out
+    postures = copy.deepcopy(result["chosen"]["postures"])
+    for key in ("pregrasp", "grasp", "squeeze"):
+        if postures[key] is not None:
+            postures[key]["panda_finger_joint1"] = postures[key]["panda_finger_joint2"] = 0.027
+    lost = tabletop_test(*hand, postures, scene.pieces, scene.mesh, scene.table)
+    assert not lost["success"] and lost["lifted"]["rose"] < 0.01  # it stays on the table

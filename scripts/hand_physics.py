@@ -1,0 +1,127 @@
+"""The whole Allegro hand in MuJoCo under the dexterous-grasp benchmark's protocols, from one run:
+each of the five YCB meshes of data/ycb held free in front of the UR5 (``--protocol fc``: pushes
+along +-x, +-y, +-z) and resting on a table in its three most probable stable poses (``--protocol
+tabletop``: lifted 10 cm), every grasp found by the pipeline with collision avoidance on
+(configs/robot/ur5_allegro_mustard.toml and tabletop/ur5_allegro_mustard_table.toml with the mesh
+and the pose swapped, and W_R the protocol's: its six pushes, or gravity plus pushes), then simulated by ``rexfs simulate`` (rexfs.physics.benchmark). Writes
+hand_physics.md into ``--out`` (default: a new temporary folder; ``results`` for the committed table).
+
+    python scripts/hand_physics.py --out results   # the committed results/hand_physics.md
+    python scripts/hand_physics.py --quick         # the banana only (free and pose 0)
+
+A pipeline run that ends without a grasp is a row with its status; a failed command fails the script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import tomli_w
+
+from rexfs.cli import main as rexfs
+from rexfs.config.common import read_toml
+from rexfs.experiments.runner import resolve_paths
+from rexfs.io import write_text_atomic
+from _outputs import RESULTS, ROOT, fail, output_dir
+
+SCRIPT = "hand_physics.py"
+MESHES = ("mustard_bottle", "power_drill", "banana", "gelatin_box", "master_chef_can")
+POSES = (0, 1, 2)
+FREE = ROOT / "configs" / "robot" / "ur5_allegro_mustard.toml"
+TABLE = ROOT / "configs" / "robot" / "tabletop" / "ur5_allegro_mustard_table.toml"
+TIMEOUT = 300  # s per pipeline run
+MASS, ACCEL, G = 0.1, 10.0, 9.81  # the protocols' object (kg), push (m/s^2) and gravity (tabletop)
+PUSHES = [[s * ACCEL * MASS * (k == axis) for k in range(3)] + [0.0] * 3 for axis in range(3) for s in (-1, 1)]
+LIFT = [[0.2 * MASS * G * a, 0.2 * MASS * G * b, -MASS * G, 0.0, 0.0, 0.0]
+        for a, b in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))]  # gravity plus 20 % pushes
+
+
+def pipeline(mesh: str, pose: int | None, work: Path) -> tuple[Path, dict, float]:
+    src = FREE if pose is None else TABLE
+    doc = resolve_paths(read_toml(src), src.parent)
+    doc["object"]["file"] = str(ROOT / "data" / "ycb" / f"{mesh}.obj")
+    doc["output"] = {"plot": False}
+    doc["name"] = f"{mesh}-{'free' if pose is None else f'pose{pose}'}"
+    if pose is not None:
+        doc["scene"]["stable_pose"] = pose
+    # the task the protocol tests: its six pushes (free, world frame = the object frame there), or gravity
+    # plus pushes on the protocol's 100 g object (tabletop, world frame)
+    doc["task"] = {"type": "vertices", "vertices": PUSHES if pose is None else LIFT}
+    cfg = work / f"{doc['name']}.toml"
+    cfg.write_text(tomli_w.dumps(doc))
+    out = work / doc["name"]
+    t0 = time.perf_counter()
+    code = rexfs(["run", str(cfg), "--out", str(out), "--quiet", "--timeout", str(TIMEOUT)])
+    if code not in (0, 4) or not (out / "result.json").is_file():
+        fail(SCRIPT, f"{doc['name']}: rexfs run exited {code}")
+    return out, json.loads((out / "result.json").read_text()), time.perf_counter() - t0
+
+
+def row(mesh: str, pose: int | None, out: Path, result: dict, wall: float) -> str:
+    protocol = "fc" if pose is None else "tabletop"
+    where = "free" if pose is None else f"table, pose {pose}"
+    chosen = result.get("chosen")
+    if chosen is None:
+        return f"| {mesh} | {where} | {protocol} | {result['status']} | - | - | - | - | - | {wall:.0f} | - |"
+    t0 = time.perf_counter()
+    if rexfs(["simulate", str(out), "--protocol", protocol, "--quiet"]) != 0:
+        fail(SCRIPT, f"{out.name}: rexfs simulate exited non-zero")
+    sim = time.perf_counter() - t0
+    b = json.loads((out / "benchmark.json").read_text())
+    check = result["check"]["collision"]
+    detail = (f"{sum(d['held'] for d in b['directions'])}/6 held" if protocol == "fc" else
+              "-" if b["lifted"] is None else f"rose {1e3 * b['lifted']['rose']:.0f} mm")
+    grip = chosen["postures"]["grip"]["min_normal"]
+    return (f"| {mesh} | {where} | {protocol} | reachable (rank {chosen['rank']}) | "
+            f"{'**success**' if b['success'] else 'failure'} | {detail} | "
+            f"{1e3 * check['deepest_penetration']:.1f} / {1e3 * check['deepest_fingertip_penetration']:.1f} | "
+            f"{1e3 * b['start_penetration']:.1f} | {grip:.2f} | {wall:.0f} | {sim:.0f} |")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the banana only, free and in pose 0")
+    ap.add_argument("--out", help="output folder (default: a new temporary folder)")
+    args = ap.parse_args(argv)
+    out = output_dir(SCRIPT, args.out, RESULTS, not args.quick, "--quick")
+    cases = [("banana", None), ("banana", 0)] if args.quick else \
+        [(m, None) for m in MESHES] + [(m, p) for m in MESHES for p in POSES]
+    rows = []
+    with tempfile.TemporaryDirectory() as work:
+        for mesh, pose in cases:
+            folder, result, wall = pipeline(mesh, pose, Path(work))
+            rows.append(row(mesh, pose, folder, result, wall))
+            print(rows[-1], file=sys.stderr, flush=True)
+    done = [r for r in rows if "reachable (rank" in r]
+    wins = sum("**success**" in r for r in rows)
+    md = ["# The whole Allegro hand under the benchmark's protocols", "",
+          f"Generated by `python scripts/hand_physics.py{' --quick' if args.quick else ''}` on 2 cores shared with "
+          "other jobs (times are indicative). Each grasp: the pipeline with collision avoidance on (UR5 + Allegro, "
+          "the bundled hand-over and tabletop configs with the mesh and the stable pose swapped, W_R the protocol's: "
+          "its six 1 N pushes free, gravity of its 100 g plus 20 % pushes on the table), its pregrasp -> "
+          "grasp -> squeeze postures (rexfs.robots.squeeze: joint stiffness 5 N m/rad, the squeeze from the plan's "
+          "internal grip force), then `rexfs simulate --protocol fc` (held free: a push of 10 m/s^2 x 100 g along "
+          "each of +-x, +-y, +-z for 2 s; success when the object moves < 5 cm, turns < 15 deg and has stopped "
+          "creeping, in all six) or `--protocol tabletop` (on the table under gravity, 100 g: the palm lifted 10 cm "
+          "in 1 s and held 1 s; success within 5 cm of a rigid hold and < 15 deg). The whole hand collides with the "
+          "object's convex pieces; the palm is held (fixed for fc, on a lift for tabletop; the arm is not "
+          "simulated). Friction 0.6 / 0.02. Penetration: the deepest link / fingertip inside the real mesh "
+          "(check.collision, mm); start: MuJoCo's deepest hand contact at the grasp posture (mm); grip: the least "
+          "normal force of the squeeze's internal force (N; 0: the contacts cannot squeeze the object on their "
+          "own). Not in this table yet: the baseline of a random feasible combination of the same candidates.", "",
+          f"**{wins} of {len(rows)}** grasps succeed ({len(done)} found by the pipeline).", "",
+          "| object | where | protocol | pipeline | result | detail | penetration link / tip (mm) | start (mm) "
+          "| grip (N) | pipeline (s) | simulate (s) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""]
+    write_text_atomic(out / "hand_physics.md", "\n".join(md))
+    print(f"{SCRIPT}: wrote {out / 'hand_physics.md'}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
