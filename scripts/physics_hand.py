@@ -97,8 +97,8 @@ def main(argv=None) -> int:
         "Simulator settings: rexfs.physics.Settings defaults (timestep 5e-4 s, elliptic cones, impratio 100, "
         "noslip 50, Newton, ramp 0.2 s, hold 0.3 s). Every posture is collision-free (rexfs.collision, the "
         "default: no link inside the object's convex pieces, proved by separating planes and checked against the "
-        "real mesh); the simulation still lets only the fingertip geoms collide (the whole hand in physics is "
-        "issue 27).", "",
+        "real mesh); this check lets only the fingertip geoms collide (the whole hand, position-controlled: "
+        "`rexfs simulate --protocol fc | tabletop`, results/hand_physics.md).", "",
         "| config | fingers | FK pinocchio (m) | FK MuJoCo (m) | held | slip | force error | scale | "
         "controls slipped | mu factor | load factor | simulate (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""])

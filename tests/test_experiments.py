@@ -320,7 +320,7 @@ def test_dask_address_errors_are_one_line(tmp_path, capsys):
 
 
 def test_a_sweep_over_margins_prices_robustness(tmp_path):
-    """Issue 15: margins are config fields like any other, so a sweep prices them; each run certifies its
+    """Margins are config fields like any other, so a sweep prices them; each run certifies its
     robust problem (result.json says which margins), load exactly (1 + l) rho, friction monotone."""
     sw = make_sweep(tmp_path, sweep="""
         base = "case.toml"

@@ -259,6 +259,11 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
         else:
             problem = replace(problem, candidates=Candidates(c.points[keep], c.normals[keep], c.mu[keep],
                                                              c.labels[keep], source=c.source))
+    from ..search.methods import choices
+
+    if not choices()[m.search.method].ranking:
+        problems.add("search.method", f"the grasp pipeline tries the top K combinations: it needs a method that "
+                     f"ranks ({', '.join(k for k, v in choices().items() if v.ranking)}), not {m.search.method!r}")
     if m.scene.stable_pose is not None and m.scene.table_height is None:
         problems.add("scene.stable_pose", "a stable pose rests the object on a table: give scene.table_height")
     if m.scene.stable_pose is not None and p.object_rpy is not None:

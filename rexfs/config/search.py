@@ -246,8 +246,11 @@ class SearchSection(Section):
 
     @model_validator(mode="after")
     def _top(self):
-        if self.top > 1 and self.method not in ("auto", "fast"):
-            refuse([("top", f"top > 1 needs method fast or auto, not {self.method!r}")])
+        from ..search.methods import choices
+
+        if self.top > 1 and not choices()[self.method].ranking:
+            ranking = ", ".join(k for k, m in choices().items() if m.ranking)
+            refuse([("top", f"top > 1 needs a method that ranks ({ranking}), not {self.method!r}")])
         return self
 
 

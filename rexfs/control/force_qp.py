@@ -1,4 +1,4 @@
-"""Contact forces for a grasp controller (issue 13, section 3): at every control tick, the forces the
+"""Contact forces for a grasp controller: at every control tick, the forces the
 fingers must apply to balance the wrench the controller measures.
 
 The quadratic program, for m chosen contacts of one grasp::

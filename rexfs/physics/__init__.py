@@ -1,4 +1,4 @@
-"""The physics check of a grasp in MuJoCo (issue 13 section 2): :mod:`.model` (the MJCF model, the
+"""The physics check of a grasp in MuJoCo: :mod:`.model` (the MJCF model, the
 fingers as spheres), :mod:`.hand` (a robot result's fingers as the hand's own geometry),
 :mod:`.simulate` (one vertex: hold or slip; the bisections), :mod:`.check` (every vertex, the negative
 controls, the survival; ``physics.json`` and its plot). Needs the ``physics`` extra (``mujoco``)."""

@@ -1,6 +1,6 @@
 """The whole hand in MuJoCo under the force-closure protocol of the dexterous-grasp benchmark
 (DexGraspBench, from the BODex paper, ICRA 2025; our own implementation of its published protocol):
-``rexfs simulate DIR --protocol fc`` on a robot grasp folder (issue 27).
+``rexfs simulate DIR --protocol fc`` on a robot grasp folder.
 
 * **the hand**: the palm link and its subtree of the composed URDF (MuJoCo's URDF compiler, visual
   elements dropped, :func:`~.hand.hand_urdf`), the palm fixed at the found pose (the benchmark holds

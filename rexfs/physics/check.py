@@ -1,4 +1,4 @@
-"""``rexfs simulate``: the physics check of a grasp in MuJoCo (issue 13 section 2, issue 15's survival).
+"""``rexfs simulate``: the physics check of a grasp in MuJoCo (holds, slips, survival factors).
 
 :func:`plan` turns a grasp of a problem into a :class:`~rexfs.physics.simulate.Plan` (the unit scaling
 of :mod:`rexfs.problem.scaling`, the planned forces of Subproblem 2 at every vertex); :func:`check` runs

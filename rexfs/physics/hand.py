@@ -1,4 +1,4 @@
-"""The hand's own geometry in the MuJoCo model of a robot grasp (issue 13 section 2): the fingers of
+"""The hand's own geometry in the MuJoCo model of a robot grasp: the fingers of
 the composed URDF a ``grasp`` result names, at the found posture, pressing with the planned normal
 forces through joint torques.
 

@@ -1,4 +1,4 @@
-"""The MuJoCo model of a grasp (issue 13 section 2): the object a free body, each finger a sphere on a
+"""The MuJoCo model of a grasp: the object a free body, each finger a sphere on a
 slide joint along its contact normal pushed by a force actuator; every tangential force is MuJoCo's own
 Coulomb friction.
 

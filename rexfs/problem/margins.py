@@ -184,10 +184,11 @@ def robust(problem, margins: Margins):
     contact = problem.contact
     for value, field in ((margins.normal_tolerance_deg, "grasp.normal_tolerance_deg"),
                          (margins.position_tolerance, "grasp.position_tolerance")):
-        if value > 0 and contact.kind != "point":
+        if value > 0 and not contact.robust_normals:
             why = ("the torsion axis moves with the normal, so the robust set is no soft-finger cone"
-                   if contact.torsion else "a frictionless contact's force ray has no cone to shrink")
-            raise InputError(f"applies to point contacts only, not {contact.kind!r}: {why}", field=field)
+                   if contact.torsion else "its force set is no friction cone to shrink")
+            raise InputError(f"applies to contact models with a robust form (point contacts), not {contact.kind!r}: "
+                             f"{why}", field=field)
     if margins.position_tolerance > 0 and not margins.force_bound > 0:
         raise InputError("needs its force bound grasp.position_force_bound R > 0 (a search config derives it, "
                          "rexfs.config.search.position_margins)", field="grasp.position_tolerance")

@@ -1,4 +1,4 @@
-"""``rexfs export DIR``: a robot grasp folder in a form other tools read (issue 27 item 3).
+"""``rexfs export DIR``: a robot grasp folder in a form other tools read.
 
 * ``--format json`` (``grasp.export.json``): a neutral, documented record (:data:`JSON_FORMAT`): the
   object (mesh path, scale, pose), the palm (link, position, quaternion ``w, x, y, z``, world = the

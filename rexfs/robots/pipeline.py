@@ -257,7 +257,7 @@ def _compatible_top(problem, cfg, K: int, job, prep):
     world = c.points @ prep.rotation.T + prep.position
     depth = K
     while True:
-        res = solve(problem, "fast", tol=cfg.tol, progress=False, criterion=cfg.criterion, top=depth)
+        res = solve(problem, cfg.method, tol=cfg.tol, progress=False, criterion=cfg.criterion, top=depth)
         ranked = res.extra.get("top") or ([{"rank": 1, "rho": res.rho, "contacts": list(res.contacts)}]
                                           if res.rho is not None and res.status in ("optimal",) else [])
         top = [e for e in ranked if hand_compatible(world[list(e["contacts"])], balls)][:K]

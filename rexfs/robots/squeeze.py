@@ -1,4 +1,4 @@
-"""Postures a position-controlled hand can execute: pregrasp -> grasp -> squeeze (issue 27 item 1).
+"""Postures a position-controlled hand can execute: pregrasp -> grasp -> squeeze.
 
 A hand whose joints are position-controlled with stiffness ``K`` (N m / rad; DexGraspBench's
 ``kp = 5`` by default; a prismatic joint's in N / m, 1000 by default) presses only where its targets lie beyond the object. At the grasp posture

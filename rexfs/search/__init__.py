@@ -12,7 +12,7 @@ what it can do (ranking, certificates, parallel runs) instead of its name:
 * ``fast``       -- the certified search with dual support bounds over candidate-cluster tuples
   (:mod:`.fast`): the same optimum as ``paper`` and ``exhaustive``, orders of magnitude sooner, with
   a certificate (:mod:`rexfs.search.certificate`) and the ``top`` K combinations ranked;
-* ``fast-v1``    -- the fast search as it was before issue 14 (one dense bound pass per batch): the
+* ``fast-v1``    -- the fast search as it was before its compiled kernels (one dense bound pass per batch): the
   benchmarks' baseline, with a certificate, no ranking;
 * ``auto``       -- the best available method (``fast``).
 

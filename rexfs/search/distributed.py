@@ -16,7 +16,7 @@ solver-decided combination) -- and deals the open tuples out again, in as many p
 while work is open.
 
 The warm start (its coarse search on a few hundred representatives included) runs in the driver, while
-the workers load the engine. Dealing the coarse search out too (tried for issue 14) saved the workers'
+the workers load the engine. Dealing the coarse search out too (tried, and measured) saved the workers'
 wait but made the whole search slower: its units, each missing the others' latest duals, solved more
 coarse combinations, and all their duals joined the fine pool (at n = 2000, 4 fingers: pool 3600 duals
 instead of 3000, 14 % more bound blocks in all, the 2-worker search 29.1 s against 26.5 s, medians of 3).

@@ -26,7 +26,7 @@ The incumbent comes from the same search run on a coarse subset of representativ
 Bounding a batch of tuples (:meth:`FastSearch._bound`) and splitting it (:meth:`FastSearch._split`)
 are compiled (:mod:`.kernels`, numba): each tuple's sums against the pool in L1-sized blocks of duals,
 stopped at the first block that prunes it. ``legacy=True`` (method ``fast-v1``) keeps the single
-dense numpy pass of the search before issue 14, the benchmarks' baseline.
+dense numpy pass of the search before its compiled kernels, the benchmarks' baseline.
 
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
 pool's support values (n x K float64) and per-node maxima ((2n - 1) x K float32) are kept within
@@ -331,7 +331,7 @@ class FastSearch:
                  criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
                  stage: str = "", pool_memory: int = POOL_MEMORY, legacy: bool = False):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
-        self.legacy = legacy  # the search before issue 14 (method ``fast-v1``): one dense bound pass
+        self.legacy = legacy  # the search before its compiled kernels (method ``fast-v1``): one dense bound pass
         self.progress = progress or Progress("fast", False)
         self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
         self.progress(lambda: f"{stage}{problem.candidates.n} candidates, {problem.fingers} fingers, "
@@ -533,7 +533,7 @@ class FastSearch:
         return alive, lb
 
     def _bound_dense(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_bound` as before issue 14: every tuple against the whole pool in one pass."""
+        """:meth:`_bound` as before the compiled kernels: every tuple against the whole pool in one pass."""
         pool = self.pool
         nm = pool.node_max32
         S = nm[T[:, 0]].copy()
@@ -717,7 +717,7 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
 
 
 def search_legacy(problem: GraspProblem, **options) -> MethodOutcome:
-    """:func:`search` as before issue 14 (method ``fast-v1``)."""
+    """:func:`search` as before the compiled kernels (method ``fast-v1``)."""
     return search(problem, legacy=True, **options)
 
 
@@ -725,7 +725,7 @@ def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: 
            jobs: int = 1, legacy: bool = False, engine=None) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
     its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``legacy``: the search as
-    before issue 14 (method ``fast-v1``, the benchmarks' baseline). ``engine``: the class that runs it
+    before the compiled kernels (method ``fast-v1``, the benchmarks' baseline). ``engine``: the class that runs it
     (default :class:`FastSearch`; :class:`rexfs.search.distributed.DaskSearch` deals its parallel
     phase to Dask)."""
     t0 = time.perf_counter()

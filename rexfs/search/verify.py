@@ -817,9 +817,11 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
             rep.not_applicable = (f"result.json: status: a search that ended {result.get('status')!r}: only finished searches "
                                   "(optimal, infeasible) carry a certificate")
             return rep.fail(rep.not_applicable)
-        if result.get("method") not in ("fast", "fast-v1"):  # the methods that write certificates
+        from .methods import METHODS
+
+        if not getattr(METHODS.get(result.get("method")), "certificates", False):  # the methods that write them
             rep.not_applicable = (f"result.json: method: {result.get('method')!r} writes no certificate: rerun with "
-                                  "method = \"fast\" to get one")
+                                  f"one that does ({', '.join(k for k, m in METHODS.items() if m.certificates)})")
             return rep.fail(rep.not_applicable)
         cert = _read(path, "certificate.json")
     except InputError as e:  # a file no reader may trust: bad input, not a violation

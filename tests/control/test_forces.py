@@ -1,4 +1,4 @@
-"""``rexfs.forces`` / ``ForceController`` (issue 13 section 3) against numbers computed elsewhere: the
+"""``rexfs.forces`` / ``ForceController`` against numbers computed elsewhere: the
 forces balance the wrench by an independent sum of moments and lie in the exact friction cone by the
 contact model's own object-frame check; the linearized minimum-norm value converges as O(1 / L^2) to
 the exact minimum-norm SOCP, solved both by cvxpy (an independent formulation) and by rexfs's

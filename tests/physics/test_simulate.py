@@ -1,6 +1,6 @@
 """The physics check in MuJoCo (rexfs.physics): a certified grasp holds at every W_R vertex with
 MuJoCo's contact forces equal to the plan, the negative controls slip, a margin-certified grasp holds
-where the nominal optimum slips (issue 15), and ``rexfs simulate`` exits as documented.
+where the nominal optimum slips (under margins), and ``rexfs simulate`` exits as documented.
 
 MuJoCo is the independent party: its contact solver, not rexfs, decides the tangential forces. The
 instance is the paper prism on a coarse grid with four vertices of eq. (12)'s box, so each test runs

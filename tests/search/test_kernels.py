@@ -23,7 +23,7 @@ def numpy_bound(nm, K, invh, T, cut):
 
 
 def numpy_split(T, size, left, right):
-    """The split of the search before it was compiled (fast.py up to issue 14's kernels)."""
+    """The split of the search before it was compiled (fast.py before its compiled kernels)."""
     col = size[T].argmax(axis=1)
     node = T[np.arange(len(T)), col]
     same = T == node[:, None]

@@ -1,4 +1,4 @@
-"""The fast search's anytime trace (issue 14): the incumbent never rises, the proved lower bound never
+"""The fast search's anytime trace: the incumbent never rises, the proved lower bound never
 exceeds the optimum the exhaustive search finds, the gap closes when the search finishes; result.json
 carries it and ``rexfs run`` draws it (gap.png); the previous search (method fast-v1) finds the same."""
 

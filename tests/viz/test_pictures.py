@@ -1,4 +1,4 @@
-"""The pictures a reader trusts (issue 12, section 2): legends, axis labels with units, rho with its
+"""The pictures a reader trusts: legends, axis labels with units, rho with its
 unit, every rank of a --top K run, polished contacts that are not called candidates, report lines
 that never join different configurations, labels inside the figure and clear of the ticks.
 

@@ -71,7 +71,9 @@ class ContactModel(ABC):
 
     Class attributes a model sets: ``torsion`` (its variables end with one torsion), ``exact_support``
     (``support`` is the exact support value, so a dual proves the optimum; else an upper bound and
-    an SOCP decides), ``polishable`` (:mod:`rexfs.refine` can slide its contacts)."""
+    an SOCP decides), ``polishable`` (:mod:`rexfs.refine` can slide its contacts), ``robust_normals``
+    (its force set under a normal or position tolerance is a shrunk friction cone,
+    :mod:`rexfs.problem.margins`)."""
 
     kind: str = "point"
     torsional_mu: float = 0.0
@@ -80,6 +82,7 @@ class ContactModel(ABC):
     torsion: ClassVar[bool] = False
     exact_support: ClassVar[bool] = True
     polishable: ClassVar[bool] = False
+    robust_normals: ClassVar[bool] = False
 
     def __new__(cls, kind: str = "point", *args, **kwargs):
         if cls is ContactModel:

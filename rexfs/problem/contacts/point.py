@@ -44,6 +44,7 @@ def check_friction(mu, kind: str) -> None:
 class PointContact(ContactModel):
     kind: str = "point"
     polishable = True
+    robust_normals = True  # a tilted normal within the tolerance: the cone shrinks
 
     def check_dim(self, dim, mu):
         """Friction ``mu >= MU_MIN`` at every candidate (:func:`check_friction`)."""

@@ -25,6 +25,7 @@ class SoftFinger(PointContact):
     torsion = True
     exact_support = False
     polishable = False
+    robust_normals = False  # the torsion axis moves with the normal: no soft-finger cone to shrink
 
     def __post_init__(self):
         super().__post_init__()
