@@ -582,9 +582,7 @@ def build_parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export", help="a robot grasp folder for other tools: a neutral JSON record, or the "
                         "dexgraspbench per-grasp dictionary (Menagerie Allegro qpos)")
     ex.add_argument("dir")
-    from .robots.export import FORMATS
-
-    ex.add_argument("--format", choices=FORMATS, default="json", help="json (default: grasp.export.json) or "
+    ex.add_argument("--format", choices=("json", "dexgraspbench"), default="json", help="json (default: grasp.export.json) or "
                     "dexgraspbench (grasp.dexgraspbench.npy, numpy.save of a dict)")
     ex.add_argument("--out", help="the file to write (default: into the folder)")
     ex.add_argument("--quiet", action="store_true", help="no summary line")
@@ -596,7 +594,8 @@ def build_parser() -> argparse.ArgumentParser:
     vw.set_defaults(func=cmd_view)
     s = sub.add_parser("schema", help="print the JSON Schema of a job kind's config files (or of sweep files), "
                        "for editors to complete and check them")
-    s.add_argument("job", choices=_LazyChoices(schemas))
+    s.add_argument("job", choices=_LazyChoices(schemas), metavar="JOB",  # a metavar: the parser never lists them
+                   help="a job kind (rexfs.jobs.JOBS: search, closure, reach, grasp, ...) or sweep")
     s.set_defaults(func=cmd_schema)
     return p
 

@@ -48,7 +48,8 @@ def grip_force(points, normals, mu, rho: float) -> tuple[np.ndarray | None, floa
     """``(f, min_normal)``: the internal force of the module docstring (``f`` (m, 3), N, the force
     each contact applies to the object; world frame) for contacts at ``points`` with outward
     ``normals`` and friction ``mu`` (one per contact), or ``(None, 0)`` when the LP fails."""
-    from scipy.optimize import linprog
+    from ..solvers.highs_lp import solve_lp
+    from ..solvers.status import OPTIMAL
 
     X, N = np.asarray(points, float), np.asarray(normals, float)
     mu = np.broadcast_to(np.asarray(mu, float), (len(X),))
@@ -81,12 +82,10 @@ def grip_force(points, normals, mu, rho: float) -> tuple[np.ndarray | None, floa
         rhs.append(float(rho))
     cost = np.zeros(nv)
     cost[-1] = -1.0
-    res = linprog(cost, A_ub=np.array(rows), b_ub=np.array(rhs), A_eq=A_eq, b_eq=np.zeros(6),
-                  bounds=[(None, None)] * nv, method="highs")
-    if res.status != 0:
+    res = solve_lp(cost, np.array(rows), np.array(rhs), A_eq, np.zeros(6), [(None, None)] * nv)
+    if res.status != OPTIMAL:
         return None, 0.0
-    t = float(res.x[-1])
-    return res.x[:-1].reshape(m, 3), t
+    return res.x[:-1].reshape(m, 3), float(res.x[-1])
 
 
 def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, *, stiffness: float = STIFFNESS,
