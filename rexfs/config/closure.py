@@ -24,7 +24,7 @@ section 3.1) and the frozen :class:`ClosureSpec` it parses into::
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from ..errors import InputError
 from .common import (Boolean, ConeEdges, NonNegativeInt, OutputSection, Positive, PositiveInt, Section,
@@ -50,20 +50,25 @@ Contacts = checked(PositiveInt, _contacts, {"maximum": MAX_CONTACTS})
 class ClosureSection(Section):
     """The shape and the synthesis options (rexfs.closure.synthesis.synthesize_closure)."""
 
-    shape: Shape
-    radius: Positive | None = None  # sphere, cylinder (default 1)
-    height: Positive | None = None  # cylinder (default 2)
-    semi_axes: vector(3) | None = None  # ellipsoid (default [1, 0.8, 0.6])
-    vertices: vectors(3) | None = None  # polyhedron: their convex hull
-    shrink: Positive | None = None  # polyhedron (default 0.2, < 1): keeps contacts off the edges
-    contacts: Contacts = 3
-    mu: Positive = 0.5
-    cone: Cone = "nonlinear"
-    cone_edges: ConeEdges = 8
-    seed: NonNegativeInt = 0
-    max_iter: NonNegativeInt = 50
-    force_balance_cuts: Boolean = False
-    restarts: PositiveInt = 3
+    shape: Shape = Field(description="the surface: sphere, ellipsoid, cylinder or polyhedron")
+    radius: Positive | None = Field(None, description="sphere, cylinder: the radius (m, default 1)")
+    height: Positive | None = Field(None, description="cylinder: the side surface's height, |z| <= height / 2 "
+                                    "(m, default 2)")
+    semi_axes: vector(3) | None = Field(None, description="ellipsoid: the semi-axes (m, default [1, 0.8, 0.6])")
+    vertices: vectors(3) | None = Field(None, description="polyhedron: points whose convex hull is the shape (m)")
+    shrink: Positive | None = Field(None, description="polyhedron: each facet scaled by 1 - shrink about its "
+                                    "centre, keeping contacts off the edges (below 1, default 0.2)")
+    contacts: Contacts = Field(3, description="the number of contacts")
+    mu: Positive = Field(0.5, description="the friction coefficient (force closure needs friction)")
+    cone: Cone = Field("nonlinear", description="the friction cones: nonlinear (eq. 10-11) or linearized "
+                       "(eq. 12-14, cone_edges edges)")
+    cone_edges: ConeEdges = Field(8, description="the edges of the linearized cones and of the check's Q1 cones")
+    seed: NonNegativeInt = Field(0, description="the first attempt's randomization seed (attempt k: seed + k)")
+    max_iter: NonNegativeInt = Field(50, description="sequential-SDP iterations of Algorithm 1 per attempt")
+    force_balance_cuts: Boolean = Field(False, description="add the valid cuts (sum_i f_i)_k f_jl = 0: a tighter "
+                                        "relaxation, but inexact SDPs from 3 contacts on")
+    restarts: PositiveInt = Field(3, description="attempts: randomized, then once without randomization, then "
+                                  "randomized with new seeds")
 
     @model_validator(mode="after")
     def _shape_keys(self):
@@ -83,10 +88,10 @@ class ClosureSection(Section):
 class ClosureConfig(Section):
     """A closure config file (``job = "closure"``)."""
 
-    name: String | None = None
-    job: ClosureJob
-    closure: ClosureSection = table()
-    output: OutputSection = table()
+    name: String | None = Field(None, description="the run's name (default: the config file's stem)")
+    job: ClosureJob = Field(description="what the config runs: force-closure synthesis")
+    closure: ClosureSection = table("the shape and the synthesis options")
+    output: OutputSection = table("what is written besides result.json")
 
 
 @dataclass(frozen=True)

@@ -59,9 +59,10 @@ class Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
-def table():
-    """The field of a section that may be left out (then its defaults)."""
-    return Field(default={}, validate_default=True)
+def table(description: str | None = None):
+    """The field of a section that may be left out (then its defaults); ``description``: what the
+    schema says of it."""
+    return Field(default={}, validate_default=True, description=description)
 
 
 def default_name(source: str, name: str | None) -> str:
@@ -209,7 +210,8 @@ ConeEdges = checked(Integer, check_cone_edges, {"minimum": MIN_CONE_EDGES, "maxi
 class OutputSection(Section):
     """What is written besides result.json."""
 
-    plot: Boolean = True
+    plot: Boolean = Field(True, description="draw the run's plots (png) and, where its job has one, the "
+                          "interactive view")
 
 
 # --------------------------------------------------------------------------------------------------

@@ -47,19 +47,27 @@ TaskFrame = choice("object", "world")
 class PipelineSection(Section):
     """Where the object is for the robot, and how reachability is tried (rexfs.robots.pipeline)."""
 
-    object_position: vector(3) | None = None
-    object_rpy: vector(3) | None = None
-    candidate_labels: list[Integer] | None = None
-    top: PositiveInt | None = None
-    palm_halfspaces: vectors(4) | None = None
-    hand_attempts: PositiveInt = 3
+    object_position: vector(3) | None = Field(None, description="the object frame's origin in the robot base "
+                                              "frame (m; default: the base frame's origin)")
+    object_rpy: vector(3) | None = Field(None, description="the object frame's orientation in the robot base frame "
+                                         "(degrees, URDF roll-pitch-yaw)")
+    candidate_labels: list[Integer] | None = Field(None, description="keep only the candidates with these labels "
+                                                   "(faces), e.g. a cylinder's side")
+    top: PositiveInt | None = Field(None, description="the combinations checked for reachability, best first "
+                                    "(default: search.top when given, else 10)")
+    palm_halfspaces: vectors(4) | None = Field(None, description="rows [hx, hy, hz, d]: h' p_palm >= d in the robot "
+                                               "base frame (m), e.g. the palm above the object")
+    hand_attempts: PositiveInt = Field(3, description="palm poses the hand BMI tries per finger assignment "
+                                       "(new seeds)")
     assignments: PositiveInt | None = Field(None, description="finger assignments tried per combination, the best "
                                             "rigid fit first (default: all of them; fewer is faster, and a "
                                             "combination rejected then is not proved unreachable)")
-    finger_links: list[String] | None = None
-    max_iter: PositiveInt = 20
-    restarts: PositiveInt = 4
-    finger_clearance: NonNegative | None = None
+    finger_links: list[String] | None = Field(None, description="the built-in hand's finger faces, by link "
+                                              "(default: all of them; with [hand] or robot.hand: hand.fingers)")
+    max_iter: PositiveInt = Field(20, description="sequential-SDP iterations per attempt of each reachability BMI")
+    restarts: PositiveInt = Field(4, description="attempts of each reachability BMI (new randomization seeds)")
+    finger_clearance: NonNegative | None = Field(None, description="each finger's joint frames at least this far "
+                                                 "outside its contact's tangent plane (m; default: no such bound)")
 
 
 class FingerSection(Section):
@@ -67,18 +75,24 @@ class FingerSection(Section):
     (default 0) and, for a box, the ``normal`` of the touching face; for ``"points"`` a ``point``
     and outward ``normal`` (link frame, m)."""
 
-    link: String
-    collision: NonNegativeInt | None = None
-    point: vector(3) | None = None
-    normal: vector(3) | None = None
+    link: String = Field(description="the fingertip's link in the URDF")
+    collision: NonNegativeInt | None = Field(None, description="fingertips = \"collision\": which collision "
+                                             "element of the link (default 0)")
+    point: vector(3) | None = Field(None, description="fingertips = \"points\": the contact point (m, link "
+                                    "frame)")
+    normal: vector(3) | None = Field(None, description="the outward normal (link frame): of the point, or of the "
+                                     "touching face of a box collision")
 
 
 class HandSection(Section):
     """The fingertips of a robot from a model or a URDF (rexfs.robots.fingertips); default: the hand
     model's fingers, their collision geometry."""
 
-    fingertips: FingertipMode = "collision"
-    fingers: list[FingerSection] | None = None
+    fingertips: FingertipMode = Field("collision", description="the fingertips' geometry: \"collision\" (each "
+                                      "finger link's collision sphere or box face) or \"points\" (a point and "
+                                      "normal on each link)")
+    fingers: list[FingerSection] | None = Field(None, description="the fingertips, one per finger (default: the "
+                                                "hand model's)")
 
 
 class ObstacleSection(Section):
@@ -136,13 +150,15 @@ class CollisionSection(Section):
 class GraspConfig(SearchSections):
     """A grasp config file (``job = "grasp"``): a search config plus the robot and the pipeline."""
 
-    name: String | None = None
-    job: GraspJobKind
-    robot: RobotSection = table()
-    hand: HandSection | None = None
-    pipeline: PipelineSection = table()
-    scene: SceneSection = table()
-    collision: CollisionSection = table()
+    name: String | None = Field(None, description="the run's name (default: the config file's stem)")
+    job: GraspJobKind = Field(description="what the config runs: the grasp pipeline (search, polish, "
+                              "reachability)")
+    robot: RobotSection = table("the arm and its hand (default: the built-in IRB140 + 3-finger hand)")
+    hand: HandSection | None = Field(None, description="the fingertips of a hand model or a URDF "
+                                     "(rexfs.robots.fingertips)")
+    pipeline: PipelineSection = table("where the object is for the robot, and how reachability is tried")
+    scene: SceneSection = table("what the object stands on and what else is there")
+    collision: CollisionSection = table("collision avoidance (on by default)")
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydantic import model_validator
+from pydantic import Field, model_validator
 
 from ..errors import InputError
 from .common import (NonNegativeInt, OutputSection, PositiveInt, Section, String, checked, choice,
@@ -57,8 +57,9 @@ Samples = checked(PositiveInt, _samples, {"maximum": MAX_TARGETS})
 class MountSection(Section):
     """The hand's root frame in the arm's flange frame (URDF convention; m, deg)."""
 
-    xyz: vector(3) = (0.0, 0.0, 0.0)
-    rpy: vector(3) = (0.0, 0.0, 0.0)
+    xyz: vector(3) = Field((0.0, 0.0, 0.0), description="the hand root's position in the flange frame (m)")
+    rpy: vector(3) = Field((0.0, 0.0, 0.0), description="the hand root's orientation in the flange frame "
+                           "(degrees, URDF roll-pitch-yaw)")
 
 
 class RobotSection(Section):
@@ -66,11 +67,16 @@ class RobotSection(Section):
     registered arm ``model`` with a ``hand`` model on its flange at ``mount``
     (rexfs.robots.models.MODELS; extra ``robots``)."""
 
-    urdf: String | None = None  # relative to the config file
-    palm_link: String | None = None
-    model: String | None = None
-    hand: String | None = None
-    mount: MountSection | None = None
+    urdf: String | None = Field(None, description="the robot's URDF, relative to the config file (default: the "
+                                "built-in IRB140 + 3-finger hand)")
+    palm_link: String | None = Field(None, description="the link whose frame origin is the palm centre (default: "
+                                     "the built-in robot's or the hand model's palm)")
+    model: String | None = Field(None, description="a registered arm instead of urdf (rexfs.robots.models.MODELS: "
+                                 "ur5, ur10, panda; extra robots)")
+    hand: String | None = Field(None, description="a registered hand on the arm model's flange (allegro_right, "
+                                "allegro_left, panda_gripper)")
+    mount: MountSection | None = Field(None, description="where robot.hand's root is in the flange frame "
+                                       "(default: at the flange)")
 
     @model_validator(mode="after")
     def _one_robot(self):
@@ -88,19 +94,25 @@ class RobotSection(Section):
 class ReachSection(Section):
     """The targets (one of target, targets, box_lower/box_upper) and the IK options (rexfs.robots.ik)."""
 
-    target: vector(3) | None = None
-    targets: vectors(3) | None = None
-    box_lower: vector(3) | None = None
-    box_upper: vector(3) | None = None
-    samples: Samples | None = None  # default 1000
-    grid: vector(3) | None = None  # [nx, ny, nz]: a regular grid over the box, instead of samples
-    sample_seed: NonNegativeInt = 0
-    part: NonNegativeInt = 0
-    parts: PositiveInt = 1
-    max_iter: PositiveInt = 15
-    restarts: PositiveInt = 4
-    nonlinear_starts: NonNegativeInt = 0
-    seed: NonNegativeInt = 0
+    target: vector(3) | None = Field(None, description="one target of the palm centre (m, URDF base frame)")
+    targets: vectors(3) | None = Field(None, description="a list of targets of the palm centre (m, URDF base "
+                                       "frame)")
+    box_lower: vector(3) | None = Field(None, description="the lower corner of a box of targets (m, URDF base "
+                                        "frame)")
+    box_upper: vector(3) | None = Field(None, description="the upper corner of the box of targets (m, URDF base "
+                                        "frame)")
+    samples: Samples | None = Field(None, description="targets drawn uniformly in the box (default 1000)")
+    grid: vector(3) | None = Field(None, description="[nx, ny, nz]: a regular grid over the box, instead of "
+                                   "samples")
+    sample_seed: NonNegativeInt = Field(0, description="the random seed of the box's samples")
+    part: NonNegativeInt = Field(0, description="this run answers the targets part, part + parts, ... (a map "
+                                 "split over runs)")
+    parts: PositiveInt = Field(1, description="the number of runs the targets are split over")
+    max_iter: PositiveInt = Field(15, description="sequential-SDP iterations per IK attempt")
+    restarts: PositiveInt = Field(4, description="IK attempts (new randomization seeds) after an unknown")
+    nonlinear_starts: NonNegativeInt = Field(0, description="above 0: also run scipy least-squares IK from this "
+                                             "many random starts")
+    seed: NonNegativeInt = Field(0, description="the IK's randomization seed")
 
     @model_validator(mode="after")
     def _targets(self):
@@ -143,11 +155,11 @@ class ReachSection(Section):
 class ReachConfig(Section):
     """A reach config file (``job = "reach"``)."""
 
-    name: String | None = None
-    job: ReachJob
-    robot: RobotSection = table()
-    reach: ReachSection = table()
-    output: OutputSection = table()
+    name: String | None = Field(None, description="the run's name (default: the config file's stem)")
+    job: ReachJob = Field(description="what the config runs: palm-centre reachability of a robot")
+    robot: RobotSection = table("the robot: a URDF and its palm link, or an arm model with a hand model")
+    reach: ReachSection = table("the targets and the IK options (rexfs.robots.ik)")
+    output: OutputSection = table("what is written besides result.json")
 
 
 @dataclass(frozen=True)

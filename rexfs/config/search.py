@@ -130,38 +130,57 @@ Tol = checked(Positive, _tol, _tol_range)
 class ObjectSection(Section):
     """The geometry (rexfs.geometry.build_object, which checks the keys each type takes)."""
 
-    type: ObjectType
-    vertices: list[list[Number]] | None = None
-    extents: list[Number] | None = None
-    height: Number | None = None
-    radius: Number | None = None
-    semi_axes: list[Number] | None = None
-    file: String | None = None
-    scale: Number | None = None
-    centre: Boolean | None = None
+    type: ObjectType = Field(description="the object: outline, box, prism, cylinder, sphere, ellipsoid, mesh, or "
+                             "one of the paper's (paper_prism, paper_case1, paper_case2)")
+    vertices: list[list[Number]] | None = Field(None, description="outline, prism: the polygon's vertices "
+                                                "[[x, y], ...], counter-clockwise (m)")
+    extents: list[Number] | None = Field(None, description="box: its full side lengths [x, y, z] (m)")
+    height: Number | None = Field(None, description="prism, cylinder: the height along z (m)")
+    radius: Number | None = Field(None, description="cylinder, sphere: the radius (m)")
+    semi_axes: list[Number] | None = Field(None, description="ellipsoid: the semi-axes [a, b, c] (m)")
+    file: String | None = Field(None, description="mesh: the mesh file (STL, OBJ, PLY, ...), relative to the "
+                                "config, or shared:<path> in the shared data folder")
+    scale: Number | None = Field(None, description="mesh: the factor the file's coordinates are multiplied by "
+                                 "(default 1)")
+    centre: Boolean | None = Field(None, description="outline, prism, mesh: move the centroid to the origin "
+                                   "(default: true for an outline or a prism, false for a mesh)")
 
 
 class SamplingSection(Section):
     """How candidates are sampled on the object (rexfs.geometry.sample_candidates: the keys each method takes)."""
 
-    method: String | None = None
-    count: Integer | None = None
-    spacing: Number | None = None
-    margin: Number | None = None
-    corner_margin: Number | None = None
-    seed: Integer | None = None
-    cells: list[Integer] | None = None
-    cap_pitch: Number | None = None
-    sharp_angle_deg: Number | None = None
-    normal_smoothing: Number | None = None  # mesh: radius of the area-weighted normal (rexfs.geometry.mesh)
-    max_normal_spread_deg: Number | None = None  # mesh: drop candidates whose neighbourhood normals spread more
+    method: String | None = Field(None, description="how candidates are placed: count or spacing (outlines), "
+                                  "grid or uniform (box, prism), uniform (the others); default: the object's")
+    count: Integer | None = Field(None, description="count, uniform: the number of candidates (an outline's "
+                                  "split over its edges by length)")
+    spacing: Number | None = Field(None, description="spacing: the distance between candidates along each edge "
+                                   "of an outline (m)")
+    margin: Number | None = Field(None, description="uniform: candidates kept at least this far from a face edge "
+                                  "(cylinder: the rims; mesh: a sharp or open edge) (m)")
+    corner_margin: Number | None = Field(None, description="outlines: the length kept free of candidates at both "
+                                         "ends of every edge (m)")
+    seed: Integer | None = Field(None, description="uniform: the random seed (the same seed, the same candidates; "
+                                 "default 0)")
+    cells: list[Integer] | None = Field(None, description="grid: the cells of each face, [along, across] (a box "
+                                        "also [nx, ny, nz]); paper_prism: [along, across]")
+    cap_pitch: Number | None = Field(None, description="grid, prism: the pitch of the square grid on the caps (m; "
+                                     "default: the first side face's along-pitch)")
+    sharp_angle_deg: Number | None = Field(None, description="mesh: the dihedral angle above which an edge is "
+                                           "sharp, for margin (deg, default 30)")
+    normal_smoothing: Number | None = Field(None, description="mesh: each normal replaced by the area-weighted "
+                                            "mean normal of the surface within this radius (m)")
+    max_normal_spread_deg: Number | None = Field(None, description="mesh: candidates dropped whose neighbourhood's "
+                                                 "normals spread more than this (deg; radius normal_smoothing, else "
+                                                 "2 % of the bounding-box diagonal)")
 
 
 class CandidatesSection(Section):
     """An explicit candidate file (CSV, relative to the config), instead of sampling an object."""
 
-    file: String | None = None
-    normals: choice(*NORMALS) = "auto"
+    file: String | None = Field(None, description="a CSV with header x,y,nx,ny (2D) or x,y,z,nx,ny,nz (3D) and "
+                                "optional mu and label columns, relative to the config")
+    normals: choice(*NORMALS) = Field("auto", description="the normals' orientation: auto (refuse normals that "
+                                      "point into the object), outward (trust them) or inward (flip them on load)")
 
 
 class TaskSection(Section):
@@ -222,27 +241,38 @@ class TaskSection(Section):
 class GraspSection(Section):
     """The grasp: fingers and the contact model."""
 
-    fingers: PositiveInt
-    mu: NonNegative | None = None  # used where candidates carry no mu
-    contact: choice_of(lambda: tuple(CONTACT_MODELS)) = "point"
-    torsional_mu: NonNegative = 0.0
-    cone_edges: ConeEdges = 16
-    friction_margin: Annotated[NonNegative, Field(lt=1)] = 0.0  # rexfs.problem.margins
-    normal_tolerance_deg: Annotated[NonNegative, Field(lt=90)] = 0.0
-    position_tolerance: NonNegative = 0.0  # rexfs.problem.margins: every landing within this distance
-    position_normal_spread_deg: list[NonNegative] | None = None  # derived from the object; the resolved config records it
-    position_force_bound: Positive | None = None  # derived by searches (margins.force_bound); likewise recorded
+    fingers: PositiveInt = Field(description="the number of fingers: the contacts chosen among the candidates")
+    mu: NonNegative | None = Field(None, description="the friction coefficient of the candidates that carry none")
+    contact: choice_of(lambda: tuple(CONTACT_MODELS)) = Field("point", description="the contact model "
+                                                              "(rexfs.problem.contacts): point, frictionless or soft")
+    torsional_mu: NonNegative = Field(0.0, description="soft contacts: the torsion resisted per newton of normal "
+                                      "force (m)")
+    cone_edges: ConeEdges = Field(16, description="L, the sides of the linear programs' polyhedral friction cones")
+    friction_margin: Annotated[NonNegative, Field(lt=1)] = Field(0.0, description="certify for every mu' in "
+                                                                 "[mu (1 - friction_margin), mu] "
+                                                                 "(rexfs.problem.margins)")
+    normal_tolerance_deg: Annotated[NonNegative, Field(lt=90)] = Field(0.0, description="point contacts: certify "
+                                                                       "for every normal within this angle of the "
+                                                                       "given one (deg)")
+    position_tolerance: NonNegative = Field(0.0, description="point contacts: certify however each finger lands "
+                                            "within this distance of its candidate on the surface (m)")
+    position_normal_spread_deg: list[NonNegative] | None = Field(None, description="each candidate's normal "
+                                                                 "spread within position_tolerance (deg): derived "
+                                                                 "from the object, the resolved config records it")
+    position_force_bound: Positive | None = Field(None, description="the position tolerance's force bound R (N): "
+                                                  "derived by the search, the resolved config records it")
 
 
 class SearchSection(Section):
     """How the certified search runs (rexfs.search.solve)."""
 
-    method: Method = "auto"
-    top: PositiveInt = 1
-    jobs: PositiveInt = 1
-    tol: Tol = 1e-6
-    criterion: Criterion = "max"
-    progress: Boolean = True
+    method: Method = Field("auto", description="the search method (rexfs.search); auto: the best available, fast")
+    top: PositiveInt = Field(1, description="the K best combinations, ranked (a method that ranks)")
+    jobs: PositiveInt = Field(1, description="worker processes inside one search (a parallel method)")
+    tol: Tol = Field(1e-6, description="the relative optimality and tie tolerance")
+    criterion: Criterion = Field("max", description="what is minimized: max, the largest finger force (eq. 5), "
+                                 "or total, the total-force criterion (section IV-A)")
+    progress: Boolean = Field(True, description="progress lines on stderr")
 
     @model_validator(mode="after")
     def _top(self):
@@ -257,38 +287,41 @@ class SearchSection(Section):
 class RefineSection(Section):
     """Continuous polishing of the optimum on its faces (rexfs.refine.polish)."""
 
-    enabled: Boolean = False
-    method: RefineMethod = "scp"
-    max_steps: PositiveInt = 30
-    time_limit: Positive = 60.0
+    enabled: Boolean = Field(False, description="polish the optimum: its contacts slide on their faces to lower "
+                             "rho (3D point contacts)")
+    method: RefineMethod = Field("scp", description="scp (trust-region SOCPs, fast) or bmi (Algorithm 1 rounds, "
+                                 "rexfs.refine.bmi_step)")
+    max_steps: PositiveInt = Field(30, description="the most polishing steps (bmi: rounds)")
+    time_limit: Positive = Field(60.0, description="the polishing's time limit (s)")
 
 
 class ValidateSection(Section):
     """Checks run on the search's answer (rexfs.physics: the grasp simulated in MuJoCo, physics.json)."""
 
-    physics: Boolean = False
+    physics: Boolean = Field(False, description="simulate the answer in MuJoCo: physics.json (the physics extra)")
 
 
 class SearchSections(Section):
     """The sections of a search config (a grasp config has them too)."""
 
-    object: ObjectSection | None = None
-    sampling: SamplingSection = table()
-    candidates: CandidatesSection = table()
-    task: TaskSection = table()
-    grasp: GraspSection = table()
-    search: SearchSection = table()
-    output: OutputSection = table()
-    refine: RefineSection = table()
+    object: ObjectSection | None = Field(None, description="the object's geometry (rexfs.geometry.build_object)")
+    sampling: SamplingSection = table("how candidates are sampled on the object (the object's defaults)")
+    candidates: CandidatesSection = table("an explicit candidate file instead of sampling an object")
+    task: TaskSection = table("the required external wrench set W_R")
+    grasp: GraspSection = table("the fingers and the contact model")
+    search: SearchSection = table("how the certified search runs")
+    output: OutputSection = table("what is written besides result.json")
+    refine: RefineSection = table("continuous polishing of the optimum on its faces")
 
 
 class SearchConfig(SearchSections):
     """A search config file (``job = "search"``, the default)."""
 
-    name: String | None = None
-    job: SearchJob = "search"
+    name: String | None = Field(None, description="the run's name (default: the config file's stem)")
+    job: SearchJob = Field("search", description="what the config runs: a certified grasp search")
     # the [validate] table (a field may not be named so: pydantic models have a validate method)
-    checks: ValidateSection = Field(default={}, validate_default=True, alias="validate")
+    checks: ValidateSection = Field(default={}, validate_default=True, alias="validate",
+                                    description="checks of the search's answer")
 
 
 SECTIONS = frozenset(f.alias or name for name, f in SearchConfig.model_fields.items())
