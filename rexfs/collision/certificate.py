@@ -145,39 +145,25 @@ def verify_planes(chain, shapes, angles, scene: Scene, rules: Rules, planes, sel
     placed = _placed_elements(chain, shapes, angles, rules)
     self_required = self_pairs(chain, shapes)[0] if self_collision else []
     by_name = {name: A for name, _, A, _ in placed}
-    for a, b in self_required:
+    close = [(a, b, by_name[a], by_name[b], 0.0) for a, b in self_required]  # the links' pairs, then the scene's
+    close += [(name, body, A, B, piece_gap if body.startswith("piece") else rules.clearance)
+              for name, _, A, piece_gap in placed for body, B in bodies]
+    for name, body, A, B, gap in close:
         pairs += 1
-        A, B = by_name[a], by_name[b]
-        if _balls_apart(A, B, 0.0):
+        if _balls_apart(A, B, gap):
             continue
-        if (a, b) not in by_pair:
-            problems.append(f"{a} / {b}: close, and no separating plane")
+        if (name, body) not in by_pair:
+            problems.append(f"{name} / {body}: close, and no separating plane")
             continue
         used += 1
-        n, off = by_pair[(a, b)]
-        hi_b, lo_a = float(B.support(n)), float(-A.support(-n))
-        if hi_b > off + PLANE_TOL or lo_a < off - PLANE_TOL:
-            problems.append(f"{a} / {b}: the plane does not keep them apart (one side {hi_b - off:+.2e} m, "
-                            f"the other {lo_a - off:+.2e} m)")
-        if lo_a - hi_b < min_gap:
-            min_gap, worst = lo_a - hi_b, f"{a} / {b}"
-    for name, link, A, piece_gap in placed:
-        for body, B in bodies:
-            pairs += 1
-            gap = piece_gap if body.startswith("piece") else rules.clearance
-            if _balls_apart(A, B, gap):
-                continue
-            if (name, body) not in by_pair:
-                problems.append(f"{name} / {body}: close, and no separating plane")
-                continue
-            used += 1
-            a, b = by_pair[(name, body)]
-            hi_b, lo_a = float(B.support(a)), float(-A.support(-a))
-            if hi_b > b + PLANE_TOL or lo_a < b + gap - PLANE_TOL:
-                problems.append(f"{name} / {body}: the plane does not keep them {gap * 1e3:g} mm apart "
-                                f"(body's side {hi_b - b:+.2e} m, element's side {lo_a - b - gap:+.2e} m)")
-            if lo_a - hi_b - gap < min_gap:
-                min_gap, worst = lo_a - hi_b - gap, f"{name} / {body}"
+        a, b = by_pair[(name, body)]
+        hi_b, lo_a = float(B.support(a)), float(-A.support(-a))
+        if hi_b > b + PLANE_TOL or lo_a < b + gap - PLANE_TOL:
+            problems.append(f"{name} / {body}: the plane does not keep them {gap * 1e3:g} mm apart "
+                            f"(body's side {hi_b - b:+.2e} m, element's side {lo_a - b - gap:+.2e} m)")
+        if lo_a - hi_b - gap < min_gap:
+            min_gap, worst = lo_a - hi_b - gap, f"{name} / {body}"
+    for name, link, A, _ in placed:
         if scene.table is not None and link not in mounted:
             g = scene.table.gap(A)
             table_gap = min(table_gap, g)
