@@ -41,12 +41,13 @@ LIFT = [[0.2 * MASS * G * a, 0.2 * MASS * G * b, -MASS * G, 0.0, 0.0, 0.0]
         for a, b in ((0, 0), (1, 0), (-1, 0), (0, 1), (0, -1))]  # gravity plus 20 % pushes
 
 
-def pipeline(mesh: str, pose: int | None, work: Path) -> tuple[Path, dict, float]:
+def pipeline(mesh: str, pose: int | None, work: Path, order: str = "rank") -> tuple[Path, dict, float]:
     src = FREE if pose is None else TABLE
     doc = resolve_paths(read_toml(src), src.parent)
     doc["object"]["file"] = str(ROOT / "data" / "ycb" / f"{mesh}.obj")
     doc["output"] = {"plot": False}
-    doc["name"] = f"{mesh}-{'free' if pose is None else f'pose{pose}'}"
+    doc["name"] = f"{mesh}-{'free' if pose is None else f'pose{pose}'}-{order}"
+    doc["pipeline"]["order"] = order
     if pose is not None:
         doc["scene"]["stable_pose"] = pose
     # the task the protocol tests: its six pushes (free, world frame = the object frame there), or gravity
@@ -62,25 +63,43 @@ def pipeline(mesh: str, pose: int | None, work: Path) -> tuple[Path, dict, float
     return out, json.loads((out / "result.json").read_text()), time.perf_counter() - t0
 
 
-def row(mesh: str, pose: int | None, out: Path, result: dict, wall: float) -> str:
-    protocol = "fc" if pose is None else "tabletop"
-    where = "free" if pose is None else f"table, pose {pose}"
-    chosen = result.get("chosen")
-    if chosen is None:
-        return f"| {mesh} | {where} | {protocol} | {result['status']} | - | - | - | - | - | {wall:.0f} | - |"
+def simulate(out: Path, result: dict, protocol: str) -> tuple[str, str, float]:
+    """``(result, detail, seconds)`` of ``rexfs simulate --protocol`` on a run folder ("-" without a grasp)."""
+    if result.get("chosen") is None:
+        return "-", "-", 0.0
     t0 = time.perf_counter()
     if rexfs(["simulate", str(out), "--protocol", protocol, "--quiet"]) != 0:
         fail(SCRIPT, f"{out.name}: rexfs simulate exited non-zero")
-    sim = time.perf_counter() - t0
     b = json.loads((out / "benchmark.json").read_text())
-    check = result["check"]["collision"]
     detail = (f"{sum(d['held'] for d in b['directions'])}/6 held" if protocol == "fc" else
-              "-" if b["lifted"] is None else f"rose {1e3 * b['lifted']['rose']:.0f} mm")
-    grip = chosen["postures"]["grip"]["min_normal"]
-    return (f"| {mesh} | {where} | {protocol} | reachable (rank {chosen['rank']}) | "
-            f"{'**success**' if b['success'] else 'failure'} | {detail} | "
-            f"{1e3 * check['deepest_penetration']:.1f} / {1e3 * check['deepest_fingertip_penetration']:.1f} | "
-            f"{1e3 * b['start_penetration']:.1f} | {grip:.2f} | {wall:.0f} | {sim:.0f} |")
+              "-" if b["lifted"] is None else f"rose {max(1e3 * b['lifted']['rose'], 0.0):.0f} mm")
+    return ("**success**" if b["success"] else "failure"), detail, time.perf_counter() - t0
+
+
+def _pipeline_cell(result: dict) -> str:
+    chosen = result.get("chosen")
+    return result["status"] if chosen is None else f"reachable (rank {chosen['rank']})"
+
+
+def row(mesh: str, pose: int | None, certified, baseline) -> str:
+    protocol = "fc" if pose is None else "tabletop"
+    where = "free" if pose is None else f"table, pose {pose}"
+    (out, result, wall), (bout, bresult, _) = certified, baseline
+    outcome, detail, sim = simulate(out, result, protocol)
+    boutcome, bdetail, _ = simulate(bout, bresult, protocol)
+    chosen, bchosen = result.get("chosen"), bresult.get("chosen")
+    rho = "-" if chosen is None else f"{chosen['rho']:.3g}"
+    brho = "-" if bchosen is None else f"{bchosen['rho']:.3g}"
+    if chosen is None:
+        pen = start = grip = "-"
+    else:
+        check = result["check"]["collision"]
+        b = json.loads((out / "benchmark.json").read_text())
+        pen = f"{1e3 * check['deepest_penetration']:.1f} / {1e3 * check['deepest_fingertip_penetration']:.1f}"
+        start, grip = f"{1e3 * b['start_penetration']:.1f}", f"{chosen['postures']['grip']['min_normal']:.2f}"
+    return (f"| {mesh} | {where} | {protocol} | {_pipeline_cell(result)} | {rho} | {outcome} | {detail} | {pen} | "
+            f"{start} | {grip} | {wall:.0f} | {sim:.0f} | {_pipeline_cell(bresult)} | {brho} | {boutcome} | "
+            f"{bdetail} |")
 
 
 def main(argv=None) -> int:
@@ -94,11 +113,13 @@ def main(argv=None) -> int:
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for mesh, pose in cases:
-            folder, result, wall = pipeline(mesh, pose, Path(work))
-            rows.append(row(mesh, pose, folder, result, wall))
+            rows.append(row(mesh, pose, pipeline(mesh, pose, Path(work)), pipeline(mesh, pose, Path(work), "random")))
             print(rows[-1], file=sys.stderr, flush=True)
-    done = [r for r in rows if "reachable (rank" in r]
-    wins = sum("**success**" in r for r in rows)
+    cells = [r.split(" | ") for r in rows]
+    done = sum("reachable" in c[3] and "unreachable" not in c[3] for c in cells)
+    wins = sum("**success**" in c[5] for c in cells)
+    bdone = sum("reachable" in c[12] and "unreachable" not in c[12] for c in cells)
+    bwins = sum("**success**" in c[14] for c in cells)
     md = ["# The whole Allegro hand under the benchmark's protocols", "",
           f"Generated by `python scripts/hand_physics.py{' --quick' if args.quick else ''}` on 2 cores shared with "
           "other jobs (times are indicative). Each grasp: the pipeline with collision avoidance on (UR5 + Allegro, "
@@ -113,11 +134,16 @@ def main(argv=None) -> int:
           "simulated). Friction 0.6 / 0.02. Penetration: the deepest link / fingertip inside the real mesh "
           "(check.collision, mm); start: MuJoCo's deepest hand contact at the grasp posture (mm); grip: the least "
           "normal force of the squeeze's internal force (N; 0: the contacts cannot squeeze the object on their "
-          "own). Not in this table yet: the baseline of a random feasible combination of the same candidates.", "",
-          f"**{wins} of {len(rows)}** grasps succeed ({len(done)} found by the pipeline).", "",
-          "| object | where | protocol | pipeline | result | detail | penetration link / tip (mm) | start (mm) "
-          "| grip (N) | pipeline (s) | simulate (s) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""]
+          "own); rho: the largest contact force the grasp needs for any wrench of W_R (N). Baseline: the same "
+          "pipeline on random feasible combinations of the same candidates that pass the hand's reach test "
+          "(`[pipeline] order = \"random\"`, seed 0), tried in the order drawn: what the certified ranking buys.",
+          "",
+          f"**Certified: {wins} of {len(rows)}** grasps succeed ({done} found by the pipeline); **random baseline: "
+          f"{bwins} of {len(rows)}** ({bdone} found).", "",
+          "| object | where | protocol | pipeline | rho (N) | result | detail | penetration link / tip (mm) | start (mm) "
+          "| grip (N) | pipeline (s) | simulate (s) | baseline pipeline | baseline rho (N) | baseline result | "
+          "baseline detail |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""]
     write_text_atomic(out / "hand_physics.md", "\n".join(md))
     print(f"{SCRIPT}: wrote {out / 'hand_physics.md'}", file=sys.stderr)
     return 0

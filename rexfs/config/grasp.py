@@ -41,6 +41,7 @@ from .search import RunConfig, SearchSections, build_problem, robust_problem, ru
 GraspJobKind = choice("grasp")
 FingertipMode = choice("collision", "points")
 HandSearch = choice("floating", "bmi")
+PipelineOrder = choice("rank", "random")
 TaskFrame = choice("object", "world")
 
 
@@ -68,6 +69,10 @@ class PipelineSection(Section):
     restarts: PositiveInt = Field(4, description="attempts of each reachability BMI (new randomization seeds)")
     finger_clearance: NonNegative | None = Field(None, description="each finger's joint frames at least this far "
                                                  "outside its contact's tangent plane (m; default: no such bound)")
+    order: PipelineOrder = Field("rank", description="the combinations tried: \"rank\", the certified search's "
+                                 "best first; \"random\", random feasible ones the hand's reach test passes (a "
+                                 "baseline of what the certified ranking buys), drawn with seed")
+    seed: NonNegativeInt = Field(0, description="the random order's seed")
 
 
 class FingerSection(Section):
@@ -182,6 +187,8 @@ class GraspJob:
     scene: SceneSection = None
     collision: CollisionSection = None
     base_dir: Path = Path(".")
+    order: str = "rank"
+    seed: int = 0
 
 
 @dataclass(frozen=True)
@@ -297,7 +304,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     return GraspJob(cfg, problem, chain, palm, path, position, _rpy_deg(rpy), K, hs, p.hand_attempts, faces,
                     {"max_iter": p.max_iter, "restarts": p.restarts, "clearance": p.finger_clearance,
                      "max_assignments": p.assignments},
-                    m.scene, m.collision, base_dir)
+                    m.scene, m.collision, base_dir, p.order, p.seed)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:

@@ -244,6 +244,34 @@ class Untouchable:
 TOP_LIMIT = 256  # the most combinations the search ranks to find the top K the hand can make
 
 
+RANDOM_DRAWS = 20000  # combinations drawn at most for the random order's K feasible ones
+
+
+def _random_top(problem, K: int, job, prep):
+    """``(evaluation, drawn, top)`` for ``[pipeline] order = "random"``: combinations drawn uniformly
+    (seed ``job.seed``), kept when their Subproblem 1 is feasible and the hand's reach test passes,
+    until K are kept (or :data:`RANDOM_DRAWS` drawn): the baseline that the certified ranking is
+    measured against. ``top`` entries as the ranking's, ``rank`` the order drawn."""
+    from ..search.common import evaluate
+    from .clearance import hand_compatible, reach_balls
+
+    balls = reach_balls(job.chain, job.palm, job.faces)
+    c = problem.candidates
+    world = c.points @ prep.rotation.T + prep.position
+    rng = np.random.default_rng(job.seed)
+    top, seen, drawn = [], set(), 0
+    while len(top) < K and drawn < RANDOM_DRAWS:
+        idx = tuple(sorted(int(i) for i in rng.choice(c.n, problem.fingers, replace=False)))
+        drawn += 1
+        if idx in seen or not hand_compatible(world[list(idx)], balls):
+            continue
+        seen.add(idx)
+        ev = evaluate(problem, idx, total=False)
+        if ev.rho is not None and np.isfinite(ev.rho):
+            top.append({"rank": len(top) + 1, "rho": float(ev.rho), "contacts": list(idx)})
+    return drawn, top
+
+
 def _compatible_top(problem, cfg, K: int, job, prep):
     """``(search result, ranked, top)``: the K best combinations that pass the hand's reach test
     (:func:`~.clearance.hand_compatible`), best first, from the search's certified ranking taken 4x
@@ -299,6 +327,8 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     else:
         with time_limit(deadline):
             res, ranked, top = _compatible_top(problem, cfg, K, job, prep)
+            if job.order == "random":  # the baseline: random feasible combinations instead of the best
+                ranked, top = _random_top(problem, K, job, prep)
     stopped = res.status if res.status in (TIMEOUT, INTERRUPTED) else None
     if not top and res.rho is not None and stopped is None and ranked == 0:
         top = [{"rank": 1, "rho": res.rho, "contacts": list(res.contacts)}]
@@ -358,7 +388,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     if stopped and not chosen:
         status = stopped
     search = {"status": res.status, "rho": res.rho, "top": top, "time": t_search, "candidates": int(c.n),
-              "ranked": ranked if problem is not None else 0, "hand_compatible": len(top)}
+              "ranked": ranked if problem is not None else 0, "hand_compatible": len(top), "order": job.order}
     if stopped and res.status == stopped:  # the search's anytime answer
         search.update(contacts=[int(kept[i]) for i in res.contacts], lower_bound=res.extra["lower_bound"],
                       gap=res.extra["gap"])

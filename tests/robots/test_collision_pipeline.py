@@ -153,3 +153,19 @@ def test_collision_avoidance_off_says_so(tmp_path):
     _, result, _, _ = _run(tmp_path, "off", lambda doc: doc.setdefault("collision", {}).update(enabled=False))
     assert result["collision"]["enabled"] is False and "off" in result["collision"]["message"]
     assert result["chosen"] is None or "collision" not in result["chosen"]
+
+
+def test_the_random_order_baseline_costs_at_least_the_certified_optimum(tmp_path):
+    """``[pipeline] order = "random"``: random feasible combinations the hand can reach, tried in the
+    order drawn -- each at least the certified optimum's rho (the search's proved minimum), and the
+    draw reproducible from its seed."""
+    def edit(doc):
+        doc["pipeline"] |= {"order": "random", "seed": 3, "top": 8}
+
+    _, result, _, _ = _run(tmp_path, "random", edit)
+    search, chosen = result["search"], result["chosen"]
+    assert search["order"] == "random" and search["status"] == "optimal" and chosen is not None
+    assert all(e["rho"] >= search["rho"] * (1 - 1e-9) for e in search["top"])
+    assert chosen["rho"] >= search["rho"] * (1 - 1e-9) and chosen["contacts"] in [e["contacts"] for e in search["top"]]
+    _, again, _, _ = _run(tmp_path, "random2", edit)
+    assert again["search"]["top"] == search["top"]
