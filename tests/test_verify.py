@@ -325,3 +325,21 @@ def test_verifier_loop_is_numpys_any():
         ref = ~(S < t).any(axis=1)
         assert 0 < ref.sum() < len(T)
         np.testing.assert_array_equal(_unproved(nodemax, T, t), ref)
+
+
+@pytest.mark.parametrize("method", [[], {"a": 1}, 3, None])
+def test_a_method_field_of_the_wrong_type_is_refused_not_a_crash(square_case, tmp_path, capsys, method):
+    """result.json's ``method`` is looked up in the method registry: a list or a mapping there (a
+    tampered file) is a refusal naming the field, never an internal error."""
+    import json
+
+    from rexfs.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", str(square_case), "--out", str(out), "--quiet"]) == 0
+    doc = json.loads((out / "result.json").read_text())
+    doc["method"] = method
+    (out / "result.json").write_text(json.dumps(doc))
+    code = main(["verify", str(out)])
+    captured = capsys.readouterr()
+    assert code in (1, 2) and "internal error" not in captured.err and "method" in captured.out + captured.err

@@ -819,7 +819,8 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
             return rep.fail(rep.not_applicable)
         from .methods import METHODS
 
-        if not getattr(METHODS.get(result.get("method")), "certificates", False):  # the methods that write them
+        method = result.get("method")
+        if not getattr(METHODS.get(method) if isinstance(method, str) else None, "certificates", False):
             rep.not_applicable = (f"result.json: method: {result.get('method')!r} writes no certificate: rerun with "
                                   f"one that does ({', '.join(k for k, m in METHODS.items() if m.certificates)})")
             return rep.fail(rep.not_applicable)
