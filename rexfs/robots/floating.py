@@ -14,8 +14,8 @@ The starts (:func:`palm_starts`) put the palm *outside*: for an approach directi
 contacts toward the palm), the hand at a pre-shape (each joint at a fraction of its range) is turned
 so that its fingertips' centroid-to-palm axis is ``d`` and its fingertips match the contacts best
 about that axis (a one-angle Procrustes fit), then moved onto the contacts' centroid. The
-directions: from the object's centre through the contacts' centroid, the table's normal, the BMI
-palm's own direction, then a Fibonacci sphere; starts are ranked by how far the fingertips miss
+directions: from the object's centre through the contacts' centroid, the table's normal, then a
+Fibonacci sphere; starts are ranked by how far the fingertips miss
 their contacts plus how deep the palm's ball lies inside the object's pieces. What this proves:
 nothing when it finds nothing (a local method from sampled starts); a posture it finds is checked
 like any other (planes, independent check).
@@ -137,18 +137,17 @@ def _turn_onto(a, d) -> np.ndarray:
     return np.eye(3) + K + K @ K * ((1 - c) / (v @ v))
 
 
-def palm_starts(chain, palm: str, tips, points, *, centre=None, up=None, extra=(), count: int = 24,
+def palm_starts(chain, palm: str, tips, points, *, centre=None, up=None, count: int = 24,
                 inside=None) -> list[tuple[float, np.ndarray, np.ndarray, dict]]:
     """Starts ``(score, R, p, fingers)`` for the palm (world pose) and the finger joints (module
     docstring), best first: contact ``i`` (world ``points[i]``) on the fingertip ``tips[i]`` (a
     :class:`~.ik.FingerSphere` or :class:`~.ik.FingerFace`); ``centre`` the object's centre, ``up``
-    the table normal, ``extra`` more approach directions (world); ``inside(x, r) -> depth`` (m) how
-    deep a ball of radius ``r`` at ``x`` lies in the object (0 outside)."""
+    the table normal; ``count`` approach directions in all; ``inside(x, r) -> depth`` (m) how deep a
+    ball of radius ``r`` at ``x`` lies in the object (0 outside)."""
     hand = [j for j in chain.joints if j.kind != "fixed" and palm in {k.parent for k in chain.path_to(j.child)}]
     X = np.asarray(points, float)
     cX = X.mean(0)
-    dirs = [d for d in [None if centre is None else _unit(cX - np.asarray(centre, float)), up, *extra]
-            if d is not None]
+    dirs = [d for d in [None if centre is None else _unit(cX - np.asarray(centre, float)), up] if d is not None]
     dirs += list(_fibonacci(max(count - len(dirs), 0)))
     out = []
     for f in PRESHAPES:
