@@ -78,7 +78,11 @@ def simulate(out: Path, result: dict, protocol: str) -> tuple[str, str, float]:
 
 def _pipeline_cell(result: dict) -> str:
     chosen = result.get("chosen")
-    return result["status"] if chosen is None else f"reachable (rank {chosen['rank']})"
+    if chosen is None:
+        return result["status"]
+    if chosen.get("fallback"):
+        return f"reachable (fallback {chosen['rank'] - len(result['search']['top'])})"
+    return f"reachable (rank {chosen['rank']})"
 
 
 def row(mesh: str, pose: int | None, certified, baseline) -> str:
@@ -117,7 +121,9 @@ def main(argv=None) -> int:
             print(rows[-1], file=sys.stderr, flush=True)
     cells = [r.split(" | ") for r in rows]
     done = sum("reachable" in c[3] and "unreachable" not in c[3] for c in cells)
+    ranked = sum("(rank" in c[3] for c in cells)
     wins = sum("**success**" in c[5] for c in cells)
+    ranked_wins = sum("**success**" in c[5] and "(rank" in c[3] for c in cells)
     bdone = sum("reachable" in c[12] and "unreachable" not in c[12] for c in cells)
     bwins = sum("**success**" in c[14] for c in cells)
     md = ["# The whole Allegro hand under the benchmark's protocols", "",
@@ -136,9 +142,13 @@ def main(argv=None) -> int:
           "normal force of the squeeze's internal force (N; 0: the contacts cannot squeeze the object on their "
           "own); rho: the largest contact force the grasp needs for any wrench of W_R (N). Baseline: the same "
           "pipeline on random feasible combinations of the same candidates that pass the hand's reach test "
-          "(`[pipeline] order = \"random\"`, seed 0), tried in the order drawn: what the certified ranking buys.",
+          "(`[pipeline] order = \"random\"`, seed 0), tried in the order drawn: what the certified ranking buys. "
+          "Fallback: the bundled configs' `[pipeline] fallback = 64` -- when none of the ranking's 128 best is "
+          "reachable, random feasible combinations tried lowest rho first (not covered by the optimum's "
+          "certificate; their rho says what they cost).",
           "",
-          f"**Certified: {wins} of {len(rows)}** grasps succeed ({done} found by the pipeline); **random baseline: "
+          f"**The pipeline: {wins} of {len(rows)}** grasps succeed ({done} found: {ranked} from the certified "
+          f"ranking, of which {ranked_wins} succeed, and {done - ranked} by its fallback); **random baseline: "
           f"{bwins} of {len(rows)}** ({bdone} found).", "",
           "| object | where | protocol | pipeline | rho (N) | result | detail | penetration link / tip (mm) | start (mm) "
           "| grip (N) | pipeline (s) | simulate (s) | baseline pipeline | baseline rho (N) | baseline result | "

@@ -72,7 +72,11 @@ class PipelineSection(Section):
     order: PipelineOrder = Field("rank", description="the combinations tried: \"rank\", the certified search's "
                                  "best first; \"random\", random feasible ones the hand's reach test passes (a "
                                  "baseline of what the certified ranking buys), drawn with seed")
-    seed: NonNegativeInt = Field(0, description="the random order's seed")
+    seed: NonNegativeInt = Field(0, description="the random order's and the fallback's seed")
+    fallback: NonNegativeInt = Field(0, description="when none of the ranked top combinations is reachable, this "
+                                     "many random feasible ones the hand's reach test passes, tried lowest rho first "
+                                     "(the result says fallback: the optimum's certificate does not cover them; 0: "
+                                     "none)")
 
 
 class FingerSection(Section):
@@ -189,6 +193,7 @@ class GraspJob:
     base_dir: Path = Path(".")
     order: str = "rank"
     seed: int = 0
+    fallback: int = 0
 
 
 @dataclass(frozen=True)
@@ -304,7 +309,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     return GraspJob(cfg, problem, chain, palm, path, position, _rpy_deg(rpy), K, hs, p.hand_attempts, faces,
                     {"max_iter": p.max_iter, "restarts": p.restarts, "clearance": p.finger_clearance,
                      "max_assignments": p.assignments},
-                    m.scene, m.collision, base_dir, p.order, p.seed)
+                    m.scene, m.collision, base_dir, p.order, p.seed, p.fallback)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:

@@ -336,7 +336,9 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     t_search = time.perf_counter() - t0
     chosen, rejected, check = None, [], None
     where = {int(k): i for i, k in enumerate(kept)}
-    for entry in top:
+    queue, fell_back = list(top), job.fallback == 0 or job.order != "rank"
+    while queue:
+        entry = queue.pop(0)
         orig = [int(i) for i in entry["contacts"]]
         idx = [where[i] for i in orig]
         pts, nrm, rho, polished = c.points[idx], c.normals[idx], float(entry["rho"]), None
@@ -358,7 +360,7 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
             break
         item = {"rank": int(entry.get("rank", len(rejected) + 1)), "rho": rho, "contacts": orig,
                 "contact_points": world_p.tolist(), "contact_normals": world_n.tolist(), "polished": polished,
-                "tries": tries}
+                "tries": tries, **({"fallback": True} if entry.get("fallback") else {})}
         if ans is not None:
             check = _check(job, chain, faces, ans, world_p, world_n)
             if ans.get("collision") is not None:
@@ -370,6 +372,12 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
             rejected.append(item)
             if progress:
                 progress(len(rejected), len(top))
+            if not queue and not fell_back and res.status == "optimal":  # the ranking's top K all failed
+                fell_back = True
+                with time_limit(deadline):
+                    drawn = sorted(_random_top(problem, job.fallback, job, prep)[1], key=lambda e: e["rho"])
+                queue = [{**e, "rank": len(top) + k + 1, "fallback": True,
+                          "contacts": [int(kept[i]) for i in e["contacts"]]} for k, e in enumerate(drawn)]
             continue
         chosen = {**item, **ans, "outcome": REACHABLE, "target": ans["palm_position"],
                   "finger_faces": [faces[k].link for k in ans["assignment"]]}
@@ -388,11 +396,15 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
     if stopped and not chosen:
         status = stopped
     search = {"status": res.status, "rho": res.rho, "top": top, "time": t_search, "candidates": int(c.n),
-              "ranked": ranked if problem is not None else 0, "hand_compatible": len(top), "order": job.order}
+              "ranked": ranked if problem is not None else 0, "hand_compatible": len(top), "order": job.order,
+              "fallback": job.fallback}
     if stopped and res.status == stopped:  # the search's anytime answer
         search.update(contacts=[int(kept[i]) for i in res.contacts], lower_bound=res.extra["lower_bound"],
                       gap=res.extra["gap"])
-    message = (f"rank {chosen['rank']} reachable, rho = {chosen['rho']:.4g}" if chosen else
+    message = (f"none of the top {len(top)} combinations is reachable; the fallback's random feasible combination "
+               f"{chosen['rank'] - len(top)} (lowest rho first) is: rho = {chosen['rho']:.4g} (the certified optimum "
+               f"{res.rho:.4g})" if chosen and chosen.get("fallback") else
+               f"rank {chosen['rank']} reachable, rho = {chosen['rho']:.4g}" if chosen else
                f"{stopped} after {len(rejected)} combinations rejected" if stopped else
                res.message if problem is None else
                f"infeasible for the hand (proof): none of the {ranked} combinations that balance W_R has its contacts "

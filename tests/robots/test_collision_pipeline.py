@@ -169,3 +169,28 @@ def test_the_random_order_baseline_costs_at_least_the_certified_optimum(tmp_path
     assert chosen["rho"] >= search["rho"] * (1 - 1e-9) and chosen["contacts"] in [e["contacts"] for e in search["top"]]
     _, again, _, _ = _run(tmp_path, "random2", edit)
     assert again["search"]["top"] == search["top"]
+
+
+def test_the_fallback_tries_random_feasible_combinations_once_the_ranked_ones_fail(tmp_path, monkeypatch):
+    """``[pipeline] fallback = N``: when every ranked combination is rejected (here the first two,
+    forced), random feasible ones are tried lowest rho first; the chosen one says ``fallback`` and costs
+    at least the certified optimum, which the message names."""
+    import rexfs.robots.pipeline as pipeline
+
+    real, calls = pipeline.check_reachable, []
+
+    def first_two_fail(*args, **kwargs):
+        calls.append(1)
+        return (None, []) if len(calls) <= 2 else real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "check_reachable", first_two_fail)
+
+    def edit(doc):
+        doc["pipeline"] |= {"top": 2, "fallback": 6}
+
+    _, result, _, _ = _run(tmp_path, "fallback", edit)
+    chosen, search = result["chosen"], result["search"]
+    assert result["status"] == "reachable" and chosen["fallback"] is True and len(calls) >= 3
+    assert [e.get("fallback") for e in result["rejected"][:2]] == [None, None]  # the ranked two, rejected
+    assert chosen["rho"] >= search["rho"] * (1 - 1e-9) and chosen["rank"] > 2
+    assert "fallback" in result["message"] and f"{search['rho']:.4g}" in result["message"]
