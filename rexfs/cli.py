@@ -19,6 +19,11 @@ whole at the end (:func:`rexfs.io.staged_folder`).
 
 from __future__ import annotations
 
+if __name__ == "__main__":  # python -m rexfs.cli: a signal while the modules below load is one line too
+    from rexfs._entry import guard
+
+    guard()
+
 import argparse
 import copy
 import json
@@ -657,6 +662,9 @@ def main(argv=None) -> int:
     """The ``rexfs`` command; returns the exit status (:mod:`rexfs.exit_codes`), never raises: bad input
     is one line and ``BAD_INPUT``, an unexpected exception (a bug) one line and ``INTERNAL``, a signal
     (SIGINT, SIGTERM) during start-up or after a first one one line and ``INTERRUPTED``."""
+    from ._entry import restore
+
+    restore()  # the start-up guard of rexfs._entry, where one was installed, hands over to the handling below
     try:
         with _terminate_as_interrupt():
             return _main(argv)

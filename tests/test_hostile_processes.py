@@ -140,7 +140,9 @@ def _default_signals():
 
 
 def test_sigint_or_sigterm_during_start_up_is_one_line(tmp_path):
-    for sig, delay in ((signal.SIGINT, 0.25), (signal.SIGTERM, 0.25), (signal.SIGTERM, 0.5)):
+    # 0.1 s: while the command's modules load, before rexfs.cli.main runs (the start-up guard, rexfs._entry)
+    for sig, delay in ((signal.SIGINT, 0.1), (signal.SIGTERM, 0.1), (signal.SIGINT, 0.25), (signal.SIGTERM, 0.25),
+                       (signal.SIGTERM, 0.5)):
         proc = subprocess.Popen(cli_argv("run", PRISM, "--method", "exhaustive", "--out", tmp_path / "out"), env=ENV,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                 preexec_fn=_default_signals)
@@ -229,3 +231,36 @@ def test_local_dask_workers_ignore_the_terminal_s_ctrl_c(tmp_path):
         assert signal.getsignal(signal.SIGINT) == before  # this process keeps its own handling
     finally:
         runner.close_dask(client, cluster)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_the_start_up_guard_ends_a_signal_before_main_with_one_line(sig):
+    """rexfs._entry: installed before the command's modules load (every entry: the console script and
+    ``-m rexfs`` through rexfs.__main__.run, ``-m rexfs.cli`` at its top), a signal then is one line
+    and exit 130 -- deterministic here: the child signals itself right after the guard, mid-import."""
+    code = ("import os, signal, time; from rexfs._entry import guard; guard(); "
+            f"os.kill(os.getpid(), {int(sig)}); time.sleep(5)")
+    proc = subprocess.run([sys.executable, "-c", code], env=ENV, capture_output=True, text=True, timeout=30,
+                          preexec_fn=_default_signals)
+    assert proc.returncode == 130 and proc.stderr == "rexfs: interrupted\n", (proc.returncode, proc.stderr)
+
+
+def test_main_hands_the_signals_back_and_every_entry_guards_first():
+    import inspect
+
+    import rexfs.__main__ as entry
+    from rexfs import _entry
+
+    old = signal.getsignal(signal.SIGINT)
+    try:
+        _entry.guard()
+        assert signal.getsignal(signal.SIGINT) is _entry._early
+        _entry.restore()
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGINT, old)
+    assert inspect.getsource(entry.run).index("guard()") < inspect.getsource(entry.run).index("from .cli")
+    toml = (Path(__file__).resolve().parents[1] / "pyproject.toml").read_text()
+    assert 'rexfs = "rexfs.__main__:run"' in toml
+    cli = (Path(__file__).resolve().parents[1] / "rexfs" / "cli.py").read_text()
+    assert cli.index("guard()") < cli.index("import argparse")
