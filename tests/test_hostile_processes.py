@@ -253,10 +253,14 @@ def test_main_hands_the_signals_back_and_every_entry_guards_first():
 
     old = signal.getsignal(signal.SIGINT)
     try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)  # as a terminal gives it (a background job: ignored)
         _entry.guard()
         assert signal.getsignal(signal.SIGINT) is _entry._early
         _entry.restore()
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # ignored by the parent: the guard leaves it ignored
+        _entry.guard()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, old)
     assert inspect.getsource(entry.run).index("guard()") < inspect.getsource(entry.run).index("from .cli")
