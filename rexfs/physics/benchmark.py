@@ -74,7 +74,17 @@ class Protocol:
     noslip: int = 50          # MuJoCo's post-processing iterations that remove the soft contacts' residual slip
 
 
-def _hand_spec(urdf: str, palm: str, R, p, protocol: Protocol, joints):
+def _position_actuator(spec, name: str, joint: str, kp: float) -> None:
+    """A position actuator on ``joint``: force ``kp (target - q)``."""
+    import mujoco
+
+    a = spec.add_actuator()
+    a.name, a.target, a.trntype = name, joint, mujoco.mjtTrn.mjTRN_JOINT
+    a.gainprm[0], a.biastype = kp, mujoco.mjtBias.mjBIAS_AFFINE
+    a.biasprm[:3] = [0.0, -kp, 0.0]
+
+
+def _hand_spec(urdf: str, palm: str, R, p, protocol: Protocol):
     import mujoco
 
     from ..spatial import quat_from_matrix
@@ -93,14 +103,6 @@ def _hand_spec(urdf: str, palm: str, R, p, protocol: Protocol, joints):
             g.friction = [mu, torsional, 1e-4]
         for j in b.joints:
             j.damping, j.frictionloss, j.armature = [protocol.damping, 0.0, 0.0], 0.0, 1e-3
-    slides = {j.name for b in spec.bodies[1:] for j in b.joints if j.type == mujoco.mjtJoint.mjJNT_SLIDE}
-    for name in joints:
-        kp = protocol.kp_slide if name in slides else protocol.kp
-        a = spec.add_actuator()
-        a.name, a.target, a.trntype = f"kp/{name}", name, mujoco.mjtTrn.mjTRN_JOINT
-        a.gainprm[0] = kp
-        a.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-        a.biasprm[:3] = [0.0, -kp, 0.0]
     return spec
 
 
@@ -139,11 +141,14 @@ class _Scene:
         from ..robots.chain import load_urdf
 
         chain = load_urdf(urdf)
-        probe = _hand_spec(urdf, palm, *palm_pose, protocol, [])  # every joint of the hand, mimics included
-        every = [j.name for b in probe.bodies[1:] for j in b.joints if j.name in postures["grasp"]]
+        spec = _hand_spec(urdf, palm, *palm_pose, protocol)
+        hand = [j for b in spec.bodies[1:] for j in b.joints if j.name in postures["grasp"]]  # mimics included
+        every = [j.name for j in hand]
         mimics = {j.name: j.mimic for j in chain.joints if j.mimic is not None and j.name in every}
         self.joints = [n for n in every if n not in mimics]  # the actuated ones
-        spec = _hand_spec(urdf, palm, *palm_pose, protocol, self.joints)
+        slides = {j.name for j in hand if j.type == mujoco.mjtJoint.mjJNT_SLIDE}
+        for name in self.joints:
+            _position_actuator(spec, f"kp/{name}", name, protocol.kp_slide if name in slides else protocol.kp)
         for name, (source, multiplier, offset) in mimics.items():  # a mimic follows its source: one motor
             e = spec.add_equality()
             e.type, e.name1, e.name2 = mujoco.mjtEq.mjEQ_JOINT, name, source
@@ -162,10 +167,7 @@ class _Scene:
             lift = root.add_joint()
             lift.name, lift.type, lift.axis = "lift", mujoco.mjtJoint.mjJNT_SLIDE, (root_axis(root, n))
             lift.damping = [2 * np.sqrt(protocol.kp_lift * protocol.hand_mass), 0.0, 0.0]
-            a = spec.add_actuator()
-            a.name, a.target, a.trntype = "lift", "lift", mujoco.mjtTrn.mjTRN_JOINT
-            a.gainprm[0], a.biastype = protocol.kp_lift, mujoco.mjtBias.mjBIAS_AFFINE
-            a.biasprm[:3] = [0.0, -protocol.kp_lift, 0.0]
+            _position_actuator(spec, "lift", "lift", protocol.kp_lift)
             for b in spec.bodies[1:]:
                 if b.name != "object":
                     b.gravcomp = 1.0  # the hand carries its own weight: the lift moves it, gravity loads the object
