@@ -1,4 +1,4 @@
-"""Hostile-user table: every case of issue 10, and of the second battery (section 6: output folders,
+"""Hostile-user table: every hostile-input case, and of the second battery (section 6: output folders,
 processes and signals, sizes), re-run against the installed ``rexfs``.
 
 Each case prepares its inputs in a fresh temporary folder, runs the CLI (or a line of the API) in a
@@ -711,7 +711,7 @@ def main() -> int:
     print(f"{len(rows) - bad} passed, {bad} failed")
     if not bad:
         (out / "attack_table.md").write_text(
-            "# Hostile inputs (issue 10)\n\n`python scripts/attack_table.py --out results`; want = the documented exit "
+            "# Hostile inputs\n\n`python scripts/attack_table.py --out results`; want = the documented exit "
             "code (0 answer, 1 rejected / API exception, 2 bad input, 4 timeout, 130 interrupted).\n\n" + table)
     return 1 if bad else 0
 

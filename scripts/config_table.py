@@ -77,7 +77,7 @@ def verified(tree: Path, row: dict | None) -> str:
 
 
 def renamed(before: dict) -> str:
-    """The status issue 11 gives what the old version called ``before["status"]``: a reach job's
+    """The status the config redesign gives what the old version called ``before["status"]``: a reach job's
     ``done`` became the outcome all its targets share, else ``partial``; a grasp job's
     ``none_reachable`` became ``unreachable``. Any other word is unchanged."""
     if before["status"] == "done" and before.get("answers") is not None:
@@ -174,12 +174,12 @@ def main(argv=None) -> int:
             print(f"{rel}: {len(keys)} result(s), before {res['before'][1]:.1f} s, after {res['after'][1]:.1f} s",
                   flush=True)
     commits = {side: _commit(tree) for side, tree in (("before", before), ("after", ROOT))}
-    lines = ["# Every bundled config, before and after the redesign of issue 11", "",
+    lines = ["# Every bundled config, before and after the redesign", "",
              f"Before: {commits['before']}; after: {commits['after']}.", "",
              f"`python scripts/config_table.py --before <checkout of the old version> --out results`; "
              f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}, reachability "
              "answers target by target, exit codes too; every certificate the new version writes (the `fast` "
-             "method's) is checked by `rexfs verify`. The two status words issue 11 renamed are compared as "
+             "method's) is checked by `rexfs verify`. The two status words the redesign renamed are compared as "
              "renamed (a reach job's `done` is now the outcome its targets share, else `partial`; a grasp job's "
              "`none_reachable` is now `unreachable`); such rows say `(was ...)`.", "",
              f"{len(rows) - bad} of {len(rows)} results the same.", "",

@@ -1,4 +1,4 @@
-"""The price of robustness: the certified rho of each object against each margin of issue 15.
+"""The price of robustness: the certified rho of each object against each margin (friction, load, normal tolerance).
 
 For the paper prism (n = 105, W_R of eq. 12, mu = 0.3) and two YCB scans (mustard bottle and master
 chef can, 150 uniform samples with smoothed normals, a 5 N weight with its centre of mass anywhere in
@@ -116,7 +116,7 @@ def main(argv=None) -> int:
             rows.append((doc["name"], label, r.rho, r.rho / base.rho, list(r.contacts), secs, sv, mu_cert))
     if bad:
         fail(SCRIPT, "; ".join(bad))
-    md = ["# The price of robustness: certified rho against each margin (issue 15)", "",
+    md = ["# The price of robustness: certified rho against each margin", "",
           "`python scripts/margins.py --out results`. 3 fingers, method `fast`, every value a certified optimum. "
           "Prism: the paper's (n = 105, W_R of eq. 12, mu = 0.3, unitless). YCB scans: 150 uniform samples, "
           "normals smoothed over 5 mm, a 5 N weight whose centre of mass lies anywhere in a 1 cm ball around the "

@@ -1,4 +1,4 @@
-"""Does the certified optimum really hold more than the alternatives? MuJoCo decides (issue 13 section 2).
+"""Does the certified optimum really hold more than the alternatives? MuJoCo decides.
 
 For the paper prism (n = 429, W_R of eq. 12: 64 vertices, mu = 0.3) and two YCB scans (mustard bottle
 and power drill: 300 uniform samples, normals smoothed over 5 mm, a 5 N weight with its centre of mass
@@ -106,7 +106,7 @@ def main(argv=None) -> int:
     if bad:
         fail(SCRIPT, "; ".join(bad))
     st = Settings().to_dict()
-    md = ["# The certified optimum against the alternatives, in MuJoCo (issue 13 section 2)", "",
+    md = ["# The certified optimum against the alternatives, in MuJoCo", "",
           "`python scripts/physics.py --out results`. 3 fingers. Prism: the paper's (n = 429, W_R of eq. 12: 64 "
           "vertices, mu = 0.3, unitless). YCB scans: 300 uniform samples, normals smoothed over 5 mm, a 5 N weight "
           "with its centre of mass anywhere in a 1 cm ball around the mesh centroid (8 vertices), mu = 0.5 (rho in N). "
