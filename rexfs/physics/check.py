@@ -11,7 +11,7 @@ friction factor it holds at (at the certified load) and the largest load factor 
 friction, from the certified load up: the fingers push the committed forces of the certified load, which
 need not balance a smaller wrench inside the cones). :func:`simulate_dir` re-derives the problem of a
 search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and
-``physics.png`` (the contacts' slip against time) into it.
+``physics.png`` (the contacts' slip against time, :mod:`rexfs.viz.physics_plot`) into it.
 """
 
 from __future__ import annotations
@@ -180,39 +180,11 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
 
 
 def plot(path: Path, result: "Check", title: str) -> Path:
-    """The largest tangential slip at a contact (fraction of the object's size, log scale) against time
-    (s, simulated) of every vertex's nominal run and of the controls at vertex 0; the hold threshold
-    dashed."""
-    import matplotlib
+    """``physics.png`` of ``result`` (:func:`rexfs.viz.physics_plot.plot_physics`, the hold threshold
+    :data:`~.simulate.HOLD_SLIP`)."""
+    from ..viz.physics_plot import plot_physics
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 5))
-    floor = 1e-9
-    labelled = set()
-    for j, v in enumerate(result.vertices):
-        t, d = result.trajectories[j]
-        label = f"W_R vertices, nominal run: {'held' if v['held'] else 'slipped'}"
-        ax.plot(t, np.maximum(d, floor), color="tab:green" if v["held"] else "tab:red", lw=0.8, alpha=0.6,
-                label=None if label in labelled else label)
-        labelled.add(label)
-    for name, color, ls in zip(result.controls, ("tab:orange", "tab:purple", "tab:brown"), ("-", "--", "-.")):
-        t, d = result.trajectories[name]
-        ax.plot(t, np.maximum(d, floor), color=color, ls=ls, lw=1.5, label=f"control at vertex 0: {name}")
-    ax.axhline(HOLD_SLIP, color="k", ls="--", lw=1, label=f"hold threshold {HOLD_SLIP:g}")
-    ax.axvline(result.settings.ramp, color="grey", ls=":", lw=1, label="end of the ramp")
-    ax.set_yscale("log")
-    ax.set_xlabel("time (s, simulated)")
-    ax.set_ylabel("largest tangential slip at a contact (fraction of the object's size)")
-    s = result.summary()
-    ax.set_title(f"{title}\n{s['held']}/{s['vertices']} vertices held; controls slipped: "
-                 + ", ".join(f"{k} {v}/{s['vertices']}" for k, v in s["controls_slipped"].items()), fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return plot_physics(path, result, title, HOLD_SLIP)
 
 
 @dataclass(repr=False)

@@ -62,15 +62,16 @@ def _new_figure(figsize, dpi=100, layout=None) -> Figure:
     return fig
 
 
-def _save_atomic(fig: Figure, path) -> Path:
-    """Render ``fig`` to ``path`` as PNG via a temporary file in the same folder + os.replace."""
+def _save_atomic(fig: Figure, path, dpi: float | None = None) -> Path:
+    """Render ``fig`` to ``path`` as PNG via a temporary file in the same folder + os.replace; ``dpi``:
+    the picture's (None: the figure's own)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # mode honours the umask
     try:
         with os.fdopen(fd, "wb") as fh:
-            fig.savefig(fh, format="png")
+            fig.savefig(fh, format="png", **({} if dpi is None else {"dpi": dpi}))
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
