@@ -136,9 +136,19 @@ def test_the_graph_sees_every_kind_of_import():
     g = import_graph()
     assert "rexfs.jobs" in g["rexfs.cli"]  # function-local, relative
     assert "rexfs.jobs.search" in g["rexfs.jobs"]  # from . import search
-    assert "rexfs.search.progress" in g["rexfs.jobs.base"]  # from ..search.progress import ..., in a function
+    assert "rexfs.stopping" in g["rexfs.jobs.base"]  # from ..stopping import ..., in a function
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c", "a"]]
     assert _cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_stopping_is_the_ground_floor():
+    """Deadlines and interrupts (rexfs.stopping) import nothing from rexfs but the status words, and the
+    jobs outside the search take them from there, not from the search's progress module."""
+    g = import_graph()
+    assert g["rexfs.stopping"] <= {"rexfs.status", "rexfs.exit_codes", "rexfs.errors"}
+    users = ["rexfs.jobs.base", "rexfs.bmi.sequential_sdp", "rexfs.closure.job", "rexfs.robots.reach_job",
+             "rexfs.experiments.runner"]
+    assert all("rexfs.stopping" in g[m] and "rexfs.search.progress" not in g[m] for m in users)
 
 
 def test_no_import_cycle():

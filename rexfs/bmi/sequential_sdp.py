@@ -27,9 +27,9 @@ direct check of the original constraints, and an inexact trace heuristic proves 
 Farkas check with a caller-given bound on the variables). Any other failure ends
 ``numerical_failure``.
 
-A run's deadline and interrupt requests (:func:`rexfs.search.progress.check_stop`, the deadline of the
+A run's deadline and interrupt requests (:func:`rexfs.stopping.check_stop`, the deadline of the
 enclosing ``time_limit`` scope) are checked before every SDP call: past them, :func:`solve_bmi` raises
-``SearchTimeout`` / ``SearchInterrupted`` and the job keeps what it finished before.
+``TimedOut`` / ``Interrupted`` (:mod:`rexfs.stopping`) and the job keeps what it finished before.
 
 Outcomes: ``feasible`` (a certified point), ``infeasible`` (relaxation infeasible: a proof),
 ``unknown`` (``max_iter`` reached; nothing can be inferred), ``numerical_failure`` (the SDP solver
@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import InputError
-from ..search.progress import check_stop
+from ..stopping import check_stop
 from ..solvers import solve_conic
 from ..solvers.conic import ConicProblem, infeasibility_proof
 from ..solvers.status import INEXACT, INEXACT_INFEASIBLE, INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL

@@ -84,7 +84,7 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
     """Synthesize (``obj``, ``opts``, ``plot``: what :func:`parse_closure` returned for ``doc``), write
     result.json and closure.png; returns the result. ``deadline`` (``time.monotonic()``, or the
     enclosing ``time_limit`` scope's) stops it between SDP calls."""
-    from ..search.progress import SearchStopped, time_limit
+    from ..stopping import Stopped, time_limit
 
     t0 = time.perf_counter()
     opts = dict(opts)
@@ -98,7 +98,7 @@ def run_parsed(obj, opts: dict, plot: bool, doc: dict, source: str, out_dir: Pat
             rnd = k != 1
             try:
                 res = synthesize_closure(obj, **{**opts, "seed": opts["seed"] + k, "randomize": rnd})
-            except SearchStopped as e:
+            except Stopped as e:
                 stopped = e
                 break
             attempts.append({"seed": opts["seed"] + k, "randomized": rnd, "status": res.status,

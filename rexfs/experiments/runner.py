@@ -214,9 +214,9 @@ def not_started(spec: RunSpec) -> dict:
 def execute(spec: RunSpec, out_dir: str, timeout: float | None = None) -> dict:
     """Run one spec into ``out_dir/<folder>`` (staged, replaced as a whole); never raises for a
     failed run (writes error.json). ``timeout``: the run's anytime result is written at the deadline.
-    After a stop request (:func:`rexfs.search.progress.request_stop`) it starts nothing (:func:`not_started`)."""
+    After a stop request (:func:`rexfs.stopping.request_stop`) it starts nothing (:func:`not_started`)."""
     from ..search.parallel import removed_if_orphaned
-    from ..search.progress import stop_requested, time_limit
+    from ..stopping import stop_requested, time_limit
 
     if stop_requested() is not None:
         return not_started(spec)
@@ -388,7 +388,7 @@ def run_specs(specs: list[RunSpec], out, *, jobs: int = -1, dask: str | None = N
 
     from ..io import check_output_folder
     from ..search.parallel import cap_workers, max_workers, processes, run_task, stop_file
-    from ..search.progress import stop_requested
+    from ..stopping import stop_requested
 
     out = check_output_folder(out)
     if dask and not dask_local:

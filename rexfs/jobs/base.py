@@ -57,7 +57,7 @@ def run_counted(run_parsed: Callable[..., Result], spec, parsed, what: str, out_
     ``run_parsed(parsed, document, source, out_dir, name, *, extra, progress, deadline)`` within the
     deadline, with a :func:`rexfs.reporters.counter` as its progress hook."""
     from ..reporters import counter
-    from ..search.progress import time_limit
+    from ..stopping import time_limit
 
     hook = counter(spec.name, what) if progress else None
     with time_limit(deadline):

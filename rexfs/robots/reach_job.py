@@ -73,7 +73,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
     """Answer every target of ``parsed`` (what :func:`parse_reach` returned for ``doc``); ``deadline``
     (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls,
     keeping the answers finished."""
-    from ..search.progress import SearchStopped, time_limit
+    from ..stopping import Stopped, time_limit
     from ..status import aggregate
     from .ik import POS_TOL, IKProblem
     from .models import display_path
@@ -88,7 +88,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
         try:
             with time_limit(deadline):
                 res = prob.solve(t, **opts)
-        except SearchStopped as e:
+        except Stopped as e:
             stopped = e
             break
         a = {"index": int(i), "target": [float(v) for v in t], "urdf": urdf, "palm_link": palm, **res.to_dict()}

@@ -1,11 +1,12 @@
-"""Progress lines on stderr for long searches, and where a run is stopped early.
+"""Progress lines on stderr for long searches, and where a search is stopped early.
 
 Every search calls its :class:`Progress` in its main loop (at least once a second of work); that is
 where a per-run time limit (``deadline``, a ``time.monotonic()`` value) and an interrupt request
-(SIGINT / SIGTERM, see :func:`request_stop`) are honoured, by raising :class:`SearchTimeout` or
-:class:`SearchInterrupted`. The searches catch them and return their anytime answer (incumbent and
-proved lower bound); jobs built on sequential SDP call :func:`check_stop` between SDP calls, with the
-deadline of the enclosing :func:`time_limit` scope.
+(SIGINT / SIGTERM, see :func:`rexfs.stopping.request_stop`) are honoured, by raising
+:class:`SearchTimeout` or :class:`SearchInterrupted`. The searches catch them and return their anytime
+answer (incumbent and proved lower bound). The deadline and interrupt machinery itself is
+:mod:`rexfs.stopping`; its names are re-exported here, and ``SearchStopped`` / ``SearchTimeout`` /
+``SearchInterrupted`` are its ``Stopped`` / ``TimedOut`` / ``Interrupted``.
 
 Shown (:class:`rexfs.reporters.Display`): on a terminal a bar of the combinations done out of C(n, m),
 with the combinations left and the bound gap; elsewhere a line at once, then at most one per
@@ -15,90 +16,28 @@ with the combinations left and the bound gap; elsewhere a line at once, then at 
 from __future__ import annotations
 
 import time
-from contextlib import contextmanager
 
 from ..reporters import Display
-from ..status import INTERRUPTED, TIMEOUT
+from ..stopping import (  # re-exported: the searches and the CLI import them from here
+    Interrupted,
+    Stopped,
+    TimedOut,
+    check_stop,
+    clear_stop,
+    on_stop,
+    request_stop,
+    scoped_deadline,
+    stop_requested,
+    time_limit,
+)
 
+# The search's names for the stop exceptions of rexfs.stopping (the same classes).
+SearchStopped = Stopped
+SearchTimeout = TimedOut
+SearchInterrupted = Interrupted
 
-class SearchStopped(RuntimeError):
-    """A run stopped before it finished; ``status`` is its outcome (timeout or interrupted)."""
-
-    status = ""
-
-
-class SearchTimeout(SearchStopped):
-    """The run passed its deadline (``--timeout``)."""
-
-    status = TIMEOUT
-
-
-class SearchInterrupted(SearchStopped):
-    """SIGINT or SIGTERM asked the run to stop."""
-
-    status = INTERRUPTED
-
-
-_stop_request: str | None = None  # the signal's name once one arrived (set by the CLI's handler)
-_scoped_deadline: float | None = None  # the deadline of the enclosing time_limit()
-_stop_hooks: list = []  # called with the reason by request_stop (a batch tells its worker processes)
-
-
-def request_stop(reason: str = "interrupted") -> None:
-    """Ask every running search / job of this process to stop at its next check (signal-safe: a hook
-    that fails is ignored)."""
-    global _stop_request
-    _stop_request = reason
-    for hook in list(_stop_hooks):
-        try:
-            hook(reason)
-        except Exception:  # a hook never turns a stop request into an error
-            pass
-
-
-@contextmanager
-def on_stop(hook):
-    """Within the block, :func:`request_stop` also calls ``hook(reason)`` (at once when a stop was already
-    requested): how a batch passes a signal on to the runs in its worker processes."""
-    _stop_hooks.append(hook)
-    try:
-        if _stop_request is not None:
-            hook(_stop_request)
-        yield
-    finally:
-        _stop_hooks.remove(hook)
-
-
-def clear_stop() -> None:
-    global _stop_request
-    _stop_request = None
-
-
-def stop_requested() -> str | None:
-    return _stop_request
-
-
-@contextmanager
-def time_limit(deadline: float | None):
-    """Within the block, :func:`check_stop` (and every :class:`Progress` without its own deadline)
-    enforces ``deadline`` (``time.monotonic()``; None: none)."""
-    global _scoped_deadline
-    old = _scoped_deadline
-    if deadline is not None:  # an inner scope can only shorten the time left
-        _scoped_deadline = deadline if old is None else min(old, deadline)
-    try:
-        yield
-    finally:
-        _scoped_deadline = old
-
-
-def check_stop(label: str = "run", deadline: float | None = None) -> None:
-    """Raise :class:`SearchInterrupted` after a stop request, :class:`SearchTimeout` past the deadline."""
-    if _stop_request is not None:
-        raise SearchInterrupted(f"{label} interrupted ({_stop_request})")
-    d = _scoped_deadline if deadline is None else deadline
-    if d is not None and time.monotonic() > d:
-        raise SearchTimeout(f"{label} passed its time limit")
+__all__ = ["Progress", "SearchStopped", "SearchTimeout", "SearchInterrupted", "Stopped", "TimedOut", "Interrupted",
+           "check_stop", "clear_stop", "on_stop", "request_stop", "scoped_deadline", "stop_requested", "time_limit"]
 
 
 class Progress:
@@ -113,7 +52,7 @@ class Progress:
                  clock=time.monotonic):
         self.label, self.enabled = label, enabled
         self.display = Display(label, total, "comb", stream, terminal, interval, clock)
-        self.deadline = deadline if deadline is not None else _scoped_deadline
+        self.deadline = deadline if deadline is not None else scoped_deadline()
         self.value_scale = 1.0  # internal units -> the problem's (rexfs.problem.scaling), for messages
         self._start = clock()
 
