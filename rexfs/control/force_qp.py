@@ -55,8 +55,7 @@ from ..problem.candidates import Candidates
 from ..problem.contacts import ContactModel
 from ..problem.grasp_map import GraspMap
 from ..problem.grasp_problem import GraspProblem
-from ..solvers.highs_lp import solve_lp
-from ..solvers.qp import DEFAULT_QP, OSQP_SETTINGS, OsqpTemplate, check_solver, solve_qp
+from ..solvers import DEFAULT_QP, LPProblem, QPProblem, check_qp_solver, qp_template, solve_lp, solve_qp
 from ..status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..validate import MAX_ABS
 
@@ -322,7 +321,7 @@ class ForceQP:
 
     def undecided(self, b) -> str:
         """``infeasible`` when HiGHS proves ``{c : A c = b, G c <= 0}`` empty, else ``numerical_failure``."""
-        lp = solve_lp(np.zeros(self.n), self.G.toarray(), np.zeros(self.G.shape[0]), self.A, b, (None, None))
+        lp = solve_lp(LPProblem(np.zeros(self.n), self.G.toarray(), np.zeros(self.G.shape[0]), self.A, b, (None, None)))
         return INFEASIBLE if lp.status == INFEASIBLE else NUMERICAL_FAILURE
 
     def zero(self, solver: str) -> ForceSolution:
@@ -367,12 +366,12 @@ def _weights(weights, m: int) -> np.ndarray:
 def forces(grasp, wrench, contacts=None, *, edges: int | None = None, weights=None, solver: str = DEFAULT_QP,
            settings: dict | None = None) -> ForceSolution:
     """The minimum-norm contact forces that balance ``wrench`` (module docstring), in one qpsolvers
-    call with the backend ``solver`` (any installed one: :func:`rexfs.solvers.qp.installed`; osqp
+    call with the backend ``solver`` (any installed one: :func:`rexfs.solvers.qp_solvers`; osqp
     by default). ``grasp``: anything :func:`grasp_of` takes (``contacts`` with a problem or grasp
     map); ``edges``: the sides L of the linearized cones; ``weights``: one per contact;
     ``settings``: the backend's own options. A controller re-solving every tick uses
     :class:`ForceController` (built once, warm-started)."""
-    check_solver(solver)
+    check_qp_solver(solver)
     if settings is not None and not isinstance(settings, Mapping):
         raise InputError(f"must be a mapping of the backend's options, got {type(settings).__name__}", field="settings")
     g = grasp_of(grasp, contacts)
@@ -384,7 +383,7 @@ def forces(grasp, wrench, contacts=None, *, edges: int | None = None, weights=No
 
 
 def _solve_once(qp: ForceQP, b, s: float, solver: str, settings: dict | None = None) -> ForceSolution:
-    sol = solve_qp(qp.P, qp.A, b, qp.G, solver=solver, settings=settings)
+    sol = solve_qp(QPProblem(qp.P, qp.A, b, qp.G), solver=solver, settings=settings)
     return qp.solution(sol.x, sol.status, b, s, solver, sol.raw_status)
 
 
@@ -407,12 +406,12 @@ class ForceController:
     def __init__(self, grasp, contacts=None, *, edges: int | None = None, weights=None, settings: dict | None = None,
                  fallback: str | None = FALLBACK_QP):
         if fallback is not None:
-            check_solver(fallback, field="fallback")
+            check_qp_solver(fallback, field="fallback")
         self.fallback = fallback
         g = grasp_of(grasp, contacts)
         self.postures = g.postures  # a robot grasp folder's pregrasp / grasp / squeeze (None otherwise)
         self.qp = ForceQP(g, edges=edges, weights=weights)
-        self._template = OsqpTemplate(self.qp.P, self.qp.A, self.qp.G, settings={**CONTROLLER_OSQP, **(settings or {})})
+        self._template = qp_template(self.qp.P, self.qp.A, self.qp.G, settings={**CONTROLLER_OSQP, **(settings or {})})
 
     def solve(self, wrench) -> ForceSolution:
         """The forces for this tick's measured ``wrench`` (D,)."""
@@ -420,7 +419,7 @@ class ForceController:
         if s == 0:
             return self.qp.zero("osqp")
         iterations = 0
-        for eps in (None, OSQP_SETTINGS["eps_abs"]):
+        for eps in (None, self._template.full_tolerance):
             sol = self._template.solve(b, eps=eps)
             iterations += sol.iterations
             if sol.status == OPTIMAL:

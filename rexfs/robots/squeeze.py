@@ -48,7 +48,7 @@ def grip_force(points, normals, mu, rho: float) -> tuple[np.ndarray | None, floa
     """``(f, min_normal)``: the internal force of the module docstring (``f`` (m, 3), N, the force
     each contact applies to the object; world frame) for contacts at ``points`` with outward
     ``normals`` and friction ``mu`` (one per contact), or ``(None, 0)`` when the LP fails."""
-    from ..solvers.highs_lp import solve_lp
+    from ..solvers import LPProblem, solve_lp
     from ..solvers.status import OPTIMAL
 
     X, N = np.asarray(points, float), np.asarray(normals, float)
@@ -82,7 +82,7 @@ def grip_force(points, normals, mu, rho: float) -> tuple[np.ndarray | None, floa
         rhs.append(float(rho))
     cost = np.zeros(nv)
     cost[-1] = -1.0
-    res = solve_lp(cost, np.array(rows), np.array(rhs), A_eq, np.zeros(6), [(None, None)] * nv)
+    res = solve_lp(LPProblem(cost, np.array(rows), np.array(rhs), A_eq, np.zeros(6), [(None, None)] * nv))
     if res.status != OPTIMAL:
         return None, 0.0
     return res.x[:-1].reshape(m, 3), float(res.x[-1])

@@ -27,9 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..problem.grasp_map import GraspMap
-from ..solvers import conic_template
+from ..solvers import LPProblem, conic_template, solve_lp
 from ..solvers.conic import NAMED_CONES, SecondOrder, Zero
-from ..solvers.highs_lp import solve_lp
 from ..solvers.status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..status import ABOVE_BOUND
 
@@ -217,7 +216,7 @@ class RelaxedLP:
         A_ub, A_eq = matrices if matrices is not None else self.matrices(idx)
         w = np.asarray(w, float)
         scale = float(np.abs(w).max()) or 1.0  # as in Subproblem2.solve: tolerances become relative
-        sol = solve_lp(self.c, A_ub, self.b_ub, A_eq, -w / scale, self.bounds)
+        sol = solve_lp(LPProblem(self.c, A_ub, self.b_ub, A_eq, -w / scale, self.bounds))
         u = None if sol.x is None else sol.x[1:].reshape(self.m, self.L) * scale
         return VertexSolution(sol.status, sol.value * scale, u, None, sol.message)
 

@@ -1,5 +1,6 @@
 """HiGHS adapter (through ``scipy.optimize.linprog``) for the REFS paper's linear programs; the only
-module that calls linprog.
+module that calls linprog. Registered as the LP backend ``"highs"`` (:data:`rexfs.solvers.LP_BACKENDS`):
+callers solve an :class:`~rexfs.solvers.lp.LPProblem` through :func:`rexfs.solvers.solve_lp`.
 
 Statuses: linprog status 0 -> optimal, 2 -> infeasible; anything else (iteration limit, numerical
 trouble, unbounded -- impossible for our bounded-below objectives) is retried once with HiGHS's
@@ -9,29 +10,30 @@ and then reported as ``numerical_failure``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
+from .lp import LPProblem, LPSolution
 from .status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 
+__all__ = ["solve", "solve_lp", "LpSolution"]
 
-@dataclass
-class LpSolution:
-    status: str
-    value: float
-    x: np.ndarray | None
-    message: str
+LpSolution = LPSolution  # the name this module's solutions had
 
 
-def solve_lp(c, A_ub, b_ub, A_eq, b_eq, bounds) -> LpSolution:
-    """``min c'x  s.t.  A_ub x <= b_ub, A_eq x = b_eq, bounds``."""
+def solve(problem: LPProblem) -> LPSolution:
+    """Solve ``problem`` with HiGHS (the module docstring's statuses and retry)."""
     from scipy.optimize import linprog  # here: scipy.optimize is slow to import and most runs never need it
 
+    p = problem
     for method in ("highs", "highs-ipm"):
-        res = linprog(c, A_ub=A_ub, b_ub=b_ub, A_eq=A_eq, b_eq=b_eq, bounds=bounds, method=method)
+        res = linprog(p.c, A_ub=p.A_ub, b_ub=p.b_ub, A_eq=p.A_eq, b_eq=p.b_eq, bounds=p.bounds, method=method)
         if res.status == 0:
-            return LpSolution(OPTIMAL, float(res.fun), res.x, res.message)
+            return LPSolution(OPTIMAL, float(res.fun), res.x, res.message)
         if res.status == 2:
-            return LpSolution(INFEASIBLE, np.inf, None, res.message)
-    return LpSolution(NUMERICAL_FAILURE, np.nan, None, res.message)
+            return LPSolution(INFEASIBLE, np.inf, None, res.message)
+    return LPSolution(NUMERICAL_FAILURE, np.nan, None, res.message)
+
+
+def solve_lp(c, A_ub, b_ub, A_eq, b_eq, bounds) -> LPSolution:
+    """``min c'x  s.t.  A_ub x <= b_ub, A_eq x = b_eq, bounds`` (:func:`solve` of that :class:`LPProblem`)."""
+    return solve(LPProblem(c, A_ub, b_ub, A_eq, b_eq, bounds))

@@ -1,9 +1,12 @@
-"""Quadratic programs ``min 1/2 x'Px  s.t.  A x = b, G x <= 0``: the only module that imports qpsolvers and osqp.
+"""The QP adapter for :class:`~rexfs.solvers.quadratic.QPProblem` ``min 1/2 x'Px + q'x  s.t.  A x = b,
+G x <= h``: the only module that imports qpsolvers and osqp. Registered as the QP backend
+``"qpsolvers"`` (:data:`rexfs.solvers.QP_BACKENDS`): callers solve through :func:`rexfs.solvers.solve_qp`
+and :func:`rexfs.solvers.qp_template`, never naming this module.
 
-* :func:`solve_qp` -- one solve through **qpsolvers** with any of its installed backends, chosen by
-  name (:func:`installed`); qpsolvers is itself the registry of QP backends (its
-  ``available_solvers`` / ``solve_function``), so rexfs keeps none of its own.
-* :class:`OsqpTemplate` -- a program of fixed matrices re-solved with a new ``b`` (a controller's
+* :func:`solve` -- one solve through **qpsolvers** with any of its installed solvers, chosen by
+  name (:func:`installed`); qpsolvers is itself the registry of QP solvers (its
+  ``available_solvers`` / ``solve_function``), so rexfs keeps none of its own below this backend.
+* :class:`OsqpTemplate` (``Template``) -- a program of fixed matrices re-solved with a new ``b`` (a controller's
   tick): one ``osqp.OSQP`` object set up (and its KKT matrix factored) once, then ``update(l=, u=)``
   and ``solve()``, warm-started from the previous primal-dual iterate (osqp's ``warm_starting``).
   qpsolvers cannot keep a solver across calls: ``qpsolvers.solve_problem`` builds a fresh backend
@@ -13,32 +16,29 @@
 Statuses (:mod:`rexfs.solvers.status`): ``optimal`` when the backend says solved, else
 ``numerical_failure`` with the backend's own word in ``raw_status``. Neither path says
 ``infeasible``: qpsolvers has no backend-independent infeasibility status, and the caller proves
-infeasibility with its own linear program (:func:`rexfs.solvers.highs_lp.solve_lp`), whatever the backend.
+infeasibility with its own linear program (:func:`rexfs.solvers.solve_lp`), whatever the backend.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..errors import InputError
+from .quadratic import DEFAULT_QP, QPProblem, QPSolution
 from .status import NUMERICAL_FAILURE, OPTIMAL
 
-DEFAULT_QP = "osqp"
+__all__ = ["DEFAULT_QP", "OSQP_SETTINGS", "installed", "check_solver", "solve", "solve_qp", "OsqpTemplate", "Template",
+           "QpSolution"]
+
 # osqp near full accuracy (its defaults, 1e-3, are a first-order method's); polishing then solves the
 # active set's KKT system, so the forces balance the wrench to ~1e-9 relative
 OSQP_SETTINGS = {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000, "verbose": False}
 
 
-@dataclass
-class QpSolution:
-    status: str  # optimal | numerical_failure
-    x: np.ndarray | None
-    raw_status: str = ""
-    iterations: int = -1  # osqp only
+QpSolution = QPSolution  # the name this module's solutions had
 
 
 def installed() -> list[str]:
@@ -54,21 +54,30 @@ def check_solver(name: str, field: str = "solver") -> None:
         raise InputError(f"unknown or uninstalled QP solver {name!r}; installed: {', '.join(installed())}", field=field)
 
 
-def solve_qp(P, A, b, G, *, solver: str = DEFAULT_QP, settings: dict | None = None) -> QpSolution:
-    """One QP through ``qpsolvers.solve_problem`` (P PSD, sparse or dense)."""
+def solve(problem: QPProblem, *, solver: str = DEFAULT_QP, settings: dict | None = None) -> QPSolution:
+    """One QP through ``qpsolvers.solve_problem`` with the installed solver ``solver``; ``settings``:
+    that solver's own options (osqp's default to :data:`OSQP_SETTINGS`)."""
     import qpsolvers
 
     check_solver(solver)
     options = {**(OSQP_SETTINGS if solver == "osqp" else {}), **(settings or {})}
-    problem = qpsolvers.Problem(sp.csc_matrix(P), np.zeros(P.shape[0]), G=sp.csc_matrix(G), h=np.zeros(G.shape[0]),
-                                A=sp.csc_matrix(A), b=np.asarray(b, float))
+    p = problem
+    n, k = p.P.shape[0], p.G.shape[0]
+    problem = qpsolvers.Problem(sp.csc_matrix(p.P), np.zeros(n) if p.q is None else np.asarray(p.q, float),
+                                G=sp.csc_matrix(p.G), h=np.zeros(k) if p.h is None else np.asarray(p.h, float),
+                                A=sp.csc_matrix(p.A), b=np.asarray(p.b, float))
     with warnings.catch_warnings():  # a backend that fails warns; its status is what we report
         warnings.simplefilter("ignore")
         sol = qpsolvers.solve_problem(problem, solver=solver, **options)
     raw = str(sol.extras.get("status", ""))
     if not sol.found or sol.x is None or not np.isfinite(sol.x).all():
-        return QpSolution(NUMERICAL_FAILURE, None, raw)
-    return QpSolution(OPTIMAL, np.asarray(sol.x, float), raw)
+        return QPSolution(NUMERICAL_FAILURE, None, raw)
+    return QPSolution(OPTIMAL, np.asarray(sol.x, float), raw)
+
+
+def solve_qp(P, A, b, G, *, solver: str = DEFAULT_QP, settings: dict | None = None) -> QPSolution:
+    """``min 1/2 x'Px  s.t.  A x = b, G x <= 0`` (:func:`solve` of that :class:`QPProblem`)."""
+    return solve(QPProblem(P, A, b, G), solver=solver, settings=settings)
 
 
 class OsqpTemplate:
@@ -84,13 +93,14 @@ class OsqpTemplate:
         self._u = np.zeros(self._eq + G.shape[0])
         settings = {**OSQP_SETTINGS, **(settings or {})}
         self._eps = settings["eps_abs"]
+        self.full_tolerance = OSQP_SETTINGS["eps_abs"]  # osqp near full accuracy, whatever the template's own
         self._solver = osqp.OSQP()
         self._solver.setup(P=sp.triu(sp.csc_matrix(P), format="csc"), q=np.zeros(P.shape[0]),
                            A=sp.vstack([sp.csc_matrix(A), sp.csc_matrix(G)], format="csc"), l=self._l, u=self._u,
                            **settings)
         self._solved = osqp.SolverStatus.OSQP_SOLVED
 
-    def solve(self, b, *, eps: float | None = None) -> QpSolution:
+    def solve(self, b, *, eps: float | None = None) -> QPSolution:
         """Solve with the balance ``b``, from the previous solution (osqp's warm start); ``eps``: this
         solve's tolerance (eps_abs = eps_rel) instead of the template's."""
         self._l[: self._eq] = self._u[: self._eq] = b
@@ -102,5 +112,8 @@ class OsqpTemplate:
             self._solver.update_settings(eps_abs=self._eps, eps_rel=self._eps)
         info = res.info
         if info.status_val != self._solved or not np.isfinite(res.x).all():
-            return QpSolution(NUMERICAL_FAILURE, None, str(info.status), int(info.iter))
-        return QpSolution(OPTIMAL, res.x, str(info.status), int(info.iter))
+            return QPSolution(NUMERICAL_FAILURE, None, str(info.status), int(info.iter))
+        return QPSolution(OPTIMAL, res.x, str(info.status), int(info.iter))
+
+
+Template = OsqpTemplate  # the registry's name for a backend's re-solved program (rexfs.solvers.qp_template)
