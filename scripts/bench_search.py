@@ -12,15 +12,17 @@ Fast-search times are the median of ``--repeat`` runs.
     python scripts/bench_search.py --parts mesh --reuse results/bench_search.csv --out results   # redo one part
     python scripts/bench_search.py --parts prism,mesh,scale --fast-only --reuse results/bench_search.csv   # fast anew, references kept
     python scripts/bench_search.py --quick --before /path/to/old/checkout   # a change's speed, before vs after
-    python scripts/bench_search.py --quick --before <checkout of ed10709> --out results/before_after   # issue 11's
-    python scripts/bench_search.py --parts scale --rows mustard:4:1000,prism:5:7x3   # some of issue 14's rows
+    python scripts/bench_search.py --quick --before <checkout of ed10709> --out results/before_after   # the config redesign's
+    python scripts/bench_search.py --parts scale --before /path/to/old/checkout --rows mustard:4:1000,prism:5:7x3
 
-``--parts scale`` measures issue 14's rows (:data:`SCALE`: 4 fingers on the mustard bottle at n = 1000 to
-3000, 5 fingers on the prism and the bottle, 3 fingers at n = 10,000 and the paper prism), each with
-``fast`` and with ``fast-v1`` (the search before issue 14, the baseline), alternating, in one run, each in
-its own process: their time ratio, tuple counts and peak memory (maximal RSS) side by side; ``--rows``
-picks some of them (``object:fingers:size``). A ``fast-v1`` run past ``--baseline-limit`` shows as a
-lower bound of the ratio.
+``--parts scale --before TREE`` measures the scale rows (:data:`SCALE`: 4 fingers on the mustard bottle at
+n = 1000 to 3000, 5 fingers on the prism and the bottle, 3 fingers at n = 10,000 and the paper prism), each
+with ``fast`` of this checkout and with ``fast`` of ``TREE`` (the previous search, the baseline: rows of
+method :data:`BASELINE`), alternating, in one run, each in its own process: their time ratio, tuple counts
+and peak memory (maximal RSS) side by side; ``--rows`` picks some of them (``object:fingers:size``). A
+baseline run past ``--baseline-limit`` shows as a lower bound of the ratio. The scale part needs
+``--before``; without the prism or mesh parts it writes ``bench_search.md`` as the other parts do (no
+``before_after.md``).
 
 ``--quick`` measures every part on small instances: 81 s on 2 cores under a load average of 2.5. It
 runs the prism at n = 36 to 429 (references stopped after 10 s, none at 4 fingers), the mustard
@@ -29,10 +31,10 @@ bottle at n = 1000 (3 fingers) and 250 (4 fingers), and the two scale rows of se
 leaves out most of the imports'. With ``--before`` every run is measured twice, each process
 importing its own rexfs, so it takes more than twice as long.
 
-``--before TREE`` measures every run twice, alternating, once with the rexfs package of ``TREE`` (an
-older checkout) and once with this one's, and adds ``before_after.md``: both times and their ratio
-per run (and the certificate's template re-solve), their median, and whether both found the same
-optimum (a difference fails the benchmark).
+``--before TREE`` with the prism or mesh parts measures each of their runs twice, alternating, once with
+the rexfs package of ``TREE`` (an older checkout) and once with this one's, and adds ``before_after.md``:
+both times and their ratio per run (and the certificate's template re-solve), their median, and whether
+both found the same optimum (a difference fails the benchmark).
 
 Writes ``bench_search.md``, ``bench_search.csv`` and ``bench_search.png`` into ``--out`` (default: a
 new temporary folder; ``results`` only for the full run, see scripts/_outputs.py). The YCB mesh is
@@ -65,16 +67,17 @@ MESH_FILE = "mustard_bottle.obj"
 PRISM = [(4, 2), (5, 2), (6, 2), (6, 3), (7, 3), (10, 4), (11, 5), (11, 7), (13, 7)]
 PRISM_QUICK = [(4, 2), (5, 2), (7, 3), (13, 7)]
 SCALE = [("mesh", 1000, 4), ("mesh", 2000, 4), ("mesh", 3000, 4), ("prism", (7, 3), 5), ("mesh", 300, 5),
-         ("mesh", 10000, 3), ("prism", (13, 7), 3)]  # issue 14's goals, measured against fast-v1
+         ("mesh", 10000, 3), ("prism", (13, 7), 3)]  # --parts scale: measured against the previous search
 SCALE_QUICK = [("prism", (7, 3), 5), ("prism", (13, 7), 3)]  # --quick: the rows of a second or two each
 QUICK_REFERENCE_FINGERS = 3  # --quick: no references at 4 fingers (the smallest prism: paper 238 s, exhaustive 93 s)
-BASELINE = "fast-v1"
+BASELINE = "before"  # the method of a scale row's baseline: ``fast`` of the --before checkout
 LONG = 30.0  # s: a fast run longer than this is not repeated (its median is itself)
 
 
 def row_key(r) -> tuple:
     """A row's identity: its instance and method, and whether it is a ``--parts scale`` row (those are
-    measured beside fast-v1 and kept apart from the prism/mesh parts' fast rows of the same instance)."""
+    measured beside the previous search and kept apart from the prism/mesh parts' fast rows of the same
+    instance)."""
     return r["object"], r["size"], r["fingers"], r["method"], r.get("part") == "scale"
 
 
@@ -138,7 +141,7 @@ def _child(conn, instance, method, mesh, tree=None):
         # template, (b) each built afresh (the per-call cost of a plain clarabel SOCP)
         try:
             from rexfs.search.subproblems import Subproblem2, subproblem1
-        except ImportError:  # a checkout from before issue 11's layout (--before)
+        except ImportError:  # an older checkout (--before), from before the search's own package
             from rexfs.subproblems import Subproblem2, subproblem1
 
         idx = np.array(r.contacts)
@@ -186,28 +189,34 @@ def main(argv=None) -> int:
     ap.add_argument("--fast-limit", type=float, default=600.0)
     ap.add_argument("--repeat", type=int, default=None)
     ap.add_argument("--out", help="output folder (default: a new temporary folder; results only for the full run)")
-    ap.add_argument("--parts", default="prism,mesh,scale", help="what to measure now: prism, mesh, scale (comma list)")
-    ap.add_argument("--rows", help="with --parts scale: only these of issue 14's rows, e.g. mustard:4:1000,prism:5:7x3")
+    ap.add_argument("--parts", default=None,
+                    help="what to measure now: prism, mesh, scale (comma list; default prism,mesh, and scale with --before)")
+    ap.add_argument("--rows", help="with --parts scale: only these of the scale rows, e.g. mustard:4:1000,prism:5:7x3")
     ap.add_argument("--fast-only", action="store_true",
                     help="with --parts prism/mesh: measure fast only; paper and exhaustive rows come from --reuse")
-    ap.add_argument("--baseline-limit", type=float, default=300.0, help=f"seconds per {BASELINE} run (--parts scale)")
+    ap.add_argument("--baseline-limit", type=float, default=300.0,
+                    help="seconds per run of the previous search (--parts scale)")
     ap.add_argument("--reuse", action="append", default=[],
                     help="earlier bench_search.csv file(s) whose rows stand in for the parts not run now")
-    ap.add_argument("--before", help="an older checkout: every run measured with its rexfs too (before_after.md)")
+    ap.add_argument("--before", help="an older checkout: the scale part's baseline; the prism and mesh parts' runs "
+                                     "measured with its rexfs too (before_after.md)")
     args = ap.parse_args(argv)
     if args.before and not (Path(args.before) / "rexfs" / "__init__.py").is_file():
         fail(SCRIPT, f"--before {args.before}: no rexfs package there", BAD_INPUT)
-    parts = set(args.parts.split(","))
+    parts = set((args.parts or ("prism,mesh,scale" if args.before else "prism,mesh")).split(","))
     if not parts or not parts <= {"prism", "mesh", "scale"}:
         fail(SCRIPT, f"--parts {args.parts}: give prism, mesh and/or scale (a comma list)", BAD_INPUT)
     labels = {row_label(i): i for i in SCALE}
     picked = args.rows.split(",") if args.rows else [row_label(i) for i in (SCALE_QUICK if args.quick else SCALE)]
     if args.rows and ("scale" not in parts or not set(picked) <= set(labels)):
         fail(SCRIPT, f"--rows {args.rows}: give --parts scale and rows among {', '.join(labels)}", BAD_INPUT)
-    full = parts == {"prism", "mesh", "scale"} or bool(args.reuse)
-    canonical = (not args.quick and not args.before and args.reference_limit is None and args.repeat is None and args.fast_limit == 600.0
-                 and full and not args.rows)  # any --baseline-limit: the table names it
-    if args.before:  # a before / after comparison has its own committed folder: the quick run, both parts
+    if "scale" in parts and not args.before:
+        fail(SCRIPT, "--parts scale measures against the previous search: give --before <older checkout>", BAD_INPUT)
+    before_after = bool(args.before) and bool(parts - {"scale"})  # the prism/mesh runs measured twice
+    full = parts >= {"prism", "mesh"} or bool(args.reuse)
+    canonical = (not args.quick and not before_after and args.reference_limit is None and args.repeat is None
+                 and args.fast_limit == 600.0 and full and not args.rows)  # any --baseline-limit: the table names it
+    if before_after:  # a before / after comparison has its own committed folder: the quick run, both parts
         canonical = args.quick and full and args.reference_limit is None and args.repeat is None
         out = output_dir(SCRIPT, args.out, RESULTS / "before_after", canonical,
                          "--before with other settings than --quick")
@@ -227,9 +236,13 @@ def main(argv=None) -> int:
             fail(SCRIPT, f"{mesh}: no such mesh", BAD_INPUT)
     preimported = args.quick and not args.before  # each measuring process forks with the search imported (~1 s each)
     if preimported:
-        from rexfs import GraspProblem, solve  # noqa: F401
-        from rexfs.geometry import build_object, paper_prism, sample_candidates  # noqa: F401
-        from rexfs.search.subproblems import Subproblem2  # noqa: F401
+        import importlib
+
+        import rexfs
+
+        _ = rexfs.GraspProblem, rexfs.solve  # rexfs's lazy names: the problem and the search load now
+        for name in ("rexfs.geometry", "rexfs.search.subproblems"):
+            importlib.import_module(name)
     ref_limit = args.reference_limit or (10.0 if args.quick else 600.0)
     repeat = args.repeat or (1 if args.quick else 3)
     prism = PRISM_QUICK if args.quick else PRISM
@@ -237,25 +250,28 @@ def main(argv=None) -> int:
     mesh4 = [250] if args.quick else [250, 500, 1000, 1500, 2000]
     rows = []
 
-    def run(instance, method, limit):
-        """One measurement; with --before, the older checkout's first, then this one's."""
-        if not args.before:
+    before = str(Path(args.before).resolve()) if args.before else None
+
+    def run(instance, method, limit, twice=before_after):
+        """One measurement; ``twice`` (--before with the prism or mesh parts), the older checkout's first, then
+        this one's."""
+        if not twice:
             return measure(instance, method, limit, mesh)
-        old = measure(instance, method, limit, mesh, str(Path(args.before).resolve()))
+        old = measure(instance, method, limit, mesh, before)
         new = measure(instance, method, limit, mesh)
         return {**new, **{f"before_{k}": old.get(k) for k in BEFORE_KEYS}}
 
-    def fast_row(instance):
-        runs = [run(instance, "fast", args.fast_limit)]
+    def fast_row(instance, twice=before_after):
+        runs = [run(instance, "fast", args.fast_limit, twice)]
         if runs[0]["wall"] <= LONG:  # a long run is measured once
-            runs += [run(instance, "fast", args.fast_limit) for _ in range(repeat - 1)]
+            runs += [run(instance, "fast", args.fast_limit, twice) for _ in range(repeat - 1)]
         ok = [r for r in runs if "rho" in r]
         if not ok:
             return runs[0]
         best = dict(ok[0])
         best["wall"] = statistics.median(r["wall"] for r in ok)
         best["search"] = statistics.median(r["search"] for r in ok)
-        if args.before:
+        if twice:
             for k in ("before_wall", "before_certify_reuse", "certify_reuse"):
                 vals = [r[k] for r in ok if r.get(k) is not None]
                 best[k] = statistics.median(vals) if vals else None
@@ -265,7 +281,7 @@ def main(argv=None) -> int:
     reused = {}  # a later --reuse file overrides an earlier one row by row
     for path in args.reuse:
         for r in read_rows(path):
-            part = "scale" if r["method"] == BASELINE or r.get("part") == "scale" else (
+            part = "scale" if r.get("part") == "scale" or r["method"] not in ("fast", "paper", "exhaustive") else (
                 "prism" if r["object"] == "prism" else "mesh")
             if part not in parts or (args.fast_only and part != "scale" and r["method"] != "fast"):
                 reused[row_key(r)] = r
@@ -296,11 +312,11 @@ def main(argv=None) -> int:
     for inst in [labels[k] for k in picked] if "scale" in parts else ():
         kind, size, fingers = inst
         obj, sz = ("mustard_bottle", str(size)) if kind == "mesh" else ("prism", "%dx%d" % size)
-        new = fast_row(inst)
-        old = run(inst, BASELINE, args.baseline_limit)
+        new = fast_row(inst, twice=False)
+        old = measure(inst, "fast", args.baseline_limit, mesh, before)  # the previous search
         for method, r in (("fast", new), (BASELINE, old)):
             rows.append({"object": obj, "size": sz, "fingers": fingers, "method": method, "part": "scale", **r})
-        log(f"{row_label(inst)}: fast {new['status']} {new['wall']:.1f}s, {BASELINE} {old['status']} {old['wall']:.1f}s")
+        log(f"{row_label(inst)}: fast {new['status']} {new['wall']:.1f}s, previous {old['status']} {old['wall']:.1f}s")
     rows = list({row_key(r): r for r in rows}.values())  # the latest wins
     bad = failures(rows)
     if bad:
@@ -310,7 +326,7 @@ def main(argv=None) -> int:
     write(rows, out, ref_limit, repeat, args.quick, args.baseline_limit, " ".join(sys.argv[1:] if argv is None else argv),
           args.fast_only, preimported)
     print(f"wrote {out / 'bench_search.md'}")
-    if args.before:
+    if before_after:
         print(write_before_after(rows, out, args))
     return 0
 
@@ -410,17 +426,25 @@ def _fmt(x, nd=3):
     return str(x)
 
 
+SCALE_HEADING = "## Scale: fast against the previous search, same run"
+
+
 def scale_table(rows) -> list[str]:
-    """The ``--parts scale`` rows: fast against fast-v1, measured side by side in the same run."""
-    by = {row_key(r)[:4]: r for r in rows if r.get("part") == "scale"}
-    md = ["", f"## Issue 14: fast against {BASELINE} (the search before issue 14), same run", "",
-          f"Each row: `fast` then `{BASELINE}`, each in its own process (`{BASELINE}` stopped at its limit: "
-          f"> the time it ran); search = the search's own time (no problem setup, tie break or final evaluation); "
-          "peak = the process's maximal RSS. Same optimum: status, rho (1e-6) and contacts equal.", "",
-          f"| object | size | m | status | rho | fast (s) | fast search (s) | {BASELINE} (s) | {BASELINE} / fast | "
-          f"tuples | tuples {BASELINE} | peak MB | peak MB {BASELINE} | same optimum |", "|" + "---|" * 14]
+    """The ``--parts scale`` rows: fast against the previous search (the scale row of the same instance
+    with another method: :data:`BASELINE`, or the method name an older table's rows carry), measured side
+    by side in the same run."""
+    scale = [r for r in rows if r.get("part") == "scale"]
+    by = {row_key(r)[:4]: r for r in scale}
+    baseline = {row_key(r)[:3]: r for r in scale if r["method"] != "fast"}
+    md = ["", SCALE_HEADING, "",
+          "Each row: `fast` of this checkout, then the previous search (`fast` of the `--before` checkout), each in "
+          "its own process (the previous search stopped at `--baseline-limit`: > the time it ran); search = the "
+          "search's own time (no problem setup, tie break or final evaluation); peak = the process's maximal RSS. "
+          "Same optimum: status, rho (1e-6) and contacts equal.", "",
+          "| object | size | m | status | rho | fast (s) | fast search (s) | previous (s) | previous / fast | "
+          "tuples | tuples previous | peak MB | peak MB previous | same optimum |", "|" + "---|" * 14]
     for (obj, size, m, method), r in by.items():
-        old = by.get((obj, size, m, BASELINE))
+        old = baseline.get((obj, size, m))
         if method != "fast" or old is None:
             continue
         timed_out = old["status"] == "timeout"
@@ -497,7 +521,7 @@ def write(rows, out: Path, ref_limit, repeat, quick, baseline_limit=300.0, comma
     m4 = [r for r in rows if r["object"] == "mustard_bottle" and r["fingers"] == 4 and "rho" in r and r["wall"] <= 120]
     if m4:
         md += ["", f"Largest mesh n certified with 4 fingers within 2 minutes: **{max(r['n'] for r in m4)}**."]
-    if any(r["method"] == BASELINE for r in rows):
+    if any(r.get("part") == "scale" and r["method"] != "fast" for r in rows):
         md += scale_table(rows)
     write_text_atomic(out / "bench_search.md", "\n".join(md) + "\n")
     pr = [r for r in rows if r["object"] == "prism" and "n" in r and r.get("part") != "scale"]  # scale: its table

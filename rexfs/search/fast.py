@@ -25,14 +25,13 @@ The incumbent comes from the same search run on a coarse subset of representativ
 
 Bounding a batch of tuples (:meth:`FastSearch._bound`) and splitting it (:meth:`FastSearch._split`)
 are compiled (:mod:`.kernels`, numba): each tuple's sums against the pool in L1-sized blocks of duals,
-stopped at the first block that prunes it. ``legacy=True`` (method ``fast-v1``) keeps the single
-dense numpy pass of the search before its compiled kernels, the benchmarks' baseline.
+stopped at the first block that prunes it.
 
 Memory grows with the pool and the depth-first stack of tuple batches, never with C(n, m); the
 pool's support values (n x K float64) and per-node maxima ((2n - 1) x K float32) are kept within
 ``POOL_MEMORY`` bytes by capping K (later duals are dropped: the bounds stay valid, only less tight);
 each coarser level of the warm start gets half its parent's budget, so all of them together stay
-within a second one. (``fast-v1`` keeps its cap: a quarter of the budget at 12 bytes per node and dual.)
+within a second one.
 
 Anytime: stopped by its deadline or an interrupt (:mod:`.progress`), the search keeps its incumbent
 and proves ``lower_bound`` = the least of the incumbent and the bounds of every open tuple
@@ -173,13 +172,12 @@ class DualPool:
     Every array has room for ``_cap`` duals (doubled when full, up to ``max_size``); the first
     :attr:`K` rows / columns are the pool."""
 
-    def __init__(self, problem: GraspProblem, tree: CandidateTree, memory: int = POOL_MEMORY,
-                 legacy: bool = False):
+    def __init__(self, problem: GraspProblem, tree: CandidateTree, memory: int = POOL_MEMORY):
         self.problem, self.tree = problem, tree
         self.V = problem.wrench_set.vertices
         self.K = 0
         n, N = problem.candidates.n, len(tree.lo)
-        per_dual = 8 * n + 4 * (N + 1) if not legacy else 4 * 12 * N  # fast-v1's cap (see the module)
+        per_dual = 8 * n + 4 * (N + 1)
         self.max_size = max(POOL_MIN, int(memory) // per_dual)
         self._allocate(min(512, self.max_size))
         self._leaf_of = tree.leaf_of
@@ -329,9 +327,8 @@ class FastSearch:
 
     def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
                  criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
-                 stage: str = "", pool_memory: int = POOL_MEMORY, legacy: bool = False):
+                 stage: str = "", pool_memory: int = POOL_MEMORY):
         self.problem, self.tol, self.top = problem, tol, max(1, int(top))
-        self.legacy = legacy  # the search before its compiled kernels (method ``fast-v1``): one dense bound pass
         self.progress = progress or Progress("fast", False)
         self.stage = stage  # prefix of the progress lines (the warm start's coarse searches)
         self.progress(lambda: f"{stage}{problem.candidates.n} candidates, {problem.fingers} fingers, "
@@ -349,7 +346,7 @@ class FastSearch:
         self.tree = tree or CandidateTree.build(problem.candidates.points, problem.candidates.normals,
                                                 check=lambda: self.progress(lambda: f"{stage}building the cluster tree"))
         self.tree_features = CandidateTree.features(problem.candidates.points, problem.candidates.normals)
-        self.pool = DualPool(problem, self.tree, pool_memory, legacy)
+        self.pool = DualPool(problem, self.tree, pool_memory)
         self.pool_memory = pool_memory
         D, l = problem.data.D, len(problem.wrench_set)
         spread = spread_directions(D, max(0, min(pool_size, self.pool.max_size - 2 * D - l)))  # W_R's duals fit too
@@ -469,8 +466,7 @@ class FastSearch:
         inner = FastSearch(
             sub, tol=self.tol, top=1, criterion=self.criterion, coarse=self.coarse, progress=self.progress,
             stage=f"warm start on {len(reps)} representatives: ",
-            pool_memory=self.pool_memory // 2,  # all coarse levels together: one more budget
-            legacy=self.legacy)
+            pool_memory=self.pool_memory // 2)  # all coarse levels together: one more budget
         inner.pool.add(self.pool.Y)
         try:
             res = inner.run()
@@ -517,8 +513,6 @@ class FastSearch:
         A tuple is pruned when ``min_k S_k / h_k < 1 / thr`` (``thr`` the incumbent's threshold), each
         tuple against the pool in blocks of duals until one prunes it (the compiled
         :func:`.kernels.bound_tuples`)."""
-        if self.legacy:
-            return self._bound_dense(T)
         pool = self.pool
         B = len(T)
         alive, lb = np.ones(B, bool), np.zeros(B)
@@ -530,24 +524,6 @@ class FastSearch:
         if T.shape[1] < 4:  # the kernel sums four rows at once: pad with the row of zeros
             T = np.hstack([T, np.full((B, 4 - T.shape[1]), pool.zero_row, T.dtype)])
         bound_tuples(pool._n32, pool.K, invh, np.ascontiguousarray(T), cut, alive, lb)
-        return alive, lb
-
-    def _bound_dense(self, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_bound` as before the compiled kernels: every tuple against the whole pool in one pass."""
-        pool = self.pool
-        nm = pool.node_max32
-        S = nm[T[:, 0]].copy()
-        for f in range(1, T.shape[1]):
-            S += nm[T[:, f]]
-        h = pool.h
-        thr = min(self._threshold(), self.rho_cap)
-        t = (h / (thr * (1 + SAFETY))).astype(np.float32)
-        alive = ~(S < t).any(axis=1)
-        lb = np.zeros(len(T))
-        if alive.any() and pool.K:
-            Sa = S[alive]
-            with np.errstate(divide="ignore"):
-                lb[alive] = (h.astype(np.float32) / Sa).max(axis=1)
         return alive, lb
 
     def _split(self, T: np.ndarray) -> np.ndarray:
@@ -716,22 +692,15 @@ def _run_part(engine: "FastSearch", tuples: np.ndarray):
             engine.st.unresolved, new, open_, stopped)
 
 
-def search_legacy(problem: GraspProblem, **options) -> MethodOutcome:
-    """:func:`search` as before the compiled kernels (method ``fast-v1``)."""
-    return search(problem, legacy=True, **options)
-
-
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
-           jobs: int = 1, legacy: bool = False, engine=None) -> MethodOutcome:
+           jobs: int = 1, engine=None) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
-    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``legacy``: the search as
-    before the compiled kernels (method ``fast-v1``, the benchmarks' baseline). ``engine``: the class that runs it
+    its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``engine``: the class that runs it
     (default :class:`FastSearch`; :class:`rexfs.search.distributed.DaskSearch` deals its parallel
     phase to Dask)."""
     t0 = time.perf_counter()
     try:
-        fs = (engine or FastSearch)(problem, tol=tol, top=top, progress=progress, criterion=criterion,
-                                    legacy=legacy)
+        fs = (engine or FastSearch)(problem, tol=tol, top=top, progress=progress, criterion=criterion)
     except SearchStopped as e:  # while building the tree or the pool
         return MethodOutcome(np.inf, [], [], {"socp": 0, "lp": 0, "combinations": problem.combinations},
                              time.perf_counter() - t0, e.status, str(e))

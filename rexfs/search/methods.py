@@ -49,8 +49,6 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("paper_sp2", paper.search_sp2_elimination),  # Subproblem 2 eliminates (Fig. 15)
     Method("fast", fast.search, ranking=True, certificates=True, parallel=True,
            distributed=distributed.search),  # dual support bounds
-    # the fast search before its compiled kernels (one dense bound pass per batch): the benchmarks' baseline
-    Method("fast-v1", fast.search_legacy, certificates=True),
 )}
 AUTO = "fast"  # the method of ``auto``: the best available
 

@@ -69,6 +69,24 @@ def test_bound_kernel_is_numpy_bit_for_bit(m, K):
     assert lb1[0] < lb0[0]
 
 
+def dense_bound(fs, T):
+    """The search's bound in one dense numpy pass: every tuple against the whole pool, h / S in float32."""
+    from rexfs.search.fast import SAFETY
+
+    pool = fs.pool
+    nm = pool.node_max32
+    S = nm[T[:, 0]].copy()
+    for f in range(1, T.shape[1]):
+        S += nm[T[:, f]]
+    h = pool.h
+    thr = min(fs._threshold(), fs.rho_cap)
+    alive = ~(S < (h / (thr * (1 + SAFETY))).astype(np.float32)).any(axis=1)
+    lb = np.zeros(len(T))
+    with np.errstate(divide="ignore"):
+        lb[alive] = (h.astype(np.float32) / S[alive]).max(axis=1)
+    return alive, lb
+
+
 def test_search_bound_matches_the_dense_bound_on_a_real_pool():
     obj, cands = paper_prism(7, 3)
     p = GraspProblem(cands, ws.paper_box(obj.measure, obj.gamma), 3)
@@ -78,7 +96,7 @@ def test_search_bound_matches_the_dense_bound_on_a_real_pool():
     for rho in [fs.st.incumbent, 0.5 * fs.st.incumbent, np.inf]:
         fs.st.incumbent = rho  # the threshold the two passes prune against
         a1, b1 = fs._bound(T)
-        a2, b2 = fs._bound_dense(T)
+        a2, b2 = dense_bound(fs, T)
         np.testing.assert_array_equal(a1, a2)
         np.testing.assert_allclose(b1[a1], b2[a2], rtol=1e-6)  # dense: h / S in float32
 

@@ -1,6 +1,6 @@
 """The fast search's anytime trace: the incumbent never rises, the proved lower bound never
 exceeds the optimum the exhaustive search finds, the gap closes when the search finishes; result.json
-carries it and ``rexfs run`` draws it (gap.png); the previous search (method fast-v1) finds the same."""
+carries it and ``rexfs run`` draws it (gap.png); the traced search finds the exhaustive search's optimum."""
 
 import json
 
@@ -88,13 +88,19 @@ def test_trace_length_is_bounded(monkeypatch):
     assert trace["incumbent"][0] is None and trace["lower_bound"][-1] == trace["incumbent"][-1]
 
 
-@pytest.mark.parametrize("size,m", [((5, 2), 4), ((7, 3), 3)])
-def test_fast_v1_finds_the_same_optimum(size, m):
+@pytest.mark.parametrize("size,m", [((4, 2), 3), ((5, 2), 2)])
+def test_the_traced_search_finds_the_exhaustive_optimum(size, m):
+    """The search whose trace is read finds what the exhaustive search (an independent method) finds,
+    and its trace ends at that optimum (finished: the proved lower bound is the optimum)."""
     p = prism(size, m)
-    old, new = solve(p, "fast-v1"), solve(p, "fast")
-    assert (old.status, old.contacts) == (new.status, new.contacts)
-    assert old.rho == pytest.approx(new.rho, rel=1e-9)
-    assert old.counters["tuples"] >= new.counters["tuples"] * 0.5  # the same search, another bound's arithmetic
+    ref, new = solve(p, "exhaustive"), solve(p, "fast")
+    assert (ref.status, ref.contacts) == (new.status, new.contacts)
+    trace = new.to_dict()["trace"]
+    if ref.rho is None:  # infeasible: nothing found, the bound infinite
+        assert new.rho is None and trace["incumbent"][-1] is None and trace["lower_bound"][-1] == "inf"
+        return
+    assert new.rho == pytest.approx(ref.rho, rel=1e-6)
+    assert trace["lower_bound"][-1] == pytest.approx(ref.rho, rel=1e-6)
 
 
 def test_run_writes_trace_and_gap_plot(tmp_path):
