@@ -1,4 +1,4 @@
-"""One certified search on 1 and 2 local Dask workers (issue 14, "One search across a cluster").
+"""One certified search on 1 and 2 local Dask workers (the README's "One search across a cluster").
 
 The instance is the one of ``scripts/bench_search.py``: the YCB mustard bottle, ``--n`` uniform
 samples (seed 0), ``--fingers`` fingers, mu = 0.5, W_R the paper box about the centroid. Measured
@@ -122,8 +122,8 @@ def main(argv=None) -> int:
         fail(SCRIPT, f"--workers {args.workers!r}: comma-separated integers", BAD_INPUT)
     if not counts or min(counts) < 1 or args.n < args.fingers or args.repeat < 1:
         fail(SCRIPT, "--workers >= 1, --n >= --fingers, --repeat >= 1", BAD_INPUT)
-    canonical = (args.fingers, counts) == (4, [1, 2])  # any n: the table names it (the issue: n = 1000, or the
-    out = output_dir(SCRIPT, args.out, RESULTS, canonical,  # largest instance taking >= 20 s in one process)
+    canonical = (args.fingers, counts) == (4, [1, 2])  # any n: the table names it (n = 1000, or the largest
+    out = output_dir(SCRIPT, args.out, RESULTS, canonical,  # instance taking >= 20 s in one process)
                      f"--fingers {args.fingers} --workers {args.workers}")
 
     import sys

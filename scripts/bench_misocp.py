@@ -1,4 +1,4 @@
-"""rexfs against the off-the-shelf approach (issue 14): the grasp problem handed to a MIP solver as the
+"""rexfs against the off-the-shelf approach: the grasp problem handed to a MIP solver as the
 mixed-integer SOCP a user would write, timed side by side with the certified search.
 
 The model, built from a rexfs :class:`~rexfs.problem.grasp_problem.GraspProblem` (point contacts; its
@@ -406,7 +406,7 @@ def main(argv=None) -> int:
                              res.build_seconds, res.contacts))
     if bad:
         fail(SCRIPT, "; ".join(bad))
-    md = ["# rexfs against the mixed-integer SOCP a user would write (issue 14)", "",
+    md = ["# rexfs against the mixed-integer SOCP a user would write", "",
           f"`python scripts/bench_misocp.py --time-limit {args.time_limit:g}` (per solver and form: a "
           f"{args.time_limit:g} s limit), "
           f"{platform.node()}, {platform.processor() or platform.machine()}, measured under load (the machine's 2 "
