@@ -3,6 +3,9 @@ site_description: Globally optimal grasps for a required external force set, wit
 docs_dir: docs
 site_dir: site
 strict: true
+validation:
+  links:
+    anchors: warn        # a link to a heading that is not there fails the strict build
 theme:
   name: material
   font: false            # no web fonts: the site works offline
@@ -40,9 +43,14 @@ nav:
       - Reachability: tutorials/reach.md
       - Robot grasps: tutorials/grasp.md
       - Physics: tutorials/simulate.md
+      - Forces for a controller: tutorials/forces.md
       - Sweeps and Dask: tutorials/sweeps.md
-  - Config reference: config.md
-  - Results and certificates: results.md
-  - API reference: api.md
+  - Reference:
+      - Config files: config-format.md
+      - Config reference: config.md
+      - Results and certificates: results.md
+      - API reference: api.md
   - Benchmarks: benchmarks.md
+  - Architecture and extending: architecture.md
+  - How to cite: cite.md
   - About these docs: about.md

@@ -1,8 +1,10 @@
 """mkdocs hooks: the config reference generated from the pydantic schemas at build time (so it cannot
-drift from the code), and the pictures of results/screens copied into the site."""
+drift from the code), the committed benchmark tables of ``results/`` as pages, and the pictures of
+``results/`` and ``results/screens`` copied into the site."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from mkdocs.structure.files import File
@@ -65,39 +67,39 @@ def config_reference() -> str:
     return "\n".join(out)
 
 
+TABLES = {  # the committed benchmark tables, shown as pages benchmarks/<name>/ of the site
+    **{p.stem: p for p in sorted((ROOT / "results").glob("*.md"))},
+    "paper": ROOT / "results" / "paper" / "README.md",
+    "before_after": ROOT / "results" / "before_after" / "before_after.md",
+    "gap_mustard4_n3000": ROOT / "results" / "gap_mustard4_n3000" / "README.md",
+}
+
+
+def pictures() -> dict[str, Path]:
+    """The pictures the pages show, by their name under ``img/``: the interactive views' screenshots
+    (``results/screens``, less the screenshots of this site), the benchmarks' plots (``results/*.png``) and
+    the largest search's anytime gap plot."""
+    pngs = {p.name: p for p in sorted((ROOT / "results" / "screens").glob("*.png")) if not p.name.startswith("docs_")}
+    pngs.update({p.name: p for p in sorted((ROOT / "results").glob("*.png"))})
+    pngs["gap_mustard4_n3000.png"] = ROOT / "results" / "gap_mustard4_n3000" / "gap.png"
+    return pngs
+
+
+def table_page(path: Path) -> str:
+    """A committed table as a page: its pictures point into ``img/``, and a line says which file it is."""
+    text = re.sub(r"\]\(([\w.-]+\.png)\)", r"](../img/\1)", path.read_text())
+    # ``vertices[0][0]`` outside code would be a reference link to mkdocs-autorefs: escape the brackets
+    parts = text.split("`")
+    parts[::2] = [re.sub(r"\[([\w-]*)\]\[([\w-]*)\]", r"\\[\1\\]\\[\2\\]", p) for p in parts[::2]]
+    text = "`".join(parts)
+    return text + f"\n\n---\n*The committed file `{path.relative_to(ROOT)}`; the [benchmarks](../benchmarks.md) page " \
+                  "names the command that writes it.*\n"
+
+
 def on_files(files, config):
     files.append(File.generated(config, "config.md", content=config_reference()))
-    for png in sorted((ROOT / "results" / "screens").glob("*.png")):
-        files.append(File.generated(config, f"img/{png.name}", content=png.read_bytes()))
+    for name, png in pictures().items():
+        files.append(File.generated(config, f"img/{name}", content=png.read_bytes()))
+    for name, path in TABLES.items():
+        files.append(File.generated(config, f"benchmarks/{name}.md", content=table_page(path)))
     return files
-
-
-def readme_section(heading: str) -> str:
-    """The README's section under ``heading`` (its full heading line, e.g. ``## Units``), up to the next
-    heading of the same or a higher level: the README stays the one source of these pages' text."""
-    lines = (ROOT / "README.md").read_text().splitlines()
-    level = len(heading) - len(heading.lstrip("#"))
-    try:
-        start = lines.index(heading)
-    except ValueError:
-        raise ValueError(f"docs: README.md has no heading {heading!r}") from None
-    end = next((k for k in range(start + 1, len(lines)) if lines[k].startswith("#")
-                and len(lines[k]) - len(lines[k].lstrip("#")) <= level and not lines[k - 1].startswith("```")
-                and _outside_code(lines, k)), len(lines))
-    return "\n".join(lines[start:end])
-
-
-def _outside_code(lines, k) -> bool:
-    return sum(line.startswith("```") for line in lines[:k]) % 2 == 0
-
-
-def on_page_markdown(markdown, page, config, files):
-    """``<!-- README: ## Heading -->`` becomes that README section; the README's pictures point into the site."""
-    out = []
-    for line in markdown.splitlines():
-        if line.startswith("<!-- README: ") and line.endswith("-->"):
-            out.append(readme_section(line[len("<!-- README: "):-3].strip()))
-        else:
-            out.append(line)
-    depth = page.file.src_uri.count("/")
-    return "\n".join(out).replace("](results/screens/", "](" + "../" * depth + "img/")
