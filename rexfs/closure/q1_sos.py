@@ -50,7 +50,7 @@ shapes than the sphere, and quaternion-rotated cones (eq. 12-14; the free tangen
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from itertools import combinations_with_replacement
 
@@ -68,8 +68,8 @@ from ..status import FEASIBLE, TIMEOUT
 from .quality import edge_wrenches, hull_q1, q1_weight
 
 __all__ = ["SOSBound", "sos_q1_bound", "joint_step", "cone_edges_from_frames", "sphere_wrenches",
-           "SphereGraspIteration", "SphereGraspResult", "optimize_sphere_grasp", "grasp_plane_angles",
-           "build_contact_bmi"]
+           "SphereGraspIteration", "SphereGraspOptions", "SphereGraspResult", "optimize_sphere_grasp",
+           "grasp_plane_angles", "build_contact_bmi"]
 
 NY = 6  # indeterminates a_0..a_5 (b is eliminated exactly, see the module docstring)
 
@@ -456,15 +456,156 @@ def _values(x, vars3):
 METHODS = ("joint", "alternation")
 
 
+@dataclass(frozen=True)
+class SphereGraspOptions:
+    """How :func:`optimize_sphere_grasp` moves the contacts: ``method`` (``"joint"`` or
+    ``"alternation"``, :data:`METHODS`); the loop ends after ``max_outer`` accepted moves or
+    ``time_limit`` seconds (None: none). Alternation: ``bmi_iter`` sequential-SDP iterations per step 2,
+    objective ``-objective_weight * r``, seeded ``seed`` + the try's number; it stops at a relative gain
+    below ``rel_tol``. Joint: the first trust region ``step`` (radians); it stops below ``min_step``."""
+
+    method: str = "joint"
+    max_outer: int = 60
+    bmi_iter: int = 8
+    objective_weight: float = 10.0
+    rel_tol: float = 1e-3
+    step: float = 0.1
+    min_step: float = 1e-4
+    seed: int = 0
+    time_limit: float | None = None
+
+
+@dataclass(frozen=True)
+class _Sphere:
+    """The constant description: the sphere's ``radius``, the friction ``mu`` and ``n_edges`` cone edges,
+    the Q1 weight ``Q_w``."""
+
+    mu: float
+    n_edges: int
+    radius: float
+    Q_w: object
+
+    def grasp(self, P, U, W) -> _SphereGrasp:
+        """The grasp of points ``P`` and tangent frames ``U``, ``W`` (rows), certified by step 1."""
+        V = sphere_wrenches(P, U, W, self.mu, self.n_edges, self.radius)
+        return _SphereGrasp(P, U, W, V, sos_q1_bound(V, self.Q_w))
+
+
+@dataclass
+class _SphereGrasp:
+    """Contact points ``P`` and tangent frames ``U``, ``W`` (rows), their wrench vertices ``V`` and the
+    step-1 certificate ``cert`` (:class:`SOSBound`) of exactly this grasp."""
+
+    P: np.ndarray
+    U: np.ndarray
+    W: np.ndarray
+    V: np.ndarray
+    cert: SOSBound
+
+
+@dataclass
+class _Move:
+    """A proposed move: the moved points and frames ``(P, U, W)`` (None: it failed, ``message`` says why),
+    the SDP calls it spent, the solver's ``status`` and (joint step) the bound the linearization predicts."""
+
+    moved: tuple | None
+    calls: int
+    status: str | None
+    predicted: float = 0.0
+    message: str = ""
+
+
+def _start_grasp(points, frames, mu, n_edges, radius, Q_w) -> tuple[_Sphere, _SphereGrasp]:
+    """The sphere and the certified start grasp: ``points`` projected onto the sphere, ``frames`` (default:
+    a fixed frame per normal) made orthonormal; InputError for bad input or a start without a positive
+    SOS bound."""
+    P = np.asarray(points, float)
+    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
+        raise InputError(f"points must be (m, 3) with m >= 2, got {P.shape}")
+    if not (mu > 0 and np.isfinite(mu)) or n_edges < 3:
+        raise InputError("need mu > 0 and n_edges >= 3")
+    if frames is None:
+        C = P / np.linalg.norm(P, axis=1, keepdims=True)
+        U, W = map(np.array, zip(*(tangent_frame(c) for c in C)))
+    else:
+        U, W = (np.asarray(f, float) for f in frames)
+    sphere = _Sphere(mu, n_edges, radius, Q_w)
+    start = sphere.grasp(*_snap(P, U, W, radius))
+    if not np.isfinite(start.cert.r) or start.cert.r <= 0:
+        raise InputError(f"the start grasp has no positive SOS bound (r = {start.cert.r}, {start.cert.status})")
+    return sphere, start
+
+
+class _Alternation:
+    """Algorithm 2's step 2: a BMI in the contacts with the multipliers ``L2`` of step 1 fixed; a move is
+    kept when it raises the certified bound, and the loop stops at the first that does not or at a
+    relative gain below ``rel_tol``."""
+
+    def __init__(self, opts: SphereGraspOptions):
+        self.opts = opts
+
+    def propose(self, sphere: _Sphere, cur: _SphereGrasp, it: int, tries: int) -> _Move:
+        o = self.opts
+        prog, _, cvars = build_contact_bmi(cur.cert.G, sphere.Q_w, len(cur.P), sphere.mu, sphere.n_edges,
+                                           sphere.radius)
+        bmi = solve_bmi(prog, objective_weight=o.objective_weight, max_iter=o.bmi_iter, tol=1e-4, feas_tol=1e-4,
+                        randomize=False, seed=o.seed + tries)
+        if bmi.x is None:
+            return _Move(None, bmi.sdp_calls + 1, bmi.status,
+                         message=f"step 2 returned no point ({bmi.status}: {bmi.message})")
+        moved = _snap(*(_values(bmi.x, [c[k] for c in cvars]) for k in range(3)), sphere.radius)
+        return _Move(moved, bmi.sdp_calls + 1, bmi.status)
+
+    def judge(self, old: float, new: float, move: _Move, it: int) -> tuple[bool, bool, str | None]:
+        """(accepted, stop, message or None) for the bound ``new`` after ``old`` at move ``it + 1``."""
+        if not (np.isfinite(new) and new > old):
+            return False, True, f"step 2 did not improve the certified bound at move {it + 1} ({new:.6g} < {old:.6g})"
+        gain = (new - old) / old
+        if gain < self.opts.rel_tol:
+            return True, True, f"converged: relative gain {gain:.2e} < {self.opts.rel_tol:g} at move {it + 1}"
+        return True, False, None
+
+
+class _JointSteps:
+    """Multipliers and contacts moved together (:func:`joint_step`, one SDP on the linearized BMI) in a
+    trust region of rigid rotations: it doubles on good agreement (ratio > 0.75), halves on poor (< 0.25),
+    quarters on a rejected move; the loop stops when it is below ``min_step`` radians."""
+
+    def __init__(self, opts: SphereGraspOptions):
+        self.opts, self.step = opts, opts.step
+
+    def propose(self, sphere: _Sphere, cur: _SphereGrasp, it: int, tries: int) -> _Move:
+        omega, predicted, status = joint_step(cur.V, cur.cert.G, len(cur.P), self.step, sphere.Q_w)
+        if omega is None:
+            return _Move(None, 2, status, message=f"joint step SDP failed ({status}) at move {it + 1}")
+        R = [rotvec_matrix(o) for o in omega]
+        return _Move(tuple(np.einsum("kij,kj->ki", R, X) for X in (cur.P, cur.U, cur.W)), 2, status, predicted)
+
+    def judge(self, old: float, new: float, move: _Move, it: int) -> tuple[bool, bool, str | None]:
+        """(accepted, stop, message or None) for the bound ``new`` after ``old`` at move ``it + 1``; updates
+        the trust region."""
+        improved = bool(np.isfinite(new) and new > old)
+        if not improved:
+            self.step /= 4.0
+        else:
+            ratio = (new - old) / max(move.predicted - old, 1e-15)
+            self.step = min(2.0 * self.step, 0.5) if ratio > 0.75 else (self.step / 2.0 if ratio < 0.25
+                                                                        else self.step)
+        stop = self.step < self.opts.min_step
+        message = (f"converged: trust region {self.step:.1e} rad < {self.opts.min_step:g} after "
+                   f"{it + int(improved)} moves") if stop else None
+        return improved, stop, message
+
+
 def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: float = 1.0, Q_w=None,
-                          frames=None, method: str = "joint", max_outer: int = 60, bmi_iter: int = 8,
-                          objective_weight: float = 10.0, rel_tol: float = 1e-3, step: float = 0.1,
-                          min_step: float = 1e-4, seed: int = 0, time_limit: float | None = None,
-                          callback=None) -> SphereGraspResult:
+                          frames=None, options: SphereGraspOptions | None = None, callback=None,
+                          **settings) -> SphereGraspResult:
     """Maximize the SOS lower bound of Q1 over ``m`` contacts on a sphere of ``radius``.
 
     Start from ``points`` (projected onto the sphere) with tangent frames ``frames = (U, W)`` (default:
-    a fixed frame per normal) -- they should be a force-closure grasp (positive SOS bound).
+    a fixed frame per normal) -- they should be a force-closure grasp (positive SOS bound). ``options``
+    (:class:`SphereGraspOptions`; its fields may also be given as keywords, ``method="alternation"``,
+    ``time_limit=...``) say how the contacts move; ``callback`` sees every accepted grasp.
 
     ``method = "alternation"`` is Algorithm 2: step 1 (:func:`sos_q1_bound`) gives ``r`` and ``L2``;
     step 2 (:func:`build_contact_bmi` + :func:`rexfs.bmi.solve_bmi`, ``bmi_iter`` sequential-SDP
@@ -482,85 +623,48 @@ def optimize_sphere_grasp(points, mu: float = 0.5, n_edges: int = 4, *, radius: 
     Both: every reported bound is an SOS certificate of the exact grasp reported, the history is
     monotone, and the loop also ends after ``max_outer`` accepted moves or ``time_limit`` seconds.
     """
-    if method not in METHODS:
-        raise InputError(f"method must be one of {METHODS}, got {method!r}")
+    opts = replace(options or SphereGraspOptions(), **settings)
+    if opts.method not in METHODS:
+        raise InputError(f"method must be one of {METHODS}, got {opts.method!r}")
     start = time.perf_counter()
-    P = np.asarray(points, float)
-    if P.ndim != 2 or P.shape[1] != 3 or len(P) < 2:
-        raise InputError(f"points must be (m, 3) with m >= 2, got {P.shape}")
-    if not (mu > 0 and np.isfinite(mu)) or n_edges < 3:
-        raise InputError("need mu > 0 and n_edges >= 3")
-    m = len(P)
-    if frames is None:
-        C = P / np.linalg.norm(P, axis=1, keepdims=True)
-        U, W = map(np.array, zip(*(tangent_frame(c) for c in C)))
-    else:
-        U, W = (np.asarray(f, float) for f in frames)
-    P, U, W = _snap(P, U, W, radius)
-    V = sphere_wrenches(P, U, W, mu, n_edges, radius)
-    cur = sos_q1_bound(V, Q_w)
-    calls = 1
-    if not np.isfinite(cur.r) or cur.r <= 0:
-        raise InputError(f"the start grasp has no positive SOS bound (r = {cur.r}, {cur.status})")
-    hist = [SphereGraspIteration(0, cur.r, hull_q1(V, Q_w).q1, P, grasp_plane_angles(P), "start", None, 0,
-                                 time.perf_counter() - start)]
+    sphere, cur = _start_grasp(points, frames, mu, n_edges, radius, Q_w)
+    strategy = _JointSteps(opts) if opts.method == "joint" else _Alternation(opts)
+    return _improve(sphere, cur, strategy, opts, start, callback)
+
+
+def _improve(sphere: _Sphere, cur: _SphereGrasp, strategy, opts: SphereGraspOptions, start: float,
+             callback) -> SphereGraspResult:
+    """The loop of :func:`optimize_sphere_grasp` from the certified grasp ``cur``: ``strategy`` proposes a
+    move, step 1 certifies it, ``strategy`` judges it; accepted grasps are the history."""
+    hist = [SphereGraspIteration(0, cur.cert.r, hull_q1(cur.V, sphere.Q_w).q1, cur.P, grasp_plane_angles(cur.P),
+                                 "start", None, 0, time.perf_counter() - start)]
     if callback:
         callback(hist[-1])
-    message, rejected, it, tries, status = f"max_outer = {max_outer} moves", 0, 0, 0, FEASIBLE
-    while it < max_outer:
-        if time_limit is not None and time.perf_counter() - start > time_limit:
-            message, status = f"time limit {time_limit} s", TIMEOUT
+    message, rejected, it, tries, status, calls = f"max_outer = {opts.max_outer} moves", 0, 0, 0, FEASIBLE, 1
+    while it < opts.max_outer:
+        if opts.time_limit is not None and time.perf_counter() - start > opts.time_limit:
+            message, status = f"time limit {opts.time_limit} s", TIMEOUT
             break
         tries += 1
-        if method == "alternation":
-            prog, _, cvars = build_contact_bmi(cur.G, Q_w, m, mu, n_edges, radius)
-            bmi = solve_bmi(prog, objective_weight=objective_weight, max_iter=bmi_iter, tol=1e-4, feas_tol=1e-4,
-                            randomize=False, seed=seed + tries)
-            move_calls, move_status = bmi.sdp_calls + 1, bmi.status
-            if bmi.x is None:
-                message = f"step 2 returned no point ({bmi.status}: {bmi.message})"
-                break
-            Pn, Un, Wn = _snap(_values(bmi.x, [c[0] for c in cvars]), _values(bmi.x, [c[1] for c in cvars]),
-                               _values(bmi.x, [c[2] for c in cvars]), radius)
-        else:
-            omega, predicted, move_status = joint_step(V, cur.G, m, step, Q_w)
-            move_calls = 2
-            if omega is None:
-                message = f"joint step SDP failed ({move_status}) at move {it + 1}"
-                break
-            R = [rotvec_matrix(o) for o in omega]
-            Pn, Un, Wn = (np.einsum("kij,kj->ki", R, X) for X in (P, U, W))
-        Vn = sphere_wrenches(Pn, Un, Wn, mu, n_edges, radius)
-        new = sos_q1_bound(Vn, Q_w)
-        calls += move_calls
-        improved = np.isfinite(new.r) and new.r > cur.r
-        if method == "joint":
-            if not improved:
-                rejected += 1
-                step /= 4.0
-            else:
-                ratio = (new.r - cur.r) / max(predicted - cur.r, 1e-15)
-                step = min(2.0 * step, 0.5) if ratio > 0.75 else (step / 2.0 if ratio < 0.25 else step)
-            if step < min_step:
-                message = f"converged: trust region {step:.1e} rad < {min_step:g} after {it + int(improved)} moves"
-            if not improved:
-                if step < min_step:
-                    break
-                continue
-        elif not improved:
+        move = strategy.propose(sphere, cur, it, tries)
+        if move.moved is None:
+            message = move.message
+            break
+        new = sphere.grasp(*move.moved)
+        calls += move.calls
+        accepted, stop, why = strategy.judge(cur.cert.r, new.cert.r, move, it)
+        message = why or message
+        if not accepted:
             rejected += 1
-            message = f"step 2 did not improve the certified bound at move {it + 1} ({new.r:.6g} < {cur.r:.6g})"
+        else:
+            it += 1
+            cur = new
+            hist.append(SphereGraspIteration(it, new.cert.r, hull_q1(new.V, sphere.Q_w).q1, new.P,
+                                             grasp_plane_angles(new.P), opts.method, move.status, move.calls,
+                                             time.perf_counter() - start))
+            if callback:
+                callback(hist[-1])
+        if stop:
             break
-        it += 1
-        gain = (new.r - cur.r) / cur.r
-        P, U, W, V, cur = Pn, Un, Wn, Vn, new
-        hist.append(SphereGraspIteration(it, new.r, hull_q1(Vn, Q_w).q1, P, grasp_plane_angles(P), method,
-                                         move_status, move_calls, time.perf_counter() - start))
-        if callback:
-            callback(hist[-1])
-        if method == "alternation" and gain < rel_tol:
-            message = f"converged: relative gain {gain:.2e} < {rel_tol:g} at move {it}"
-            break
-        if method == "joint" and step < min_step:
-            break
-    return SphereGraspResult(status, P, (U, W), hist, calls, time.perf_counter() - start, message, rejected)
+    return SphereGraspResult(status, cur.P, (cur.U, cur.W), hist, calls, time.perf_counter() - start, message,
+                             rejected)

@@ -56,7 +56,7 @@ still rests on the direct and independent checks. Some seeds stall (``unknown``)
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -68,7 +68,7 @@ from .quality import edge_wrenches, hull_q1, q1_metric
 from .shapes import (NORMAL_TOL, SURFACE_TOL, CylinderSurface, EllipsoidSurface, PolyhedronSurface,
                      SphereSurface)
 
-__all__ = ["ClosureResult", "synthesize_closure", "template_cone_edges", "C0"]
+__all__ = ["ClosureOptions", "ClosureResult", "synthesize_closure", "template_cone_edges", "C0"]
 
 CONES = ("nonlinear", "linearized")
 C0 = np.array([0.0, 0.0, -1.0])  # outward normal of the template cone (its edges point along -C0)
@@ -241,57 +241,93 @@ def independent_check(shape, points, forces, mu: float, n_edges: int = 8, *, sol
     return check
 
 
-def synthesize_closure(shape, m: int, mu: float, *, margin: float = 1e-2, eps: float = 1e-2, n_edges: int = 8,
-                       max_iter: int = 50, seed: int = 0, force_balance_cuts: bool = False,
-                       tol: float = 1e-6, cone: str = "nonlinear",
-                       solver_settings: dict | None = None, accept_inexact: bool = True,
-                       randomize: bool = True) -> ClosureResult:
-    """Search ``m`` force-closure contacts on ``shape`` (a surface of :mod:`rexfs.closure.shapes`).
-    ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14, ``n_edges``
-    edges; then Q1 in the check uses these edges). With nonlinear cones ``n_edges`` is only the
+@dataclass(frozen=True)
+class ClosureOptions:
+    """How :func:`synthesize_closure` searches: the program's ``margin`` and ``eps``
+    (:func:`build_closure_program`), ``force_balance_cuts`` and ``cone`` ("nonlinear", eq. 10-11a, or
+    "linearized", eq. 12-14, ``n_edges`` edges; with nonlinear cones ``n_edges`` is only the check's Q1
+    cone); the sequential SDP's ``max_iter``, ``seed``, ``tol`` (also its feasibility tolerance),
+    ``solver_settings``, ``accept_inexact`` and ``randomize`` (:func:`rexfs.bmi.solve_bmi`)."""
+
+    margin: float = 1e-2
+    eps: float = 1e-2
+    n_edges: int = 8
+    max_iter: int = 50
+    seed: int = 0
+    force_balance_cuts: bool = False
+    tol: float = 1e-6
+    cone: str = "nonlinear"
+    solver_settings: dict | None = None
+    accept_inexact: bool = True
+    randomize: bool = True
+
+
+def synthesize_closure(shape, m: int, mu: float, *, options: ClosureOptions | None = None,
+                       **settings) -> ClosureResult:
+    """Search ``m`` force-closure contacts on ``shape`` (a surface of :mod:`rexfs.closure.shapes`) with
+    friction ``mu``; ``options`` (:class:`ClosureOptions`; its fields may also be given as keywords,
+    ``cone="linearized"``, ``seed=...``). ``cone``: "nonlinear" (eq. 10-11a) or "linearized" (eq. 12-14,
+    ``n_edges`` edges; then Q1 in the check uses these edges). With nonlinear cones ``n_edges`` is only the
     check's Q1 cone. ``accept_inexact``: use ``inexact`` SDP iterates as proposals (see
     :func:`rexfs.bmi.solve_bmi`); outcomes still need the direct and the independent checks.
     ``randomize``: Algorithm 1's randomization step (``False``: linearize at the last iterate; ``seed``
     then plays no role)."""
+    opts = _checked(shape, m, mu, replace(options or ClosureOptions(), **settings))
+    start = time.perf_counter()
+    prog, xs, fs, info = build_closure_program(shape, int(m), float(mu), margin=opts.margin, eps=opts.eps,
+                                               force_balance_cuts=opts.force_balance_cuts, cone=opts.cone,
+                                               n_edges=opts.n_edges, return_info=True)
+    bmi = solve_bmi(prog, max_iter=opts.max_iter, seed=opts.seed, tol=opts.tol, feas_tol=opts.tol,
+                    solver_settings=opts.solver_settings, accept_inexact=opts.accept_inexact,
+                    randomize=opts.randomize)
+    elapsed = time.perf_counter() - start
+    if bmi.x is None:
+        return ClosureResult(bmi.status, None, None, None, float(mu), bmi.sdp_calls, elapsed, {}, bmi.message,
+                             bmi, opts.cone)
+    return _checked_result(shape, float(mu), opts, bmi, xs, fs, info, elapsed)
+
+
+def _checked(shape, m, mu, opts: ClosureOptions) -> ClosureOptions:
+    """``opts`` (``n_edges`` an int) after the checks of the input; InputError naming the bad one."""
     if not isinstance(shape, (SphereSurface, CylinderSurface, EllipsoidSurface, PolyhedronSurface)):
         raise InputError(f"unsupported shape {type(shape).__name__}")
     if int(m) != m or m < 1:
         raise InputError(f"m must be a positive integer, got {m!r}")
     if not (mu > 0 and np.isfinite(mu)):
         raise InputError(f"mu must be > 0, got {mu!r}")
-    if cone not in CONES:
-        raise InputError(f"cone must be one of {CONES}, got {cone!r}")
-    if int(n_edges) != n_edges or n_edges < 3:
-        raise InputError(f"n_edges must be an integer >= 3, got {n_edges!r}")
-    n_edges = int(n_edges)
-    start = time.perf_counter()
-    prog, xs, fs, info = build_closure_program(shape, int(m), float(mu), margin=margin, eps=eps,
-                                               force_balance_cuts=force_balance_cuts, cone=cone,
-                                               n_edges=n_edges, return_info=True)
-    bmi = solve_bmi(prog, max_iter=max_iter, seed=seed, tol=tol, feas_tol=tol, solver_settings=solver_settings,
-                    accept_inexact=accept_inexact, randomize=randomize)
-    elapsed = time.perf_counter() - start
-    if bmi.x is None:
-        return ClosureResult(bmi.status, None, None, None, float(mu), bmi.sdp_calls, elapsed, {}, bmi.message,
-                             bmi, cone)
+    if opts.cone not in CONES:
+        raise InputError(f"cone must be one of {CONES}, got {opts.cone!r}")
+    if int(opts.n_edges) != opts.n_edges or opts.n_edges < 3:
+        raise InputError(f"n_edges must be an integer >= 3, got {opts.n_edges!r}")
+    return replace(opts, n_edges=int(opts.n_edges))
+
+
+def _solver_cone_edges(mu: float, n_edges: int, quaternions) -> np.ndarray:
+    """(m, n_edges, 3): the linearized cones' edges the solver chose, the template (:func:`template_cone_edges`)
+    rotated by each contact's unit quaternion (NaN where the quaternion vanished)."""
+    E0 = template_cone_edges(mu, n_edges)
+    edges = []
+    for q in quaternions:
+        nq = np.linalg.norm(q)
+        edges.append((quat_rotation(q / nq) @ E0).T if nq > 1e-12 else np.full((n_edges, 3), np.nan))
+    return np.array(edges)
+
+
+def _checked_result(shape, mu: float, opts: ClosureOptions, bmi: BMIResult, xs, fs, info,
+                    elapsed: float) -> ClosureResult:
+    """The result of the BMI's point ``bmi.x``: its contacts and forces, checked independently
+    (:func:`independent_check`) when the BMI says feasible; a failed check makes it unknown."""
     val = lambda vs: np.array([[e.value(bmi.x) for e in v] for v in vs])  # noqa: E731
     points, forces = val(xs), val(fs)
-    edges = None
-    if cone == "linearized":
-        E0 = template_cone_edges(float(mu), n_edges)
-        edges = []
-        for q in val(info["quaternions"]):
-            nq = np.linalg.norm(q)
-            edges.append((quat_rotation(q / nq) @ E0).T if nq > 1e-12 else np.full((n_edges, 3), np.nan))
-        edges = np.array(edges)
+    edges = _solver_cone_edges(mu, opts.n_edges, val(info["quaternions"])) if opts.cone == "linearized" else None
     solver_normals = val(info["normals"])
     check = {}
     if bmi.status == FEASIBLE:
-        check = independent_check(shape, points, forces, float(mu), n_edges, solver_normals=solver_normals,
+        check = independent_check(shape, points, forces, mu, opts.n_edges, solver_normals=solver_normals,
                                   cone_edges=edges)
     status, message = bmi.status, bmi.message
     if status == FEASIBLE and not check["passed"]:
         status, message = UNKNOWN, "BMI converged but the independent check failed: " + message
     normals = shape.normals(points) if check else None
-    return ClosureResult(status, points, normals, forces, float(mu), bmi.sdp_calls,
-                         elapsed, check, message, bmi, cone, edges)
+    return ClosureResult(status, points, normals, forces, mu, bmi.sdp_calls, elapsed, check, message, bmi,
+                         opts.cone, edges)

@@ -195,6 +195,22 @@ class IKProblem:
                  orientation: bool = False, base_link: str | None = None, clearance: float | None = None,
                  link_halfspaces=()):
         self.chain = chain
+        links = self._check_links(target_link, contacts, base_link)
+        above = {j.name for j in chain.path_to(self.base_link)}
+        self.joints = tuple(j for j in chain.subtree_joints(links) if j.name not in above)
+        prog = Program()
+        self.half, self.slides = {}, {}
+        self.pose = self._place_links(prog)  # (18)-(19)
+        self._constrain_contacts(prog, clearance, above)  # (20)-(21)
+        self._constrain_halfspaces(prog, halfspaces, link_halfspaces, orientation)
+        self.orientation = bool(orientation)
+        self.base_program = prog  # everything but the target
+        self._lift(prog)
+
+    def _check_links(self, target_link, contacts, base_link) -> list[str]:
+        """Set the target link, the contacts and the base link (checked against the chain); returns the
+        links the program places (the target's first, then the contacts')."""
+        chain = self.chain
         self.target_link = None if target_link is None else chain.check_link(target_link, "target link")
         self.contacts = tuple(contacts)
         for c in self.contacts:
@@ -204,67 +220,79 @@ class IKProblem:
             raise InputError("IK needs a target link or at least one contact")
         self.base_link = chain.root if base_link is None else chain.check_link(base_link, "base link")
         self.floating = self.base_link != chain.root
-        above = {j.name for j in chain.path_to(self.base_link)}
-        self.joints = tuple(j for j in chain.subtree_joints(links) if j.name not in above)
         for link in links:
             if link != self.base_link and self.base_link not in {j.parent for j in chain.path_to(link)}:
                 raise InputError(f"{chain.urdf}: link {link!r} is not below the base link {self.base_link!r}")
-        prog = Program()
+        return links
+
+    def _place_links(self, prog: Program) -> dict:
+        """Every placed link's pose ``(quaternion, position)`` (expressions) by eq. (18)-(19), joint by joint
+        from the base link's: a free unit quaternion and position when floating, else the root frame."""
         if self.floating:  # a free pose for the base link: unit quaternion and position
             qb, pb = prog.new_vars(4, f"q[{self.base_link}]"), prog.new_vars(3, f"p[{self.base_link}]")
             prog.add_eq(qb @ qb - 1.0)
         else:
             qb, pb = np.array([1.0, 0.0, 0.0, 0.0], dtype=object), np.zeros(3, dtype=object)
         pose = {self.base_link: (qb, pb)}
-        self.half, self.slides = {}, {}
         for j in self.joints:
-            qp, pp = pose[j.parent]
-            q_o = quat_from_matrix(j.origin_R)
-            m = quat_mul(qp, q_o)  # linear in q_parent
-            const_parent = all(isinstance(v, float) for v in qp)
-            p = prog.new_vars(3, f"p[{j.child}]")
-            Rp = quat_rotation(qp)
-            if j.kind == "prismatic":
-                d = self._slide(prog, j)  # (18a) moved by d along the axis
-                prog.add_eq(p - pp - Rp @ j.origin_p - np.array([d * u for u in self._axis(prog, j, Rp)], dtype=object))
-            else:
-                prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
-            if j.kind == "revolute":
-                cs = prog.new_vars(2, f"cs[{j.name}]")
-                self.half[j.name] = cs
-                qa = quat_mul(m, np.array([0.0, *j.axis], dtype=object))
-                rot = np.array([mi * cs[0] + ai * cs[1] for mi, ai in zip(m, qa)], dtype=object)  # (18b)
-                prog.add_eq(cs @ cs - 1.0)  # (19a)
-                (clo, chi), (slo, shi), (g, h) = half_angle_box(j.lower, j.upper)
-                prog.add_ineq([cs[0] - clo, chi - cs[0], cs[1] - slo, shi - cs[1]])  # (19b)
-                prog.add_ineq(g[0] * cs[0] + g[1] * cs[1] - h)  # chord of the arc
-                # valid products of the bounds (RLT): they cap the lifted second moments of c, s
-                prog.add_ineq([(cs[0] - clo) * (chi - cs[0]), (cs[1] - slo) * (shi - cs[1])])
-                if const_parent:
-                    q = rot  # linear in (c, s): no new variables, (18c) is (19a)
-                else:
-                    q = prog.new_vars(4, f"q[{j.child}]")
-                    prog.add_eq(q - rot)
-                    prog.add_eq(q @ q - 1.0)  # (18c)
-            else:
-                q = m  # fixed or prismatic: the child's quaternion is linear in the parent's (no new variables)
-            pose[j.child] = (q, p)
-        self.pose = pose
-        for c in self.contacts:  # (20)-(21)
-            q, p = pose[c.face.link]
+            pose[j.child] = self._place_joint(prog, j, *pose[j.parent])
+        return pose
+
+    def _place_joint(self, prog: Program, j, qp, pp):
+        """The child link's pose of joint ``j`` from its parent's ``(qp, pp)``: position by (18a) (moved
+        along the axis for a prismatic joint), orientation by (18b)-(18c) for a revolute one (its half
+        angles in the box (19), the arc's chord and the RLT products of the bounds), else the parent's
+        rotated by the joint origin (linear: no new variables)."""
+        m = quat_mul(qp, quat_from_matrix(j.origin_R))  # linear in q_parent
+        p = prog.new_vars(3, f"p[{j.child}]")
+        Rp = quat_rotation(qp)
+        if j.kind == "prismatic":
+            d = self._slide(prog, j)  # (18a) moved by d along the axis
+            prog.add_eq(p - pp - Rp @ j.origin_p - np.array([d * u for u in self._axis(prog, j, Rp)], dtype=object))
+        else:
+            prog.add_eq(p - pp - Rp @ j.origin_p)  # (18a)
+        if j.kind != "revolute":
+            return m, p  # fixed or prismatic: the child's quaternion is linear in the parent's
+        cs = prog.new_vars(2, f"cs[{j.name}]")
+        self.half[j.name] = cs
+        qa = quat_mul(m, np.array([0.0, *j.axis], dtype=object))
+        rot = np.array([mi * cs[0] + ai * cs[1] for mi, ai in zip(m, qa)], dtype=object)  # (18b)
+        prog.add_eq(cs @ cs - 1.0)  # (19a)
+        (clo, chi), (slo, shi), (g, h) = half_angle_box(j.lower, j.upper)
+        prog.add_ineq([cs[0] - clo, chi - cs[0], cs[1] - slo, shi - cs[1]])  # (19b)
+        prog.add_ineq(g[0] * cs[0] + g[1] * cs[1] - h)  # chord of the arc
+        # valid products of the bounds (RLT): they cap the lifted second moments of c, s
+        prog.add_ineq([(cs[0] - clo) * (chi - cs[0]), (cs[1] - slo) * (shi - cs[1])])
+        if all(isinstance(v, float) for v in qp):
+            return rot, p  # linear in (c, s): no new variables, (18c) is (19a)
+        q = prog.new_vars(4, f"q[{j.child}]")
+        prog.add_eq(q - rot)
+        prog.add_eq(q @ q - 1.0)  # (18c)
+        return q, p
+
+    def _constrain_contacts(self, prog: Program, clearance: float | None, above: set) -> None:
+        """Each contact's face on its point and normal, (20)-(21); with ``clearance``, the finger's joint
+        frames (below the base link: not in ``above``) outside the contact's tangent plane."""
+        for c in self.contacts:
+            q, p = self.pose[c.face.link]
             c.face.constrain(prog, quat_rotation(q), p, c.point, c.normal)
-            if clearance is not None:  # the finger's joint frames outside its contact's tangent plane
+            if clearance is not None:
                 n, x = np.asarray(c.normal, float), np.asarray(c.point, float)
-                for j in chain.path_to(c.face.link):
+                for j in self.chain.path_to(c.face.link):
                     if j.name not in above:
-                        prog.add_ineq(n @ (pose[j.child][1] - x) - float(clearance))
-        for h, d, links in link_halfspaces:  # h' p_link >= d for the named links the program places
+                        prog.add_ineq(n @ (self.pose[j.child][1] - x) - float(clearance))
+
+    def _constrain_halfspaces(self, prog: Program, halfspaces, link_halfspaces, orientation: bool) -> None:
+        """``h' p_link >= d`` for the named links of ``link_halfspaces`` the program places, and ``h' p >= d``
+        for ``halfspaces`` on the target link's origin (without a target, the floating base's)."""
+        pose = self.pose
+        for h, d, links in link_halfspaces:
             for link in links:
                 if link in pose and any(not isinstance(v, float) for v in pose[link][1]):
                     prog.add_ineq(np.asarray(h, float) @ pose[link][1] - float(d))
         if self.floating and self.target_link is None:
             for h, d in halfspaces:  # on the floating base's origin
-                prog.add_ineq(np.asarray(h, float) @ pb - float(d))
+                prog.add_ineq(np.asarray(h, float) @ pose[self.base_link][1] - float(d))
             halfspaces = ()
         if self.target_link is not None:
             _, p = pose[self.target_link]
@@ -272,12 +300,13 @@ class IKProblem:
                 prog.add_ineq(np.asarray(h, float) @ p - float(d))
         elif halfspaces or orientation:
             raise InputError("half-spaces and orientations constrain the target link; give target_link")
-        self.orientation = bool(orientation)
-        self.base_program = prog  # everything but the target
-        # two programs, lifted once each, for a target placeholder 0 (only right-hand sides change
-        # per target): the exact target (equalities), which finds accurate postures, and the target
-        # relaxed to the tolerance balls, whose infeasibility proves "no posture within POS_TOL m /
-        # ROT_TOL rad": the same tolerances that make a posture "reachable"
+
+    def _lift(self, prog: Program) -> None:
+        """The programs :meth:`solve` uses, lifted once each for a target placeholder 0 (only right-hand
+        sides change per target), and the bound ``x_bound`` on their variables."""
+        # the exact target (equalities), which finds accurate postures, and the target relaxed to the
+        # tolerance balls, whose infeasibility proves "no posture within POS_TOL m / ROT_TOL rad": the
+        # same tolerances that make a posture "reachable"
         self.exact = self._with_target(np.zeros(3), np.zeros((3, 3)), ball=False) if self.target_link else prog
         self.lifted = self.exact.lift()
         self.ball = self.ball_lifted = None
