@@ -1,4 +1,5 @@
-"""One certified search on 1 and 2 local Dask workers (the README's "One search across a cluster").
+"""One certified search on 1 and 2 local Dask workers (the manual's "One search across a Dask cluster",
+docs/tutorials/sweeps.md).
 
 The instance is the one of ``scripts/bench_search.py``: the YCB mustard bottle, ``--n`` uniform
 samples (seed 0), ``--fingers`` fingers, mu = 0.5, W_R the paper box about the centroid. Measured

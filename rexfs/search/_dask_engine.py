@@ -1,6 +1,6 @@
 """The Dask worker plugin that carries one search's engine to every worker
-(:mod:`rexfs.search.distributed`). A module of its own because it needs Dask when imported, and
-:mod:`rexfs.search.distributed` imports without Dask; the driver imports it only to search on Dask."""
+(:mod:`rexfs.search.dask_search`). A module of its own because it needs Dask when imported, and
+:mod:`rexfs.search.dask_search` imports without Dask; the driver imports it only to search on Dask."""
 
 from __future__ import annotations
 

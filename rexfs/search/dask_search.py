@@ -1,11 +1,13 @@
 """One certified search split across the workers of a Dask cluster (``rexfs run CONFIG --dask ADDRESS``).
 
 The driver (this process) runs :class:`~rexfs.search.fast.FastSearch` as usual -- the warm start, then
-depth-first steps until the open tuples are enough to deal -- and :meth:`DaskSearch._parallel` deals
-the open tuples out as *work units*: interleaved parts of the frontier, each one Dask task
+depth-first steps until the open tuples are enough to deal -- and :meth:`DaskSearch.search_in_parallel`
+deals the open tuples out as *work units*: interleaved parts of the frontier, each one Dask task
 (:func:`_run_unit`) running the same depth-first search for a *slice* of ``SLICE`` seconds and
-returning what it found (the incumbents, the duals its exact solves added to its pool, the
-combinations decided by the solver, the unresolved ones, its counters) and the tuples it left open.
+returning what it found (a :class:`UnitResult`: the incumbents, the duals its exact solves added to its
+pool, the combinations decided by the solver, the unresolved ones, its counters) and the tuples it left
+open. :class:`DaskSearch` changes the fast search only through its hooks (see
+:class:`~rexfs.search.fast.FastSearch`).
 The duals travel as increments: a unit is handed the driver's pool and adds only the rows its
 worker has not seen (the driver's pool only grows), and returns only the duals its worker found
 that the driver did not have yet.
@@ -55,6 +57,7 @@ import threading
 import time
 import uuid
 from contextlib import nullcontext
+from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
@@ -74,6 +77,21 @@ NOT_RUN_LIMIT = 50  # units per worker thread that may return None (no engine on
 def workers(client) -> int:
     """The worker threads of the cluster (what a search is split across)."""
     return int(sum(client.nthreads().values()))
+
+
+@dataclass
+class UnitResult:
+    """What one work unit (:func:`_run_unit`) hands back to the driver (:meth:`DaskSearch.merge`). The
+    duals, solver-decided and unresolved combinations are all those of its worker thread's engine, not
+    only this unit's (see :func:`_run_unit`)."""
+
+    best: list  # the engine's best list [(value, combo)]
+    duals: np.ndarray  # the duals the engine found that the driver's pool did not hold when the unit was dealt
+    counters: dict  # counter increments during this unit
+    solver_decided: list  # the combinations the solver decided, as SearchState.solver_decided
+    unresolved: list  # the combinations whose solver failed
+    solved: dict  # combo -> value, the combinations this unit solved exactly
+    open_tuples: np.ndarray  # the tuples it left open at the end of its slice, the top of its stack first
 
 
 class DaskSearch(fast.FastSearch):
@@ -113,12 +131,14 @@ class DaskSearch(fast.FastSearch):
             self._sending.join()  # a registration that failed raises here
             self.client.unregister_worker_plugin(self.key)  # the workers drop their engines
 
-    def _dfs(self, stack: list, stop_at: int | None = None) -> None:
-        """Deals (``stop_at``) as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first
-        stack rarely grows to the size the worker processes of one machine wait for."""
-        super()._dfs(stack, None if stop_at is None else FRONTIER * stop_at // fast.PARALLEL_SPLIT)
+    def frontier_size(self, jobs: int) -> int:
+        """Deals as soon as the frontier holds ``FRONTIER`` tuples per unit: a depth-first stack rarely
+        grows to the size the worker processes of one machine wait for."""
+        return FRONTIER * jobs
 
-    def _parallel(self, tuples: np.ndarray, jobs: int) -> None:
+    def search_in_parallel(self, tuples: np.ndarray, jobs: int) -> None:
+        """The parallel phase on the cluster: ``jobs`` units first, then each return merged
+        (:meth:`merge`) and its open tuples dealt again, until none is open (module docstring)."""
         from distributed import Lock, Variable, wait
 
         client, key = self.client, self.key
@@ -150,7 +170,7 @@ class DaskSearch(fast.FastSearch):
                     out = fut.result()
                     fut.release()  # now: a reference left to the garbage collector keeps it wanted
                     if out is not None:
-                        open_ = self._merge(out)
+                        open_ = self.merge(out)
                     else:  # not run: dealt again (a worker that never gets the engine: an error)
                         open_, c["dask_units_not_run"] = tuples, c.get("dask_units_not_run", 0) + 1
                         if c["dask_units_not_run"] > NOT_RUN_LIMIT * c["dask_workers"]:
@@ -159,27 +179,26 @@ class DaskSearch(fast.FastSearch):
                     deal(open_, max(1, target - len(running)))
                 shared.exchange(self)
         except SearchStopped:  # the deadline or an interrupt: every unit still out stays open
-            self.stack, self._pending = list(running.values()), None
+            self.set_open(list(running.values()))
             raise
         finally:
             client.cancel(list(running))
             if not running:  # units still running after a stop read the variable once more: deleted, each
                 shared.var.delete()  # would wait LOCK_WAIT s and the scheduler log a timeout; the cluster drops it
 
-    def _merge(self, out) -> np.ndarray:
+    def merge(self, unit: UnitResult) -> np.ndarray:
         """One unit's return into this engine; returns its open tuples."""
-        best, Y, counters, decided, unresolved, solved, open_ = out
-        self.pool.add(Y)
-        for value, combo in best:
-            self._record(combo, value)
-        for k, v in counters.items():
+        self.pool.add(unit.duals)
+        for value, combo in unit.best:
+            self.record(combo, value)
+        for k, v in unit.counters.items():
             self.st.counters[k] = self.st.counters.get(k, 0) + v
         known = {(tuple(e["contacts"]), e["vertex"]) for e in self.st.solver_decided}
-        self.st.solver_decided += [e for e in decided if (tuple(e["contacts"]), e["vertex"]) not in known]
+        self.st.solver_decided += [e for e in unit.solver_decided if (tuple(e["contacts"]), e["vertex"]) not in known]
         have = set(self.st.unresolved)
-        self.st.unresolved += [t for t in dict.fromkeys(unresolved) if t not in have]
-        self.st.solved.update(solved)
-        return open_
+        self.st.unresolved += [t for t in dict.fromkeys(unit.unresolved) if t not in have]
+        self.st.solved.update(unit.solved)
+        return unit.open_tuples
 
 
 class _Shared:
@@ -197,12 +216,12 @@ class _Shared:
         except TimeoutError:
             return
         for value, combo in shared:
-            engine._record(combo, value)
+            engine.record(combo, value)
         if set(engine.st.best) <= set(shared) or not self.lock.acquire(timeout=LOCK_WAIT):
             return
         try:
             for value, combo in _decode(self.var.get(timeout=LOCK_WAIT)):
-                engine._record(combo, value)
+                engine.record(combo, value)
             self.var.set(_encode(engine.st.best))
         except TimeoutError:  # deleted meanwhile: the search has ended
             pass
@@ -233,7 +252,7 @@ class _SliceProgress(Progress):
         if now >= self.next_poll:
             self.shared.exchange(self.engine)
             self.next_poll = now + POLL
-        if now >= self.end and self.engine._pending is None:  # between batches: nothing half done
+        if now >= self.end and self.engine.between_batches:  # nothing half done
             raise SliceOver
 
 
@@ -241,11 +260,11 @@ class SliceOver(SearchStopped):
     """A unit's slice ended; its open tuples go back to the driver."""
 
 
-def _run_unit(key: str, tuples: np.ndarray, duals: np.ndarray):
-    """One work unit on a worker: (best, duals, counter increments, solver-decided, unresolved, newly
-    solved, open tuples) after at most one slice of the depth-first search from ``tuples``; None,
-    having done nothing, when this worker holds no engine under ``key`` (the driver deals a None
-    unit's tuples again: a unit never ends a search's tuples without searching them).
+def _run_unit(key: str, tuples: np.ndarray, duals: np.ndarray) -> UnitResult | None:
+    """One work unit on a worker: its :class:`UnitResult` after at most one slice of the depth-first
+    search from ``tuples``; None, having done nothing, when this worker holds no engine under ``key``
+    (the driver deals a None unit's tuples again: a unit never ends a search's tuples without searching
+    them).
 
     The duals, solver-decided and unresolved combinations are all those of this thread's engine, not
     only this unit's: a later unit may prune with an earlier one's duals (or skip its solved
@@ -265,18 +284,18 @@ def _run_unit(key: str, tuples: np.ndarray, duals: np.ndarray):
     local.progress = _SliceProgress(local, shared)
     shared.exchange(local)
     before, solved0 = dict(local.st.counters), set(local.st.solved)
-    local.stack, local._pending = [tuples], None
+    local.set_open([tuples])
     K0 = local.pool.K
     try:
-        local._dfs(local.stack)
+        local.depth_first()
         open_ = tuples[:0]
     except SliceOver:  # raised between batches: the stack holds every open tuple
         open_ = np.vstack(local.stack[::-1]) if local.stack else tuples[:0]  # the top of the stack first
     counters = {k: v - before.get(k, 0) for k, v in local.st.counters.items() if isinstance(v, (int, float))}
     solved = {k: v for k, v in local.st.solved.items() if k not in solved0}
     local._own = np.vstack([local._own, local.pool.Y[K0:]])
-    return (list(local.st.best), local._own, counters, list(local.st.solver_decided), list(local.st.unresolved),
-            solved, open_)
+    return UnitResult(list(local.st.best), local._own, counters, list(local.st.solver_decided),
+                      list(local.st.unresolved), solved, open_)
 
 
 class _Sending(threading.Thread):

@@ -99,7 +99,7 @@ def solve(problem: GraspProblem, method: str = "auto", *, tol: float = DEFAULT_T
     method) the ``top`` best combinations, ranked, each certified; ``jobs`` > 1 spreads a parallel
     method over worker processes (the others run in one); ``dask``, a ``dask.distributed.Client``,
     splits the search across its cluster's workers instead (a method with that capability:
-    :mod:`.distributed`; the same answer, counters ``dask_workers`` and ``dask_units``).
+    :mod:`.dask_search`; the same answer, counters ``dask_workers`` and ``dask_units``).
 
     The search runs in the unit scaling of :mod:`rexfs.problem.scaling` (the answer does not depend on the
     units of positions and wrenches); the result is in the problem's own units. Ranking: by rho,

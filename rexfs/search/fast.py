@@ -312,7 +312,10 @@ def spread_directions(D: int, count: int, seed: int = 0) -> np.ndarray:
 
 
 @dataclass
-class _State:
+class SearchState:
+    """What a search has found so far: what :func:`rexfs.search.certificate.build_certificate` reads and
+    what an engine merges the findings of its workers into."""
+
     incumbent: float = np.inf  # the K-th best value when looking for the top K
     best: list = field(default_factory=list)  # [(value, combo tuple)] sorted, at most top entries
     solved: dict = field(default_factory=dict)  # combo tuple -> value (inf if infeasible / above the bound)
@@ -322,8 +325,40 @@ class _State:
                                                     "tuples_pruned": 0, "leaves": 0, "leaves_pruned": 0})
 
 
+@dataclass
+class PartResult:
+    """What a worker process hands back after searching its share of the open tuples
+    (:func:`_run_part`), to be merged into the engine that dealt it (:meth:`FastSearch.search_in_parallel`)."""
+
+    best: list  # the worker's best list [(value, combo)]
+    duals: np.ndarray  # its whole pool (the merge drops the duals the engine has)
+    counters: dict  # its counters: the dealing engine's at the start (kept in ``_base_counters``) plus its own
+    solver_decided: list  # the combinations the solver decided, as SearchState.solver_decided
+    unresolved: list  # the combinations whose solver failed
+    solved: dict  # combo -> value, the combinations it solved exactly
+    open_tuples: list  # the tuple batches it left open (stopped early), else empty
+    stopped: str | None  # the status of the stop that ended it (timeout / interrupted), None: it finished
+
+
 class FastSearch:
-    """One certified search (see module docstring). ``top`` keeps the K best combinations."""
+    """One certified search (see module docstring). ``top`` keeps the K best combinations.
+
+    An engine that runs the search elsewhere (:class:`rexfs.search.dask_search.DaskSearch`) subclasses
+    it through these hooks only; everything with a leading underscore is internal:
+
+    * :meth:`run` -- the whole search (override to set up and tear down around ``super().run(jobs)``);
+    * :meth:`frontier_size` -- how many open tuples the depth-first start collects before the parallel
+      phase (``jobs`` > 1);
+    * :meth:`search_in_parallel` -- the parallel phase: the open tuples searched by ``jobs`` workers,
+      their findings merged into :attr:`st` and :attr:`pool`; stopped early, it leaves the tuples still
+      open in :attr:`stack` and raises :class:`~rexfs.search.progress.SearchStopped`;
+    * :meth:`depth_first` -- the depth-first search of the open batches in :attr:`stack` (what a worker
+      runs on its share, after :meth:`set_open`); :attr:`between_batches` says when stopping it leaves
+      nothing half done (:attr:`stack` then holds every open tuple);
+    * :meth:`record` -- a combination's exact value into the best list (an incumbent found elsewhere);
+    * :attr:`st` (:class:`SearchState`), :attr:`pool` (:class:`DualPool`) and :attr:`progress`: read,
+      merged into, replaced by a worker's own progress hook.
+    """
 
     def __init__(self, problem: GraspProblem, *, tol: float, top: int = 1, progress: Progress | None = None,
                  criterion: str = "max", pool_size: int = 256, coarse: int = 24, tree: CandidateTree | None = None,
@@ -338,7 +373,7 @@ class FastSearch:
         self.stack: list = []  # open tuple batches (the anytime bound covers them)
         self._pending = None  # the batch being processed, until its children are on the stack
         # proved lower bounds of the open batches (their parents' least bound; parallel to the stack
-        # inside _dfs) and of the pending one: the anytime trace's lower bound, at no bounding cost
+        # inside depth_first) and of the pending one: the anytime trace's lower bound, at no bounding cost
         self._floors: list = []
         self._floor, self._pending_floor = 0.0, 0.0  # the least open bound last seen; the pending batch's
         self._t0 = time.perf_counter()
@@ -353,7 +388,7 @@ class FastSearch:
         self.pool.add(spread, check=lambda: self.progress(lambda: f"{stage}support values of the dual pool"))
         self.pool.add(-problem.wrench_set.vertices)  # y = -w_j makes vertex j's height |w_j|
         self.coarse = coarse
-        self.st = _State()
+        self.st = SearchState()
         self.V = problem.wrench_set.vertices
         # bounds above INFEASIBLE_RATIO times the task's own scale count as "no finite grasp"
         self.rho_cap = INFEASIBLE_RATIO * UnitScaling.of(problem).force
@@ -363,7 +398,9 @@ class FastSearch:
         inc = self.st.incumbent
         return inc + margin(inc, self.tol) if np.isfinite(inc) else np.inf
 
-    def _record(self, combo: tuple, value: float) -> None:
+    def record(self, combo: tuple, value: float) -> None:
+        """Add a combination (sorted candidate indices) with its exact Subproblem 1 ``value`` to the
+        best list (hook: also an incumbent another engine found); the incumbent follows."""
         best = self.st.best
         if any(c == combo for _, c in best):
             return
@@ -446,7 +483,7 @@ class FastSearch:
         value = best if status == OPTIMAL else np.inf
         self.st.solved[key] = value
         if status == OPTIMAL:
-            self._record(key, best)
+            self.record(key, best)
         return value
 
     def _pool_proves(self, idx, thr: float) -> bool:
@@ -472,7 +509,7 @@ class FastSearch:
             res = inner.run()
         except SearchStopped:  # its incumbent is a combination of this problem too
             for value, combo in inner.st.best:
-                self._record(tuple(sorted(int(reps[i]) for i in combo)), value)
+                self.record(tuple(sorted(int(reps[i]) for i in combo)), value)
             raise
         self.pool.add(inner.pool.Y)  # the coarse duals bound the fine problem too
         self.st.counters["socp"] += inner.st.counters["socp"]
@@ -558,23 +595,44 @@ class FastSearch:
         With ``jobs`` > 1 the open tuples, once there are enough of them, are dealt to ``jobs``
         worker processes (joblib), each with a copy of the pool and the incumbent; their pools,
         incumbents and counters are merged (the certificate holds every dual any of them used)."""
-        self.stack = stack = [np.zeros((1, self.problem.fingers), np.int64)]
+        self.stack = [np.zeros((1, self.problem.fingers), np.int64)]
         self._floors = [0.0]
         self.trace_point(force=True)  # the start: nothing found, nothing proved
         self.warm_start()
         if np.isfinite(self.st.incumbent):
             self.st.counters["warm_start_incumbent"] = float(self.st.incumbent)
         if jobs > 1:
-            self._dfs(stack, stop_at=PARALLEL_SPLIT * jobs)
-            if stack:
-                self._parallel(np.vstack(stack), jobs)
+            self.depth_first(stop_at=self.frontier_size(jobs))
+            if self.stack:
+                self.search_in_parallel(np.vstack(self.stack), jobs)
         else:
-            self._dfs(stack)
+            self.depth_first()
         self.st.counters["pool"] = self.pool.K
         return list(self.st.best)
 
-    def _dfs(self, stack: list, stop_at: int | None = None) -> None:
-        """Depth-first over batches of tuples; returns early once the stack holds ``stop_at`` tuples."""
+    def frontier_size(self, jobs: int) -> int:
+        """Hook: the open tuples the depth-first start collects before :meth:`search_in_parallel` deals
+        them to ``jobs`` workers (:data:`PARALLEL_SPLIT` per worker process)."""
+        return PARALLEL_SPLIT * jobs
+
+    def set_open(self, batches: list) -> None:
+        """Hook: make ``batches`` (arrays of tuples) the open batches, none half processed (a worker's share)."""
+        self.stack, self._pending = batches, None
+
+    @property
+    def between_batches(self) -> bool:
+        """Hook: no batch is half processed (:meth:`depth_first` stopped now leaves every open tuple in
+        :attr:`stack`)."""
+        return self._pending is None
+
+    def open_batches(self) -> list:
+        """The open tuple batches: the stack and the batch being processed (the empty ones left out)."""
+        return [T for T in [*self.stack, self._pending] if T is not None and len(T)]
+
+    def depth_first(self, stop_at: int | None = None) -> None:
+        """Hook: depth-first over the batches of tuples in :attr:`stack`; returns early once the stack
+        holds ``stop_at`` tuples."""
+        stack = self.stack
         tree = self.tree
         c = self.st.counters
         state = None if self.stage else self._progress_state  # a coarse warm start's counts are not the search's
@@ -626,7 +684,7 @@ class FastSearch:
 
     def _progress_state(self) -> tuple[float, float | None]:
         """(combinations left, relative gap (incumbent - :meth:`open_lower_bound`) / incumbent), for the bar."""
-        left = sum(self.count_combinations(T) for T in [*self.stack, self._pending] if T is not None and len(T))
+        left = sum(self.count_combinations(T) for T in self.open_batches())
         rho = self.st.incumbent
         gap = (rho - self.open_lower_bound()) / rho if np.isfinite(rho) and rho > 0 else None
         return left, gap
@@ -635,7 +693,7 @@ class FastSearch:
         """A proved lower bound on the optimum while the search is unfinished: the least of the
         incumbent and the bounds of every open tuple (the stack and the batch being processed;
         solved leaves still in it only lower the minimum)."""
-        open_ = [T for T in [*self.stack, self._pending] if T is not None and len(T)]
+        open_ = self.open_batches()
         lb = float(self.st.best[0][0]) if self.st.best else np.inf  # with top K the incumbent is the K-th
         for T in open_:
             for part in np.array_split(T, -(-len(T) // BATCH)):
@@ -644,7 +702,12 @@ class FastSearch:
                     lb = min(lb, float(b[alive].min()) * (1 - SAFETY))  # float32 bound arithmetic
         return max(lb, 0.0)
 
-    def _parallel(self, tuples: np.ndarray, jobs: int) -> None:
+    def search_in_parallel(self, tuples: np.ndarray, jobs: int) -> None:
+        """Hook: the parallel phase. The open ``tuples`` are dealt to ``jobs`` worker processes (joblib),
+        each with a copy of this engine (:func:`_run_part`), and their :class:`PartResult` merged: pools,
+        incumbents, counters, solver-decided and unresolved combinations (the certificate holds every
+        dual any of them used). A worker stopped early leaves its open tuples in :attr:`stack`, and this
+        raises the stop."""
         import tempfile
 
         import joblib
@@ -655,19 +718,20 @@ class FastSearch:
         self._base_counters = dict(self.st.counters)  # the workers start from these
         with stop_file(tempfile.gettempdir()) as stop, processes(cap_workers(jobs, "search.jobs")) as parallel:
             outs = parallel(joblib.delayed(run_task)(stop, _run_part, self, part) for part in parts)
-        self.stack, self._pending, stopped = [], None, None
-        for best, Y, counters, decided, unresolved, solved, open_, why in outs:
-            self.stack += open_
-            stopped = stopped or why
-            self.pool.add(Y)
-            for value, combo in best:
-                self._record(combo, value)
-            for k, v in counters.items():
+        self.set_open([])
+        stopped = None
+        for part in outs:
+            self.stack += part.open_tuples
+            stopped = stopped or part.stopped
+            self.pool.add(part.duals)
+            for value, combo in part.best:
+                self.record(combo, value)
+            for k, v in part.counters.items():
                 if isinstance(v, (int, float)) and k != "warm_start_incumbent":
                     self.st.counters[k] = self.st.counters.get(k, 0) + v - self._base_counters.get(k, 0)
-            self.st.solver_decided += decided
-            self.st.unresolved += unresolved
-            self.st.solved.update(solved)
+            self.st.solver_decided += part.solver_decided
+            self.st.unresolved += part.unresolved
+            self.st.solved.update(part.solved)
         self.st.counters["jobs"] = jobs
         if stopped == SearchInterrupted.status:  # a stop request reached the workers: their open tuples stay open
             raise SearchInterrupted(f"fast search interrupted ({stop_requested() or 'a worker was signalled'})")
@@ -676,27 +740,27 @@ class FastSearch:
 
 
 
-def _run_part(engine: "FastSearch", tuples: np.ndarray):
-    """A worker's share of the open tuples (see :meth:`FastSearch.run`)."""
+def _run_part(engine: "FastSearch", tuples: np.ndarray) -> PartResult:
+    """A worker's share of the open tuples (see :meth:`FastSearch.search_in_parallel`)."""
     engine.st.solver_decided, engine.st.unresolved = [], []
     before = set(engine.st.solved)
-    engine.stack, engine._pending, stopped = [tuples], None, None
+    engine.set_open([tuples])
+    stopped = None
     engine.trace = []  # the parent records its own
     try:
-        engine._dfs(engine.stack)
+        engine.depth_first()
     except SearchStopped as e:  # the deadline (pickled with the progress object)
         stopped = e.status
-    open_ = [T for T in [*engine.stack, engine._pending] if T is not None and len(T)]
     new = {k: v for k, v in engine.st.solved.items() if k not in before}
-    return (list(engine.st.best), engine.pool.Y, dict(engine.st.counters), engine.st.solver_decided,
-            engine.st.unresolved, new, open_, stopped)
+    return PartResult(list(engine.st.best), engine.pool.Y, dict(engine.st.counters), engine.st.solver_decided,
+                      engine.st.unresolved, new, engine.open_batches(), stopped)
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max", top: int = 1,
            jobs: int = 1, engine=None) -> MethodOutcome:
     """The certified search; stopped early (deadline, interrupt) it returns ``stopped`` (the status),
     its incumbent and ``lower_bound`` (:meth:`FastSearch.open_lower_bound`). ``engine``: the class that runs it
-    (default :class:`FastSearch`; :class:`rexfs.search.distributed.DaskSearch` deals its parallel
+    (default :class:`FastSearch`; :class:`rexfs.search.dask_search.DaskSearch` deals its parallel
     phase to Dask)."""
     t0 = time.perf_counter()
     try:

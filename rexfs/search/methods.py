@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from . import distributed
+from . import dask_search
 from . import exhaustive
 from . import fast
 from . import paper
@@ -48,7 +48,7 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("modified", paper.search_modified, upper_bound=True),  # section IV-C: LPs only, sub-optimal
     Method("paper_sp2", paper.search_sp2_elimination),  # Subproblem 2 eliminates (Fig. 15)
     Method("fast", fast.search, ranking=True, certificates=True, parallel=True,
-           distributed=distributed.search),  # dual support bounds
+           distributed=dask_search.search),  # dual support bounds
 )}
 AUTO = "fast"  # the method of ``auto``: the best available
 

@@ -1,4 +1,4 @@
-"""One search split across Dask workers (:mod:`rexfs.search.distributed`): the same status, rho and
+"""One search split across Dask workers (:mod:`rexfs.search.dask_search`): the same status, rho and
 contacts as the search in one process, a certificate that ``rexfs verify`` accepts, and the same
 certified optimum when a worker is killed (SIGKILL) while it runs a unit of the search."""
 
@@ -15,7 +15,7 @@ import pytest
 from rexfs.cli import main
 from rexfs.config.search import load_config
 from rexfs.jobs.search import run_search
-from rexfs.search import distributed
+from rexfs.search import dask_search
 from rexfs.search.verify import verify_dir
 
 PRISM = """name = "{name}"
@@ -49,8 +49,8 @@ def small_units(monkeypatch):
     """Deal the search out after a few tuples and end every unit after its first batch, so that
     these small instances run on the workers and their open tuples are dealt again and again
     (threaded workers share these constants)."""
-    monkeypatch.setattr(distributed, "FRONTIER", 4)
-    monkeypatch.setattr(distributed, "SLICE", 0.0)
+    monkeypatch.setattr(dask_search, "FRONTIER", 4)
+    monkeypatch.setattr(dask_search, "SLICE", 0.0)
 
 
 @pytest.fixture(scope="module")
@@ -83,24 +83,24 @@ def test_a_unit_whose_search_has_ended_does_nothing_and_a_none_return_is_dealt_a
     certified optimum of one process."""
     import numpy as np
 
-    assert threads.submit(distributed._run_unit, "rexfs-search-ended", np.zeros((1, 3), np.int64),
+    assert threads.submit(dask_search._run_unit, "rexfs-search-ended", np.zeros((1, 3), np.int64),
                           np.zeros((0, 6)), pure=False).result() is None
     # Dask pickles a task's function by value: its state lives in the module (threaded workers: this
     # process's), the original under another name (by reference, "_run_unit" would be the stand-in)
-    monkeypatch.setattr(distributed, "_test_calls", [], raising=False)
-    monkeypatch.setattr(distributed, "_test_real_unit", distributed._run_unit, raising=False)
+    monkeypatch.setattr(dask_search, "_test_calls", [], raising=False)
+    monkeypatch.setattr(dask_search, "_test_real_unit", dask_search._run_unit, raising=False)
 
     def first_ones_not_run(key, tuples, duals):
-        distributed._test_calls.append(len(tuples))
-        return None if len(distributed._test_calls) <= 3 else distributed._test_real_unit(key, tuples, duals)
+        dask_search._test_calls.append(len(tuples))
+        return None if len(dask_search._test_calls) <= 3 else dask_search._test_real_unit(key, tuples, duals)
 
-    monkeypatch.setattr(distributed, "_run_unit", first_ones_not_run)
+    monkeypatch.setattr(dask_search, "_run_unit", first_ones_not_run)
     cfg = load_config(config(tmp_path, 5, 2, 3))
     run_search(cfg, tmp_path / "one", quiet=True)
     run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
     status, rho, contacts, counters = answer(tmp_path / "dask")
     status1, rho1, contacts1, _ = answer(tmp_path / "one")
-    calls = distributed._test_calls
+    calls = dask_search._test_calls
     assert len(calls) > 3 and counters["dask_units"] == len(calls)
     assert status == status1 == "optimal" and contacts == contacts1 and rho == pytest.approx(rho1, rel=1e-9)
     rep = verify_dir(tmp_path / "dask")
@@ -110,8 +110,8 @@ def test_a_unit_whose_search_has_ended_does_nothing_and_a_none_return_is_dealt_a
 def test_workers_that_never_get_the_engine_end_the_search_with_an_error_not_a_spin(tmp_path, threads, small_units,
                                                                                    monkeypatch):
     """Every unit returning None (no worker holds the engine) is re-dealt only so often: then one error."""
-    monkeypatch.setattr(distributed, "NOT_RUN_LIMIT", 3)
-    monkeypatch.setattr(distributed, "_run_unit", lambda key, tuples, duals: None)
+    monkeypatch.setattr(dask_search, "NOT_RUN_LIMIT", 3)
+    monkeypatch.setattr(dask_search, "_run_unit", lambda key, tuples, duals: None)
     cfg = load_config(config(tmp_path, 5, 2, 3))
     with pytest.raises(RuntimeError, match="never received its engine"):
         run_search(cfg, tmp_path / "dask", quiet=True, dask=threads)
@@ -125,12 +125,12 @@ def test_a_unit_outliving_its_search_neither_waits_forever_nor_writes(threads, m
     changes nothing and returns."""
     from dask.distributed import Lock, Variable
 
-    monkeypatch.setattr(distributed, "LOCK_WAIT", 0.2)
+    monkeypatch.setattr(dask_search, "LOCK_WAIT", 0.2)
     engine = type("Engine", (), {})()
     engine.st = type("St", (), {"best": [(1.0, (0, 1, 2))]})()
-    engine._record = lambda combo, value: pytest.fail("merged a deleted incumbent")
+    engine.record = lambda combo, value: pytest.fail("merged a deleted incumbent")
     name = f"rexfs-test-{time.monotonic_ns()}"
-    shared = distributed._Shared(Variable(name, client=threads), Lock(f"{name}-lock"))
+    shared = dask_search._Shared(Variable(name, client=threads), Lock(f"{name}-lock"))
     unit = threading.Thread(target=shared.exchange, args=(engine,), daemon=True)
     unit.start()
     unit.join(timeout=5)
@@ -146,7 +146,7 @@ def test_a_killed_worker_still_ends_with_the_certified_optimum(tmp_path, monkeyp
     never seen the search, must be handed the engine the units start from."""
     from rexfs.experiments.runner import dask_client
 
-    monkeypatch.setattr(distributed, "FRONTIER", 4)  # the driver's constants: deal early
+    monkeypatch.setattr(dask_search, "FRONTIER", 4)  # the driver's constants: deal early
     cfg = load_config(config(tmp_path, 7, 3, 3))
     run_search(cfg, tmp_path / "one", quiet=True)
     killed = {}
