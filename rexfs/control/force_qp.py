@@ -55,12 +55,12 @@ from ..problem.candidates import Candidates
 from ..problem.contacts import ContactModel
 from ..problem.grasp_map import GraspMap
 from ..problem.grasp_problem import GraspProblem
+from ..problem.run_folder import ECHOED, RunFolder, to_object_frame
 from ..solvers import DEFAULT_QP, LPProblem, QPProblem, check_qp_solver, qp_template, solve_lp, solve_qp
 from ..status import INFEASIBLE, NUMERICAL_FAILURE, OPTIMAL
 from ..validate import MAX_ABS
 
 BALANCE_TOL = 1e-6  # largest balance residual of optimal forces, relative to the wrench's largest component
-RESULT_MATCH = 1e-12  # relative agreement of result.json's contact data with the rebuilt problem
 # a tick's osqp: a loose tolerance, then polishing; at most 1000 iterations (~0.5 ms) per attempt
 CONTROLLER_OSQP = {"eps_abs": 1e-4, "eps_rel": 1e-4, "max_iter": 1000}
 FALLBACK_QP = "clarabel"
@@ -143,88 +143,55 @@ def _stored(value, shape: tuple, where: str, field: str) -> np.ndarray:
     return a
 
 
-RESOLVED = "the run's resolved problem (config.toml + candidates.csv)"
-ECHOED = "the problem its config echo rebuilds"
-
-
-def _require_match(value, rebuilt: np.ndarray, where: str, field: str, what: str = RESOLVED) -> None:
-    """result.json's ``value`` must equal ``rebuilt`` of the problem rebuilt from ``what`` (to
-    :data:`RESULT_MATCH`)."""
-    try:
-        stored = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        stored = None
-    if stored is None or stored.shape != rebuilt.shape or not np.allclose(
-            stored, rebuilt, rtol=RESULT_MATCH, atol=RESULT_MATCH * max(1.0, np.abs(rebuilt).max())):
-        raise InputError(f"differs from {what}", source=where, field=field)
-
-
 def load_run(path) -> Grasp:
-    """The grasp of a search or grasp run folder (or its ``result.json``; a grasp run: :func:`grasp_job`).
-    A search run's problem is rebuilt from the folder's resolved ``config.toml`` + ``candidates.csv``
-    (:mod:`rexfs.problem.resolved`, as ``rexfs verify`` does; the robust problem when the run had
-    margins) and must have the digest ``result.json`` names; the contacts come from ``result.json``,
-    whose contact points, normals and mu must equal the rebuilt ones: an edited friction coefficient
-    is refused, never used."""
-    from ..io import read_json
-    from ..problem.resolved import load_resolved, problem_digest
-
-    path = Path(path)
-    folder = path.parent if path.name == "result.json" else path
-    where = str(folder / "result.json")
-    doc = read_json(folder / "result.json")
-    if isinstance(doc, dict) and doc.get("job") == "grasp":
-        return grasp_job(doc, where)
-    if not isinstance(doc, dict) or doc.get("job", "search") != "search":
+    """The grasp of a search or grasp run folder (or its ``result.json``; a grasp run: :func:`grasp_job`),
+    read by :class:`rexfs.problem.run_folder.RunFolder`. A search run's problem is rebuilt from the
+    folder's resolved ``config.toml`` + ``candidates.csv`` (as ``rexfs verify`` does; the robust problem
+    when the run had margins) and must have the digest ``result.json`` names; the contacts come from
+    ``result.json``, whose contact points, normals and mu must equal the rebuilt ones: an edited
+    friction coefficient is refused, never used."""
+    folder = RunFolder(path)
+    doc = folder.result
+    if doc.get("job") == "grasp":
+        return _robot_grasp(folder)
+    if doc.get("job", "search") != "search":
         raise InputError("not a search or grasp result: rexfs.forces reads the grasp of a search or grasp run",
-                         source=where, field="job")
-    problem = load_resolved(folder).problem
-    if (doc.get("problem") or {}).get("digest") != problem_digest(problem):
-        raise InputError("the run names another problem than its config.toml + candidates.csv rebuild", source=where,
-                         field="problem.digest")
-    idx = _contact_indices(doc.get("contacts"), problem.candidates.n, source=where)
-    c = problem.candidates
-    for key, value in (("contact_points", c.points), ("contact_normals", c.normals), ("contact_mu", c.mu)):
-        _require_match(doc.get(key), value[list(idx)], where, key)
+                         source=folder.where, field="job")
+    problem = folder.search_config().problem
+    idx = _contact_indices(doc.get("contacts"), problem.candidates.n, source=folder.where)
+    folder.require_contacts_match(problem, idx)
     return Grasp(problem.data, idx)
 
 
 def grasp_job(doc: dict, where: str = "result.json") -> Grasp:
     """The grasp a ``job = "grasp"`` run chose (:mod:`rexfs.robots.pipeline`; ``doc``: its
     ``result.json``), in the object frame, moments about W_R's origin, as W_R itself. The problem is
-    rebuilt from the config echoed in ``doc`` (:func:`rexfs.config.grasp.parse_grasp`: the robust
-    problem under margins, the candidates ``pipeline.candidate_labels`` keeps; relative paths against
-    the config's folder as recorded) and the recorded object pose must be the config's. The chosen
+    rebuilt from the config echoed in ``doc`` and placed as the run placed it
+    (:meth:`rexfs.problem.run_folder.RunFolder.placement`: the robust problem under margins, the
+    candidates ``pipeline.candidate_labels`` keeps, W_R in the object frame; relative paths against the
+    config's folder as recorded), and the recorded object pose must be that placement. The chosen
     contacts' mu come from that problem; their points and normals are ``chosen``'s (world frame),
     which must equal the rebuilt candidates' placed by the pose -- unless the pipeline polished them:
     then they are the polished points the fingers touch, taken back to the object frame by the pose."""
-    from ..config.grasp import parse_grasp
+    return _robot_grasp(RunFolder(result=doc, where=where))
 
-    chosen = doc.get("chosen")
-    if not isinstance(chosen, dict):
-        raise InputError(f"no grasp chosen (status {doc.get('status')!r})", source=where, field="chosen")
-    echo = doc.get("config") if isinstance(doc.get("config"), dict) else {}
-    if not isinstance(echo.get("document"), dict) or not isinstance(echo.get("path"), str):
-        raise InputError("no config echo (path, document) to rebuild the problem from", source=where,
-                         field="config")
-    from ..robots.clearance import place_object, task_in_object_frame
 
-    job = parse_grasp(echo["document"], echo["path"])
-    R, pos, _ = place_object(job)  # on its table in a stable pose, or where the config puts it
-    problem = task_in_object_frame(job, R)  # W_R as the search saw it
-    pose = doc.get("object_pose") if isinstance(doc.get("object_pose"), dict) else {}
-    _require_match(pose.get("rotation"), R, where, "object_pose.rotation", ECHOED)
-    _require_match(pose.get("position"), pos, where, "object_pose.position", ECHOED)
+def _robot_grasp(folder: RunFolder) -> Grasp:
+    chosen = folder.chosen()
+    folder.echo()  # a result without its config echo is refused before anything is rebuilt
+    placed = folder.placement()
+    R, pos, problem, where = placed.rotation, placed.position, placed.problem, folder.where
     c = problem.candidates
     idx = list(_contact_indices(chosen.get("contacts"), c.n, "chosen.contacts", where))
     postures = chosen.get("postures") if isinstance(chosen.get("postures"), dict) else None
     if chosen.get("polished") is None:
-        _require_match(chosen.get("contact_points"), c.points[idx] @ R.T + pos, where, "chosen.contact_points", ECHOED)
-        _require_match(chosen.get("contact_normals"), c.normals[idx] @ R.T, where, "chosen.contact_normals", ECHOED)
+        folder.require_match("chosen.contact_points", c.points[idx] @ R.T + pos, ECHOED)
+        folder.require_match("chosen.contact_normals", c.normals[idx] @ R.T, ECHOED)
         return Grasp(problem.data, tuple(idx), postures)
     points = _stored(chosen.get("contact_points"), (len(idx), 3), where, "chosen.contact_points")
     normals = _stored(chosen.get("contact_normals"), (len(idx), 3), where, "chosen.contact_normals")
-    moved = Grasp.from_arrays((points - pos) @ R, normals @ R, c.mu[idx], problem.contact, problem.wrench_set.origin)
+    points, normals = to_object_frame(R, pos, points, normals)
+    moved = Grasp.from_arrays(points, normals, c.mu[idx], problem.contact, problem.wrench_set.origin)
     return replace(moved, postures=postures)
 
 

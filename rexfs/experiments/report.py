@@ -1,7 +1,8 @@
 """``rexfs report DIR``: tables of every run below DIR, by job kind, and the plots that fit them.
 
-Reads every ``result.json`` (and the ``error.json`` of failed runs) below DIR, each through the strict
-reader (:func:`rexfs.io.read_json`: a file it refuses stops the report, naming it), and writes
+Reads every ``result.json`` (:class:`rexfs.problem.run_folder.RunFolder`) and the ``error.json`` of failed
+runs below DIR, each through the strict reader (:func:`rexfs.io.read_json`: a file it refuses stops the
+report, naming it), and writes
 ``report.csv`` (one row per run; the columns of the job kinds present, a column no run fills left
 out), ``report.md`` (one table per job kind, with that kind's columns) and, where the runs vary
 them, the paper-style figures:
@@ -28,6 +29,7 @@ from pathlib import Path
 from ..errors import InputError
 from ..io import read_json, write_text_atomic
 from ..jobs import DEFAULT, JOBS
+from ..problem.run_folder import RESULT, RunFolder
 from ..status import ERROR
 
 COMMON = ["folder", "name", "job", "status"]
@@ -72,8 +74,9 @@ def collect(root: Path) -> list[dict]:
     a damaged one (unreadable or malformed ``result.json``) ``status = "error"``. Each row keeps its
     ``result.json`` under the key ``_doc``."""
     rows = []
-    for res in sorted(root.rglob("result.json")):
-        d = _read(res)
+    for res in sorted(root.rglob(RESULT)):
+        d = RunFolder(res.parent).document  # strict (a file it refuses stops the report, naming it)
+        d = d if isinstance(d, dict) else None  # another JSON value: a damaged run, reported as such
         folder = _folder(res, root)
         job = (d.get("job") or DEFAULT) if d is not None else None
         if d is not None and isinstance(job, str) and job not in JOBS:
@@ -88,7 +91,7 @@ def collect(root: Path) -> list[dict]:
             row = {"folder": folder, "job": job or DEFAULT, "status": ERROR, "message": "unreadable result.json"}
         rows.append(_clean(row))
     for err in sorted(root.rglob("error.json")):
-        if (err.parent / "result.json").exists():
+        if (err.parent / RESULT).exists():
             continue
         e = _read(err)
         if e is not None:

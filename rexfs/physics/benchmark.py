@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import asdict, dataclass
-from pathlib import Path
 
 import numpy as np
 
@@ -342,26 +341,23 @@ def run_protocol(folder, name: str = "fc", protocol: Protocol = Protocol()) -> d
     """:func:`fc_test` (``name`` "fc") or :func:`tabletop_test` ("tabletop", the config's table) for the
     robot grasp folder ``folder`` (its ``result.json`` and ``config.toml``), written to
     ``benchmark.json`` there and returned."""
-    from ..config.common import read_toml
-    from ..config.grasp import parse_grasp
     from ..io import write_text_atomic
     from ..problem.resolved import CONFIG
-    from ..robots.clearance import build_scene, place_object
+    from ..problem.run_folder import RunFolder
+    from ..robots.clearance import build_scene
 
-    folder = Path(folder)
-    try:
-        result = json.loads((folder / "result.json").read_text())
-    except (OSError, ValueError) as e:
-        raise InputError(f"no readable result.json ({type(e).__name__})", source=str(folder)) from None
+    run = RunFolder(folder)
+    folder = run.path
+    result = run.result  # strict: a key twice, NaN, nested too deep ... an InputError naming it
     chosen = result.get("chosen")
     if result.get("job") != "grasp" and "palm_link" not in result:
         raise InputError(f"--protocol {name} needs a robot grasp folder (job = \"grasp\")", source=str(folder))
     if not isinstance(chosen, dict) or not isinstance(chosen.get("postures"), dict):
         raise InputError("no chosen grasp with postures (a grasp run with collision avoidance on writes them)",
-                         source=str(folder / "result.json"), field="chosen.postures")
-    job = parse_grasp(read_toml(folder / CONFIG), str(folder / CONFIG))
-    R, p, _ = place_object(job)
-    scene, _ = build_scene(job, R, p)
+                         source=run.where, field="chosen.postures")
+    placed = run.placement(folder / CONFIG, check=False)  # the folder's config, placed as the pipeline placed it
+    R, p = placed.rotation, placed.position
+    scene, _ = build_scene(placed.job, R, p)
     palm_pose = (np.asarray(chosen["palm_rotation"], float), np.asarray(chosen["palm_position"], float))
     args = (result["urdf"], result["palm_link"], palm_pose, chosen["postures"], scene.pieces, scene.mesh)
     if name == "tabletop":

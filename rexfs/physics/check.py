@@ -248,89 +248,79 @@ def object_mesh(result: dict):
 def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True, survival: bool = True,
                  plot_file: bool = True, fingers: str | None = None) -> PhysicsRun:
     """The physics check of a search run folder: the problem re-derived from its ``config.toml`` +
-    ``candidates.csv`` (:mod:`rexfs.problem.resolved`, the margins included) and required to have the
-    digest ``result.json`` names, as ``rexfs verify`` does; the claimed contacts simulated. A robot
-    (``grasp``) run folder: :func:`_simulate_grasp`, its ``fingers`` one of :data:`FINGERS` (None: the
-    hand where its URDF loads, else spheres; a search result has spheres only). Writes ``physics.json`` and ``physics.png`` into the
-    folder (each atomically). InputError (one line) for a folder with nothing to simulate."""
+    ``candidates.csv`` (the margins included) and required to have the digest ``result.json`` names, as
+    ``rexfs verify`` does (:meth:`rexfs.problem.run_folder.RunFolder.search_config`); the claimed
+    contacts simulated. A robot (``grasp``) run folder: :func:`_simulate_grasp`, its ``fingers`` one of
+    :data:`FINGERS` (None: the hand where its URDF loads, else spheres; a search result has spheres
+    only). Writes ``physics.json`` and ``physics.png`` into the folder (each atomically). InputError
+    (one line) for a folder with nothing to simulate."""
     from ..errors import InputError
-    from ..io import read_json
-    from ..problem.resolved import CONFIG, load_resolved, problem_digest
-    from ..result import RESULT
+    from ..problem.run_folder import RunFolder
 
     t0 = time.perf_counter()
-    folder = Path(folder)
-    if not (folder / RESULT).is_file():
-        raise InputError("not a result folder (no result.json)", source=str(folder))
-    doc = read_json(folder / RESULT)  # strict: a key twice, NaN, nested too deep ... an InputError naming it
-    job = doc.get("job", "search") if isinstance(doc, dict) else None
+    run = RunFolder(folder)
+    doc = run.result  # strict: a key twice, NaN, nested too deep ... an InputError naming it
+    job = doc.get("job", "search")
     if fingers not in (None, *FINGERS):
         raise InputError(f"fingers must be one of {', '.join(FINGERS)}, not {fingers!r}", field="fingers")
     if job == "grasp":
-        return _simulate_grasp(folder, doc, settings, scales, survival, plot_file, t0, fingers)
+        return _simulate_grasp(run, settings, scales, survival, plot_file, t0, fingers)
     if fingers == "hand":
         raise InputError("--fingers hand is for robot (grasp) results: a search result has no hand",
-                         source=str(folder / RESULT), field="fingers")
+                         source=run.where, field="fingers")
     if job != "search":
         raise InputError(f"nothing to simulate: a {job or 'non-search'} result (rexfs simulate takes a search or "
-                         "grasp run folder)", source=str(folder / RESULT))
+                         "grasp run folder)", source=run.where)
     contacts = doc.get("contacts")
     if doc.get("status") != "optimal" or not contacts:
         raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no certified grasp)",
-                         source=str(folder / RESULT), field="status")
-    if not (folder / CONFIG).is_file():
-        raise InputError(f"no {CONFIG}: not a search run folder", source=str(folder))
-    cfg = load_resolved(folder)
-    digest = problem_digest(cfg.problem)
-    if digest != (doc.get("problem") or {}).get("digest"):
-        raise InputError(f"the problem of {CONFIG} + candidates.csv is not the one result.json names (digest)",
-                         source=str(folder / RESULT), field="problem.digest")
+                         source=run.where, field="status")
+    cfg = run.search_config()
     mesh, what = object_mesh(doc)
     res = check(cfg.problem, contacts, nominal=cfg.nominal, margins=cfg.margins, mesh=mesh, settings=settings,
                 scales=scales, survival=survival)
-    return write_physics(folder, cfg.name, res, {"folder": str(folder), "digest": digest, "object": what}, t0,
-                         plot_file=plot_file)
+    return write_physics(run.path, cfg.name, res, {"folder": str(run.path), "digest": doc["problem"]["digest"],
+                                                   "object": what}, t0, plot_file=plot_file)
 
 
-def _simulate_grasp(folder: Path, doc: dict, settings, scales, survival, plot_file, t0, fingers) -> PhysicsRun:
-    """A robot (``grasp`` job) result: the chosen contact points and normals (polished ones included)
-    mapped back into the object frame by ``object_pose`` (the pipeline's FK check puts the fingertips
-    there within 1e-4 m) on the problem of the search sections of its config echo (the margins
-    included), each with the mu of the nearest candidate; pressed by the hand (:func:`hand_of`, the
-    hand's own geometry at the found posture) or by spheres at the found fingertip positions."""
-    from ..config.search import SECTIONS, parse_config
+def _simulate_grasp(run, settings, scales, survival, plot_file, t0, fingers) -> PhysicsRun:
+    """A robot (``grasp`` job) result (``run``: its :class:`~rexfs.problem.run_folder.RunFolder`): the
+    chosen contact points and normals (polished ones included) mapped back into the object frame by
+    ``object_pose`` (the pipeline's FK check puts the fingertips there within 1e-4 m) on the problem of
+    the search sections of its config echo (the margins included; W_R turned into the object frame
+    when the task is given in the world's), each with the mu of the nearest candidate; pressed by the
+    hand (:func:`hand_of`, the hand's own geometry at the found posture) or by spheres at the found
+    fingertip positions."""
     from ..errors import InputError
     from ..problem.candidates import Candidates
     from ..problem.margins import robust
-    from ..result import RESULT
+    from ..problem.run_folder import task_in_object_frame, to_object_frame
 
-    chosen, echo = doc.get("chosen"), doc.get("config") or {}
+    doc = run.result
+    chosen = doc.get("chosen")
     if doc.get("status") != "reachable" or not chosen:
         raise InputError(f"nothing to simulate: status {doc.get('status')!r} (no reachable grasp)",
-                         source=str(folder / RESULT), field="status")
-    source = str(echo.get("path"))
-    search_doc = {k: v for k, v in (echo.get("document") or {}).items() if k in SECTIONS and k != "job"}
-    cfg = parse_config(search_doc, source=source, base_dir=Path(source).parent)
-    pose = doc["object_pose"]
-    R, t = np.array(pose["rotation"], float), np.array(pose["position"], float)
-    points = (np.array(chosen["contact_points"], float) - t) @ R  # R^T (p - t), row-wise
-    normals = np.array(chosen["contact_normals"], float) @ R
+                         source=run.where, field="status")
+    cfg = run.echoed_search()
+    R, t = run.object_pose()
+    points, normals = to_object_frame(R, t, chosen["contact_points"], chosen["contact_normals"])
     c = cfg.nominal.candidates
     near = np.linalg.norm(c.points[None] - points[:, None], axis=2).argmin(axis=1)
-    nominal = replace(cfg.nominal, candidates=Candidates(points, normals, c.mu[near], source="fingertips"),
-                      fingers=len(points))
+    nominal = replace(task_in_object_frame(run.echoed_scene(), cfg.nominal, R),
+                      candidates=Candidates(points, normals, c.mu[near], source="fingertips"), fingers=len(points))
     geometry = cfg.nominal.geometry
     mesh = geometry.to_trimesh() if hasattr(geometry, "to_trimesh") else None
     hand, why = (None, "--fingers spheres") if fingers == "spheres" else hand_of(doc, R, t)
     if hand is None and fingers == "hand":
-        raise InputError(f"--fingers hand: {why}", source=str(folder / RESULT), field="urdf")
+        raise InputError(f"--fingers hand: {why}", source=run.where, field="urdf")
     res = check(robust(nominal, cfg.margins), range(len(points)), nominal=nominal, margins=cfg.margins, mesh=mesh,
                 settings=settings, scales=scales, survival=survival, fingers=hand)
-    what = {"folder": str(folder), "object": f"{search_doc.get('object', {}).get('type')} of {source}",
+    document, source = run.echo()
+    what = {"folder": str(run.path), "object": f"{document.get('object', {}).get('type')} of {source}",
             "fingertips": "the hand's own geometry at the found posture (fingers.model)" if hand is not None else
                           f"spheres at the found fingertip positions (chosen contact points, object frame); the "
                           f"hand's own geometry is not modelled: {why}", "candidates_nearest": near.tolist()}
-    return write_physics(folder, cfg.name, res, what, t0, plot_file=plot_file)
+    return write_physics(run.path, cfg.name, res, what, t0, plot_file=plot_file)
 
 
 def hand_of(doc: dict, R, t) -> tuple:

@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..io import write_text_atomic
+from ..problem.run_folder import RESULT, RunFolder
 from ..spatial import quat_from_matrix
 
 __all__ = ["FORMATS", "JSON_FORMAT", "MENAGERIE_ALLEGRO", "export_dir"]
@@ -40,30 +41,26 @@ def _pose(R, p) -> list:
     return [float(v) for v in np.asarray(p, float)] + [float(v) for v in quat_from_matrix(np.asarray(R, float))]
 
 
-def _load(folder: Path) -> tuple[dict, dict]:
-    try:
-        result = json.loads((folder / "result.json").read_text())
-    except (OSError, ValueError) as e:
-        raise InputError(f"no readable result.json ({type(e).__name__})", source=str(folder)) from None
-    chosen = result.get("chosen") if isinstance(result, dict) else None
+def _load(run: RunFolder) -> tuple[dict, dict]:
+    result = run.result  # strict: a key twice, NaN, nested too deep ... an InputError naming it
+    chosen = result.get("chosen")
     if "palm_link" not in result or not isinstance(chosen, dict):
-        raise InputError("not a robot grasp folder with a chosen grasp", source=str(folder / "result.json"),
-                         field="chosen")
+        raise InputError("not a robot grasp folder with a chosen grasp", source=run.where, field="chosen")
     if not isinstance(chosen.get("postures"), dict):
         raise InputError("no postures (a grasp run with collision avoidance on writes them)",
-                         source=str(folder / "result.json"), field="chosen.postures")
+                         source=run.where, field="chosen.postures")
     return result, chosen
 
 
-def _object(result: dict) -> dict:
-    doc = (result.get("config") or {}).get("document") or {}
-    obj = doc.get("object") or {}
-    where = Path((result.get("config") or {}).get("path", ".")).parent
+def _object(run: RunFolder) -> dict:
+    """The object's mesh (its path resolved against the config echo's folder), scale and pose (world)."""
+    echo = run.table("config")
+    obj = (echo.get("document") or {}).get("object") or {}
+    where = Path(echo.get("path", ".")).parent
     mesh = obj.get("file")
     path = None if mesh is None else str((where / mesh).resolve()) if not Path(mesh).is_absolute() else mesh
-    pose = result.get("object_pose") or {}
-    return {"mesh": path, "scale": float(obj.get("scale", 1.0)),
-            "pose": _pose(pose.get("rotation", np.eye(3)), pose.get("position", np.zeros(3)))}
+    R, p = run.object_pose() if "object_pose" in run.result else (np.eye(3), np.zeros(3))
+    return {"mesh": path, "scale": float(obj.get("scale", 1.0)), "pose": _pose(R, p)}
 
 
 def _qpos(chosen: dict, angles: dict | None) -> np.ndarray | None:
@@ -76,16 +73,17 @@ def _qpos(chosen: dict, angles: dict | None) -> np.ndarray | None:
 def export_dir(folder, fmt: str, out=None) -> Path:
     """Write ``folder``'s chosen grasp in format ``fmt`` (module docstring) to ``out`` (default: into
     the folder); returns the path written."""
-    folder = Path(folder)
+    run = RunFolder(folder)
+    folder = run.path
     if fmt not in FORMATS:
         raise InputError(f"unknown format {fmt!r} (formats: {', '.join(FORMATS)})", field="--format")
-    result, chosen = _load(folder)
-    postures, obj = chosen["postures"], _object(result)
+    result, chosen = _load(run)
+    postures, obj = chosen["postures"], _object(run)
     if fmt == "dexgraspbench":
         missing = [n for n in MENAGERIE_ALLEGRO if n not in chosen["joint_angles"]]
         if missing:
             raise InputError("the dexgraspbench format maps the Allegro hand's joints (joint_0.0 ... joint_15.0); "
-                             f"this robot has no {missing[0]}", source=str(folder / "result.json"),
+                             f"this robot has no {missing[0]}", source=run.where,
                              field="chosen.joint_angles")
         record = {"obj_path": obj["mesh"], "obj_scale": obj["scale"], "obj_pose": np.array(obj["pose"]),
                   "pregrasp_qpos": _qpos(chosen, postures.get("pregrasp")),
@@ -102,7 +100,7 @@ def export_dir(folder, fmt: str, out=None) -> Path:
     contacts = [{"point": x, "normal": n, "finger_link": link, "grip_force": None if grip is None else grip[k]}
                 for k, (x, n, link) in enumerate(zip(chosen["contact_points"], chosen["contact_normals"],
                                                       chosen["finger_faces"]))]
-    digest = hashlib.sha256((folder / "result.json").read_bytes()).hexdigest()
+    digest = hashlib.sha256((folder / RESULT).read_bytes()).hexdigest()
     record = {"format": JSON_FORMAT, "units": {"length": "m", "angle": "rad", "force": "N"},
               "frame": "the robot's base frame (world); quaternions w, x, y, z",
               "object": obj, "robot": {"urdf": result.get("urdf"), "palm_link": result["palm_link"]},

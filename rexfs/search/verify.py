@@ -1,7 +1,8 @@
 """``rexfs verify DIR``: check a fast search's claim with independent code.
 
 What defines the claim is never taken from the certificate. The verifier rebuilds the problem from
-the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.problem.resolved`) -- or from the
+the run folder's ``config.toml`` (+ ``candidates.csv``; see :mod:`rexfs.problem.resolved`, read by
+:class:`rexfs.problem.run_folder.RunFolder`) -- or from the
 user's own config with ``--config`` -- and requires its digest to equal the one ``result.json``
 names (the config records the nominal problem and its margins: loading it re-derives the robust
 problem searched with the same :func:`rexfs.problem.margins.robust`, so a certificate of another
@@ -50,8 +51,8 @@ from numba import njit
 
 from .certificate import FORMAT
 from ..errors import InputError
-from ..io import read_json
-from ..problem.resolved import CONFIG, problem_digest
+from ..problem.resolved import problem_digest
+from ..problem.run_folder import RESULT, RunFolder
 from ..problem.scaling import INFEASIBLE_RATIO
 from ..solvers import solve_conic
 from ..solvers.conic import NAMED_CONES, ConicProblem, SecondOrder, Zero
@@ -89,12 +90,12 @@ class Rejected(ValueError):
 # ---- strict reading ----------------------------------------------------------------------------------
 
 
-def _read(folder: Path, name: str):
-    """``folder/name`` through the tools' one strict JSON reader (:func:`rexfs.io.read_json`: a key twice,
-    NaN, nesting too deep ... is an InputError, bad input); a missing file is a :class:`Rejected`."""
-    if not (folder / name).is_file():
+def _read(folder: RunFolder, name: str):
+    """The file ``name`` of ``folder`` through the tools' one strict JSON reader (:func:`rexfs.io.read_json`:
+    a key twice, NaN, nesting too deep ... is an InputError, bad input); a missing file is a :class:`Rejected`."""
+    if not folder.has(name):
         raise Rejected(f"{name}: missing")
-    return read_json(folder / name, source=name)
+    return folder.read_json(name, source=name)
 
 
 def _array(value, shape, where: str) -> np.ndarray:
@@ -798,15 +799,14 @@ def check_tol(tol, field: str = "tol") -> float | None:
 def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
     """Verify a result folder (see the module docstring); ``config`` rebuilds the problem from the
     user's own config instead of the folder's ``config.toml``; ``tol``: :func:`check_tol`."""
-    from ..config.search import load_config
-
     tol = check_tol(tol)
     path = Path(path)
+    folder = RunFolder(path)
     rep = Report()
     if not path.is_dir():
         return rep.fail(f"{path}: not a result folder")
     try:
-        result = _table(_read(path, "result.json"), "result.json")
+        result = _table(_read(folder, RESULT), RESULT)
         job = result.get("job", "search")
         if job != "search":
             rep.not_applicable = (f"result.json: job: a {job} result (status {result.get('status')!r}): rexfs verify checks the "
@@ -824,14 +824,14 @@ def verify_dir(path, *, tol: float | None = None, config=None) -> Report:
             rep.not_applicable = (f"result.json: method: {result.get('method')!r} writes no certificate: rerun with "
                                   f"one that does ({', '.join(k for k, m in METHODS.items() if m.certificates)})")
             return rep.fail(rep.not_applicable)
-        cert = _read(path, "certificate.json")
+        cert = _read(folder, "certificate.json")
     except InputError as e:  # a file no reader may trust: bad input, not a violation
         rep.bad_input = str(e)
         return rep.fail(rep.bad_input)
     except Rejected as e:
         return rep.fail(str(e))
     try:
-        cfg = load_config(Path(config) if config is not None else path / CONFIG)
+        cfg = folder.config(config)
         rep = verify(result, cert, cfg.problem, tol=cfg.tol if tol is None else tol, top=cfg.top)
         rep = _within_force_bound(rep, result, cfg.margins)
         return _check_statements(rep, result, cfg, own_config=config is not None) if rep.ok else rep
