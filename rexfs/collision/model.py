@@ -120,6 +120,7 @@ class CollisionModel:
             gm.addCollisionPair(pin.CollisionPair(gm.getGeometryId(p.first), gm.getGeometryId(p.second)))
         self.geometry, self.pairs = gm, tuple(pairs)
         self.geometry_data = pin.GeometryData(gm)
+        self._active = np.ones(len(pairs), bool)  # the pairs coal measures (:meth:`_compute`)
         self.gaps = np.array([p.gap for p in pairs])
         by_name = {j.name: j for j in chain.joints}
         self.free = tuple(n for n in chain.actuated if by_name[n].mimic is None)
@@ -187,33 +188,54 @@ class CollisionModel:
         out *= self._support[np.asarray(joints, int)][:, None, :]
         return self._free_columns(out)
 
+    def _compute(self, angles: dict, rows) -> np.ndarray:
+        """pinocchio's placements and coal's distances at ``angles`` for the pairs ``rows`` only (None: all;
+        the others are switched off in coal, so they cost nothing); returns the configuration."""
+        import pinocchio as pin
+
+        want = np.ones(len(self.pairs), bool)
+        if rows is not None:
+            want[:] = False
+            want[rows] = True
+        gd = self.geometry_data
+        for k in np.flatnonzero(want != self._active):
+            (gd.activateCollisionPair if want[k] else gd.deactivateCollisionPair)(int(k))
+        self._active = want
+        q = self.configuration(angles)
+        pin.computeDistances(self.model, self.data, self.geometry, gd, q)
+        return q
+
     def distances(self, angles: dict) -> np.ndarray:
         """The signed distance of every pair at joint values ``angles`` (m; coal's GJK/EPA, negative inside)."""
-        import pinocchio as pin
-
-        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, self.configuration(angles))
+        self._compute(angles, None)
         return np.array([r.min_distance for r in self.geometry_data.distanceResults])
 
-    def evaluate(self, angles: dict, jacobian: bool = False, rows=None):
+    def evaluate(self, angles: dict, jacobian: bool = False, rows=None, below=None):
         """``(d, grad, witnesses)`` at joint values ``angles`` for the pairs ``rows`` (indices; None: all):
         signed distances ``d`` (m), ``grad`` ``(rows, n_free)`` (None unless asked) and the witness
-        points ``(p1, p2)`` (world). coal measures every pair (fast); reading its answers back is what
-        costs, so only ``rows`` are read."""
+        points ``(p1, p2)`` (world). Only ``rows`` are measured and read back (reading coal's answers
+        is what costs). ``below`` (per row, m): the gradient and witnesses only of the rows closer than
+        it, zero and NaN for the others (a hinge's Jacobian needs no more)."""
         import pinocchio as pin
 
-        q = self.configuration(angles)
-        pin.computeDistances(self.model, self.data, self.geometry, self.geometry_data, q)
-        results = self.geometry_data.distanceResults
         rows = np.arange(len(self.pairs)) if rows is None else np.asarray(rows, int)
+        q = self._compute(angles, rows)
+        results = self.geometry_data.distanceResults
         picked = [results[int(k)] for k in rows]
         d = np.array([r.min_distance for r in picked])
-        p1 = np.array([r.getNearestPoint1() for r in picked]).reshape(-1, 3)
-        p2 = np.array([r.getNearestPoint2() for r in picked]).reshape(-1, 3)
+        near = np.arange(len(rows)) if below is None else np.flatnonzero(d < np.asarray(below, float))
+        close = [picked[i] for i in near]
+        p1 = np.full((len(rows), 3), np.nan)
+        p2 = np.full((len(rows), 3), np.nan)
+        p1[near] = np.array([r.getNearestPoint1() for r in close]).reshape(-1, 3)
+        p2[near] = np.array([r.getNearestPoint2() for r in close]).reshape(-1, 3)
         if not jacobian:
             return d, None, (p1, p2)
-        n = np.array([r.normal for r in picked]).reshape(-1, 3)
+        grad = np.zeros((len(rows), len(self.free)))
         pin.computeJointJacobians(self.model, self.data, q)
-        J1 = self.point_jacobians(self._parent[rows], p1)
-        J2 = self.point_jacobians(self._parent2[rows], p2)
-        grad = np.einsum("kd,kdn->kn", n, J2 - J1)
+        if len(near):
+            n = np.array([r.normal for r in close]).reshape(-1, 3)
+            J1 = self.point_jacobians(self._parent[rows[near]], p1[near])
+            J2 = self.point_jacobians(self._parent2[rows[near]], p2[near])
+            grad[near] = np.einsum("kd,kdn->kn", n, J2 - J1)
         return d, grad, (p1, p2)

@@ -15,7 +15,12 @@ with ``u_i, t_i`` a sphere tip's centre and ``x_i + r c_i``, or a point of a fac
 where the start posture puts the contact, projected onto the face's plane, or the face's centroid
 when that falls off the face. The pairs are added lazily: each round keeps only the pairs
 closer than ``ACTIVE`` at its start, and a round whose answer leaves a dropped pair too close adds it
-and goes again. What it proves: nothing about the postures it does not find (a local method); what
+and goes again. A round stops as soon as its posture is accepted (every tip within ``TIP_TOL / 2``,
+every active pair ``MARGIN / 2`` beyond its gap), and gives up after ``PROBE`` evaluations when the
+deepest pair is still more than ``HOPELESS`` inside and has not come out by a third of its depth at
+the round's start. Measured on the UR5 + Allegro mustard and drill configs (221 starts): every
+posture eventually found was at least 3 mm ahead of that line, and 148 of the 211 starts that
+failed were behind it. What it proves: nothing about the postures it does not find (a local method); what
 it finds is checked by the separating planes (:mod:`.certificate`) and by the independent check
 (:mod:`.check`), never trusted.
 """
@@ -35,6 +40,7 @@ MARGIN = 5e-4    # m: what the optimizer keeps beyond each pair's gap (the certi
 ACTIVE = 0.03    # m: pairs closer than this at a round's start are constraints of that round
 ROUNDS = 4       # lazy rounds at most, each with a quarter of the evaluations
 HOPELESS = 0.005  # m: a round that ends this far inside gives up (the start is in another basin)
+PROBE = 12       # evaluations after which a round whose deepest pair has not come out by a third gives up
 TIP_TOL = 1e-5   # m: the fingertips' equality, as solved (the posture check's tolerance is 1e-4 m)
 TIP_SCALE = 1e-5  # m: a fingertip residual of this size weighs as much as ...
 GAP_SCALE = 1e-3  # m: ... a pair this much too close, and as ...
@@ -151,7 +157,8 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
         if key not in cache:
             cache.clear()
             evaluations[0] += 1
-            d, grad, _ = cm.evaluate(posture(x), jacobian=True, rows=rows)
+            d, grad, _ = cm.evaluate(posture(x), jacobian=True, rows=rows,
+                                     below=None if rows is None else need[rows])  # the hinge's rows
             r, Jr = tips.values(jacobian=True)
             cache[key] = (d, grad[:, moving], r, Jr[:, moving])
         return cache[key]
@@ -176,8 +183,19 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
                            REGULAR * np.eye(len(x))])
             return np.concatenate([r / TIP_SCALE, short / GAP_SCALE, REGULAR * (x - x0)]), J
 
+        start, deep = evaluations[0], float((need[active] - d[active]).max(initial=0.0))
+
+        def stop(x, a=active, start=start, deep=deep):  # least_squares' callback: done, or hopeless
+            d, _, r, _ = at(x, a)
+            short = float((need[a] - d).max(initial=-np.inf))
+            if short <= MARGIN / 2 and (not len(r) or np.abs(r).max() <= TIP_TOL / 2):
+                raise StopIteration
+            if evaluations[0] - start >= PROBE and short > max(HOPELESS, 2 * deep / 3):
+                raise StopIteration
+
         sol = least_squares(lambda x: residuals(x)[0], x, jac=lambda x: residuals(x)[1], bounds=(lo, hi),
-                            method="trf", max_nfev=max_evaluations // ROUNDS, xtol=1e-12, ftol=1e-12)
+                            method="trf", max_nfev=max_evaluations // ROUNDS, xtol=1e-12, ftol=1e-12,
+                            callback=stop)
         x = np.clip(sol.x, lo, hi)
         d = at(x)[0]
         message = sol.message

@@ -156,9 +156,14 @@ class CollisionGuard:
 
         if not hasattr(self, "_pieces"):
             self._pieces = [(coal_geometry(s), coal.Transform3s(s.R, s.p)) for s in self.scene.pieces]
-        ball, at = coal.Sphere(float(r)), coal.Transform3s(np.eye(3), np.asarray(x, float))
-        d = min((coal.distance(ball, at, g, T, coal.DistanceRequest(), coal.DistanceResult())
-                 for g, T in self._pieces), default=np.inf)
+            balls = [s.ball() for s in self.scene.pieces]
+            self._balls = (np.array([c for c, _ in balls]).reshape(-1, 3), np.array([b for _, b in balls]))
+        x = np.asarray(x, float)
+        centres, radii = self._balls
+        near = np.flatnonzero(np.linalg.norm(centres - x, axis=1) - radii < r)  # the others are farther than r
+        ball, at = coal.Sphere(float(r)), coal.Transform3s(np.eye(3), x)
+        d = min((coal.distance(ball, at, *self._pieces[k], coal.DistanceRequest(), coal.DistanceResult())
+                 for k in near), default=np.inf)
         return max(0.0, -float(d))
 
     def hand_postures(self, contacts):

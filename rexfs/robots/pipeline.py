@@ -62,7 +62,7 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
 
     tries = []
     hs = [(h[:3], h[3]) for h in np.asarray(halfspaces, float).reshape(-1, 4)]
-    arm = IKProblem(chain, palm, orientation=True, link_halfspaces=link_halfspaces)
+    arm = _arm_problem(chain, palm, link_halfspaces)
     above = {j.name for j in chain.path_to(palm)}  # the arm's joints: the palm pose's
     for perm in assignments(chain, palm, faces, points)[:max_assignments]:
         contacts = [Contact(faces[perm[i]], points[i], normals[i]) for i in range(len(points))]
@@ -104,6 +104,20 @@ def check_reachable(chain, palm, faces, points, normals, halfspaces=(), attempts
                       "palm_rotation": palm_pose[0].tolist(), "position_error": perr, "normal_error": nerr}
             return ({**answer, "collision": block} if block is not None else answer), tries
     return None, tries
+
+
+_ARM = []  # the last arm BMI built: (chain, palm, link_halfspaces, problem)
+
+
+def _arm_problem(chain, palm, link_halfspaces):
+    """The arm's BMI to a palm pose (B), built once for a chain, palm and table (tens of ms each) and
+    reused by every combination the pipeline tries."""
+    from .ik import IKProblem
+
+    if not (_ARM and _ARM[0] is chain and _ARM[1] == palm and _ARM[2] is link_halfspaces):
+        _ARM[:] = [chain, palm, link_halfspaces,
+                   IKProblem(chain, palm, orientation=True, link_halfspaces=link_halfspaces)]
+    return _ARM[3]
 
 
 def _bmi_postures(hand, attempts, seed, max_iter, restarts):
