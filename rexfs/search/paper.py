@@ -37,120 +37,165 @@ from .result import MethodOutcome
 
 
 def branch_and_bound(problem: GraspProblem, exact, bound_lp: RelaxedLP, *, tol: float, progress: Progress,
-                     proves_bounds: bool = True) -> dict:
+                     proves_bounds: bool = True) -> MethodOutcome:
     """Steps 1-7. ``exact(idx, order, bound)`` returns a Subproblem1Result. Stopped early (deadline,
     interrupt: ``stopped``), the lower bound it returns is the least bound left in the LIST (0 while
     some combination is unbounded, and always 0 when the bounding LP is not a lower bound:
     ``proves_bounds`` false, the Modified Relaxed Problem)."""
-    V = problem.wrench_set.vertices
-    l = len(V)
-    t0 = time.perf_counter()
-    combos = all_combinations(problem.candidates.n, problem.fingers)  # Step 1: the LIST
-    C = len(combos)
-    alive = np.ones(C, bool)
-    solved = np.zeros(C, bool)  # Subproblem 1 attempted
-    lower = np.zeros(C)
-    value = np.full(C, np.nan)
-    relaxed: dict[int, np.ndarray] = {}
-    counters = {"socp": 0, "lp": 0, "combinations": C, "subproblem1": 0, "passes": 0,
-                "eliminated_by_lp": 0, "lp_failures": 0}
-    unresolved = []
-    incumbent = np.inf
+    bb = _BranchAndBound(problem, exact, bound_lp, tol, progress)  # Step 1
+    try:
+        j_hat = bb.first_incumbent()  # Steps 2-3
+        if j_hat is None:
+            return MethodOutcome(np.inf, [], bb.unresolved, bb.counters, time.perf_counter() - bb.t0)
+        while True:
+            bb.counters["passes"] += 1
+            rel = bb.bound_at_vertex(j_hat)  # Step 4
+            j_hat = bb.solve_least_bound(rel, j_hat)  # Steps 5-6
+            if bb.all_within_tolerance():  # Step 7
+                break
+        ties = bb.solve_ties()
+    except SearchStopped as e:
+        return bb.stopped(e, proves_bounds)
+    return MethodOutcome(bb.incumbent, ties, bb.unresolved, bb.counters, time.perf_counter() - bb.t0)
 
-    def state():  # the progress bar's (combinations left, gap to the least bound of those left)
-        left = alive & ~solved
-        lb = min(incumbent, lower[left].min()) if left.any() else incumbent
-        return int(left.sum()), (incumbent - lb) / incumbent if np.isfinite(incumbent) and incumbent > 0 else None
 
-    def run_exact(k, order, bound):
-        counters["subproblem1"] += 1
-        r = exact(combos[k], order, bound)
-        counters["socp"] += r.solves
-        solved[k] = True
+class _BranchAndBound:
+    """The state of one run of steps 1-7 (see the module docstring) and one method per step."""
+
+    def __init__(self, problem: GraspProblem, exact, bound_lp: RelaxedLP, tol: float, progress: Progress):
+        """Step 1: the LIST holds every combination, none bounded or solved yet."""
+        self.exact, self.bound_lp, self.tol, self.progress = exact, bound_lp, tol, progress
+        self.V = problem.wrench_set.vertices
+        self.t0 = time.perf_counter()
+        self.combos = all_combinations(problem.candidates.n, problem.fingers)  # the LIST
+        C = self.C = len(self.combos)
+        self.alive = np.ones(C, bool)
+        self.solved = np.zeros(C, bool)  # Subproblem 1 attempted
+        self.lower = np.zeros(C)
+        self.value = np.full(C, np.nan)
+        self.relaxed: dict[int, np.ndarray] = {}  # vertex -> the bounding LP's value per combination
+        self.counters = {"socp": 0, "lp": 0, "combinations": C, "subproblem1": 0, "passes": 0,
+                         "eliminated_by_lp": 0, "lp_failures": 0}
+        self.unresolved = []
+        self.incumbent = np.inf
+
+    def state(self):
+        """The progress bar's (combinations left, gap to the least bound of those left)."""
+        left = self.alive & ~self.solved
+        inc = self.incumbent
+        lb = min(inc, self.lower[left].min()) if left.any() else inc
+        return int(left.sum()), (inc - lb) / inc if np.isfinite(inc) and inc > 0 else None
+
+    def run_exact(self, k, order, bound):
+        """Subproblem 1 at combination ``k`` (vertices in ``order``, early exit above ``bound``); its
+        result, or None when it is not optimal (the combination leaves the LIST)."""
+        self.counters["subproblem1"] += 1
+        r = self.exact(self.combos[k], order, bound)
+        self.counters["socp"] += r.solves
+        self.solved[k] = True
         if r.status == NUMERICAL_FAILURE:
-            unresolved.append(tuple(combos[k].tolist()))
+            self.unresolved.append(tuple(self.combos[k].tolist()))
         if r.status != OPTIMAL:
-            alive[k] = False
+            self.alive[k] = False
             return None
-        lower[k] = value[k] = r.value
+        self.lower[k] = self.value[k] = r.value
         return r
 
-    try:
-        # Steps 2-3: the first feasible combination of the LIST gives the first incumbent
-        j_hat = None
+    def first_incumbent(self):
+        """Steps 2-3: the first feasible combination of the LIST gives the first incumbent; returns its
+        worst vertex ``j_hat`` (None: no combination is feasible)."""
+        C, l = self.C, len(self.V)
         for k in range(C):
-            progress(lambda: f"looking for a first feasible combination: {k}/{C}", state)
-            r = run_exact(k, range(l), np.inf)
+            self.progress(lambda: f"looking for a first feasible combination: {k}/{C}", self.state)
+            r = self.run_exact(k, range(l), np.inf)
             if r is not None:
-                incumbent, j_hat = r.value, r.worst
-                break
-        if j_hat is None:
-            return MethodOutcome(np.inf, [], unresolved, counters, time.perf_counter() - t0)
+                self.incumbent = r.value
+                return r.worst
+        return None
 
-        while True:
-            counters["passes"] += 1
-            # Step 4: bounding LP at vertex j_hat for every combination in the LIST
-            rel = relaxed.setdefault(j_hat, np.full(C, np.nan))
-            todo = np.flatnonzero(alive & np.isnan(rel))
-            w = V[j_hat]
-            for count, k in enumerate(todo):
-                s = bound_lp.solve(combos[k], w)
-                counters["lp"] += 1
-                if s.status == INFEASIBLE:
-                    rel[k] = np.inf
+    def bound_at_vertex(self, j_hat: int) -> np.ndarray:
+        """Step 4: the bounding LP at vertex ``j_hat`` for every combination in the LIST (not solved
+        again for a pair already bounded); eliminates those above the incumbent. Returns the LP's
+        values at ``j_hat`` per combination."""
+        c, alive, lower, tol, progress = self.counters, self.alive, self.lower, self.tol, self.progress
+        rel = self.relaxed.setdefault(j_hat, np.full(self.C, np.nan))
+        todo = np.flatnonzero(alive & np.isnan(rel))
+        w = self.V[j_hat]
+        for count, k in enumerate(todo):
+            s = self.bound_lp.solve(self.combos[k], w)
+            c["lp"] += 1
+            if s.status == INFEASIBLE:
+                rel[k] = np.inf
+                alive[k] = False
+                c["eliminated_by_lp"] += 1
+            elif s.status == NUMERICAL_FAILURE:
+                rel[k] = 0.0  # no information; keep the combination
+                c["lp_failures"] += 1
+            else:
+                rel[k] = s.value
+                if s.value > lower[k]:
+                    lower[k] = s.value
+                if not within(lower[k], self.incumbent, tol):
                     alive[k] = False
-                    counters["eliminated_by_lp"] += 1
-                elif s.status == NUMERICAL_FAILURE:
-                    rel[k] = 0.0  # no information; keep the combination
-                    counters["lp_failures"] += 1
-                else:
-                    rel[k] = s.value
-                    if s.value > lower[k]:
-                        lower[k] = s.value
-                    if not within(lower[k], incumbent, tol):
-                        alive[k] = False
-                        counters["eliminated_by_lp"] += 1
-                progress(lambda: f"pass {counters['passes']}: LP {count + 1}/{len(todo)} at vertex {j_hat}, "
-                                 f"incumbent {incumbent * progress.value_scale:.6g}, {int(alive.sum())} alive", state)
-            # Steps 5-6: Subproblem 1 at the combination with the least bound
-            while True:
-                progress(lambda: f"pass {counters['passes']}: Subproblem 1, incumbent {incumbent * progress.value_scale:.6g}",
-                         state)
-                cand = np.flatnonzero(alive & ~solved)
-                if len(cand) == 0:
-                    break
-                k_hat = cand[np.argmin(rel[cand])]
-                order = [j_hat] + [j for j in range(l) if j != j_hat]
-                r = run_exact(k_hat, order, incumbent * (1 + tol))
-                if r is None:
-                    continue  # eliminated: back to step 5
-                j_hat = r.worst
-                incumbent = min(incumbent, r.value)
-                break
-            # Step 7: stop when every bound left in the LIST is within tol of the incumbent
-            alive &= lower <= incumbent + margin(incumbent, tol)
-            left = alive & ~solved
-            if not left.any() or lower[left].min() >= incumbent - margin(incumbent, tol):
-                break
-        # the combinations left within tol are solved exactly (ties)
-        for k in np.flatnonzero(alive & ~solved):
-            progress(lambda: f"solving the combinations tied with {incumbent * progress.value_scale:.6g}", state)
-            r = run_exact(k, range(l), incumbent * (1 + tol))
+                    c["eliminated_by_lp"] += 1
+            progress(lambda: f"pass {c['passes']}: LP {count + 1}/{len(todo)} at vertex {j_hat}, "
+                             f"incumbent {self.incumbent * progress.value_scale:.6g}, {int(alive.sum())} alive",
+                     self.state)
+        return rel
+
+    def solve_least_bound(self, rel: np.ndarray, j_hat: int) -> int:
+        """Steps 5-6: Subproblem 1 at the unsolved combination of the LIST with the least bound
+        ``rel`` (back to step 5 while it is eliminated), starting at vertex ``j_hat``; returns the next
+        ``j_hat`` (its worst vertex; unchanged when none is left)."""
+        l, tol, progress = len(self.V), self.tol, self.progress
+        while True:
+            progress(lambda: f"pass {self.counters['passes']}: Subproblem 1, "
+                             f"incumbent {self.incumbent * progress.value_scale:.6g}", self.state)
+            cand = np.flatnonzero(self.alive & ~self.solved)
+            if len(cand) == 0:
+                return j_hat
+            k_hat = cand[np.argmin(rel[cand])]
+            order = [j_hat] + [j for j in range(l) if j != j_hat]
+            r = self.run_exact(k_hat, order, self.incumbent * (1 + tol))
+            if r is None:
+                continue  # eliminated: back to step 5
+            self.incumbent = min(self.incumbent, r.value)
+            return r.worst
+
+    def all_within_tolerance(self) -> bool:
+        """Step 7: drop the combinations bounded above the incumbent; True (stop) when every bound left
+        in the LIST is within ``tol`` of the incumbent."""
+        inc, tol = self.incumbent, self.tol
+        self.alive &= self.lower <= inc + margin(inc, tol)
+        left = self.alive & ~self.solved
+        return not left.any() or self.lower[left].min() >= inc - margin(inc, tol)
+
+    def solve_ties(self) -> list:
+        """After step 7: the combinations left within ``tol`` are solved exactly; returns those tied
+        with the optimum."""
+        l, tol, progress = len(self.V), self.tol, self.progress
+        for k in np.flatnonzero(self.alive & ~self.solved):
+            progress(lambda: f"solving the combinations tied with {self.incumbent * progress.value_scale:.6g}",
+                     self.state)
+            r = self.run_exact(k, range(l), self.incumbent * (1 + tol))
             if r is not None:
-                incumbent = min(incumbent, r.value)
-        keep = alive & solved & (value <= incumbent + margin(incumbent, tol))
-        ties = [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)]
-    except SearchStopped as e:
-        # combinations never bounded count 0; those still in the LIST count their best bound
-        left = alive & ~solved
+                self.incumbent = min(self.incumbent, r.value)
+        inc = self.incumbent
+        keep = self.alive & self.solved & (self.value <= inc + margin(inc, tol))
+        return [tuple(self.combos[k].tolist()) for k in np.flatnonzero(keep)]
+
+    def stopped(self, e: SearchStopped, proves_bounds: bool) -> MethodOutcome:
+        """The anytime outcome of a run stopped by ``e``: combinations never bounded count 0; those still
+        in the LIST count their best bound (always 0 when the bounding LP is no lower bound)."""
+        inc = self.incumbent
+        left = self.alive & ~self.solved
         if not proves_bounds:
             lb = 0.0
         else:
-            lb = min(incumbent, float(lower[left].min())) if left.any() else incumbent
-        keep = solved & (value <= incumbent + margin(incumbent, tol))
-        return MethodOutcome(incumbent, [tuple(combos[k].tolist()) for k in np.flatnonzero(keep)], unresolved,
-                             counters, time.perf_counter() - t0, e.status, str(e), lb)
-    return MethodOutcome(incumbent, ties, unresolved, counters, time.perf_counter() - t0)
+            lb = min(inc, float(self.lower[left].min())) if left.any() else inc
+        keep = self.solved & (self.value <= inc + margin(inc, self.tol))
+        return MethodOutcome(inc, [tuple(self.combos[k].tolist()) for k in np.flatnonzero(keep)], self.unresolved,
+                             self.counters, time.perf_counter() - self.t0, e.status, str(e), lb)
 
 
 def search(problem: GraspProblem, *, tol: float, progress: Progress, criterion: str = "max") -> MethodOutcome:
