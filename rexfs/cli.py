@@ -296,7 +296,7 @@ def cmd_evaluate(args) -> int:
 
     import numpy as np
 
-    from .config.search import load_config
+    from .jobs.force_bound import load_config
     from .problem.candidates import Candidates
     from .jobs.search import write_plot
     from .search.common import evaluate

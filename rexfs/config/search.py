@@ -329,11 +329,13 @@ SECTIONS = frozenset(f.alias or name for name, f in SearchConfig.model_fields.it
 
 @dataclass(frozen=True)
 class RunConfig:
-    """A validated configuration: the problem plus how to run it."""
+    """A validated configuration: the problem plus how to run it. ``problem`` is None while a position
+    tolerance's force bound is still to be derived by a search (:func:`needs_force_bound`; the search job
+    derives it, :func:`rexfs.jobs.force_bound.derive_force_bound`)."""
 
     name: str
     job: str
-    problem: GraspProblem
+    problem: GraspProblem | None
     method: str = "auto"
     top: int = 1
     tol: float = 1e-6
@@ -471,7 +473,8 @@ def build_problem(m: SearchSections, doc: dict, source: str, base_dir: Path, nam
 
 def margins_of(m: SearchSections) -> Margins:
     """The certified margins a validated config states (rexfs.problem.margins); a position tolerance's
-    spreads and force bound only where recorded (:func:`position_margins` derives them)."""
+    spreads and force bound only where recorded (:func:`position_spreads` derives the spreads, the search
+    job the force bound: :func:`rexfs.jobs.force_bound.derive_force_bound`)."""
     g = m.grasp
     return Margins(g.friction_margin, m.task.load_margin, g.normal_tolerance_deg, g.position_tolerance,
                    tuple(g.position_normal_spread_deg or ()), g.position_force_bound or 0.0)
@@ -506,11 +509,11 @@ def surface_spread(problem: GraspProblem, distance: float) -> np.ndarray:
 POSITION_BOUND = "a position tolerance (its force bound R bounds the optimum only)"
 
 
-def position_margins(m: SearchSections, nominal: GraspProblem, margins: Margins) -> Margins:
-    """``margins`` with the position tolerance's spreads (from the object) and force bound R (by the
-    config's search method, :func:`rexfs.problem.margins.force_bound`) where the config does not record them."""
-    from ..problem.margins import force_bound
-
+def position_spreads(m: SearchSections, nominal: GraspProblem, margins: Margins) -> Margins:
+    """``margins`` with the position tolerance's normal spreads (from the object's surface) where the
+    config does not record them, after the checks of what a position tolerance needs: a method that
+    certifies the optimum, criterion max, top 1, no polishing. The force bound R is derived by a search,
+    in the job (:func:`rexfs.jobs.force_bound.derive_force_bound`), where the config does not record it."""
     from ..search.methods import check_method_optimal
 
     s = m.search
@@ -523,31 +526,34 @@ def position_margins(m: SearchSections, nominal: GraspProblem, margins: Margins)
     if not margins.normal_spread_deg:
         spread = surface_spread(nominal, margins.position_tolerance)
         margins = replace(margins, normal_spread_deg=tuple(float(a) for a in spread))
-    if margins.force_bound == 0:
-        from ..search import solve
-
-        def rho_of(problem):
-            r = solve(problem, s.method, tol=s.tol, jobs=s.jobs)
-            return r.rho if r.status == "optimal" else None
-
-        margins = replace(margins, force_bound=force_bound(nominal, margins, rho_of))
     return margins
 
 
 def robust_config(m: SearchSections, nominal: GraspProblem | None, problems: Problems):
-    """(margins, robust problem) of a validated config (None, None: a problem recorded)."""
+    """(margins, robust problem) of a validated config (None, None: a problem recorded). With a position
+    tolerance whose force bound the config does not record, the problem is None: the search job derives
+    R first (:func:`rexfs.jobs.force_bound.derive_force_bound`); the checks that need no R are made here, on
+    its first problem, the margins without the position tolerance's moment box."""
     if nominal is None:
         return None, None
     margins = margins_of(m)
     if margins.position_tolerance > 0:
-        margins = problems.attempt(position_margins, m, nominal, margins)
+        margins = problems.attempt(position_spreads, m, nominal, margins)
     elif m.grasp.position_normal_spread_deg is not None or m.grasp.position_force_bound is not None:
         problems.add("grasp.position_tolerance", "position_normal_spread_deg and position_force_bound need "
                      "position_tolerance > 0")
         return None, None
     if margins is None:
         return None, None
+    if needs_force_bound(margins):
+        problems.attempt(robust, nominal, replace(margins, position_tolerance=0.0))
+        return margins, None
     return margins, problems.attempt(robust, nominal, margins)
+
+
+def needs_force_bound(margins: Margins) -> bool:
+    """A position tolerance without its force bound R: the search job derives R before it searches."""
+    return margins.position_tolerance > 0 and margins.force_bound == 0
 
 
 def run_config(m: SearchSections, name: str, job: str, nominal: GraspProblem, problem: GraspProblem,
@@ -598,8 +604,15 @@ def load_config(path) -> RunConfig:
 def load_problem(path) -> GraspProblem:
     """The :class:`~rexfs.problem.grasp_problem.GraspProblem` of the search config at ``path`` (TOML,
     see the README's config format; relative files against its folder). Numbers are in the config's
-    units (SI by convention: m, N, N m). Raises :class:`~rexfs.errors.InputError` naming the field."""
-    return load_config(path).problem
+    units (SI by convention: m, N, N m). Raises :class:`~rexfs.errors.InputError` naming the field, also
+    for a position tolerance whose force bound R the file does not record: R is derived by a search, which
+    the search job runs (:func:`rexfs.jobs.force_bound.load_config` loads the config with it)."""
+    cfg = load_config(path)
+    if cfg.problem is None:
+        raise InputError("the position tolerance's force bound R is derived by a search: load the config with "
+                         "rexfs.jobs.force_bound.load_config, or record grasp.position_force_bound",
+                         source=str(path), field="grasp.position_tolerance")
+    return cfg.problem
 
 
 def config_echo(cfg: RunConfig) -> dict[str, Any]:

@@ -21,6 +21,7 @@ from ..result import RESULT, JobRecord, draw, write_result
 from ..search.result import RunWriter, SearchResult, register_writer
 from ..status import IMPROVED, INFEASIBLE, INTERRUPTED, OPTIMAL, TIMEOUT
 from .base import Job
+from .force_bound import derive_force_bound
 
 
 def options(spec: SearchSpec, *, method: str | None = None, top: int | None = None, dask=None) -> SearchSpec:
@@ -110,18 +111,21 @@ def run_search(cfg: RunConfig, out_dir: Path, *, method: str | None = None, quie
     """Solve one config and write ``result.json`` (+ ``grasp.png``, ``certificate.json``) into ``out_dir``
     (a staged folder, see :func:`rexfs.io.staged_folder`). Past ``deadline`` or on a stop request the
     result is the search's anytime answer (status timeout / interrupted; no certificate, no polishing).
+    A position tolerance's force bound that the config does not record is derived first
+    (:func:`rexfs.jobs.force_bound.derive_force_bound`).
     ``dask``: a ``dask.distributed.Client`` to split the search across (its counters say how many workers)."""
     from ..search import solve
     from ..search.methods import check_method_optimal, check_method_top
 
-    problem = cfg.problem
-    t0 = time.perf_counter()
     top = top or cfg.top
     method = method or cfg.method
     check_method_top(method, top, field="search.top")
     if cfg.margins.position_tolerance > 0:
         check_method_optimal(method, field="--method", why=POSITION_BOUND)
-    cfg = replace(cfg, top=top, method=method)  # what runs is what config.toml records
+    # what runs is what config.toml records; the force bound's searches are not the run's wall time
+    cfg = replace(derive_force_bound(cfg), top=top, method=method)
+    t0 = time.perf_counter()
+    problem = cfg.problem
     res = solve(problem, method, tol=cfg.tol, progress=cfg.progress and not quiet,
                 criterion=cfg.criterion, top=top, deadline=deadline, jobs=cfg.jobs, dask=dask)
     return write_run(cfg, res, out_dir, t0=t0, extra=extra)

@@ -115,7 +115,7 @@ class RunFolder:
     def config(self, path=None):
         """The :class:`~rexfs.config.search.RunConfig` of the folder's ``config.toml`` (or of the user's
         own config at ``path``), read once."""
-        from ..config.search import load_config
+        from ..jobs.force_bound import load_config
 
         if path is not None:
             return load_config(Path(path))

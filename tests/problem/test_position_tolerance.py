@@ -2,7 +2,8 @@
 holds, by an independent SOCP (cvxpy), at fingers moved on the surface within the tolerance, with the
 normals of the surface where they land, with forces <= the certified rho (which the nominal rho is
 not); the normal spread is the surface's; rexfs verify re-derives the robust problem and rejects a
-forged tolerance or force bound."""
+forged tolerance or force bound. The config parser runs no search: the force bound R is derived in
+the search job (rexfs.jobs.force_bound)."""
 
 import json
 import tomllib
@@ -17,6 +18,7 @@ from rexfs.cli import main
 from rexfs.config.common import read_toml
 from rexfs.config.search import parse_config
 from rexfs.errors import InputError
+from rexfs.jobs.force_bound import derive_force_bound
 from rexfs.problem.margins import BOUND_TOL, Margins, normal_spread_deg, robust, with_moment_box
 from rexfs.problem.resolved import problem_digest, resolved_files
 from rexfs.search import solve
@@ -26,6 +28,11 @@ EXAMPLE = Path(__file__).resolve().parents[2] / "configs" / "example_case1.toml"
 
 
 def _example(**grasp):
+    """The example config with ``grasp`` changed, parsed and its force bound derived (as the job does)."""
+    return derive_force_bound(_parsed(**grasp))
+
+
+def _parsed(**grasp):
     doc = read_toml(EXAMPLE)
     doc["grasp"].update(grasp)
     return parse_config(doc, source=str(EXAMPLE), base_dir=EXAMPLE.parent, name_default="example_case1")
@@ -74,6 +81,26 @@ def test_zero_tolerance_is_today():
     assert resolved_files(cfg) == resolved_files(base)
     with pytest.raises(InputError, match="need position_tolerance > 0"):
         _example(position_force_bound=1.0)
+
+
+def test_the_parser_declares_and_the_job_derives_the_force_bound(monkeypatch):
+    """Parsing runs no search: the spreads (the surface's) are derived, R is left to the job, which finds
+    the value the parse used to find; a recorded R is taken as it is."""
+    import rexfs.search
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the config parser ran a search")
+
+    with monkeypatch.context() as m:
+        m.setattr(rexfs.search, "solve", no_search)
+        declared = _parsed(position_tolerance=0.1)
+        recorded = _parsed(position_tolerance=0.1, position_force_bound=2.0)
+    assert declared.problem is None and declared.margins.force_bound == 0 and declared.margins.normal_spread_deg
+    assert recorded.problem is not None and recorded.margins.force_bound == 2.0
+    assert derive_force_bound(recorded) is recorded
+    derived = derive_force_bound(declared)
+    assert derived.margins.force_bound > 0 and derived.problem is not None
+    assert derived.margins.normal_spread_deg == declared.margins.normal_spread_deg
 
 
 # ---- the bound holds where the fingers land (2D: along the edges) --------------------------------------
@@ -146,7 +173,8 @@ def test_mesh_grasp_holds_wherever_the_fingers_land(sphere):
     folder, mesh, doc = sphere
     d = 0.004
     nominal = parse_config(doc, source="sphere", base_dir=folder)
-    cfg = parse_config({**doc, "grasp": {**doc["grasp"], "position_tolerance": d}}, source="sphere", base_dir=folder)
+    cfg = derive_force_bound(parse_config({**doc, "grasp": {**doc["grasp"], "position_tolerance": d}}, source="sphere",
+                                          base_dir=folder))
     spread = np.array(cfg.margins.normal_spread_deg)
     assert (spread > 1).all() and len(cfg.problem.wrench_set) == 4 * 8
     res, base = solve(cfg.problem, "fast"), solve(nominal.problem, "fast")
