@@ -286,7 +286,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
             problems.add("pipeline.candidate_labels", f"keeps {int(keep.sum())} candidates, fewer than the fingers")
         else:
             problem = replace(problem, candidates=Candidates(c.points[keep], c.normals[keep], c.mu[keep],
-                                                             c.labels[keep], source=c.source))
+                                                             c.labels[keep], source=c.source, orientation="outward"))
     from ..search.methods import choices
 
     if not choices()[m.search.method].ranking:

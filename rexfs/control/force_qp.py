@@ -81,7 +81,7 @@ class Grasp:
         """Every row a contact: ``points`` (m, d), outward ``normals`` (m, d), friction ``mu`` (a number
         or (m,)), the contact model (a ``grasp.contact`` name or a :class:`ContactModel`) and the
         moment origin (default: the object frame's)."""
-        cands = Candidates(points, normals, mu, source="grasp")
+        cands = Candidates(points, normals, mu, source="grasp", orientation="outward")
         model = ContactModel(contact) if isinstance(contact, str) else contact
         model.check_dim(cands.dim, cands.mu)
         origin = np.zeros(cands.dim) if origin is None else np.asarray(origin, float)
@@ -252,7 +252,7 @@ class ForceQP:
         self.length = float(np.linalg.norm(r, axis=1).max()) or 1.0
         model = data.model if edges is None else replace(data.model, edges=edges)
         self.edges = model.edges
-        scaled = GraspMap(Candidates(r / self.length, cands.normals[idx], cands.mu[idx]), model.scaled(self.length),
+        scaled = GraspMap(Candidates(r / self.length, cands.normals[idx], cands.mu[idx], orientation="outward"), model.scaled(self.length),
                           np.zeros(data.dim))
         m, d, D, k, kf = len(idx), data.dim, data.D, data.k, data.kf
         self.m, self.d, self.D, self.k, self.kf = m, d, D, k, kf

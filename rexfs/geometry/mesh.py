@@ -214,7 +214,7 @@ class MeshObject:
         if spread is not None and spread > 180.0:
             raise InputError(f"must be <= 180, got {spread:g}", source=source, field="sampling.max_normal_spread_deg")
         if smoothing is None and spread is None:
-            return Candidates(pts, normals, mu, labels, source=source)
+            return Candidates(pts, normals, mu, labels, source=source, orientation="outward")
         radius = smoothing or self.SPREAD_RADIUS * float(np.linalg.norm(self.mesh.extents))
         if self.mesh.area / (radius / 3.0) ** 2 > self.MAX_PIECES:
             raise InputError(f"{radius:g} is too small for this mesh (surface area {self.mesh.area:.3g}): its "
@@ -224,13 +224,13 @@ class MeshObject:
         if smoothing is not None:
             normals = mean
         if spread is None:
-            return Candidates(pts, normals, mu, labels, source=source)
+            return Candidates(pts, normals, mu, labels, source=source, orientation="outward")
         keep = angle <= math.radians(spread)
         if not keep.any():
             raise InputError(f"every candidate's neighbourhood normals spread more than {spread:g} degrees",
                              source=source, field="sampling.max_normal_spread_deg")
         note = f" ({int((~keep).sum())} of {len(pts)} candidates dropped: normal spread > {spread:g} deg)"
-        return Candidates(pts[keep], normals[keep], mu, labels[keep], source=source + note)
+        return Candidates(pts[keep], normals[keep], mu, labels[keep], source=source + note, orientation="outward")
 
     def neighbourhood_normals(self, points: np.ndarray, normals: np.ndarray, radius: float):
         """Area-weighted mean unit normal (m, 3) and spread (m,) (radians: the largest angle between

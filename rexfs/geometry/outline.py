@@ -404,4 +404,4 @@ class Outline:
             check_candidate_count(float((usable / spacing).sum()), source=source, field="sampling.spacing")
             per_edge = np.maximum(1, np.round(usable / spacing).astype(int))
         pts, nrm, lab = self.edge_points(per_edge, margin)
-        return Candidates(pts, nrm, mu, lab, source=source)
+        return Candidates(pts, nrm, mu, lab, source=source, orientation="outward")

@@ -173,7 +173,7 @@ class Prism:
             pts.append(_lift(cap, z))
             nrm.append(np.tile([0.0, 0.0, np.sign(z)], (len(cap), 1)))
             lab.append(np.full(len(cap), label))
-        return Candidates(np.vstack(pts), np.vstack(nrm), mu, np.concatenate(lab), source=source)
+        return Candidates(np.vstack(pts), np.vstack(nrm), mu, np.concatenate(lab), source=source, orientation="outward")
 
     def _draw_uniform(self, margin: float):
         o, h, k = self.outline, self.height, len(self.outline.vertices)
@@ -228,7 +228,7 @@ class Prism:
         if 2 * margin >= min(self.height, self.outline.edge_lengths.min()):
             raise InputError("margin leaves nothing of a side face", source=source, field="sampling.margin")
         p, n, lab = uniform_rejection(self._draw_uniform(margin), count, seed, source=source)
-        return Candidates(p, n, mu, lab, source=source)
+        return Candidates(p, n, mu, lab, source=source, orientation="outward")
 
 
 @dataclass(frozen=True, eq=False)
@@ -350,7 +350,7 @@ class Cylinder:
             return pts, nrm, face, ok
 
         p, n, lab = uniform_rejection(draw, count, seed, source=source)
-        return Candidates(p, n, mu, lab, source=source)
+        return Candidates(p, n, mu, lab, source=source, orientation="outward")
 
 
 def _ellipsoid_uniform(ax: np.ndarray, count: int, seed: int, *, source: str):
@@ -410,7 +410,7 @@ class Ellipsoid:
         count = spec_count(spec, source=source)
         seed = spec_int(spec, "seed", source=source, default=0, minimum=0)
         p, n, lab = _ellipsoid_uniform(self.semi_axes, count, seed, source=source)
-        return Candidates(p, n, mu, lab, source=source)
+        return Candidates(p, n, mu, lab, source=source, orientation="outward")
 
 
 @dataclass(frozen=True, eq=False)
@@ -452,4 +452,4 @@ class Sphere:
         count = spec_count(spec, source=source)
         seed = spec_int(spec, "seed", source=source, default=0, minimum=0)
         p, n, lab = _ellipsoid_uniform(np.full(3, self.radius), count, seed, source=source)
-        return Candidates(p, n, mu, lab, source=source)
+        return Candidates(p, n, mu, lab, source=source, orientation="outward")

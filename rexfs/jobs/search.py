@@ -262,7 +262,7 @@ def _refine(cfg: RunConfig, problem, res, out_dir: Path, result: SearchRun) -> N
 
         c = problem.candidates
         idx = list(pr.contacts)
-        moved = Candidates(pr.points, c.normals[idx], c.mu[idx])
+        moved = Candidates(pr.points, c.normals[idx], c.mu[idx], orientation="outward")
         ev = evaluate(replace(problem, candidates=moved, fingers=len(idx)), range(len(idx)), total=False)
         outline, mesh = problem.drawing()
         files, _ = draw(out_dir / "refined.png", lambda p: plot_polished(

@@ -13,9 +13,11 @@ Conventions
 Normals are checked to point out of the object (:func:`check_outward`, an area-weighted vote on
 ``n_i . (p_i - c)``) where candidates are read from a file or sampled, unless the config says
 ``[candidates] normals = "outward"`` (trust them) or ``"inward"`` (flip them on load). Arrays from
-Python get the same check through :meth:`Candidates.from_arrays` (``orientation=``, the same three
-choices); the plain constructor trusts its normals, as the internal copies (subsets, moves, the
-search's scaled problems) must.
+Python get the same check: ``Candidates(points, normals, mu, orientation=...)`` takes the same three
+choices, ``"auto"`` by default (:meth:`Candidates.from_arrays` is the same with keyword names). The
+copies rexfs makes of checked candidates (subsets, moves, the search's scaled problems, a few
+contacts of a grasp) say ``orientation="outward"``: a handful of contacts is no closed surface to
+vote on.
 
 Rows keep their order: index 0 is the first candidate (the first data row of a CSV file).
 The arrays are read-only; a :class:`Candidates` is immutable.
@@ -28,7 +30,7 @@ import hashlib
 import io
 import re
 import reprlib
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +67,7 @@ def orientation_score(points, normals) -> float:
 
 ORIENTATIONS = ("auto", "outward", "inward")  # [candidates] normals, Candidates.from_arrays(orientation=)
 _CONFIG_FIX = "set [candidates] normals = \"inward\" to flip them on load (\"outward\" skips this check)"
+_API_FIX = "pass orientation=\"inward\" to flip them (\"outward\" skips this check)"
 
 
 def check_outward(points, normals, *, source: str | None, field: str = "candidates.normals",
@@ -109,18 +112,20 @@ class Candidates:
     unit **outward** ``normals`` (n, d) (forces push along ``-normals``), friction ``mu`` (n,) and
     integer ``labels`` (n,) (face id, -1: unknown); index i is row i. See the module docstring.
 
-    The constructor checks shapes and values (finite, non-zero normals, ``mu >= 0``) and trusts the
-    normals' direction; :meth:`from_arrays` also refuses normals that point into the object, as a
-    config does."""
+    The constructor checks shapes and values (finite, non-zero normals, ``mu >= 0``) and, with
+    ``orientation`` ``"auto"`` (the default), refuses normals that point into the object
+    (:func:`check_outward`), as a config does; ``"outward"`` trusts them, ``"inward"`` flips them."""
 
     points: np.ndarray
     normals: np.ndarray
     mu: np.ndarray
     labels: np.ndarray = field(default=None)
     source: str = "candidates"
+    orientation: InitVar[str] = "auto"
 
-    def __post_init__(self):
+    def __post_init__(self, orientation):
         src = self.source
+        _check_orientation(orientation, source=src, field="orientation")
         pts = _as_array(self.points, "points", src)
         nrm = _as_array(self.normals, "normals", src)
         if pts.ndim != 2 or pts.shape[1] not in (2, 3):
@@ -149,6 +154,10 @@ class Candidates:
             raise InputError(f"labels must be integers, one per candidate ({len(pts)}), got {labels.dtype} array "
                              f"of shape {labels.shape}", source=src, field="labels")
         labels = np.broadcast_to(labels, (len(pts),))
+        if orientation == "inward":
+            nrm = -nrm
+        elif orientation == "auto":
+            check_outward(pts, nrm, source=src, field="normals", fix=_API_FIX)
         object.__setattr__(self, "points", _frozen(pts))
         object.__setattr__(self, "normals", _frozen(nrm / norms[:, None]))
         object.__setattr__(self, "mu", _frozen(mu))
@@ -170,16 +179,17 @@ class Candidates:
 
     def subset(self, index) -> "Candidates":
         index = np.asarray(index)
-        return Candidates(self.points[index], self.normals[index], self.mu[index], self.labels[index], self.source)
+        return Candidates(self.points[index], self.normals[index], self.mu[index], self.labels[index], self.source,
+                          "outward")
 
     def transformed(self, rotation, translation) -> "Candidates":
         """Rigidly move the candidates: p -> R p + t, n -> R n."""
         R = np.asarray(rotation, dtype=float)
         t = np.asarray(translation, dtype=float)
-        return Candidates(self.points @ R.T + t, self.normals @ R.T, self.mu, self.labels, self.source)
+        return Candidates(self.points @ R.T + t, self.normals @ R.T, self.mu, self.labels, self.source, "outward")
 
     def with_mu(self, mu) -> "Candidates":
-        return Candidates(self.points, self.normals, mu, self.labels, self.source)
+        return Candidates(self.points, self.normals, mu, self.labels, self.source, "outward")
 
     @classmethod
     def from_arrays(cls, points, normals, mu, labels=None, *, orientation: str = "auto",
@@ -191,14 +201,7 @@ class Candidates:
         ``orientation`` is ``[candidates] normals`` of a config: ``"auto"`` (the default) refuses
         normals that point into the object (:func:`check_outward`: ``n . (p - c) < 0`` on the
         majority, ``c`` the points' centroid), ``"outward"`` trusts them, ``"inward"`` flips them."""
-        _check_orientation(orientation, source=source, field="orientation")
-        c = cls(points, normals, mu, labels, source)
-        if orientation == "inward":
-            return cls(c.points, -c.normals, c.mu, c.labels, source)
-        if orientation == "auto":
-            check_outward(c.points, c.normals, source=source, field="normals",
-                          fix="pass orientation=\"inward\" to flip them (\"outward\" skips this check)")
-        return c
+        return cls(points, normals, mu, labels, source, orientation)
 
     def digest(self) -> str:
         """SHA-256 of the candidate arrays (points, normals, mu), for certificates and run ids."""
@@ -283,11 +286,10 @@ class Candidates:
             raise InputError("no mu column and no grasp.mu given", source=src, field="mu")
         if (np.asarray(mu) < 0).any():
             raise InputError(f"line {lines[int(np.argmax(np.asarray(mu) < 0))]}: negative mu", source=src, field="mu")
-        if normals == "inward":
-            nrm = -nrm
-        elif normals == "auto":
+        if normals == "auto":
             check_outward(pts, nrm, source=src, field="normals")
-        return cls(pts, nrm, mu, np.array(labels, dtype=int) if labels else None, source=src)
+        return cls(pts, nrm, mu, np.array(labels, dtype=int) if labels else None, src,
+                   "inward" if normals == "inward" else "outward")
 
 
 def _fast_numbers(rows, header, underscores: bool):

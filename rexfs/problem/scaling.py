@@ -66,7 +66,7 @@ class UnitScaling:
         from .wrench_set import WrenchSet
 
         c, W = problem.candidates, problem.wrench_set
-        cands = Candidates((c.points - W.origin) / self.length, c.normals, c.mu, c.labels, c.source)
+        cands = Candidates((c.points - W.origin) / self.length, c.normals, c.mu, c.labels, c.source, orientation="outward")
         Wn = WrenchSet(W.vertices * self.wrench_factors, np.zeros(self.dim), W.description)
         return GraspProblem(cands, Wn, problem.fingers, problem.contact.scaled(self.length), problem.name)
 

@@ -92,7 +92,7 @@ def descend(problem: GraspProblem, contacts, propose, *, max_steps: int, delta: 
         new_s = [s[i] + ds[i] if patches[i] is not None else s[i] for i in range(len(idx))]
         new_pts = np.array([patches[i][0] + patches[i][1] @ new_s[i] if patches[i] is not None else pts[i]
                             for i in range(len(idx))])
-        moved = Candidates(new_pts, c.normals[sel], c.mu[sel], c.labels[sel])
+        moved = Candidates(new_pts, c.normals[sel], c.mu[sel], c.labels[sel], orientation="outward")
         new = evaluate(GraspProblem(moved, problem.wrench_set, len(idx), problem.contact), range(len(idx)),
                        total=False)
         socp += len(problem.wrench_set.vertices)

@@ -282,12 +282,11 @@ def prepare(job) -> Prepared:
                         {"enabled": True, "placement": placed, "elements": 0,
                          "message": "the URDF has no collision geometry: nothing to check (links may enter the "
                                     "object and the table)"})
-    try:
-        import coacd  # noqa: F401
-        import pinocchio  # noqa: F401
-    except ImportError:
+    from importlib.util import find_spec
+
+    if find_spec("coacd") is None or find_spec("pinocchio") is None:
         raise InputError("collision avoidance needs pinocchio, coal and CoACD: pip install 'rexfs[robots]', or set "
-                         "[collision] enabled = false", field="collision.enabled") from None
+                         "[collision] enabled = false", field="collision.enabled")
     scene, info = build_scene(job, R, p)
     rules = rules_of(job)
     keep, counts = touchable(job.faces, c.points @ R.T + p, c.normals @ R.T, scene, rules)

@@ -259,7 +259,7 @@ def plot_contacts(path, points, normals, mu, *, forces=None, forces_label="conta
     ``forces`` (m, d) described by ``forces_label`` in the legend; contacts labelled 0 .. m-1."""
     from ..problem.candidates import Candidates
 
-    cand = Candidates(np.asarray(points, dtype=float), np.asarray(normals, dtype=float), mu)
+    cand = Candidates(np.asarray(points, dtype=float), np.asarray(normals, dtype=float), mu, orientation="outward")
     grasp = replace(_chosen(cand, range(cand.n), forces, forces_label), labels=[str(k) for k in range(cand.n)])
     return _save_atomic(_grasp_figure(cand, [(None, [grasp])], outline=outline, mesh=mesh, title=title, units=units),
                         path)

@@ -1,5 +1,5 @@
 """The Python API refuses what a config refuses: normals that point into the object
-(``Candidates.from_arrays``, ``orientation=`` as ``[candidates] normals``), zero and non-finite
+(``Candidates(...)`` and ``Candidates.from_arrays``, ``orientation=`` as ``[candidates] normals``), zero and non-finite
 normals; ``GraspProblem`` takes W_R's vertices as a plain array; ``rexfs.WrenchSet`` and its
 ``gravity`` builder (weight plus pushes and moments), checked against hand-written vertices."""
 
@@ -48,9 +48,22 @@ def test_inward_normals_are_refused_as_a_config_refuses_them(tmp_path):
     assert e.value.field == "normals" and 'orientation="inward"' in str(e.value)
     # the same arrays through a CSV file: the config path refuses them too
     f = tmp_path / "c.csv"
-    Candidates(P, -N, 0.5).to_csv(f)
+    Candidates(P, -N, 0.5, orientation="outward").to_csv(f)
     with pytest.raises(InputError, match="point into the object"):
         Candidates.from_csv(f)
+
+
+def test_the_plain_constructor_refuses_inward_normals_too():
+    """``Candidates(P, -N, mu)`` once solved to 'optimal' with fingers that pull on the object."""
+    P, N = _box_faces()
+    with pytest.raises(InputError, match="point into the object") as e:
+        Candidates(P, -N, 0.5)
+    assert e.value.field == "normals" and 'orientation="inward"' in str(e.value)
+    flipped = Candidates(P, -N, 0.5, orientation="inward")
+    assert np.array_equal(flipped.normals, Candidates(P, N, 0.5).normals)
+    assert np.array_equal(Candidates(P, -N, 0.5, orientation="outward").normals, -flipped.normals)
+    few = Candidates(P, -N, 0.5, orientation="outward").subset([0, 9])  # rexfs's own copies: no vote on 2 points
+    assert few.n == 2
 
 
 def test_orientation_inward_flips_and_outward_trusts():
