@@ -400,7 +400,8 @@ def run_parsed(job: GraspJob, doc: dict, source: str, out_dir: Path, name: str, 
             from .squeeze import squeeze_postures
 
             contacts = [Contact(faces[k], x, n) for k, x, n in zip(ans["assignment"], world_p, world_n)]
-            chosen["postures"] = squeeze_postures(prep.guard, contacts, ans["joint_angles"], c.mu[idx], rho)
+            chosen["postures"] = squeeze_postures(prep.guard, contacts, ans["joint_angles"], c.mu[idx], rho,
+                                                    problem.wrench_set.transformed(R_o, pos))
         break
     if progress:
         progress(len(rejected) + (chosen is not None), len(rejected) + (chosen is not None))

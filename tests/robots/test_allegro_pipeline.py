@@ -78,6 +78,35 @@ def test_ur5_allegro_picks_the_banana_from_the_table_collision_free(tmp_path, mo
     sol = rexfs.forces(out, [0.0, 0.0, -1.0, 0.0, 0.0, 0.0])
     assert sol.status == "optimal" and sol.postures["squeeze"] == res["chosen"]["postures"]["squeeze"]
     _check_export(out, res)
+    _check_fc_and_a_finger_lifted(out, res)
+
+
+def _check_fc_and_a_finger_lifted(out, res):
+    """The benchmark's force-closure test (``rexfs simulate --protocol fc``): the grasp holds in all six
+    directions; the same grasp with the thumb lifted off (its flexion joints at their lower limits in
+    the pregrasp, grasp and squeeze postures) loses the banana: the negative control."""
+    import copy
+
+    from rexfs.physics.benchmark import fc_test
+    from rexfs.problem.run_folder import RunFolder
+    from rexfs.robots.chain import load_urdf
+    from rexfs.robots.clearance import build_scene
+
+    assert main(["simulate", str(out), "--protocol", "fc", "--quiet"]) == 0
+    block = json.loads((out / "benchmark.json").read_text())
+    assert block["success"] and all(d["held"] for d in block["directions"]), block["message"]
+    ch = res["chosen"]
+    chain = load_urdf(res["urdf"])
+    thumb = next(link for link in ch["finger_faces"] if link.startswith("link_15"))
+    flexion = [j.name for j in chain.path_to(thumb) if j.name in ch["postures"]["joints"]][1:]
+    lifted = copy.deepcopy(ch["postures"])
+    for key in ("pregrasp", "grasp", "squeeze"):
+        lifted[key].update({n: chain.joint(n).lower for n in flexion})
+    placed = RunFolder(out).placement()
+    scene, _ = build_scene(placed.job, placed.rotation, placed.position)
+    pose = (np.array(ch["palm_rotation"]), np.array(ch["palm_position"]))
+    control = fc_test(res["urdf"], res["palm_link"], pose, lifted, scene.pieces, scene.mesh)
+    assert not control["success"] and sum(not d["held"] for d in control["directions"]) >= 3, control["message"]
 
 
 def _check_export(out, res):
