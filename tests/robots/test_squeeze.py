@@ -40,3 +40,53 @@ def test_contacts_that_cannot_squeeze_get_no_grip():
     N = np.tile([0.0, 0, 1], (3, 1))
     f, t = grip_force(X, N, 0.5, rho=1.0)
     assert t <= 1e-9  # no internal force presses them all
+
+
+def _sphere_grasp(seed=3, m=4):
+    rng = np.random.default_rng(seed)
+    N = rng.normal(size=(m, 3))
+    N /= np.linalg.norm(N, axis=1)[:, None]
+    return 0.04 * N, N
+
+
+def test_the_stiffness_response_balances_the_load():
+    """f(w) = f + B w: for any joint stiffnesses, G B = -I (the springs' forces balance the load, eq. 2's
+    sign), and B reduces to the stiffness-weighted least-norm answer: B w minimizes |B w|_{K_c^-1}."""
+    from rexfs.robots.squeeze import grasp_map, response
+
+    X, _ = _sphere_grasp()
+    rng = np.random.default_rng(5)
+    J = rng.normal(size=(12, 16)) * 0.05
+    K = rng.uniform(2.0, 8.0, size=16)
+    origin = np.array([0.01, -0.02, 0.0])
+    B = response(J, K, X, origin)
+    G = grasp_map(X, origin)
+    assert np.allclose(G @ B, -np.eye(6), atol=1e-9)
+    Kc = np.linalg.inv(J @ np.diag(1 / K) @ J.T)
+    w = rng.normal(size=6)
+    f = B @ w
+    null = np.linalg.svd(G)[2][6:].T  # internal forces: f + null z balances w as well
+    z = np.linalg.lstsq(null.T @ np.linalg.inv(Kc) @ null, -null.T @ np.linalg.inv(Kc) @ f, rcond=None)[0]
+    assert np.linalg.norm(z) <= 1e-8  # no internal force lowers the springs' energy: B w is the springs' answer
+    assert response(np.zeros((12, 16)), K, X, origin) is None  # a hand with no stiffness at the contacts
+
+
+def test_the_grip_that_holds_w_r_keeps_every_vertex_in_its_cone():
+    from rexfs.robots.squeeze import CAP, response
+
+    X, N = _sphere_grasp()
+    rng = np.random.default_rng(7)
+    B = response(rng.normal(size=(12, 16)) * 0.05, np.full(16, 5.0), X, np.zeros(3))
+    W = np.array([[0, 0, -0.3, 0, 0, 0], [0.1, 0, -0.3, 0, 0, 0], [0, 0.1, -0.3, 0, 0, 0]])
+    f, t = grip_force(X, N, 0.8, rho=1.0, loads=(B, W))
+    assert f is not None and t > 0
+    force, moment = _internal(X, f)
+    assert force <= 1e-7 and moment <= 1e-8
+    for w in [np.zeros(6), *W]:
+        F = f + (B @ w).reshape(-1, 3)
+        for fi, n in zip(F, N):
+            normal = -fi @ n
+            tangential = np.linalg.norm(fi + normal * n)
+            assert t - 1e-9 <= normal <= CAP * 1.0 + 1e-9 and tangential <= 0.8 * normal + 1e-9
+    heavy = 50 * W  # past what 2 rho of squeeze can hold: no margin
+    assert grip_force(X, N, 0.8, rho=1.0, loads=(B, heavy))[1] <= 1e-9
