@@ -50,7 +50,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..config.common import PATH_FIELDS, resolve_paths  # noqa: F401  (re-exported: scripts and tests use it here)
+from ..config.common import resolve_paths  # also imported from here by scripts and tests
 from ..errors import InputError
 from ..io import read_json, staged_folder, write_json_atomic, write_text_atomic
 from ..reporters import ProgressBar
