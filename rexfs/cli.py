@@ -389,16 +389,25 @@ def cmd_verify(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    """The physics check of each search run folder (:func:`rexfs.physics.simulate_dir`): physics.json and
-    physics.png written into it; exit 0 with an answer (held or slipped), 2 for a folder with nothing to
-    simulate. A negative control that held is a warning line (the check could not fail there)."""
+    """The physics check of each run folder: a search folder's grasp, or a robot grasp folder's plan with
+    ``--fingers spheres`` (:func:`rexfs.physics.simulate_dir`: physics.json and physics.png written into
+    it); a robot grasp folder otherwise, and ``--protocol fc | tabletop``, the whole hand
+    (:func:`_simulate_benchmark`: benchmark.json). Exit 0 with an answer (held or slipped), 2 for a
+    folder with nothing to simulate. A negative control that held is a warning line (the check could
+    not fail there)."""
     from .physics import simulate_dir
+    from .problem.run_folder import RunFolder
 
-    if args.protocol in ("fc", "tabletop"):
-        return _simulate_benchmark(args)
     for d in args.dirs:
-        if Path(d).is_dir():  # physics.json and physics.png go into it: a read-only one is refused first
+        if Path(d).is_dir():  # the results go into it: a read-only one is refused first
             check_output_folder(d, field="DIR")
+        if args.protocol != "wrench":
+            _simulate_benchmark(args, d, d)
+            continue
+        folder = RunFolder(d)
+        if args.fingers != "spheres" and folder.result.get("job") == "grasp":  # the robot's whole hand
+            _simulate_benchmark(args, d, folder)
+            continue
         run = simulate_dir(d, scales=not args.no_bisection, survival=not args.no_bisection, fingers=args.fingers)
         if run.result.controls_held:
             print(f"rexfs: warning: {d}: negative control(s) held: {', '.join(run.result.controls_held)}",
@@ -412,10 +421,11 @@ def cmd_simulate(args) -> int:
     return OK
 
 
-def _simulate_benchmark(args) -> int:
-    """``rexfs simulate --protocol fc | tabletop``: the benchmark's force-closure or lifting test of
-    each robot grasp folder (:mod:`rexfs.physics.benchmark`), ``benchmark.json`` written into it; exit
-    0 with an answer."""
+def _simulate_benchmark(args, d, folder) -> None:
+    """``rexfs simulate --protocol wrench | fc | tabletop`` of the robot grasp folder ``d`` (``folder``:
+    it, or its :class:`~rexfs.problem.run_folder.RunFolder` already read): the whole hand,
+    position-controlled (:mod:`rexfs.physics.benchmark`), under the task's W_R, or the benchmark's
+    force-closure or lifting test; ``benchmark.json`` written into it, its summary line printed."""
     from .physics.benchmark import Protocol, run_protocol
 
     fields = {"kp": args.kp, "accel": args.accel, "hold": args.hold, "mass": args.mass, "max_move": args.max_move,
@@ -426,15 +436,13 @@ def _simulate_benchmark(args) -> int:
         if name != "friction" and value is not None and not (math.isfinite(value) and value > 0):
             raise InputError(f"must be a positive number, got {value}", field=f"--{name.replace('_', '-')}")
     protocol = Protocol(**{k: v for k, v in fields.items() if v is not None})
-    for d in args.dirs:
-        if Path(d).is_dir():
-            check_output_folder(d, field="DIR")
-        block = run_protocol(d, args.protocol, protocol)
-        if not args.quiet:
-            held = f"{sum(o['held'] for o in block['directions'])}/6 directions, " if args.protocol == "fc" else ""
-            print(f"{d}: {args.protocol} {'success' if block['success'] else 'failure'}: {block['message']} ({held}"
-                  f"start penetration {block['start_penetration'] * 1e3:.1f} mm) -> {Path(d) / 'benchmark.json'}")
-    return OK
+    block = run_protocol(folder, args.protocol, protocol)
+    if not args.quiet:
+        n, held = len(block["directions"]), sum(o["held"] for o in block["directions"])
+        held = (f"{held}/6 directions, " if args.protocol == "fc" else
+                f"{held}/{n} W_R vertices held, " if args.protocol == "wrench" and n else "")
+        print(f"{d}: {args.protocol} {'success' if block['success'] else 'failure'}: {block['message']} ({held}"
+              f"start penetration {block['start_penetration'] * 1e3:.1f} mm) -> {Path(d) / 'benchmark.json'}")
 
 
 def cmd_export(args) -> int:
@@ -555,33 +563,42 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--points", help="explicit points 'x,y,z;x,y,z;...' (normal and mu of the nearest candidate)")
     e.add_argument("--out", help="folder for evaluation.json and grasp.png")
     e.set_defaults(func=cmd_evaluate)
-    sm = sub.add_parser("simulate", help="simulate a search run's grasp in MuJoCo at every W_R vertex (extra "
-                        "physics); writes physics.json and physics.png into the folder")
+    sm = sub.add_parser("simulate", help="simulate a run's grasp in MuJoCo at every W_R vertex (extra physics): a "
+                        "search run's fingers as spheres (physics.json, physics.png), a robot grasp's whole hand "
+                        "(benchmark.json)")
     sm.add_argument("dirs", nargs="+")
     sm.add_argument("--no-bisection", action="store_true",
                     help="skip the largest-scale and survival bisections (the nominal runs and controls only)")
     sm.add_argument("--fingers", choices=("hand", "spheres"),
-                    help="a robot (grasp) result's fingers: the hand's own geometry at the found posture (default "
-                         "where its URDF loads) or spheres at the found fingertip positions")
+                    help="a robot (grasp) result under --protocol wrench: hand (default), the whole hand "
+                         "position-controlled to its squeeze posture (benchmark.json); spheres, the plan's own "
+                         "check: spheres at the found fingertips pressing with the planned forces, with the slip "
+                         "and survival checks (physics.json)")
     sm.add_argument("--protocol", choices=("wrench", "fc", "tabletop"), default="wrench",
-                    help="wrench (default): every W_R vertex held, and the slip and survival checks; fc: the "
-                         "dexterous-grasp benchmark's force-closure test of a robot grasp folder (the whole hand, "
-                         "position-controlled, pushed along +-x, +-y, +-z); tabletop: its lift of the object 10 cm "
-                         "off the config's table (both write benchmark.json)")
+                    help="wrench (default): every W_R vertex applied in turn (a search run, or a robot grasp with "
+                         "--fingers spheres: the slip and survival checks; a robot grasp: its whole hand, "
+                         "position-controlled); fc: the dexterous-grasp benchmark's force-closure test of a robot "
+                         "grasp folder (the whole hand, position-controlled, pushed along +-x, +-y, +-z); tabletop: "
+                         "its lift of the object 10 cm off the config's table (the whole hand writes "
+                         "benchmark.json)")
     from .physics.benchmark import Protocol
 
     fc = Protocol()
-    sm.add_argument("--kp", type=float, help=f"fc: each hand joint's position gain (N m/rad; default {fc.kp:g})")
+    sm.add_argument("--kp", type=float,
+                    help=f"fc/wrench: each hand joint's position gain (N m/rad; default {fc.kp:g})")
     sm.add_argument("--accel", type=float, help=f"fc: the push, as an acceleration of the object (m/s^2; default "
-                                                f"{fc.accel:g})")
-    sm.add_argument("--hold", type=float, help=f"fc: each push's duration (s; default {fc.hold:g})")
-    sm.add_argument("--mass", type=float, help=f"fc: the object's mass (kg; default {fc.mass:g})")
+                                                f"{fc.accel:g}; wrench pushes with the W_R vertices themselves)")
+    sm.add_argument("--hold", type=float, help=f"fc/wrench: each push's duration (s; default {fc.hold:g})")
+    sm.add_argument("--mass", type=float, help=f"fc/wrench: the object's mass (kg; default {fc.mass:g})")
     sm.add_argument("--friction", type=float, nargs=2, metavar=("MU", "TORSIONAL"),
-                    help=f"fc: friction, tangential and torsional (default {fc.friction[0]:g} {fc.friction[1]:g})")
-    sm.add_argument("--max-move", type=float, help=f"fc: the most the object may move (m; default {fc.max_move:g})")
-    sm.add_argument("--max-turn", type=float, help=f"fc: the most it may turn (deg; default {fc.max_turn:g})")
+                    help=f"fc/wrench: friction, tangential and torsional (default {fc.friction[0]:g} "
+                         f"{fc.friction[1]:g})")
+    sm.add_argument("--max-move", type=float,
+                    help=f"fc/wrench: the most the object may move (m; default {fc.max_move:g})")
+    sm.add_argument("--max-turn", type=float, help=f"fc/wrench: the most it may turn (deg; default {fc.max_turn:g})")
     sm.add_argument("--max-start-penetration", type=float,
-                    help=f"fc: the deepest the hand may start inside the object (m; default {fc.max_start_penetration:g})")
+                    help=f"fc/wrench: the deepest the hand may start inside the object (m; default "
+                         f"{fc.max_start_penetration:g})")
     sm.add_argument("--quiet", action="store_true", help="no summary line")
     sm.set_defaults(func=cmd_simulate)
     ex = sub.add_parser("export", help="a robot grasp folder for other tools: a neutral JSON record, or the "

@@ -1,14 +1,17 @@
 """The whole hand in MuJoCo under the force-closure protocol of the dexterous-grasp benchmark
 (DexGraspBench, from the BODex paper, ICRA 2025; our own implementation of its published protocol):
-``rexfs simulate DIR --protocol fc`` on a robot grasp folder.
+``rexfs simulate DIR --protocol fc`` on a robot grasp folder; the same hand and control under the
+task's own W_R (:func:`wrench_test`: ``rexfs simulate DIR``, the default on a robot grasp folder) and
+lifting the object off its table (:func:`tabletop_test`, ``--protocol tabletop``).
 
 * **the hand**: the palm link and its subtree of the composed URDF (MuJoCo's URDF compiler, visual
   elements dropped, :func:`~.hand.hand_urdf`), the palm fixed at the found pose (the benchmark holds
   it by a mocap body; fixed is the stiff limit of that hold). **Every** link's collision geometry
   collides with the object (not with the other links); the URDF's masses and limits are kept, its
   joint friction dropped, each joint damped by ``damping``.
-* **control**: a position actuator per hand joint (a mimic joint follows its source by an equality:
-  one motor drives both, as the squeeze posture assumes) with stiffness ``kp`` (N m / rad; ``kp_slide``, N / m, for a prismatic one), its target
+* **control**: a position actuator per hand joint (a mimic joint follows its source by an equality
+  as stiff as the time step allows: one motor drives both, as the squeeze posture assumes) with
+  stiffness ``kp`` (N m / rad; ``kp_slide``, N / m, for a prismatic one), its target
   moved from the pregrasp to the grasp posture in ``approach`` s, then to the squeeze posture in as
   long (:mod:`rexfs.robots.squeeze`: ``q_squeeze = q_grasp + K^-1 J' f``). Nothing else pushes: no
   constraint holds a contact, no force is injected at one.
@@ -20,6 +23,11 @@
   s. A direction holds when the object moves less than ``max_move`` m and turns less than
   ``max_turn`` deg, and has stopped creeping: its speed over the last ``creep_window`` s below
   ``max_creep`` m/s. The grasp succeeds when all six hold.
+* **the wrench test** (:func:`wrench_test`): as the test above, but each push is a vertex of the
+  task's W_R (its force and its moment, moved to the object's centre of mass); the grasp succeeds
+  when every vertex holds. The hand presses only with its springs: ``kp`` times how far each target
+  lies beyond where its joint stops (the squeeze of :mod:`rexfs.robots.squeeze`, less what the
+  fingers sink into MuJoCo's soft contacts); no force of the plan is injected.
 * **the solver**: elliptic cones, ``impratio`` and ``noslip`` as :class:`rexfs.physics.Settings` (a soft
   contact otherwise creeps under a tangential load its friction holds).
 * **at the door**: a grasp posture whose hand starts deeper than ``max_start_penetration`` m inside the
@@ -38,7 +46,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["Protocol", "DIRECTIONS", "fc_test", "tabletop_test", "run_protocol"]
+__all__ = ["Protocol", "DIRECTIONS", "fc_test", "wrench_test", "tabletop_test", "run_protocol"]
 
 DIRECTIONS = (("-x", (-1, 0, 0)), ("+x", (1, 0, 0)), ("-y", (0, -1, 0)), ("+y", (0, 1, 0)), ("-z", (0, 0, -1)),
               ("+z", (0, 0, 1)))
@@ -152,6 +160,9 @@ class _Scene:
             e = spec.add_equality()
             e.type, e.name1, e.name2 = mujoco.mjtEq.mjEQ_JOINT, name, source
             e.data[:5] = [offset, multiplier, 0.0, 0.0, 0.0]
+            # MuJoCo's default (0.02 s) lets a light finger lag its source by millimetres, which
+            # unloads the one motor's spring (the Panda's fingers: half the squeeze's force)
+            e.solref = [2 * protocol.timestep, 1.0]
         _add_object(spec, pieces, mesh, protocol)
         spec.option.gravity = [0.0, 0.0, 0.0]
         if table is not None:
@@ -255,51 +266,86 @@ def _door(scene: _Scene, base: dict) -> dict | None:
     return None
 
 
-def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, protocol: Protocol = Protocol()) -> dict:
-    """The protocol of the module docstring for the hand of ``urdf`` below ``palm`` at ``palm_pose``
-    ``(R, p)`` (world), with ``postures`` (:func:`rexfs.robots.squeeze.squeeze_postures`), the object's
-    convex ``pieces`` (world) and its real ``mesh`` (world; its mass properties): the block
-    ``benchmark.json`` holds."""
+def _settled(scene: _Scene) -> np.ndarray:
+    """The hand closed onto the object (:meth:`_Scene.close`): MuJoCo's integration state then."""
     import mujoco
 
-    scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol)
-    model, data, obj = scene.model, scene.data, scene.obj
-    base = {"protocol": "fc", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
-            "joints": scene.joints}
-    refused = _door(scene, base)
-    if refused is not None:
-        return refused
     scene.close()
-    settled = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_INTEGRATION)
-    state = np.empty(settled)
-    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    state = np.empty(mujoco.mj_stateSize(scene.model, mujoco.mjtState.mjSTATE_INTEGRATION))
+    mujoco.mj_getState(scene.model, scene.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    return state
+
+
+def _pushes(scene: _Scene, state: np.ndarray, pushes) -> list[dict]:
+    """Each ``(name, wrench)`` -- world frame: force (N) and moment (N m) about the object's centre of
+    mass -- applied from the settled ``state`` for ``hold`` s: ``held`` (moved less than ``max_move``,
+    turned less than ``max_turn``, stopped creeping), ``moved`` (m), ``turned`` (deg), ``creep`` (m/s)."""
+    import mujoco
+
+    model, data, obj, pr = scene.model, scene.data, scene.obj, scene.protocol
+    mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    mujoco.mj_forward(model, data)
     p0, q0 = data.xpos[obj].copy(), data.xquat[obj].copy()
+    hold_steps = int(round(pr.hold / pr.timestep))
+    window = max(1, int(round(pr.creep_window / pr.timestep)))
     out = []
-    hold_steps = int(round(protocol.hold / protocol.timestep))
-    window = max(1, int(round(protocol.creep_window / protocol.timestep)))
-    for name, d in DIRECTIONS:
+    for name, w in pushes:
         mujoco.mj_setState(model, data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(model, data)
-        force = protocol.accel * protocol.mass * np.asarray(d, float)
         moved = turned = 0.0
         trail = []
         for k in range(hold_steps):
-            data.xfrc_applied[obj, :3] = force
+            data.xfrc_applied[obj] = w
             mujoco.mj_step(model, data)
             moved = max(moved, float(np.linalg.norm(data.xpos[obj] - p0)))
             turned = max(turned, _turned(q0, data.xquat[obj]))
             if k >= hold_steps - window - 1:
                 trail.append(data.xpos[obj].copy())
-            if moved > 5 * protocol.max_move:  # thrown: no need to watch it fly
+            if moved > 5 * pr.max_move:  # thrown: no need to watch it fly
                 break
-        creep = float(np.linalg.norm(trail[-1] - trail[0]) / protocol.creep_window) if len(trail) > window else None
-        held = moved < protocol.max_move and turned < protocol.max_turn and creep is not None and \
-            creep < protocol.max_creep
+        creep = float(np.linalg.norm(trail[-1] - trail[0]) / pr.creep_window) if len(trail) > window else None
+        held = moved < pr.max_move and turned < pr.max_turn and creep is not None and creep < pr.max_creep
         out.append({"direction": name, "held": bool(held), "moved": moved, "turned": turned, "creep": creep})
-    ok = all(o["held"] for o in out)
+    return out
+
+
+def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, protocol: Protocol = Protocol()) -> dict:
+    """The protocol of the module docstring for the hand of ``urdf`` below ``palm`` at ``palm_pose``
+    ``(R, p)`` (world), with ``postures`` (:func:`rexfs.robots.squeeze.squeeze_postures`), the object's
+    convex ``pieces`` (world) and its real ``mesh`` (world; its mass properties): the block
+    ``benchmark.json`` holds."""
+    scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol)
+    base = {"protocol": "fc", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
+            "joints": scene.joints}
+    refused = _door(scene, base)
+    if refused is not None:
+        return refused
+    force = protocol.accel * protocol.mass
+    out = _pushes(scene, _settled(scene), [(name, np.r_[force * np.asarray(d, float), np.zeros(3)])
+                                           for name, d in DIRECTIONS])
     failed = [o["direction"] for o in out if not o["held"]]
-    return {**base, "success": ok, "directions": out,
-            "message": "held in all six directions" if ok else f"lost along {', '.join(failed)}"}
+    return {**base, "success": not failed, "directions": out,
+            "message": "held in all six directions" if not failed else f"lost along {', '.join(failed)}"}
+
+
+def wrench_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, wrenches,
+                protocol: Protocol = Protocol()) -> dict:
+    """The task's own test with the whole hand: as :func:`fc_test`, but the pushes are the W_R vertices
+    ``wrenches`` (a :class:`~rexfs.problem.wrench_set.WrenchSet` in the world frame), each applied
+    for ``hold`` s from the settled grasp as a force and a moment about the object's centre of mass;
+    ``directions`` named ``w0``, ``w1``, ... in W_R's order. The grasp holds when every vertex does."""
+    scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol)
+    base = {"protocol": "wrench", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
+            "joints": scene.joints}
+    refused = _door(scene, base)
+    if refused is not None:
+        return refused
+    at_com = wrenches.with_origin(np.asarray(mesh.center_mass, float)).vertices
+    out = _pushes(scene, _settled(scene), [(f"w{k}", w) for k, w in enumerate(at_com)])
+    failed = [o["direction"] for o in out if not o["held"]]
+    return {**base, "success": not failed, "directions": out,
+            "message": f"held at all {len(out)} W_R vertices" if not failed else
+                       f"lost at {len(failed)} of {len(out)} W_R vertices ({', '.join(failed)})"}
 
 
 def tabletop_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, table,
@@ -338,23 +384,25 @@ def tabletop_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh,
 
 
 def run_protocol(folder, name: str = "fc", protocol: Protocol = Protocol()) -> dict:
-    """:func:`fc_test` (``name`` "fc") or :func:`tabletop_test` ("tabletop", the config's table) for the
-    robot grasp folder ``folder`` (its ``result.json`` and ``config.toml``), written to
-    ``benchmark.json`` there and returned."""
+    """:func:`fc_test` (``name`` "fc"), :func:`wrench_test` ("wrench", the run's W_R) or
+    :func:`tabletop_test` ("tabletop", the config's table) for the robot grasp folder ``folder`` (a
+    path or its :class:`~rexfs.problem.run_folder.RunFolder`: its ``result.json`` and ``config.toml``),
+    written to ``benchmark.json`` there and returned."""
     from ..io import write_text_atomic
     from ..problem.resolved import CONFIG
     from ..problem.run_folder import RunFolder
     from ..robots.clearance import build_scene
 
-    run = RunFolder(folder)
+    run = folder if isinstance(folder, RunFolder) else RunFolder(folder)
     folder = run.path
     result = run.result  # strict: a key twice, NaN, nested too deep ... an InputError naming it
     chosen = result.get("chosen")
     if result.get("job") != "grasp" and "palm_link" not in result:
         raise InputError(f"--protocol {name} needs a robot grasp folder (job = \"grasp\")", source=str(folder))
     if not isinstance(chosen, dict) or not isinstance(chosen.get("postures"), dict):
-        raise InputError("no chosen grasp with postures (a grasp run with collision avoidance on writes them)",
-                         source=run.where, field="chosen.postures")
+        spheres = "; --fingers spheres checks the plan without the hand" if name == "wrench" else ""
+        raise InputError("no chosen grasp with postures (a grasp run with collision avoidance on writes them)"
+                         + spheres, source=run.where, field="chosen.postures")
     placed = run.placement(folder / CONFIG, check=False)  # the folder's config, placed as the pipeline placed it
     R, p = placed.rotation, placed.position
     scene, _ = build_scene(placed.job, R, p)
@@ -365,6 +413,8 @@ def run_protocol(folder, name: str = "fc", protocol: Protocol = Protocol()) -> d
             raise InputError("--protocol tabletop needs a table ([scene] table_height in the config)",
                              source=str(folder / CONFIG), field="scene.table_height")
         block = tabletop_test(*args, scene.table, protocol)
+    elif name == "wrench":  # the task's W_R (object frame, as the search saw it) moved into the world
+        block = wrench_test(*args, placed.problem.wrench_set.transformed(R, p), protocol)
     else:
         block = fc_test(*args, protocol)
     write_text_atomic(folder / FILE, json.dumps(block, indent=2) + "\n")

@@ -10,8 +10,11 @@ slip (a control that holds is flagged); then over all vertices the grasp's survi
 friction factor it holds at (at the certified load) and the largest load factor (at the certified
 friction, from the certified load up: the fingers push the committed forces of the certified load, which
 need not balance a smaller wrench inside the cones). :func:`simulate_dir` re-derives the problem of a
-search run folder as ``rexfs verify`` does and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and
-``physics.png`` (the contacts' slip against time, :mod:`rexfs.viz.physics_plot`) into it.
+search run folder as ``rexfs verify`` does (or of a robot grasp folder: spheres at the found
+fingertips) and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and ``physics.png`` (the
+contacts' slip against time, :mod:`rexfs.viz.physics_plot`) into it. This is the plan's own check:
+the fingers press with the planned forces. The robot's whole hand, position-controlled, under the
+same W_R is :func:`rexfs.physics.benchmark.wrench_test` (``benchmark.json``).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ from .simulate import BISECTION_STEPS, HOLD_SLIP, AllVertices, Plan, Simulator, 
 
 PHYSICS = "physics.json"
 PLOT = "physics.png"
-FINGERS = ("hand", "spheres")
+FINGERS = ("spheres",)  # what presses in this check (the whole hand: rexfs.physics.benchmark)
 CONTROLS = {"friction x 0.5": {"mu": 0.5}, "wrench x 1.5": {"load": 1.5}, "wrench sign flipped": {"load": -1.0}}
 
 
@@ -137,8 +140,8 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
     ``1 + margins.load``, its load factor at friction ``1 - margins.friction``); ``scales``: the
     per-vertex bisection of the largest wrench scale; ``survival``: the two bisections over all
     vertices; ``controls``: the negative controls; ``push`` (l,): factors of the planned normal forces
-    per vertex (e.g. a force budget); ``fingers``: what presses (:class:`~.model.Spheres`, the default,
-    or a robot's :class:`~.hand.Hand`)."""
+    per vertex (e.g. a force budget); ``fingers``: what presses (:class:`~.model.Spheres`, the default;
+    any object with its ``build``, ``reset``, ``control`` and ``describe``)."""
     p, sc, ev = plan(problem, contacts, nominal=nominal, mesh=mesh)
     sim = Simulator(p, settings, fingers)
     out = Check(p, sc, tuple(ev.contacts), sim.collision, settings, margins, sim.fingers_model.describe())
@@ -250,10 +253,11 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
     """The physics check of a search run folder: the problem re-derived from its ``config.toml`` +
     ``candidates.csv`` (the margins included) and required to have the digest ``result.json`` names, as
     ``rexfs verify`` does (:meth:`rexfs.problem.run_folder.RunFolder.search_config`); the claimed
-    contacts simulated. A robot (``grasp``) run folder: :func:`_simulate_grasp`, its ``fingers`` one of
-    :data:`FINGERS` (None: the hand where its URDF loads, else spheres; a search result has spheres
-    only). Writes ``physics.json`` and ``physics.png`` into the folder (each atomically). InputError
-    (one line) for a folder with nothing to simulate."""
+    contacts simulated. A robot (``grasp``) run folder: :func:`_simulate_grasp` (spheres at the found
+    fingertips). ``fingers``: None or ``"spheres"`` (:data:`FINGERS`); ``"hand"`` is an InputError
+    pointing at the whole-hand wrench protocol (:func:`rexfs.physics.benchmark.run_protocol` with
+    ``"wrench"``, ``rexfs simulate DIR``). Writes ``physics.json`` and ``physics.png`` into the folder
+    (each atomically). InputError (one line) for a folder with nothing to simulate."""
     from ..errors import InputError
     from ..problem.run_folder import RunFolder
 
@@ -261,13 +265,17 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
     run = RunFolder(folder)
     doc = run.result  # strict: a key twice, NaN, nested too deep ... an InputError naming it
     job = doc.get("job", "search")
-    if fingers not in (None, *FINGERS):
-        raise InputError(f"fingers must be one of {', '.join(FINGERS)}, not {fingers!r}", field="fingers")
-    if job == "grasp":
-        return _simulate_grasp(run, settings, scales, survival, plot_file, t0, fingers)
+    if fingers == "hand" and job == "grasp":
+        raise InputError("the whole hand is simulated by the wrench protocol (rexfs simulate DIR; "
+                         "rexfs.physics.benchmark.run_protocol(DIR, \"wrench\")): this check takes spheres",
+                         source=run.where, field="fingers")
     if fingers == "hand":
         raise InputError("--fingers hand is for robot (grasp) results: a search result has no hand",
                          source=run.where, field="fingers")
+    if fingers not in (None, *FINGERS):
+        raise InputError(f"fingers must be one of {', '.join(FINGERS)}, not {fingers!r}", field="fingers")
+    if job == "grasp":
+        return _simulate_grasp(run, settings, scales, survival, plot_file, t0)
     if job != "search":
         raise InputError(f"nothing to simulate: a {job or 'non-search'} result (rexfs simulate takes a search or "
                          "grasp run folder)", source=run.where)
@@ -283,14 +291,13 @@ def simulate_dir(folder, *, settings: Settings = Settings(), scales: bool = True
                                                    "object": what}, t0, plot_file=plot_file)
 
 
-def _simulate_grasp(run, settings, scales, survival, plot_file, t0, fingers) -> PhysicsRun:
+def _simulate_grasp(run, settings, scales, survival, plot_file, t0) -> PhysicsRun:
     """A robot (``grasp`` job) result (``run``: its :class:`~rexfs.problem.run_folder.RunFolder`): the
     chosen contact points and normals (polished ones included) mapped back into the object frame by
     ``object_pose`` (the pipeline's FK check puts the fingertips there within 1e-4 m) on the problem of
     the search sections of its config echo (the margins included; W_R turned into the object frame
-    when the task is given in the world's), each with the mu of the nearest candidate; pressed by the
-    hand (:func:`hand_of`, the hand's own geometry at the found posture) or by spheres at the found
-    fingertip positions."""
+    when the task is given in the world's), each with the mu of the nearest candidate; pressed by
+    spheres at the found fingertip positions with the planned forces."""
     from ..errors import InputError
     from ..problem.candidates import Candidates
     from ..problem.margins import robust
@@ -307,51 +314,18 @@ def _simulate_grasp(run, settings, scales, survival, plot_file, t0, fingers) -> 
     c = cfg.nominal.candidates
     near = np.linalg.norm(c.points[None] - points[:, None], axis=2).argmin(axis=1)
     nominal = replace(task_in_object_frame(run.echoed_scene(), cfg.nominal, R),
-                      candidates=Candidates(points, normals, c.mu[near], source="fingertips"), fingers=len(points))
+                      candidates=Candidates(points, normals, c.mu[near], source="fingertips", orientation="outward"), fingers=len(points))
     geometry = cfg.nominal.geometry
     mesh = geometry.to_trimesh() if hasattr(geometry, "to_trimesh") else None
-    hand, why = (None, "--fingers spheres") if fingers == "spheres" else hand_of(doc, R, t)
-    if hand is None and fingers == "hand":
-        raise InputError(f"--fingers hand: {why}", source=run.where, field="urdf")
     res = check(robust(nominal, cfg.margins), range(len(points)), nominal=nominal, margins=cfg.margins, mesh=mesh,
-                settings=settings, scales=scales, survival=survival, fingers=hand)
+                settings=settings, scales=scales, survival=survival)
     document, source = run.echo()
     what = {"folder": str(run.path), "object": f"{document.get('object', {}).get('type')} of {source}",
-            "fingertips": "the hand's own geometry at the found posture (fingers.model)" if hand is not None else
-                          f"spheres at the found fingertip positions (chosen contact points, object frame); the "
-                          f"hand's own geometry is not modelled: {why}", "candidates_nearest": near.tolist()}
+            "fingertips": "spheres at the found fingertip positions (chosen contact points, object frame), "
+                          "pressing with the planned forces: the plan's own check; the whole hand, "
+                          "position-controlled: rexfs simulate DIR (benchmark.json)",
+            "candidates_nearest": near.tolist()}
     return write_physics(run.path, cfg.name, res, what, t0, plot_file=plot_file)
-
-
-def hand_of(doc: dict, R, t) -> tuple:
-    """(:class:`~.hand.Hand` of a grasp result, None) -- its composed ``urdf``, ``palm_link``, the
-    chosen posture (palm pose into the object frame of ``object_pose`` ``R``, ``t``) and each
-    contact's fingertip link and collision element (the config echo's ``[hand] fingers``, else the
-    hand model's) -- or (None, why not) where the URDF does not load or the fingertips are named
-    points (no collision element to touch with)."""
-    from ..errors import InputError
-    from ..robots.models import MODELS
-    from .hand import Hand
-
-    echo = (doc.get("config") or {}).get("document") or {}
-    hand_doc, robot = echo.get("hand") or {}, echo.get("robot") or {}
-    if hand_doc.get("fingertips", "collision") != "collision":
-        return None, "the fingertips are named points, not collision elements"
-    fingers = hand_doc.get("fingers") or [dict(f) for f in getattr(MODELS.get(robot.get("hand")), "fingertips", ())]
-    index = {f["link"]: int(f.get("collision", 0)) for f in fingers}
-    chosen = doc["chosen"]
-    links = chosen.get("finger_faces") or []
-    if not links or any(link not in index for link in links):
-        return None, "the result does not name each contact's fingertip link"
-    if any(chosen.get(k) is None for k in ("palm_rotation", "palm_position", "joint_angles")) or not doc.get("urdf"):
-        return None, "the result has no posture (palm pose, joint angles, urdf)"
-    pose = (R.T @ np.array(chosen["palm_rotation"], float), (np.array(chosen["palm_position"], float) - t) @ R)
-    hand = Hand(doc.get("urdf"), doc.get("palm_link"), pose, chosen["joint_angles"], [(k, index[k]) for k in links])
-    try:
-        hand.spec()
-    except InputError as e:
-        return None, f"the URDF does not load ({e.detail})"
-    return hand, None
 
 
 def write_physics(folder: Path, name: str, res: Check, source: dict, t0: float, *, plot_file: bool = True

@@ -15,7 +15,7 @@ forces ``/ F``), so one set of solver settings fits a unitless prism and a YCB s
   elsewhere (a contact in a concavity, a smoothed normal on a scan, no mesh) a thin tangent pad fixed
   on the object, its outer face through the planned point with the planned normal: the point contact
   the plan is about. Each finger collides with its own geom only (one explicit ``<pair>``).
-* **fingers** (:class:`Spheres`; a robot result's hand instead: :mod:`.hand`): a sphere of radius :data:`FINGER_RADIUS` touching the surface at the planned point, on a
+* **fingers** (:class:`Spheres`): a sphere of radius :data:`FINGER_RADIUS` touching the surface at the planned point, on a
   slide joint along the inward normal ``-n`` (fixed in the tangential directions and in rotation),
   driven by a motor whose control is the normal force; mass :data:`FINGER_MASS`.
 * **contacts**: ``condim`` 3 with friction ``mu`` for a point contact, 4 with torsional friction
@@ -124,7 +124,7 @@ def mjcf(points, normals, mu, condim: int, torsional_mu: float, mesh, settings: 
          spheres: bool = True) -> tuple[str, list]:
     """The MJCF text of the model (module docstring) in internal units: ``points`` / ``normals`` (m, 3)
     the planned contacts, ``mu`` (m,), ``mesh`` the object's trimesh (None: pads only); ``spheres``
-    False: the object alone (the fingers are the hand of :mod:`.hand`). Returns the text and the
+    False: the object alone (for fingers another model adds). Returns the text and the
     collision geometry of each contact (``"hull"`` or ``"pad"``)."""
     points, normals = np.asarray(points, float), np.asarray(normals, float)
     if mesh is not None:
@@ -173,7 +173,7 @@ def mjcf(points, normals, mu, condim: int, torsional_mu: float, mesh, settings: 
 
 class Spheres:
     """The fingers of the module docstring: a sphere per contact on a slide joint, its motor's control
-    the normal force. The interface :class:`~.simulate.Simulator` drives (as :class:`~.hand.Hand`)."""
+    the normal force. The interface :class:`~.simulate.Simulator` drives."""
 
     name = "spheres"
 

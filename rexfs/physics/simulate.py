@@ -79,7 +79,7 @@ class Plan:
 
 class Simulator:
     """The MuJoCo model of a :class:`Plan`, built once, run once per vertex and setting; ``fingers``
-    what presses (:class:`~.model.Spheres`, default, or :class:`~.hand.Hand`)."""
+    what presses (:class:`~.model.Spheres` by default: its ``build``, ``reset``, ``control`` and ``describe``)."""
 
     def __init__(self, plan: Plan, settings: Settings = Settings(), fingers=None):
         self.mj = require_mujoco()
