@@ -46,9 +46,9 @@ from .status import exit_code
 @contextmanager
 def stop_on_signals():
     """SIGINT / SIGTERM ask the running search or job to stop and write its anytime result
-    (:func:`rexfs.search.progress.request_stop`); a second signal aborts at once
+    (:func:`rexfs.stopping.request_stop`); a second signal aborts at once
     (``KeyboardInterrupt``: the staged output folder is discarded)."""
-    from .search.progress import clear_stop, request_stop, stop_requested
+    from .stopping import clear_stop, request_stop, stop_requested
 
     def handler(signum, frame):
         if stop_requested() is not None:
@@ -107,7 +107,7 @@ def _run_specs(specs, out: Path, args) -> int:
     """A batch or sweep, with the signal handlers: a signal starts no further run and lets the runs in
     progress write their anytime result (exit 130, :func:`_summarize`)."""
     from .experiments.runner import run_specs
-    from .search.progress import stop_requested
+    from .stopping import stop_requested
 
     with stop_on_signals():
         rows = run_specs(specs, out, **_runner_kwargs(args))
@@ -318,7 +318,7 @@ def cmd_evaluate(args) -> int:
         cands = problem.candidates
         dist = np.linalg.norm(cands.points[None, :, :] - pts[:, None, :], axis=2)
         near = dist.argmin(axis=1)
-        own = Candidates(pts, cands.normals[near], cands.mu[near], cands.labels[near], "--points")
+        own = Candidates(pts, cands.normals[near], cands.mu[near], cands.labels[near], "--points", orientation="outward")
         extra = {"points": pts.tolist(), "nearest_candidates": near.tolist(),
                  "distance_to_nearest": dist[np.arange(len(pts)), near].tolist()}
         problem = replace(problem, candidates=own, fingers=len(pts))

@@ -191,7 +191,7 @@ def robust(problem, margins: Margins):
                              f"{why}", field=field)
     if margins.position_tolerance > 0 and not margins.force_bound > 0:
         raise InputError("needs its force bound grasp.position_force_bound R > 0 (a search config derives it, "
-                         "rexfs.config.search.position_margins)", field="grasp.position_tolerance")
+                         "rexfs.jobs.force_bound.derive_force_bound)", field="grasp.position_tolerance")
     if len(margins.normal_spread_deg) not in (0, problem.candidates.n):
         raise InputError(f"needs one spread per candidate ({problem.candidates.n}), got "
                          f"{len(margins.normal_spread_deg)}", field="grasp.position_normal_spread_deg")
