@@ -1,8 +1,9 @@
-"""The MuJoCo physics check of the bundled robot results with the hand's own geometry
-(``rexfs simulate DIR --fingers hand``, :mod:`rexfs.physics.hand`) next to spheres at the found
-fingertip positions (``--fingers spheres``): for each robot config, the pipeline's result, then both
-checks with their bisections. Writes physics_hand.md into ``--out`` (default: a new temporary
-folder; ``results`` for the committed table, see scripts/_outputs.py).
+"""The bundled robot results in MuJoCo: the whole hand, position-controlled, under the task's W_R
+(``rexfs simulate DIR``, :func:`rexfs.physics.benchmark.wrench_test`) next to the plan's own check,
+spheres at the found fingertips pressing with the planned forces (``rexfs simulate DIR --fingers
+spheres``, :mod:`rexfs.physics.check`): for each robot config, the pipeline's result, then both
+checks (the spheres' with their bisections). Writes physics_hand.md into ``--out`` (default: a new
+temporary folder; ``results`` for the committed table, see scripts/_outputs.py).
 
     python scripts/physics_hand.py --out results   # the committed results/physics_hand.md
 
@@ -24,6 +25,7 @@ from rexfs.cli import main as rexfs
 from rexfs.config.common import read_toml
 from rexfs.experiments.runner import resolve_paths  # a config copied elsewhere keeps its mesh
 from rexfs.io import write_text_atomic
+from rexfs.physics.benchmark import Protocol
 from _outputs import RESULTS, ROOT, fail, output_dir
 
 SCRIPT = "physics_hand.py"
@@ -41,25 +43,37 @@ def robot_result(name: str, work: Path) -> Path:
     return out
 
 
-def simulate(folder: Path, fingers: str, work: Path) -> tuple[dict, float]:
-    copy = work / f"{folder.name}-{fingers}"
+def simulate(folder: Path, what: str, work: Path) -> tuple[dict, float]:
+    """``rexfs simulate`` of a copy of ``folder``: the whole hand ("hand", the default: benchmark.json)
+    or ``--fingers spheres`` (physics.json); the document and the command's wall time (s)."""
+    copy = work / f"{folder.name}-{what}"
     shutil.copytree(folder, copy)
     t0 = time.perf_counter()
-    if rexfs(["simulate", str(copy), "--fingers", fingers, "--quiet"]) != 0:
+    if rexfs(["simulate", str(copy), "--quiet", *(["--fingers", "spheres"] if what == "spheres" else [])]) != 0:
         fail(SCRIPT, f"{copy.name}: rexfs simulate failed")
-    return json.loads((copy / "physics.json").read_text()), time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    return json.loads((copy / ("benchmark.json" if what == "hand" else "physics.json")).read_text()), wall
 
 
-def row(name: str, result: dict, fingers: str, doc: dict, wall: float) -> str:
-    fk = doc["fingers"].get("fk_check") or {}
-    sv, c = doc["survival"], doc["controls_slipped"]
-    fmt = lambda v, f: "-" if v is None else format(v, f)  # noqa: E731
-    return (f"| `{name}` | {fingers} | {fmt(result['check']['max_position_error'], '.1e')} | "
-            f"{fmt(fk.get('max_position_error'), '.1e')} | {doc['held']}/{doc['vertices']} | "
-            f"{fmt(doc['largest_slip_held'], '.1e')} | {fmt(doc['force_error'], '.1e')} | "
-            f"{fmt(doc['smallest_largest_scale'], '.3f')} | {c['friction x 0.5']}/{doc['vertices']}, "
-            f"{c['wrench x 1.5']}/{doc['vertices']}, {c['wrench sign flipped']}/{doc['vertices']} | "
-            f"{fmt(sv['smallest_mu_factor'], '.3f')} | {fmt(sv['largest_load_factor'], '.3f')} | {wall:.0f} |")
+def fmt(v, f: str) -> str:
+    return "-" if v is None else format(v, f)
+
+
+def row(name: str, result: dict, hand: dict, hand_wall: float, spheres: dict, spheres_wall: float) -> str:
+    V = hand["directions"]
+    held = [v for v in V if v["held"]]
+    creeps = [v["creep"] for v in V if v["creep"] is not None]
+    lost = [v["direction"] for v in V if not v["held"]]
+    move = max((v["moved"] for v in held), default=None)
+    grip = (result["chosen"].get("postures") or {}).get("grip") or {}
+    sv, c, n = spheres["survival"], spheres["controls_slipped"], spheres["vertices"]
+    return (f"| `{name}` | {len(held)}/{len(V)}{' (lost ' + ', '.join(lost) + ')' if lost else ''} | "
+            f"{fmt(None if move is None else move * 1e3, '.2g')} | "
+            f"{fmt(max((v['turned'] for v in held), default=None), '.2g')} | "
+            f"{fmt(max(creeps) * 1e3 if creeps else None, '.2g')} | {hand['start_penetration'] * 1e3:.1f} | "
+            f"{fmt(grip.get('min_normal'), '.2f')} | {hand_wall:.1f} | {spheres['held']}/{n} | "
+            f"{c['friction x 0.5']}/{n}, {c['wrench x 1.5']}/{n}, {c['wrench sign flipped']}/{n} | "
+            f"{fmt(sv['smallest_mu_factor'], '.3f')} | {fmt(sv['largest_load_factor'], '.3f')} | {spheres_wall:.1f} |")
 
 
 def main(argv=None) -> int:
@@ -74,34 +88,57 @@ def main(argv=None) -> int:
     for name in CONFIGS:
         folder = robot_result(name, work)
         result = json.loads((folder / "result.json").read_text())
-        for fingers in ("hand", "spheres"):
-            doc, wall = simulate(folder, fingers, work)
-            rows.append(row(name, result, fingers, doc, wall))
-            print(rows[-1], file=sys.stderr, flush=True)
+        hand, hand_wall = simulate(folder, "hand", work)
+        spheres, spheres_wall = simulate(folder, "spheres", work)
+        rows.append(row(name, result, hand, hand_wall, spheres, spheres_wall))
+        print(rows[-1], file=sys.stderr, flush=True)
     shutil.rmtree(work)
+    pr = Protocol()
     text = "\n".join([
-        "# The robot results in MuJoCo: the hand's own geometry next to spheres", "",
+        "# The robot results in MuJoCo: the whole hand, position-controlled, under W_R, next to the plan's spheres",
+        "",
         f"Generated by `python scripts/{SCRIPT}` (measured on 2 cores shared with other jobs: times are "
-        "indicative). Per bundled robot config: the pipeline's result, then `rexfs simulate DIR --fingers hand` "
-        "(the palm subtree of the composed URDF welded at the found palm pose, the joints at the found angles, "
-        "tau = J(q)^T (-f_n n) from MuJoCo's mj_jac, each contact point held on its normal line, only the "
-        "fingertip geoms colliding; rexfs/physics/hand.py) and `--fingers spheres` (a sphere per contact on a "
-        "slide joint). FK: each fingertip's distance from its contact at the found posture, pinocchio's (the "
-        "result's `check`) and MuJoCo's own (the hand model's `fk_check`). Held: W_R vertices that hold at the "
-        "certified friction and load; slip: the largest tangential slip of a held run (fraction of the "
-        "object's size; threshold 1e-3); force error: max |f_MuJoCo - f_plan| / rho over fingers and held "
-        "vertices; scale: the smallest per-vertex largest holding scale of the wrench; controls: how many "
-        "vertices slipped with friction x 0.5, wrench x 1.5, wrench sign flipped (an antipodal 2-finger grasp "
-        "with symmetric normal forces holds -w as well as w: that control cannot fail there); survival: the "
-        "smallest friction factor and the largest load factor that hold at every vertex (bisection, 1/128). "
-        "Simulator settings: rexfs.physics.Settings defaults (timestep 5e-4 s, elliptic cones, impratio 100, "
-        "noslip 50, Newton, ramp 0.2 s, hold 0.3 s). Every posture is collision-free (rexfs.collision, the "
-        "default: no link inside the object's convex pieces, proved by separating planes and checked against the "
-        "real mesh); this check lets only the fingertip geoms collide (the whole hand, position-controlled: "
-        "`rexfs simulate --protocol fc | tabletop`, results/hand_physics.md).", "",
-        "| config | fingers | FK pinocchio (m) | FK MuJoCo (m) | held | slip | force error | scale | "
-        "controls slipped | mu factor | load factor | simulate (s) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""])
+        "indicative). Per bundled robot config: the pipeline's result (every posture collision-free, with its "
+        "pregrasp, grasp and squeeze postures), then two checks in MuJoCo, each on its own copy of the folder.",
+        "",
+        "**The whole hand** (`rexfs simulate DIR`, the default on a robot grasp folder; "
+        "rexfs/physics/benchmark.py `wrench_test`, benchmark.json): the palm link and its subtree of the "
+        "composed URDF, the palm fixed at the found pose, **every** link's collision geometry colliding with "
+        "the object's convex pieces. The hand is position-controlled, as the dexterous-grasp benchmark "
+        f"commands one: a position actuator per joint with the benchmark's kp = {pr.kp:g} N m/rad "
+        f"({pr.kp_slide:g} N/m for the Panda's prismatic fingers, one motor for both), its target moved from the "
+        f"pregrasp to the grasp to the squeeze posture ({pr.approach:g} s each, then {pr.settle:g} s to settle); "
+        "no force of the plan is injected and nothing holds a contact. The grip force is the squeeze posture's "
+        "(rexfs/robots/squeeze.py: `q_squeeze = q_grasp + K^-1 J' f` with f the internal force, G f = 0, whose "
+        "stiffness response holds W_R with the largest margin in the friction pyramids; where the stiffness "
+        "model has no such force, or the posture is singular, the internal force with every normal force at "
+        "most rho and the largest least normal force; where no internal force presses every contact, none: the "
+        "squeeze is the grasp posture). The hand presses with it only as far as its springs stay stretched: "
+        "what the fingers sink into MuJoCo's soft contacts is lost. The object: "
+        f"a free body of {pr.mass:g} kg (the mesh's inertia, scaled; the mass only sets the dynamics), friction "
+        f"{pr.friction[0]:g} / {pr.friction[1]:g}, no gravity (W_R carries the task's loads, gravity "
+        f"included). Each W_R vertex is applied from the settled grasp as a force and a moment about the "
+        f"object's centre of mass for {pr.hold:g} s; it is **held** when the object moved less than "
+        f"{pr.max_move * 1e3:g} mm, turned less than {pr.max_turn:g} deg and its creep (its speed over the last "
+        f"{pr.creep_window:g} s) is below {pr.max_creep * 1e3:g} mm/s. Columns: held (W_R vertices held of all; "
+        "the lost ones named), move and turn (the largest over the held vertices, mm and deg), creep (the "
+        "largest over the vertices watched to the end of the hold, mm/s: an object thrown more than "
+        f"{5 * pr.max_move * 1e3:g} mm is stopped early and has none), start penetration (how deep the hand "
+        "starts inside the object's pieces at the grasp posture, MuJoCo's contact distances, mm), grip (the "
+        "squeeze's least normal force, N, from result.json's `chosen.postures.grip`), time (s, the command).",
+        "",
+        "**The plan's spheres** (`rexfs simulate DIR --fingers spheres`; rexfs/physics/check.py, physics.json): a "
+        "sphere per found contact on a slide joint along its normal, pressing with the plan's normal forces "
+        "(Subproblem 2 at each vertex), at the certified friction and load. Held: W_R vertices held (no "
+        "contact slips more than 1e-3 of the object's size); controls: vertices that slipped with friction x "
+        "0.5, wrench x 1.5, wrench sign flipped (an antipodal 2-finger grasp with symmetric normal forces holds "
+        "-w as well as w: that control cannot fail there); mu factor and load factor: the survival, the "
+        "smallest friction factor and the largest load factor that hold at every vertex (bisection, 1/128); "
+        "time (s, the command, bisections included).",
+        "",
+        "| config | hand: held | move (mm) | turn (deg) | creep (mm/s) | start penetration (mm) | grip (N) | "
+        "hand (s) | spheres: held | controls slipped | mu factor | load factor | spheres (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|", *rows, ""])
     write_text_atomic(out / "physics_hand.md", text)
     print(f"{SCRIPT}: wrote {out / 'physics_hand.md'}", file=sys.stderr)
     return 0
