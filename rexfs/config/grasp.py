@@ -35,7 +35,7 @@ from ..errors import InputError
 
 from .common import (Boolean, Integer, NonNegative, NonNegativeInt, Number, Positive, PositiveInt, Problems, Section,
                      String, choice, default_name, table, validate, vector, vectors)
-from .reach import RobotSection, load_robot
+from .reach import ObstacleSection, RobotSection, load_robot
 from .search import RunConfig, SearchSections, build_problem, robust_problem, run_config
 
 GraspJobKind = choice("grasp")
@@ -102,17 +102,6 @@ class HandSection(Section):
                                       "normal on each link)")
     fingers: list[FingerSection] | None = Field(None, description="the fingertips, one per finger (default: the "
                                                 "hand model's)")
-
-
-class ObstacleSection(Section):
-    """A convex obstacle in the robot's base frame: a ``box`` (its size, m) or a ``mesh`` file (relative
-    to the config; its convex pieces), placed by ``xyz`` (m) and ``rpy`` (degrees, URDF roll-pitch-yaw)."""
-
-    box: vector(3) | None = Field(None, description="box size (m): x, y, z")
-    mesh: String | None = Field(None, description="a mesh file (relative to the config), as its convex pieces")
-    scale: Positive = Field(1.0, description="the mesh's scale factor")
-    xyz: vector(3) = Field([0.0, 0.0, 0.0], description="the obstacle's frame origin in the robot base frame (m)")
-    rpy: vector(3) = Field([0.0, 0.0, 0.0], description="the obstacle's orientation (degrees, roll-pitch-yaw)")
 
 
 class SceneSection(Section):

@@ -23,6 +23,14 @@ Dai-Majumdar-Tedrake) and the frozen :class:`ReachSpec` it parses into::
     restarts = 4               # attempts (new randomization seeds) after an `unknown`
     nonlinear_starts = 0       # > 0: also run scipy least-squares IK from this many random starts
     seed = 0
+    [scene]                    # what the arm must clear besides itself (robot base frame)
+    table_height = 0.0         # the half-space table_normal' x <= table_height (default: no table)
+    table_normal = [0, 0, 1]
+    obstacles = [{box = [0.1, 0.1, 0.3], xyz = [0.4, 0, 0.15]}]
+    [collision]                # on by default: every reachable posture clears the scene and the robot itself
+    enabled = true
+    clearance = 0.001          # m, every link against the table and the obstacles
+    self_collision = true
     [output]
     plot = true
 """
@@ -34,8 +42,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from ..errors import InputError
-from .common import (NonNegativeInt, OutputSection, PositiveInt, Section, String, checked, choice,
-                     default_name, refuse, table, validate, vector, vectors)
+from .common import (Boolean, NonNegative, NonNegativeInt, Number, OutputSection, Positive, PositiveInt, Section,
+                     String, checked, choice, default_name, refuse, table, validate, vector, vectors)
 
 MAX_TARGETS = 1_000_000  # per run: the targets alone take 24 B each, and every one is an IK solve (~0.1-1 s)
 ReachJob = choice("reach")
@@ -152,6 +160,39 @@ class ReachSection(Section):
         return rng.uniform(lo, hi, size=(1000 if self.samples is None else self.samples, 3))
 
 
+class ObstacleSection(Section):
+    """A convex obstacle in the robot's base frame: a ``box`` (its size, m) or a ``mesh`` file (relative
+    to the config; its convex pieces), placed by ``xyz`` (m) and ``rpy`` (degrees, URDF roll-pitch-yaw)."""
+
+    box: vector(3) | None = Field(None, description="box size (m): x, y, z")
+    mesh: String | None = Field(None, description="a mesh file (relative to the config), as its convex pieces")
+    scale: Positive = Field(1.0, description="the mesh's scale factor")
+    xyz: vector(3) = Field([0.0, 0.0, 0.0], description="the obstacle's frame origin in the robot base frame (m)")
+    rpy: vector(3) = Field([0.0, 0.0, 0.0], description="the obstacle's orientation (degrees, roll-pitch-yaw)")
+
+
+class ReachSceneSection(Section):
+    """What the arm must clear besides itself (rexfs.collision.scene): a table and obstacles, as a grasp
+    config's ``[scene]`` gives them (no object, no resting pose)."""
+
+    table_height: Number | None = Field(None, description="the table top's height along table_normal (m, robot "
+                                        "base frame); no table when left out")
+    table_normal: vector(3) = Field([0.0, 0.0, 1.0], description="the table's upward normal (robot base frame)")
+    obstacles: list[ObstacleSection] = Field([], description="convex obstacles the robot must clear")
+
+
+class ReachCollisionSection(Section):
+    """Collision avoidance (rexfs.collision): on by default for every robot; ``enabled = false`` turns it
+    off, and the result then says so."""
+
+    enabled: Boolean = Field(True, description="keep every link out of the table, the obstacles and the robot "
+                             "itself in every reachable posture")
+    clearance: NonNegative = Field(0.001, description="every link's least distance to the table and the "
+                                   "obstacles (m)")
+    self_collision: Boolean = Field(True, description="also keep the links apart from each other (adjacent links "
+                                    "and the URDF's zero-posture overlaps excluded)")
+
+
 class ReachConfig(Section):
     """A reach config file (``job = "reach"``)."""
 
@@ -159,7 +200,19 @@ class ReachConfig(Section):
     job: ReachJob = Field(description="what the config runs: palm-centre reachability of a robot")
     robot: RobotSection = table("the robot: a URDF and its palm link, or an arm model with a hand model")
     reach: ReachSection = table("the targets and the IK options (rexfs.robots.ik)")
+    scene: ReachSceneSection = table("the table and the obstacles the arm must clear")
+    collision: ReachCollisionSection = table("collision avoidance of every reachable posture (on by default)")
     output: OutputSection = table("what is written besides result.json")
+
+
+@dataclass(frozen=True)
+class ReachCollision:
+    """A reach config's ``[collision]`` and ``[scene]`` (validated) and the folder its obstacle meshes
+    are relative to: what :mod:`rexfs.robots.reach_collision` builds the scene from."""
+
+    collision: ReachCollisionSection
+    scene: ReachSceneSection
+    base_dir: Path
 
 
 @dataclass(frozen=True)
@@ -222,15 +275,16 @@ def _compose(robot: RobotSection, source: str):
 
 
 def parse_reach(doc: dict, source: str, base_dir: Path | None = None):
-    """(chain, palm, urdf path, targets of this part, their indices, IK options, nonlinear starts, plot)
-    of a reach config document; one InputError lists every problem."""
+    """(chain, palm, urdf path, targets of this part, their indices, IK options, nonlinear starts, plot,
+    :class:`ReachCollision`) of a reach config document; one InputError lists every problem."""
     m = validate(ReachConfig, doc, source)
     robot = load_robot(m.robot, source, base_dir)
     r = m.reach
     T = r.points()
     idx = np.arange(len(T))[r.part::r.parts]
     opts = {"max_iter": r.max_iter, "restarts": r.restarts, "seed": r.seed}
-    return (*robot, T[idx], idx, opts, r.nonlinear_starts, m.output.plot)
+    base = Path(source).parent if base_dir is None else Path(base_dir)
+    return (*robot, T[idx], idx, opts, r.nonlinear_starts, m.output.plot, ReachCollision(m.collision, m.scene, base))
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> ReachSpec:

@@ -41,6 +41,7 @@ class ReachRun(JobRecord):
     tolerance: dict
     config: dict
     timings: dict
+    collision: dict | None = None
 
     job = "reach"
 
@@ -56,7 +57,7 @@ class ReachRun(JobRecord):
         return self.document({
             "status": self.status, "urdf": self.urdf, "palm_link": self.palm_link, "n_targets": len(self.answers),
             "n_targets_asked": self.n_targets_asked, "counts": self.counts, "tolerance": self.tolerance,
-            "mean_time": float(np.mean(times)) if times else None,
+            "collision": self.collision, "mean_time": float(np.mean(times)) if times else None,
             "median_time": float(np.median(times)) if times else None,
             "message": self.message, "answers": self.answers, "config": self.config})
 
@@ -72,16 +73,20 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
                progress=None, deadline: float | None = None) -> ReachRun:
     """Answer every target of ``parsed`` (what :func:`parse_reach` returned for ``doc``); ``deadline``
     (``time.monotonic()``, or the enclosing ``time_limit`` scope's) stops it between SDP calls,
-    keeping the answers finished."""
+    keeping the answers finished. With collision avoidance on, each ``reachable`` posture is repaired
+    and certified collision-free or turned ``unknown`` (:mod:`.reach_collision`); ``unreachable``
+    proofs stand, since collision constraints only shrink the set of postures."""
     from ..stopping import Stopped, time_limit
     from ..status import aggregate
     from .ik import POS_TOL, IKProblem
     from .models import display_path
     from .nonlinear_ik import nonlinear_ik
+    from .reach_collision import collision_block
 
-    chain, palm, path, T, idx, opts, nl, plot = parsed
+    chain, palm, path, T, idx, opts, nl, plot, options = parsed
     t0 = time.perf_counter()
     prob = IKProblem(chain, palm)
+    guard, collision = collision_block(chain, palm, options)
     urdf = display_path(path)
     answers, stopped = [], None
     for k, (i, t) in enumerate(zip(idx, T)):
@@ -92,6 +97,19 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
             stopped = e
             break
         a = {"index": int(i), "target": [float(v) for v in t], "urdf": urdf, "palm_link": palm, **res.to_dict()}
+        if guard is not None and a["outcome"] == REACHABLE:
+            t1 = time.perf_counter()
+            angles, block = guard.check(a["joint_angles"], t, prob.verify)
+            block["time"] = time.perf_counter() - t1
+            a["time"] += block["time"]
+            block["bmi_joint_angles"] = a["joint_angles"]  # where the repair started
+            if angles is None:  # the BMI's posture collides and the local repair found none near it
+                a.update(outcome=UNKNOWN, joint_angles=None, position_error=None, message=f"the BMI's posture reaches the target but is "
+                         f"not collision-free, {block['reason']} (a local repair: this proves nothing about other "
+                         "postures)")
+            else:
+                a.update(joint_angles=angles, position_error=block["position_error"])
+            a["collision"] = block
         if nl:
             t1 = time.perf_counter()
             ang, used, resid = nonlinear_ik(chain, palm, t, starts=nl, seed=int(i))
@@ -109,7 +127,7 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
                         + ([f"{stopped} after {len(answers)}/{len(T)} targets"] if stopped else []))
     result = ReachRun(name, aggregate(a["outcome"] for a in answers) if stopped is None else stopped.status,
                       message, urdf, palm, answers, len(T), counts, tolerance, {"path": source, "document": doc},
-                      {"wall": time.perf_counter() - t0}, run=extra)
+                      {"wall": time.perf_counter() - t0}, run=extra, collision=collision)
     if plot and answers:
         def draw_reach(path):
             from ..viz.robot import plot_posture, plot_reach_map
