@@ -10,7 +10,7 @@ from rexfs.cli import main
 from rexfs.experiments.runner import run_sweep
 from rexfs.jobs import JOBS
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 SEARCH = """name = "sq"
 [object]

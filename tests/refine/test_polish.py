@@ -12,7 +12,7 @@ from rexfs.cli import main
 from rexfs.geometry import paper_prism
 from rexfs.refine.polish import polish
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _prism(cells):

@@ -251,7 +251,7 @@ def test_concurrent_index_writes_are_merged(tmp_path):
             "k = sys.argv[1]\n"
             "for i in range(40):\n"
             "    write_index(Path(sys.argv[2]), [{'run_id': f'{k}{i}', 'status': 'optimal', 'folder': f'{k}{i}'}], [])\n")
-    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     procs = [subprocess.Popen([sys.executable, "-c", code, k, str(out)], env=env) for k in "ab"]
     assert [p.wait(timeout=60) for p in procs] == [0, 0]
     with open(out / "index.csv") as fh:
@@ -287,7 +287,7 @@ def test_killing_the_sweep_stops_its_workers(tmp_path):
     sw = make_sweep(tmp_path, SWEEP.replace("[0.2, 0.4]", str([round(0.2 + 0.01 * i, 2) for i in range(12)]))
                     .replace("[2, 3]", "[3]"), case)
     out = tmp_path / "out"
-    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    env = {**__import__("os").environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
     proc = subprocess.Popen([sys.executable, "-m", "rexfs", "sweep", str(sw), "--out", str(out), "--jobs", "2",
                              "--quiet"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     t0 = time.time()

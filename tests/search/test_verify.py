@@ -13,7 +13,7 @@ import pytest
 from rexfs.cli import main
 from rexfs.problem.resolved import load_resolved, problem_digest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "configs" / "paper_prism3d_coarse.toml"  # n = 105, 3 fingers, 64 W_R vertices
 
 

@@ -23,7 +23,7 @@ from rexfs.search.common import evaluate
 from rexfs.reporters import LOG_INTERVAL
 from rexfs.search.progress import SearchTimeout
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 CASE = """
