@@ -31,6 +31,7 @@ Dai-Majumdar-Tedrake) and the frozen :class:`ReachSpec` it parses into::
     enabled = true
     clearance = 0.001          # m, every link against the table and the obstacles
     self_collision = true
+    starts = 6                 # least-squares IK postures the repair starts from when the BMI's cannot be repaired
     [output]
     plot = true
 """
@@ -191,6 +192,9 @@ class ReachCollisionSection(Section):
                                    "obstacles (m)")
     self_collision: Boolean = Field(True, description="also keep the links apart from each other (adjacent links "
                                     "and the URDF's zero-posture overlaps excluded)")
+    starts: NonNegativeInt = Field(6, description="when the repair finds no collision-free posture near the BMI's, "
+                                   "least-squares IK postures (one random start each, rexfs.robots.nonlinear_ik) "
+                                   "it starts from next; 0: the BMI's posture only")
 
 
 class ReachConfig(Section):

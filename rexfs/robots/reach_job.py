@@ -99,16 +99,18 @@ def run_parsed(parsed: tuple, doc: dict, source: str, out_dir: Path, name: str, 
         a = {"index": int(i), "target": [float(v) for v in t], "urdf": urdf, "palm_link": palm, **res.to_dict()}
         if guard is not None and a["outcome"] == REACHABLE:
             t1 = time.perf_counter()
-            angles, block = guard.check(a["joint_angles"], t, prob.verify)
+            angles, block = guard.check(a["joint_angles"], t, prob.verify, seed=int(i))
             block["time"] = time.perf_counter() - t1
             a["time"] += block["time"]
-            block["bmi_joint_angles"] = a["joint_angles"]  # where the repair started
             if angles is None:  # the BMI's posture collides and the local repair found none near it
                 a.update(outcome=UNKNOWN, joint_angles=None, position_error=None, message=f"the BMI's posture reaches the target but is "
                          f"not collision-free, {block['reason']} (a local repair: this proves nothing about other "
                          "postures)")
             else:
                 a.update(joint_angles=angles, position_error=block["position_error"])
+                if block["start"] != "bmi":
+                    a["message"] += (f"; the BMI's posture is not collision-free and no repair of it was found, the "
+                                     f"posture given is repaired from {block['start']}")
             a["collision"] = block
         if nl:
             t1 = time.perf_counter()

@@ -3,8 +3,9 @@ the UR5 alone (palm centre: ``tool0``; its 8 collision meshes, self-collision on
 posture is collision-free stays reachable with separating planes that a fresh scene re-verifies; a
 table through the arm's workspace that the BMI's posture dips into is cleared by the repair (never
 reachable with a link inside the table, by pinocchio + coal's independent check); a BMI posture that
-folds the wrist into the forearm is repaired or answered unknown, never reachable; ``enabled = false``
-says so."""
+folds the wrist into the forearm is never reachable: the posture given comes from a least-squares
+start and its planes hold, and with the BMI's posture alone (``starts = 0``) the answer is unknown;
+``enabled = false`` says so."""
 
 import json
 
@@ -13,7 +14,7 @@ import pytest
 import tomli_w
 
 from rexfs.cli import main
-from rexfs.collision import Rules, Scene, Table, urdf_collision_shapes, verify_planes
+from rexfs.collision import Rules, Scene, Table, separating_planes, urdf_collision_shapes, verify_planes
 from rexfs.collision.check import check_collisions
 from rexfs.config.reach import parse_reach
 from rexfs.robots.ik import POS_TOL, IKProblem
@@ -94,23 +95,26 @@ def test_a_table_through_the_bmi_posture_is_cleared_or_unknown(tmp_path):
 def test_self_collision_a_folded_posture_is_never_reachable(tmp_path):
     result, doc, source = _run(tmp_path, "folded", FOLDED)
     chain, palm, bmi = _bmi_posture(doc, source, FOLDED)
-    shapes = urdf_collision_shapes(chain.urdf)
-    # the BMI's posture has no separating planes for its self pairs: some pair of links overlaps
-    from rexfs.collision import separating_planes
-
-    planes = separating_planes(chain, shapes, bmi, Scene(()), Rules(0.001, 0.0))
-    assert not verify_planes(chain, shapes, bmi, Scene(()), Rules(0.001, 0.0), planes)["ok"]
+    shapes, scene, rules = urdf_collision_shapes(chain.urdf), Scene(()), Rules(0.001, 0.0)
+    # the BMI's posture has no separating planes for its self pairs: two links overlap
+    assert not verify_planes(chain, shapes, bmi, scene, rules, separating_planes(chain, shapes, bmi, scene, rules))["ok"]
     (a,) = result["answers"]
     assert a["outcome"] in ("reachable", "unknown")
-    if a["outcome"] == "unknown":
-        assert a["joint_angles"] is None and "not collision-free" in a["message"]
-        assert not a["collision"]["repair"]["found"] and a["collision"]["bmi_joint_angles"] == pytest.approx(bmi)
-    else:
-        planes = separating_planes(chain, shapes, a["joint_angles"], Scene(()), Rules(0.001, 0.0))
-        assert verify_planes(chain, shapes, a["joint_angles"], Scene(()), Rules(0.001, 0.0), planes)["ok"]
+    if a["outcome"] == "reachable":  # from a least-squares start: its planes re-derived hold, the palm on target
+        assert a["collision"]["start"].startswith("least squares") and "repaired from least squares" in a["message"]
+        q = a["joint_angles"]
+        assert verify_planes(chain, shapes, q, scene, rules, separating_planes(chain, shapes, q, scene, rules))["ok"]
+        assert _palm_error(chain, palm, q, FOLDED) <= POS_TOL
+    # the BMI's posture alone (starts = 0): too deep for the local repair, unknown with the reason
+    only, _, _ = _run(tmp_path, "folded_bmi", FOLDED, collision={"starts": 0})
+    (a,) = only["answers"]
+    assert a["outcome"] == "unknown" and a["joint_angles"] is None and "not collision-free" in a["message"]
+    assert not a["collision"]["repair"]["found"] and a["collision"]["bmi_joint_angles"] == pytest.approx(bmi)
+    assert a["collision"]["attempts"] == [{"start": "bmi", "reason": a["collision"]["reason"]}]
     # with self-collision off, the same posture is reachable as the BMI found it
     off, _, _ = _run(tmp_path, "folded_off", FOLDED, collision={"self_collision": False})
     assert not off["collision"]["self_collision"] and off["answers"][0]["outcome"] == "reachable"
+    assert off["answers"][0]["joint_angles"] == pytest.approx(bmi, abs=1e-6)
 
 
 def test_collision_avoidance_off_says_so(tmp_path):
