@@ -20,7 +20,7 @@ import rexfs.reporters as reporters
 from rexfs.cli import main
 from rexfs.experiments.runner import dashboard_line
 
-from conftest import make_problem, write_square
+from helpers import make_problem, write_square
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -12,7 +12,7 @@ from rexfs.config.search import load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 
-from conftest import SQUARE_CONFIG as BASE, SQUARE_CSV, write_square as write_case
+from helpers import SQUARE_CONFIG as BASE, SQUARE_CSV, write_square as write_case
 
 
 def test_run_writes_result_and_plot(tmp_path, capsys):

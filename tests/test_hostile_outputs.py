@@ -21,7 +21,7 @@ from rexfs.cli import main
 from rexfs.config.common import MAX_SAMPLED_COUNT
 from rexfs.config.sweep import MAX_RUNS
 
-from conftest import one_error_line
+from helpers import one_error_line
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE1 = ROOT / "configs" / "example_case1.toml"

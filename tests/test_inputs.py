@@ -21,7 +21,7 @@ from rexfs.exit_codes import BAD_INPUT, INTERNAL
 ROOT = Path(__file__).resolve().parents[1]
 YCB = sorted(ycb_meshes().glob("*.obj"))
 
-from conftest import SQUARE_CONFIG as BASE, SQUARE_CSV, write_square as write
+from helpers import SQUARE_CONFIG as BASE, SQUARE_CSV, write_square as write
 
 
 def refused(capsys, argv, *needles, out=None):

@@ -12,7 +12,7 @@ import rexfs.jobs.search
 import rexfs.result
 from rexfs.cli import main
 
-from conftest import one_error_line
+from helpers import one_error_line
 
 
 

@@ -19,7 +19,7 @@ from rexfs.search import METHODS, Method, solve
 from rexfs.search import exhaustive
 from rexfs.status import VOCABULARY, aggregate, exit_code
 
-from conftest import make_problem, write_square
+from helpers import make_problem, write_square
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -25,7 +25,7 @@ from rexfs.search.subproblems import Subproblem2
 from rexfs.solvers.qp import installed
 from rexfs.spatial import axis_angle
 
-from conftest import random_convex_candidates
+from helpers import random_convex_candidates
 
 
 def wrench_of(points, origin, f, normals=None, tau=None):

@@ -19,7 +19,7 @@ from rexfs.status import exit_code
 from rexfs.result import header, write_result
 from rexfs import status
 
-from conftest import SQUARE_CONFIG, write_square
+from helpers import SQUARE_CONFIG, write_square
 
 
 

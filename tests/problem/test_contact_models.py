@@ -24,7 +24,7 @@ from rexfs.problem.contacts.base import FITS
 from rexfs.problem.grasp_map import local_frames
 from rexfs.search.verify import verify_dir
 
-from conftest import SQUARE_CONFIG, write_square
+from helpers import SQUARE_CONFIG, write_square
 
 PACKAGE = Path(rexfs.__file__).parent / "problem" / "contacts"
 

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import make_problem, write_square
+from helpers import make_problem, write_square
 from rexfs.cli import main
 from rexfs.config.common import read_toml
 from rexfs.config.search import load_config, parse_config

@@ -19,7 +19,7 @@ from rexfs.errors import InputError
 from rexfs.problem.resolved import problem_digest
 from rexfs.problem.run_folder import RunFolder, to_object_frame
 from rexfs.spatial import rpy_matrix
-from tests.conftest import write_square
+from helpers import write_square
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -13,7 +13,7 @@ from rexfs.search.fast import CandidateTree, FastSearch
 from rexfs.problem.resolved import problem_digest
 from rexfs.search.verify import verify as _verify
 
-from conftest import make_problem
+from helpers import make_problem
 
 CASES = [(2, 14, 2), (2, 14, 3), (2, 13, 4), (3, 10, 2), (3, 11, 3), (3, 10, 4)]
 

@@ -10,7 +10,7 @@ from rexfs.geometry import paper_case1
 from rexfs.problem.resolved import problem_digest
 from rexfs.search.verify import verify
 
-from conftest import make_problem
+from helpers import make_problem
 
 SCALES = [1e-9, 1e-4, 1.0, 1e4, 1e9]
 

@@ -8,7 +8,7 @@ from rexfs import Candidates, ContactModel, GraspProblem, evaluate, solve
 from rexfs import wrench_set as ws
 from rexfs.geometry import paper_case1, paper_prism
 
-from conftest import make_problem
+from helpers import make_problem
 
 CASES = [(2, 12, 2), (2, 12, 3), (2, 14, 3), (3, 9, 2), (3, 10, 3), (3, 9, 4)]
 

@@ -9,7 +9,7 @@ from rexfs.search.common import evaluate
 from rexfs.solvers.status import INFEASIBLE, OPTIMAL
 from rexfs.search.subproblems import RelaxedLP, Subproblem2
 
-from conftest import balanced_wrench, make_problem
+from helpers import balanced_wrench, make_problem
 
 
 def cvxpy_subproblem2(problem, idx, w, criterion="max"):

@@ -17,7 +17,7 @@ from rexfs import wrench_set as ws
 from rexfs.search.progress import SearchTimeout
 from rexfs.viz.plots import plot_gap
 
-from conftest import make_problem
+from helpers import make_problem
 
 
 def prism(size, m):

@@ -63,7 +63,7 @@ def toy_backends(monkeypatch):
 
 
 def test_callers_reach_a_registered_backend_through_the_registry(toy_backends, rng):
-    from tests.conftest import make_problem
+    from helpers import make_problem
 
     p = make_problem(rng, 8, 3, 3)
     assert RelaxedLP(p.data, 3).solve([0, 1, 2], p.wrench_set.vertices[0]).status in (OPTIMAL, INFEASIBLE)

@@ -186,7 +186,7 @@ def test_view_command(tmp_path, capsys, monkeypatch):
 
 
 def test_a_failed_view_never_loses_the_result(tmp_path, monkeypatch):
-    from conftest import write_square
+    from helpers import write_square
 
     import rexfs.viz.scene
 
