@@ -23,7 +23,8 @@ import trimesh
 from rexfs.problem.candidates import Candidates
 from rexfs.io import write_json_atomic, write_text_atomic
 from rexfs.config.grasp import parse_grasp
-from rexfs.robots.pipeline import check_reachable, run_grasp
+from rexfs.robots.pipeline import run_grasp
+from rexfs.robots.reachability import Reachability
 from rexfs.viz.robot import plot_posture
 from rexfs.search.common import evaluate
 
@@ -58,8 +59,8 @@ def main(argv=None) -> int:
     tip = replace(problem, candidates=Candidates(p_loc, n_loc, problem.candidates.mu[:3]))
     rho_tip = float(evaluate(tip, range(3), total=False).rho)
     t1 = time.perf_counter()
-    tip_ans, tip_tries = check_reachable(chain, palm, faces, p_loc @ R_o.T + pos, n_loc @ R_o.T, job.halfspaces,
-                                         job.attempts, **job.ik_options)
+    tip_ans, tip_tries = Reachability(chain, palm, faces, job.halfspaces, job.attempts,
+                                      **job.ik_options).check(p_loc @ R_o.T + pos, n_loc @ R_o.T)
     t_tip = time.perf_counter() - t1
     ch = res["chosen"]
     if not ch:

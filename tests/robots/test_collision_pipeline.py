@@ -177,13 +177,13 @@ def test_the_fallback_tries_random_feasible_combinations_once_the_ranked_ones_fa
     at least the certified optimum, which the message names."""
     import rexfs.robots.pipeline as pipeline
 
-    real, calls = pipeline.check_reachable, []
+    real, calls = pipeline.Reachability.check, []
 
-    def first_two_fail(*args, **kwargs):
+    def first_two_fail(self, *args, **kwargs):
         calls.append(1)
-        return (None, []) if len(calls) <= 2 else real(*args, **kwargs)
+        return (None, []) if len(calls) <= 2 else real(self, *args, **kwargs)
 
-    monkeypatch.setattr(pipeline, "check_reachable", first_two_fail)
+    monkeypatch.setattr(pipeline.Reachability, "check", first_two_fail)
 
     def edit(doc):
         doc["pipeline"] |= {"top": 2, "fallback": 6}

@@ -90,10 +90,10 @@ def test_hand_contacts_floating_palm_then_arm():
     for f in faces:
         R, p = poses[f.link]
         contacts.append(Contact(f, p + R @ f.vertices.mean(0), -(R @ f.normal)))
-    from rexfs.robots.pipeline import check_reachable
+    from rexfs.robots.reachability import Reachability
 
-    ans, tries = check_reachable(c, "palm", faces, np.array([k.point for k in contacts]),
-                                 np.array([k.normal for k in contacts]), attempts=4)
+    ans, tries = Reachability(c, "palm", faces, attempts=4).check(np.array([k.point for k in contacts]),
+                                                                  np.array([k.normal for k in contacts]))
     assert ans is not None, tries
     full = c.fk(ans["joint_angles"])
     for k, i in enumerate(ans["assignment"]):
