@@ -20,7 +20,9 @@ every active pair ``MARGIN / 2`` beyond its gap), and gives up after ``PROBE`` e
 deepest pair is still more than ``HOPELESS`` inside and has not come out by a third of its depth at
 the round's start. Measured on the UR5 + Allegro mustard and drill configs (221 starts): every
 posture eventually found was at least 3 mm ahead of that line, and 148 of the 211 starts that
-failed were behind it. What it proves: nothing about the postures it does not find (a local method); what
+failed were behind it. A new round follows only when the last one took the deepest pair at least
+``STALLED`` of the way to done (the whole-robot repairs that fail there sit at ~3 mm for rounds on
+end; the ones that succeed close 37 % or more per round). What it proves: nothing about the postures it does not find (a local method); what
 it finds is checked by the separating planes (:mod:`.certificate`) and by the independent check
 (:mod:`.check`), never trusted.
 """
@@ -41,6 +43,7 @@ ACTIVE = 0.03    # m: pairs closer than this at a round's start are constraints 
 ROUNDS = 4       # lazy rounds at most, each with a quarter of the evaluations
 HOPELESS = 0.005  # m: a round that ends this far inside gives up (the start is in another basin)
 PROBE = 12       # evaluations after which a round whose deepest pair has not come out by a third gives up
+STALLED = 0.1    # a round that takes the deepest pair less than this share of the way to done ends the repair
 TIP_TOL = 1e-5   # m: the fingertips' equality, as solved (the posture check's tolerance is 1e-4 m)
 TIP_SCALE = 1e-5  # m: a fingertip residual of this size weighs as much as ...
 GAP_SCALE = 1e-3  # m: ... a pair this much too close, and as ...
@@ -172,7 +175,7 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
         return Repair(None, float(d[k] - cm.gaps[k]), 0.0, 0.0, 0, evaluations[0], time.perf_counter() - t0,
                       f"{cm.pairs[k].first} meets {cm.pairs[k].second} by {(cm.gaps[k] - d[k]) * 1e3:.2f} mm "
                       "in every posture that touches the contacts")
-    rounds, message = 0, ""
+    rounds, message, previous = 0, "", np.inf
     for rounds in range(1, ROUNDS + 1):
         active = np.flatnonzero((d - need < ACTIVE) & ~fixed)
 
@@ -202,6 +205,9 @@ def repair_posture(cm: CollisionModel, contacts, angles: dict, *, max_evaluation
         short = float((need[~fixed] - d[~fixed]).max(initial=-np.inf))
         if short <= MARGIN / 2 or short > HOPELESS:  # done, or too deep inside for a local method to get out
             break
+        if previous - short < STALLED * (previous - MARGIN / 2):  # the round barely came closer: so will the next
+            break
+        previous = short
     d, _, r, _ = at(x)
     tip_error = float(np.abs(r).max()) if len(r) else 0.0
     min_gap = float((d - cm.gaps).min()) if len(d) else np.inf
