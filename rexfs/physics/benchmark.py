@@ -256,14 +256,18 @@ def _quat_z_to(n) -> list:
     return [float(x) for x in quat_from_matrix(R)]
 
 
-def _door(scene: _Scene, base: dict) -> dict | None:
+def _door(name: str, scene: _Scene) -> tuple[dict, dict | None]:
+    """``(base, refused)``: the block's common part for protocol ``name`` and, when the hand starts
+    deeper than ``max_start_penetration`` inside the object, the block that fails it at the door (else None)."""
+    base = {"protocol": name, "parameters": asdict(scene.protocol), "pregrasp_used": scene.pregrasp_used,
+            "joints": scene.joints}
     depth = scene.start_penetration()
     base["start_penetration"] = depth
     if depth > scene.protocol.max_start_penetration:
-        return {**base, "success": False, "directions": [],
-                "message": f"the hand starts {depth * 1e3:.1f} mm inside the object (at most "
-                           f"{scene.protocol.max_start_penetration * 1e3:g} mm): failed at the door"}
-    return None
+        return base, {**base, "success": False, "directions": [],
+                      "message": f"the hand starts {depth * 1e3:.1f} mm inside the object (at most "
+                                 f"{scene.protocol.max_start_penetration * 1e3:g} mm): failed at the door"}
+    return base, None
 
 
 def _settled(scene: _Scene) -> np.ndarray:
@@ -315,9 +319,7 @@ def fc_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, proto
     convex ``pieces`` (world) and its real ``mesh`` (world; its mass properties): the block
     ``benchmark.json`` holds."""
     scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol)
-    base = {"protocol": "fc", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
-            "joints": scene.joints}
-    refused = _door(scene, base)
+    base, refused = _door("fc", scene)
     if refused is not None:
         return refused
     force = protocol.accel * protocol.mass
@@ -335,9 +337,7 @@ def wrench_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh, w
     for ``hold`` s from the settled grasp as a force and a moment about the object's centre of mass;
     ``directions`` named ``w0``, ``w1``, ... in W_R's order. The grasp holds when every vertex does."""
     scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol)
-    base = {"protocol": "wrench", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
-            "joints": scene.joints}
-    refused = _door(scene, base)
+    base, refused = _door("wrench", scene)
     if refused is not None:
         return refused
     at_com = wrenches.with_origin(np.asarray(mesh.center_mass, float)).vertices
@@ -360,9 +360,7 @@ def tabletop_test(urdf: str, palm: str, palm_pose, postures: dict, pieces, mesh,
 
     scene = _Scene(urdf, palm, palm_pose, postures, pieces, mesh, protocol, table=table)
     model, data, obj, pr = scene.model, scene.data, scene.obj, protocol
-    base = {"protocol": "tabletop", "parameters": asdict(protocol), "pregrasp_used": scene.pregrasp_used,
-            "joints": scene.joints}
-    refused = _door(scene, base)
+    base, refused = _door("tabletop", scene)
     if refused is not None:
         return {**refused, "lifted": None}
     scene.close()
