@@ -639,8 +639,9 @@ def run_case(setup, d: Path) -> tuple[int, str, float]:
     spec = setup(d)
     argv, action = (spec, None) if isinstance(spec, list) else spec
     t0 = time.perf_counter()
-    if action and action[0] == "signal":
-        proc = subprocess.Popen(argv, cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if action and action[0] == "signal":  # SIGINT as a terminal gives it (a background job's shell ignores it)
+        proc = subprocess.Popen(argv, cwd=d, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         time.sleep(action[2])
         proc.send_signal(action[1])
         out, err = proc.communicate(timeout=120)
