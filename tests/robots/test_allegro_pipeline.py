@@ -87,7 +87,7 @@ def _check_fc_and_a_finger_lifted(out, res):
     the pregrasp, grasp and squeeze postures) loses the banana: the negative control."""
     import copy
 
-    from rexfs.physics.benchmark import fc_test
+    from rexfs.physics.benchmark import Protocol, fc_test
     from rexfs.problem.run_folder import RunFolder
     from rexfs.robots.chain import load_urdf
     from rexfs.robots.clearance import build_scene
@@ -105,7 +105,8 @@ def _check_fc_and_a_finger_lifted(out, res):
     placed = RunFolder(out).placement()
     scene, _ = build_scene(placed.job, placed.rotation, placed.position)
     pose = (np.array(ch["palm_rotation"]), np.array(ch["palm_position"]))
-    control = fc_test(res["urdf"], res["palm_link"], pose, lifted, scene.pieces, scene.mesh)
+    short = Protocol(hold=0.6, creep_window=0.2)  # a banana the thumb does not hold is gone within 0.6 s
+    control = fc_test(res["urdf"], res["palm_link"], pose, lifted, scene.pieces, scene.mesh, short)
     assert not control["success"] and sum(not d["held"] for d in control["directions"]) >= 3, control["message"]
 
 
