@@ -35,6 +35,8 @@ from rexfs import solve
 from rexfs.config.search import parse_config
 from rexfs.io import write_text_atomic
 from rexfs.physics import check
+from rexfs.physics.model import Settings
+from rexfs.physics.simulate import HOLD_SLIP, MAX_CREEP
 
 SCRIPT = "margins.py"
 PRISM = {"name": "prism", "object": {"type": "paper_prism"}, "sampling": {"cells": [7, 3]},
@@ -77,6 +79,10 @@ def survival(cfg, contacts) -> tuple[dict, float]:
     return s, float((cfg.problem.candidates.mu[idx] / cfg.nominal.candidates.mu[idx]).min())
 
 
+def _factor(x) -> str:
+    return "-" if x is None else f"{x:.4f}"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", help="output folder (default: a new temporary folder)")
@@ -113,6 +119,15 @@ def main(argv=None) -> int:
                     or sv["largest_load_factor"] is None or sv["largest_load_factor"] < load_cert - 2 * res:
                 bad.append(f"{doc['name']} {label}: simulated survival {sv} below the certified mu x {mu_cert:.4g}, "
                            f"load x {load_cert:g}")
+            st = sv["statics"]
+            if st["smallest_mu_factor"] is not None and sv["smallest_mu_factor"] is not None and \
+                    sv["smallest_mu_factor"] < st["smallest_mu_factor"] - res:
+                bad.append(f"{doc['name']} {label}: simulated to hold at mu x {sv['smallest_mu_factor']:.4g}, below "
+                           f"statics' {st['smallest_mu_factor']:.4g}")
+            if st["largest_load_factor"] is not None and sv["largest_load_factor"] is not None and \
+                    sv["largest_load_factor"] > st["largest_load_factor"] + res:
+                bad.append(f"{doc['name']} {label}: simulated to hold load x {sv['largest_load_factor']:.4g}, above "
+                           f"statics' {st['largest_load_factor']:.4g}")
             rows.append((doc["name"], label, r.rho, r.rho / base.rho, list(r.contacts), secs, sv, mu_cert))
     if bad:
         fail(SCRIPT, "; ".join(bad))
@@ -129,13 +144,19 @@ def main(argv=None) -> int:
           "that every vertex holds, at the certified friction (1 - friction margin), looked for from the certified "
           "load up (the committed forces of the certified load need not balance a smaller wrench inside the cones); "
           "bisections of 1/128 (of the certified load for the load factor; the factor just past each slipped). *certified mu x*: the least mu_eff / mu of the grasp's contacts "
-          "(friction margin and normal tolerance). Checked: every grasp survives what it was certified for "
-          "(within two bisection steps).", "",
+          "(friction margin and normal tolerance). *statics*: the limits of statics at the same pushed normal forces "
+          "(`rexfs/physics/statics.py`, a cone program per vertex): no smaller friction factor and no larger load "
+          "factor can hold every vertex, whatever tangential forces MuJoCo picks. A vertex holds when its contacts "
+          f"slip less than {HOLD_SLIP:g} of the object's size and have stopped creeping (below {MAX_CREEP:g} of it "
+          f"per second over the hold's last {Settings().creep_window:g} s). Checked: every grasp survives what it was certified for (within two bisection "
+          "steps) and no survival lies beyond statics' limits (by more than one).", "",
           "| object | margin | rho | rho / nominal | contacts | search (s) | certified mu x | survives mu x | "
-          "survives load x |", "|---|---|---|---|---|---|---|---|---|"]
+          "statics: mu x | survives load x | statics: load x |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     md += [f"| {o} | {lab} | {rho:.6g} | {ratio:.4f} | {', '.join(map(str, c))} | {s:.2f} | {mc:.4f} | "
            f"{sv['smallest_mu_factor']:.4f} (at load x {sv['at_load_factor']:g}) | "
-           f"{sv['largest_load_factor']:.4f} (at mu x {sv['at_mu_factor']:g}) |"
+           f"{_factor(sv['statics']['smallest_mu_factor'])} | "
+           f"{sv['largest_load_factor']:.4f} (at mu x {sv['at_mu_factor']:g}) | "
+           f"{_factor(sv['statics']['largest_load_factor'])} |"
            for o, lab, rho, ratio, c, s, sv, mc in rows]
     write_text_atomic(out / "margins.md", "\n".join(md) + "\n")
     print(f"wrote {out / 'margins.md'}")

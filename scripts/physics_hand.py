@@ -26,6 +26,8 @@ from rexfs.config.common import read_toml
 from rexfs.experiments.runner import resolve_paths  # a config copied elsewhere keeps its mesh
 from rexfs.io import write_text_atomic
 from rexfs.physics.benchmark import Protocol
+from rexfs.physics.model import Settings
+from rexfs.physics.simulate import HOLD_SLIP, MAX_CREEP
 from _outputs import RESULTS, ROOT, fail, output_dir
 
 SCRIPT = "physics_hand.py"
@@ -73,7 +75,9 @@ def row(name: str, result: dict, hand: dict, hand_wall: float, spheres: dict, sp
             f"{fmt(max(creeps) * 1e3 if creeps else None, '.2g')} | {hand['start_penetration'] * 1e3:.1f} | "
             f"{fmt(grip.get('min_normal'), '.2f')} | {hand_wall:.1f} | {spheres['held']}/{n} | "
             f"{c['friction x 0.5']}/{n}, {c['wrench x 1.5']}/{n}, {c['wrench sign flipped']}/{n} | "
-            f"{fmt(sv['smallest_mu_factor'], '.3f')} | {fmt(sv['largest_load_factor'], '.3f')} | {spheres_wall:.1f} |")
+            f"{fmt(sv['smallest_mu_factor'], '.3f')} ({fmt(sv['statics']['smallest_mu_factor'], '.3f')}) | "
+            f"{fmt(sv['largest_load_factor'], '.3f')} ({fmt(sv['statics']['largest_load_factor'], '.3f')}) | "
+            f"{spheres_wall:.1f} |")
 
 
 def main(argv=None) -> int:
@@ -93,7 +97,7 @@ def main(argv=None) -> int:
         rows.append(row(name, result, hand, hand_wall, spheres, spheres_wall))
         print(rows[-1], file=sys.stderr, flush=True)
     shutil.rmtree(work)
-    pr = Protocol()
+    pr, st = Protocol(), Settings()
     text = "\n".join([
         "# The robot results in MuJoCo: the whole hand, position-controlled, under W_R, next to the plan's spheres",
         "",
@@ -130,11 +134,13 @@ def main(argv=None) -> int:
         "**The plan's spheres** (`rexfs simulate DIR --fingers spheres`; rexfs/physics/check.py, physics.json): a "
         "sphere per found contact on a slide joint along its normal, pressing with the plan's normal forces "
         "(Subproblem 2 at each vertex), at the certified friction and load. Held: W_R vertices held (no "
-        "contact slips more than 1e-3 of the object's size); controls: vertices that slipped with friction x "
+        f"contact slips more than {HOLD_SLIP:g} of the object's size during the {st.hold:g} s hold, and the slip "
+        f"grows slower than {MAX_CREEP:g} of the size per second over its last {st.creep_window:g} s); controls: vertices that slipped with friction x "
         "0.5, wrench x 1.5, wrench sign flipped (an antipodal 2-finger grasp with symmetric normal forces holds "
         "-w as well as w: that control cannot fail there); mu factor and load factor: the survival, the "
-        "smallest friction factor and the largest load factor that hold at every vertex (bisection, 1/128); "
-        "time (s, the command, bisections included).",
+        "smallest friction factor and the largest load factor that hold at every vertex (bisection, 1/128), "
+        "in brackets the limits of statics at the same normal forces (rexfs/physics/statics.py: no less "
+        "friction, no more load can hold); time (s, the command, bisections included).",
         "",
         "| config | hand: held | move (mm) | turn (deg) | creep (mm/s) | start penetration (mm) | grip (N) | "
         "hand (s) | spheres: held | controls slipped | mu factor | load factor | spheres (s) |",

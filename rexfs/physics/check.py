@@ -9,7 +9,8 @@ negative controls -- that friction x 0.5, that wrench x 1.5 and its sign flipped
 slip (a control that holds is flagged); then over all vertices the grasp's survival: the smallest
 friction factor it holds at (at the certified load) and the largest load factor (at the certified
 friction, from the certified load up: the fingers push the committed forces of the certified load, which
-need not balance a smaller wrench inside the cones). :func:`simulate_dir` re-derives the problem of a
+need not balance a smaller wrench inside the cones), beside the limits statics sets them
+(:func:`statics_limits`). :func:`simulate_dir` re-derives the problem of a
 search run folder as ``rexfs verify`` does (or of a robot grasp folder: spheres at the found
 fingertips) and writes ``physics.json`` (:class:`PhysicsRun.to_dict`) and ``physics.png`` (the
 contacts' slip against time, :mod:`rexfs.viz.physics_plot`) into it. This is the plan's own check:
@@ -30,7 +31,7 @@ from ..problem.scaling import UnitScaling
 from ..result import JobRecord, draw
 from ..status import HELD, SLIPPED
 from .model import Settings
-from .simulate import BISECTION_STEPS, HOLD_SLIP, AllVertices, Plan, Simulator, largest_scale, smallest_scale
+from .simulate import BISECTION_STEPS, HOLD_SLIP, MAX_CREEP, AllVertices, Plan, Simulator, largest_scale, smallest_scale
 
 PHYSICS = "physics.json"
 PLOT = "physics.png"
@@ -123,7 +124,7 @@ class Check:
         F = self.scaling.force
         return {"contacts": list(self.contacts), "collision": self.collision, "fingers": self.fingers,
                 **self.summary(),
-                "hold_slip": HOLD_SLIP, "settings": self.settings.to_dict(),
+                "hold_slip": HOLD_SLIP, "max_creep": MAX_CREEP, "settings": self.settings.to_dict(),
                 "margins": {"friction": self.margins.friction, "load": self.margins.load,
                             "normal_tolerance_deg": self.margins.normal_tolerance_deg},
                 "rho_planned": self.plan.rho * F,
@@ -154,8 +155,8 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
         out.trajectories[j] = (r.times, r.slips)
         err = float(np.nanmax(np.linalg.norm(r.forces - push[j] * p.forces[j], axis=1)) / p.rho) \
             if not np.isnan(r.forces).all() else None
-        entry = {"vertex": j, "held": r.held, "slip": r.slip, "drift": r.drift, "displacement": r.displacement,
-                 "rotation": r.rotation, "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
+        entry = {"vertex": j, "held": r.held, "slip": r.slip, "creep": r.creep, "drift": r.drift,
+                 "displacement": r.displacement, "rotation": r.rotation, "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
                  "planned_forces": (push[j] * p.forces[j]).tolist(), "largest_scale": None}
         if scales:  # of the certified wrench; the committed forces hold an interval of scales around 1
             entry["largest_scale"] = largest_scale(
@@ -177,9 +178,25 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
         out.survival = {"smallest_mu_factor": mu_min, "at_load_factor": load_at,
                         "friction_reduction": None if mu_min is None else 1.0 - mu_min,
                         "largest_load_factor": load_max, "at_mu_factor": mu_at,
-                        "resolution": 2.0 ** -BISECTION_STEPS}
+                        "resolution": 2.0 ** -BISECTION_STEPS, "statics": statics_limits(p, push, mu_at, load_at)}
     out.runs, out.seconds = sim.runs, sim.seconds
     return out
+
+
+def statics_limits(p: Plan, push, mu_at: float, load_at: float) -> dict:
+    """What statics allows the survival (:mod:`.statics`): the least friction factor at which the pushed
+    normal forces can hold every vertex at ``load_at``, and the largest load factor they can hold at
+    ``mu_at`` (None: not even ``load_at``). A simulated survival beyond them is a missed slip."""
+    from .statics import friction_bound, load_bounds
+
+    l = len(p.vertices)
+    mu = max(friction_bound(p, j, load=load_at, push=push[j]) for j in range(l))
+    spans = [load_bounds(p, j, mu=mu_at, push=push[j]) for j in range(l)]
+    load = None if any(s is None or not s[0] <= load_at <= s[1] * (1 + 1e-9) for s in spans) else \
+        min(s[1] for s in spans)
+    return {"smallest_mu_factor": mu if np.isfinite(mu) else None, "largest_load_factor": load,
+            "what": "the limits of statics at the pushed normal forces (rexfs.physics.statics, Clarabel): no "
+                    "friction below, no load above, can hold every vertex"}
 
 
 def plot(path: Path, result: "Check", title: str) -> Path:

@@ -49,7 +49,8 @@ class Settings:
     ``noslip`` iterations of MuJoCo's post-processing that removes the soft model's residual slip;
     ``iterations`` / ``tolerance`` of the Newton solver; ``solref`` (time constant s, damping ratio) and
     ``solimp`` (impedance) of every contact; ``ramp`` and ``hold`` (s): the finger forces and the wrench
-    ramp in linearly together, then are held."""
+    ramp in linearly together, then are held; ``creep_window`` (s): the hold's last part over which
+    a held contact must have stopped slipping (:data:`rexfs.physics.simulate.MAX_CREEP`)."""
 
     timestep: float = 5e-4
     cone: str = "elliptic"
@@ -60,7 +61,8 @@ class Settings:
     solref: tuple = (0.002, 1.0)
     solimp: tuple = (0.99, 0.999, 0.001, 0.5, 2.0)
     ramp: float = 0.2
-    hold: float = 0.3
+    hold: float = 0.5
+    creep_window: float = 0.2
 
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()} | {

@@ -8,11 +8,16 @@ frame, at the body's centre of mass, so W_R's moment about its origin ``p_o`` is
 ``Settings.hold``; the tangential forces are MuJoCo's friction alone (the plan's tangential forces are
 not applied). The grasp **holds** when no contact slips: the tangential part of the displacement of the
 object's material point at each contact stays below :data:`HOLD_SLIP` of the object's size ``L`` (the
-unit scaling's length) over the run. The normal part -- the fingers sinking into MuJoCo's soft contacts,
+unit scaling's length) over the run, and has stopped growing: over the hold's last
+``Settings.creep_window`` it slipped at less than :data:`MAX_CREEP` L/s. The normal part -- the fingers sinking into MuJoCo's soft contacts,
 which grows with the force -- is no slip and is left out; the object's ``drift`` (largest displacement
-of its origin plus rotation angle times L) is reported beside it. A slipping object keeps accelerating
-(a 1 % wrench excess slips ~1e-3 L during the hold; a run that is not recorded stops there), so the
-threshold sits far above a held grasp's slip (~1e-6) and the bisections resolve ~1 % of the scale.
+of its origin plus rotation angle times L) is reported beside it. A slipping object keeps accelerating; a run
+that is not recorded stops once it has slipped :data:`HOLD_SLIP`. Measured on the mustard bottle's
+certified grasp (3 fingers, mu = 0.5, every vertex friction-tight): held, its contacts slip ~5e-7 L
+and creep ~3e-7 L/s; with 1 % less friction they creep 1.2e-3 L/s after 0.3 s (8e-3 after 2 s) but
+have slipped only 3e-4 L -- a slip threshold alone passed 3 % less friction in a 0.3 s hold, which
+statics (:mod:`.statics`) rules out. The creep test separates the two by four orders of magnitude,
+so the bisections resolve ~1 % of the scale and agree with statics there (tests/physics).
 
 A margin-certified grasp's plan balances the robust problem's vertices ``(1 + load_margin) w_j`` inside
 the cones of ``mu (1 - friction_margin)`` (:mod:`rexfs.problem.margins`); the simulation's ``mu``
@@ -29,7 +34,8 @@ import numpy as np
 
 from .model import Settings, Spheres, require_mujoco
 
-HOLD_SLIP = 1e-3  # the object holds while no contact slips more than this fraction of its size
+HOLD_SLIP = 1e-3  # the object holds while no contact slips more than this fraction of its size ...
+MAX_CREEP = 1e-4  # ... and its slip grows slower than this (fractions of its size per second) at the end
 BISECTION_STEPS = 7  # each bisection's bracket shrinks 2^7 = 128 times (~1 %)
 SCALE_CAP = 8.0  # the largest wrench scale looked for
 
@@ -39,7 +45,8 @@ class VertexRun:
     """One simulation: ``held``, the largest tangential ``slip`` at a contact and the object's ``drift``
     (fractions of the size; module docstring), its largest ``displacement`` (fraction of the size) and
     ``rotation`` (rad), MuJoCo's contact ``forces`` on the object at the end (m, 3; internal units, NaN
-    for a lost contact), the trajectory (``times`` s, ``slips``) when recorded."""
+    for a lost contact), ``creep`` (the slip's growth over the hold's last ``creep_window``, size per
+    s; None when the run stopped early), the trajectory (``times`` s, ``slips``) when recorded."""
 
     held: bool
     slip: float
@@ -47,6 +54,7 @@ class VertexRun:
     displacement: float
     rotation: float
     forces: np.ndarray
+    creep: float | None = None
     times: np.ndarray | None = None
     slips: np.ndarray | None = None
 
@@ -109,9 +117,11 @@ class Simulator:
         x0, q0 = d.xpos[self.body].copy(), d.xquat[self.body].copy()
         P, N = self.plan.points, self.plan.normals  # the body frame is the world frame at t = 0
         steps = int(round((s.ramp + s.hold) / s.timestep))
+        watch = steps - max(1, int(round(s.creep_window / s.timestep)))  # the step the creep is measured from
         every = max(1, steps // 400)
         times, slips = [], []
         slip = drift = disp = rot = 0.0
+        start, creep = None, None
         qdiff = np.zeros(3)
         for k in range(steps):
             ramp = min(1.0, d.time / s.ramp)
@@ -126,6 +136,10 @@ class Simulator:
             mj.mju_subQuat(qdiff, d.xquat[self.body], q0)
             dx, dr = float(np.linalg.norm(x - x0)), float(np.linalg.norm(qdiff))
             slip, disp, rot, drift = max(slip, now), max(disp, dx), max(rot, dr), max(drift, dx + dr)
+            if k == watch:
+                start = (d.time, now)
+            elif k == steps - 1 and start is not None:
+                creep = (now - start[1]) / (d.time - start[0])
             if record and k % every == 0:
                 times.append(d.time)
                 slips.append(now)
@@ -133,7 +147,8 @@ class Simulator:
                 break
         self.runs += 1
         self.seconds += time.perf_counter() - t0
-        return VertexRun(slip <= HOLD_SLIP, slip, drift, disp, rot, self.contact_forces(),
+        held = slip <= HOLD_SLIP and creep is not None and creep < MAX_CREEP
+        return VertexRun(held, slip, drift, disp, rot, self.contact_forces(), creep,
                          np.array(times) if record else None, np.array(slips) if record else None)
 
     def contact_forces(self) -> np.ndarray:
