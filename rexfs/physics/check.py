@@ -186,13 +186,14 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
 def statics_limits(p: Plan, push, mu_at: float, load_at: float) -> dict:
     """What statics allows the survival (:mod:`.statics`): the least friction factor at which the pushed
     normal forces can hold every vertex at ``load_at``, and the largest load factor they can hold at
-    ``mu_at`` (None: not even ``load_at``). A simulated survival beyond them is a missed slip."""
+    ``mu_at`` (None: not even ``load_at``, within the cone solver's 1e-6). A simulated survival beyond
+    them is a missed slip."""
     from .statics import friction_bound, load_bounds
 
     l = len(p.vertices)
     mu = max(friction_bound(p, j, load=load_at, push=push[j]) for j in range(l))
     spans = [load_bounds(p, j, mu=mu_at, push=push[j]) for j in range(l)]
-    load = None if any(s is None or not s[0] <= load_at <= s[1] * (1 + 1e-9) for s in spans) else \
+    load = None if any(s is None or not s[0] - 1e-6 <= load_at <= s[1] + 1e-6 for s in spans) else \
         min(s[1] for s in spans)
     return {"smallest_mu_factor": mu if np.isfinite(mu) else None, "largest_load_factor": load,
             "what": "the limits of statics at the pushed normal forces (rexfs.physics.statics, Clarabel): no "

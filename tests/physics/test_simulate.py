@@ -109,6 +109,9 @@ def test_survival_bisection_measures_the_margin_bought(nominal):
     assert 0.9 - res <= bought["smallest_mu_factor"] <= 0.9 + 2 * res
     assert 1.05 - 2 * res <= bought["largest_load_factor"] <= 1.05 + res
     assert none["smallest_mu_factor"] == 1.0 and none["largest_load_factor"] == 1.0  # zero margin: none bought
+    for sv, mu, load in ((bought, 0.9, 1.05), (none, 1.0, 1.0)):  # statics' limits (rexfs.physics.statics)
+        assert sv["statics"]["smallest_mu_factor"] == pytest.approx(mu, abs=1e-6)
+        assert sv["statics"]["largest_load_factor"] == pytest.approx(load, abs=1e-6)
 
 
 def test_missing_mujoco_is_one_line_naming_the_extra(nominal, monkeypatch):
