@@ -120,6 +120,9 @@ class CollisionModel:
             gm.addCollisionPair(pin.CollisionPair(gm.getGeometryId(p.first), gm.getGeometryId(p.second)))
         self.geometry, self.pairs = gm, tuple(pairs)
         self.geometry_data = pin.GeometryData(gm)
+        # coal's results, one Python handle each, made once: computeDistances rewrites them in place,
+        # and indexing the bound vector anew costs more than the distances themselves
+        self._results = list(self.geometry_data.distanceResults)
         self._active = np.ones(len(pairs), bool)  # the pairs coal measures (:meth:`_compute`)
         self.gaps = np.array([p.gap for p in pairs])
         by_name = {j.name: j for j in chain.joints}
@@ -184,7 +187,12 @@ class CollisionModel:
         of the joints that support the point's joint)."""
         J = self.data.J
         P = np.asarray(points, float).reshape(-1, 3)
-        out = J[:3][None] - np.cross(P[:, :, None], J[3:][None], axis=1)
+        v, w = J[:3], J[3:]
+        x, y, z = (P[:, i, None] for i in range(3))
+        out = np.empty((len(P), 3, J.shape[1]))  # v - p x w, the cross product written out (np.cross: 3x slower)
+        out[:, 0] = v[0] - (y * w[2] - z * w[1])
+        out[:, 1] = v[1] - (z * w[0] - x * w[2])
+        out[:, 2] = v[2] - (x * w[1] - y * w[0])
         out *= self._support[np.asarray(joints, int)][:, None, :]
         return self._free_columns(out)
 
@@ -208,7 +216,7 @@ class CollisionModel:
     def distances(self, angles: dict) -> np.ndarray:
         """The signed distance of every pair at joint values ``angles`` (m; coal's GJK/EPA, negative inside)."""
         self._compute(angles, None)
-        return np.array([r.min_distance for r in self.geometry_data.distanceResults])
+        return np.array([r.min_distance for r in self._results])
 
     def evaluate(self, angles: dict, jacobian: bool = False, rows=None, below=None):
         """``(d, grad, witnesses)`` at joint values ``angles`` for the pairs ``rows`` (indices; None: all):
@@ -220,8 +228,8 @@ class CollisionModel:
 
         rows = np.arange(len(self.pairs)) if rows is None else np.asarray(rows, int)
         q = self._compute(angles, rows)
-        results = self.geometry_data.distanceResults
-        picked = [results[int(k)] for k in rows]
+        results = self._results
+        picked = [results[k] for k in rows.tolist()]
         d = np.array([r.min_distance for r in picked])
         near = np.arange(len(rows)) if below is None else np.flatnonzero(d < np.asarray(below, float))
         close = [picked[i] for i in near]
