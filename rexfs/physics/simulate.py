@@ -17,7 +17,12 @@ certified grasp (3 fingers, mu = 0.5, every vertex friction-tight): held, its co
 and creep ~3e-7 L/s; with 1 % less friction they creep 1.2e-3 L/s after 0.3 s (8e-3 after 2 s) but
 have slipped only 3e-4 L -- a slip threshold alone passed 3 % less friction in a 0.3 s hold, which
 statics (:mod:`.statics`) rules out. The creep test separates the two by four orders of magnitude,
-so the bisections resolve ~1 % of the scale and agree with statics there (tests/physics).
+so the bisections resolve ~1 % of the scale and agree with statics there (tests/physics). MuJoCo's soft
+contacts drift in proportion to the force they carry, whatever the friction: a random feasible grasp
+of the power drill pressing 335 times harder than its optimum creeps 1e-4 L/s at its plan and at twice
+its friction alike, 9e-7 L/s per unit of force, as the optimum's 6e-7. The creep limit is therefore
+:data:`MAX_CREEP` times the vertex's largest pushed normal force where that exceeds 1 (internal
+units; a 1 % friction deficit creeps 2.5e-3 L/s per unit of force).
 
 A margin-certified grasp's plan balances the robust problem's vertices ``(1 + load_margin) w_j`` inside
 the cones of ``mu (1 - friction_margin)`` (:mod:`rexfs.problem.margins`); the simulation's ``mu``
@@ -35,7 +40,8 @@ import numpy as np
 from .model import Settings, Spheres, require_mujoco
 
 HOLD_SLIP = 1e-3  # the object holds while no contact slips more than this fraction of its size ...
-MAX_CREEP = 1e-4  # ... and its slip grows slower than this (fractions of its size per second) at the end
+MAX_CREEP = 1e-4  # ... and its slip grows slower than this (fractions of its size per second, per unit
+# of the vertex's largest normal force above 1) at the end
 BISECTION_STEPS = 7  # each bisection's bracket shrinks 2^7 = 128 times (~1 %)
 SCALE_CAP = 8.0  # the largest wrench scale looked for
 
@@ -139,7 +145,7 @@ class Simulator:
             if k == watch:
                 start = (d.time, now)
             elif k == steps - 1 and start is not None:
-                creep = (now - start[1]) / (d.time - start[0])
+                creep = abs(now - start[1]) / (d.time - start[0])
             if record and k % every == 0:
                 times.append(d.time)
                 slips.append(now)
@@ -147,7 +153,8 @@ class Simulator:
                 break
         self.runs += 1
         self.seconds += time.perf_counter() - t0
-        held = slip <= HOLD_SLIP and creep is not None and creep < MAX_CREEP
+        limit = MAX_CREEP * max(1.0, float(np.abs(fn).max(initial=0.0)))  # soft contacts drift with the force
+        held = slip <= HOLD_SLIP and creep is not None and creep < limit
         return VertexRun(held, slip, drift, disp, rot, self.contact_forces(), creep,
                          np.array(times) if record else None, np.array(slips) if record else None)
 
