@@ -148,7 +148,8 @@ def main(argv=None) -> int:
           "(`rexfs/physics/statics.py`, a cone program per vertex): no smaller friction factor and no larger load "
           "factor can hold every vertex, whatever tangential forces MuJoCo picks. A vertex holds when its contacts "
           f"slip less than {HOLD_SLIP:g} of the object's size and have stopped creeping (below {MAX_CREEP:g} of it "
-          f"per second over the hold's last {Settings().creep_window:g} s). Checked: every grasp survives what it was certified for (within two bisection "
+          f"per second, times the vertex's largest normal force where it exceeds 1 in the unit scaling, over the "
+          f"hold's last {Settings().creep_window:g} s). Checked: every grasp survives what it was certified for (within two bisection "
           "steps) and no survival lies beyond statics' limits (by more than one).", "",
           "| object | margin | rho | rho / nominal | contacts | search (s) | certified mu x | survives mu x | "
           "statics: mu x | survives load x | statics: load x |", "|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -119,8 +119,9 @@ def main(argv=None) -> int:
           "a tangent pad at the planned point and normal (the scans' smoothed normals). Each W_R vertex is ramped in "
           f"with the forces over {st['ramp']} s and held {st['hold']} s; the grasp holds while no contact slips "
           f"(the tangential displacement of the object's material point at a contact) more than {HOLD_SLIP:g} of "
-          f"the object's size and the slip has stopped growing (slower than {MAX_CREEP:g} of the size per second "
-          f"over the hold's last {st['creep_window']} s); the drift (displacement + size x rotation, which includes the fingers sinking into "
+          f"the object's size and the slip has stopped growing (slower than {MAX_CREEP:g} of the size per second, "
+          f"times the vertex's largest normal force where it exceeds 1 in the unit scaling, over the hold's last "
+          f"{st['creep_window']} s); the drift (displacement + size x rotation, which includes the fingers sinking into "
           "MuJoCo's soft contacts, growing with the force) is reported beside it.", "",
           f"**Settings**: timestep {st['timestep']} s, {st['integrator']}, {st['solver']} solver ({st['iterations']} "
           f"iterations, tolerance {st['tolerance']:g}), cone {st['cone']}, impratio {st['impratio']:g}, noslip "
