@@ -6,7 +6,7 @@ object, an obstacle), a unit ``a`` and offset ``b`` prove that L keeps ``gap`` f
     h_P(a) <= b   and   -h_L(-a) >= b + gap
 
 (every vertex of P on one side, every point of L at least ``gap`` beyond). The gap is the rules'
-clearance (:class:`~.scene.Rules`), or ``-tip_depth`` for a fingertip body's element against a
+clearance (:class:`~.scene.Rules`), or ``-tip_depth`` for a fingertip's element against a
 piece: P lies in the half-space ``a'y <= b``, so a point x of L is no deeper inside P than
 ``b - a'x <= tip_depth``. A pair whose bounding
 balls are already ``gap`` apart needs no plane. Since the pieces cover the object (the hulls of a
@@ -18,7 +18,7 @@ design at the URDF's zero posture) need a plane too, with gap 0.
 
 :func:`verify_planes` trusts nothing the optimizer computed: it reads the URDF's collision elements
 itself (:func:`~.shapes.urdf_collision_shapes`), places them by our forward kinematics
-(:meth:`rexfs.robots.chain.Chain.fk`), re-derives which links are fingertip bodies and which are
+(:meth:`rexfs.robots.chain.Chain.fk`), re-derives which links are fingertips (:func:`~.scene.tip_links`) and which are
 mounted on the table from the kinematic tree, and takes the scene as rebuilt by its caller. What it
 assumes: the pieces cover the object (true of the hulls of a partition; the tests check it on the
 bundled meshes), and the URDF's collision geometry is the robot.
@@ -38,7 +38,7 @@ PLANE_TOL = 1e-9  # m: rounding allowed in the two support inequalities
 def _placed_elements(chain, shapes, angles, rules: Rules):
     """``[(element name, link, placed shape, gap against the object's pieces)]``."""
     poses = chain.fk(angles)
-    tips = set(tip_links(chain, rules.tips))
+    tips = set(tip_links(chain, rules.tips, {ls.link for ls in shapes}, rules.tip_body))
     return [(ls.name, ls.link, ls.shape.placed(*poses[ls.link]),
              -rules.tip_depth if ls.link in tips else rules.clearance) for ls in shapes]
 

@@ -6,8 +6,8 @@ link's collision geometry reaches inside the mesh (points on and inside every el
 inside; an element that does not cross a watertight mesh's surface and has a point outside is
 wholly outside, at coal's distance). It is the ``check.collision`` block of a grasp's ``result.json``.
 
-``ok``: no link other than a fingertip body deeper than ``PENETRATION_TOL`` inside the mesh, no
-fingertip body deeper than its ``tip_depth``, and every link not mounted on the table above it.
+``ok``: no link other than a fingertip deeper than ``PENETRATION_TOL`` inside the mesh, no
+fingertip deeper than its ``tip_depth``, and every link not mounted on the table above it.
 """
 
 from __future__ import annotations
@@ -82,7 +82,9 @@ def check_collisions(urdf, angles: dict, scene: Scene, rules: Rules, chain) -> d
         bvh.addTriangles(np.asarray(mesh.faces, np.int64))
         bvh.endModel()
     watertight = mesh is not None and mesh.is_watertight
-    tips, mounted = set(tip_links(chain, rules.tips)), set(mounted_links(chain))
+    tips = set(tip_links(chain, rules.tips, {model.frames[go.parentFrame].name for go in gm.geometryObjects},
+                         rules.tip_body))
+    mounted = set(mounted_links(chain))
     links, deepest, deepest_tip, table_min = {}, -np.inf, -np.inf, np.inf
     where, where_tip = None, None
     identity = coal.Transform3s()

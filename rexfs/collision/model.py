@@ -4,7 +4,7 @@ convex hulls) placed by pinocchio's forward kinematics, against the object's con
 table and the obstacles, and against each other (self-collision, adjacent links excluded).
 
 Every pair carries the gap it must keep (:class:`~.scene.Rules`): ``clearance`` for a link against
-the scene, ``-tip_depth`` for a fingertip body's element against the object's pieces (coal's
+the scene, ``-tip_depth`` for a fingertip's element against the object's pieces (coal's
 signed distance of two convex bodies is minus their penetration depth, the least translation that
 parts them; no point of the element can lie deeper than that inside the piece), 0 for two links. Self-collision excludes, as an SRDF does, pairs on one rigid body (links joined by fixed
 joints), pairs on bodies joined by one moving joint, and pairs that already overlap at the URDF's
@@ -91,7 +91,7 @@ class CollisionModel:
             links[ls.name] = (frame.parentJoint, fid, frame.placement * pin.SE3(ls.shape.R, ls.shape.p))
             gm.addGeometryObject(pin.GeometryObject(ls.name, frame.parentJoint, fid, links[ls.name][2],
                                                     coal_geometry(ls.shape)))
-        tips = set(tip_links(chain, rules.tips))
+        tips = set(tip_links(chain, rules.tips, {ls.link for ls in self.shapes}, rules.tip_body))
         for name, shape in scene.bodies:
             gm.addGeometryObject(pin.GeometryObject(name, 0, 0, pin.SE3(shape.R, shape.p), coal_geometry(shape)))
         if scene.table is not None:

@@ -38,17 +38,20 @@ class Table:
 @dataclass(frozen=True)
 class Rules:
     """How close the robot may come to its scene: ``clearance`` (m) for every link against the
-    object's pieces, the obstacles and the table; the collision elements of a fingertip's rigid body
-    (the ``tips`` links and every link fixed to one, e.g. the distal phalanx that carries the tip
-    sphere) may instead press up to ``tip_depth`` (m) into the object's pieces, since they touch it.
+    object's pieces, the obstacles and the table; the collision elements of a fingertip (the ``tips``
+    links; a tip without geometry of its own: the links fixed to it, :func:`tip_links`; with
+    ``tip_body``, every link fixed to a tip, the distal phalanx too) may instead press up to
+    ``tip_depth`` (m) into the object's pieces, since they touch it.
     The links mounted on the table (:func:`mounted_links`) are never checked against it."""
 
     clearance: float = CLEARANCE
     tip_depth: float = TIP_DEPTH
     tips: tuple = ()
+    tip_body: bool = False
 
     def to_dict(self) -> dict:
-        return {"clearance": self.clearance, "tip_depth": self.tip_depth, "tips": list(self.tips)}
+        return {"clearance": self.clearance, "tip_depth": self.tip_depth, "tips": list(self.tips),
+                "tip_body": self.tip_body}
 
 
 @dataclass(frozen=True)
@@ -85,8 +88,17 @@ def mounted_links(chain) -> tuple:
     return tuple(sorted(link for link, b in body.items() if b == chain.root or b in first))
 
 
-def tip_links(chain, tips) -> tuple:
-    """Every link rigidly fixed to a fingertip link of ``tips`` (the fingertip bodies)."""
-    body = chain.rigid_bodies()
-    bodies = {body[t] for t in tips}
-    return tuple(sorted(link for link, b in body.items() if b in bodies))
+def tip_links(chain, tips, with_geometry, rigid_body: bool = False) -> tuple:
+    """The links whose collision elements touch the object at a contact: each fingertip link of
+    ``tips`` that has collision geometry (``with_geometry``: the links that have), else -- a tip
+    that is a bare frame, e.g. a point on the distal phalanx -- the links rigidly fixed to it that
+    have; with ``rigid_body``, every link fixed to a tip (:attr:`Rules.tip_body`). The Allegro's tip
+    spheres are links of their own: its distal phalanges are not tips and keep the clearance (while
+    the whole rigid body counted, they sat 1.8 mm inside the pieces 15 mm from the contact, and
+    MuJoCo's hand pressed there)."""
+    body, have = chain.rigid_bodies(), set(with_geometry)
+    out = set()
+    for t in tips:
+        fixed = {link for link, b in body.items() if b == body[t] and link in have}
+        out |= fixed if rigid_body or t not in have else {t}
+    return tuple(sorted(out))

@@ -131,8 +131,12 @@ class CollisionSection(Section):
                              "the robot itself")
     clearance: NonNegative = Field(0.001, description="every link's least distance to the object's convex pieces, "
                                    "the table and the obstacles (m)")
-    tip_depth: NonNegative = Field(0.002, description="how far a fingertip's body may press into the object's "
+    tip_depth: NonNegative = Field(0.002, description="how far a fingertip (the tip link's own collision "
+                                   "elements; the distal phalanx keeps the clearance) may press into the object's "
                                    "pieces at its contact (m)")
+    tip_body: Boolean = Field(False, description="let the fingertip's whole rigid body (the distal phalanx the "
+                              "tip is fixed to) press tip_depth into the pieces, as rexfs did before 2026-12-25: "
+                              "more grasps found, the distal phalanges up to tip_depth inside the pieces")
     concavity: Positive = Field(0.05, description="CoACD's concavity threshold for the object's convex pieces "
                                 "(relative to its bounding box; smaller: more pieces, a tighter cover)")
     self_collision: Boolean = Field(True, description="also keep the links apart from each other (adjacent links "

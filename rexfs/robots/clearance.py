@@ -101,7 +101,8 @@ def build_scene(job, R, p) -> tuple[Scene, dict]:
 
 
 def rules_of(job) -> Rules:
-    return Rules(job.collision.clearance, job.collision.tip_depth, tuple(f.link for f in job.faces))
+    return Rules(job.collision.clearance, job.collision.tip_depth, tuple(f.link for f in job.faces),
+                 job.collision.tip_body)
 
 
 def touchable(faces, points, normals, scene: Scene, rules: Rules) -> tuple[np.ndarray, dict]:

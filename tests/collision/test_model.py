@@ -75,13 +75,31 @@ def test_gradients_match_finite_differences(finger, block_scene, rules):
         assert np.allclose((d2 - d) / eps, grad[:, k], atol=1e-4)
 
 
-def test_the_fingertip_body_may_press_into_the_object_only(finger, block_scene, rules):
+def test_the_fingertip_may_press_into_the_object_only(finger, block_scene, rules):
     cm = CollisionModel(finger, block_scene, rules)
     names = {(p.first, p.second): p for p in cm.pairs}
-    # the tip and the distal link (fixed to it) may press tip_depth into the block; the proximal link keeps 1 mm
-    assert names[("tip#0", "piece0")].gap == -rules.tip_depth and names[("distal#0", "piece0")].gap == -rules.tip_depth
-    assert names[("proximal#0", "piece0")].gap == rules.clearance
+    # the tip may press tip_depth into the block; the distal link it is fixed to, and the proximal link, keep 1 mm
+    assert names[("tip#0", "piece0")].gap == -rules.tip_depth
+    assert names[("distal#0", "piece0")].gap == rules.clearance and names[("proximal#0", "piece0")].gap == rules.clearance
     assert names[("tip#0", "table")].gap == rules.clearance  # the table: the clearance for every link
+    from dataclasses import replace
+
+    body = {(p.first, p.second): p for p in CollisionModel(finger, block_scene, replace(rules, tip_body=True)).pairs}
+    assert body[("distal#0", "piece0")].gap == -rules.tip_depth  # tip_body: the tip's whole rigid body
+    assert body[("proximal#0", "piece0")].gap == rules.clearance
+
+
+def test_a_tip_without_geometry_lends_the_allowance_to_the_link_it_is_fixed_to(tmp_path, block_scene, rules):
+    from helpers import FINGER
+
+    bare = FINGER.replace('<link name="tip"><collision><geometry><sphere radius="0.01"/></geometry></collision></link>',
+                          '<link name="tip"/>')
+    assert bare != FINGER
+    (tmp_path / "bare.urdf").write_text(bare)
+    cm = CollisionModel(load_urdf(tmp_path / "bare.urdf"), block_scene, rules)
+    names = {(p.first, p.second): p for p in cm.pairs}
+    assert names[("distal#0", "piece0")].gap == -rules.tip_depth  # the distal link carries the (bare) tip
+    assert names[("proximal#0", "piece0")].gap == rules.clearance
 
 
 @pytest.mark.parametrize("depth", [0.0005, 0.0015, 0.003])

@@ -100,8 +100,9 @@ def _check_fc_and_a_finger_lifted(out, res):
     thumb = next(link for link in ch["finger_faces"] if link.startswith("link_15"))
     flexion = [j.name for j in chain.path_to(thumb) if j.name in ch["postures"]["joints"]][1:]
     lifted = copy.deepcopy(ch["postures"])
-    for key in ("pregrasp", "grasp", "squeeze"):
-        lifted[key].update({n: chain.joint(n).lower for n in flexion})
+    for key in ("pregrasp", "grasp", "squeeze"):  # no pregrasp: none found collision-free (the grasp is the start)
+        if lifted.get(key) is not None:
+            lifted[key].update({n: chain.joint(n).lower for n in flexion})
     placed = RunFolder(out).placement()
     scene, _ = build_scene(placed.job, placed.rotation, placed.position)
     pose = (np.array(ch["palm_rotation"]), np.array(ch["palm_position"]))

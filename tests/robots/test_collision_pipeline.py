@@ -44,7 +44,7 @@ def test_the_grasp_is_collision_free_and_verifies(panda, capsys):
     assert result["status"] == "reachable"
     block = result["collision"]
     assert block["enabled"] and block["rules"] == {"clearance": 0.001, "tip_depth": 0.002,
-                                                  "tips": ["panda_leftfinger", "panda_rightfinger"]}
+                                                  "tips": ["panda_leftfinger", "panda_rightfinger"], "tip_body": False}
     check = result["check"]["collision"]
     assert check["ok"] and check["deepest_penetration"] <= 1e-3 and check["table_clearance"] >= 0
     assert result["chosen"]["collision"]["verified"]["ok"] and result["chosen"]["collision"]["planes"]
