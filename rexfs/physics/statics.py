@@ -10,7 +10,7 @@ elliptic cones. The object is held at vertex ``w`` only if some choice balances 
 (``T_i`` a tangent basis at contact ``i``; a point contact has no ``tau``, a frictionless one no
 ``t``). :func:`friction_bound` is the smallest friction factor ``s`` with a solution,
 :func:`load_bounds` the interval of ``load`` with one at a given ``s``: second-order cone programs
-solved by Clarabel. Below that friction, or outside that interval, no force MuJoCo can pick holds the
+solved through the solver seam (:func:`rexfs.solvers.solve_conic`, Clarabel by default). Below that friction, or outside that interval, no force MuJoCo can pick holds the
 object, so a simulation that reports it held has missed a creeping slip: the independent reference the
 tests hold :func:`rexfs.physics.check.check`'s survival factors to.
 """
@@ -46,12 +46,14 @@ def _balance(plan, j: int, push: float):
 
 
 def _socp(c, A_eq, b_eq, cones, fn, s_col: int | None, s_value: float | None, n: int):
-    """Clarabel on ``min c x`` with ``A_eq x = b_eq`` and each contact's cone ``||scaled entries|| <=
-    s fn_i`` (``s >= 0`` the variable ``s_col``, or the constant ``s_value``): the optimal x,
-    ``"unbounded"`` or None (infeasible)."""
-    import clarabel
+    """``min c x`` with ``A_eq x = b_eq`` and each contact's cone ``||scaled entries|| <= s fn_i``
+    (``s >= 0`` the variable ``s_col``, or the constant ``s_value``), through the solver seam
+    (:func:`rexfs.solvers.solve_conic`): the optimal x, or None (infeasible)."""
+    from ..solvers import solve_conic
+    from ..solvers.conic import ConicProblem, Nonnegative, SecondOrder, Zero
+    from ..solvers.status import INEXACT, OPTIMAL
 
-    rows, b, dims = [sp.csc_matrix(A_eq)], [b_eq], [clarabel.ZeroConeT(len(b_eq))]
+    rows, b, dims = [sp.csc_matrix(A_eq)], [b_eq], [Zero(len(b_eq))]
     for entries, f in zip(cones, fn):
         if not entries:
             continue
@@ -65,20 +67,13 @@ def _socp(c, A_eq, b_eq, cones, fn, s_col: int | None, s_value: float | None, n:
             block[r, col] = -scale
         rows.append(block.tocsc())
         b.append(np.r_[head, np.zeros(len(entries))])
-        dims.append(clarabel.SecondOrderConeT(1 + len(entries)))
+        dims.append(SecondOrder(1 + len(entries)))
     if s_col is not None:  # s >= 0
         rows.append(sp.csc_matrix(([-1.0], ([0], [s_col])), shape=(1, n)))
         b.append(np.zeros(1))
-        dims.append(clarabel.NonnegativeConeT(1))
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    sol = clarabel.DefaultSolver(sp.csc_matrix((n, n)), np.asarray(c, float), sp.vstack(rows).tocsc(),
-                                 np.concatenate(b), dims, settings)
-    out = sol.solve()
-    status = str(out.status)
-    if status in ("Solved", "AlmostSolved"):
-        return np.asarray(out.x)
-    return "unbounded" if "DualInfeasible" in status else None
+        dims.append(Nonnegative(1))
+    sol = solve_conic(ConicProblem(np.asarray(c, float), sp.vstack(rows).tocsc(), np.concatenate(b), tuple(dims)))
+    return np.asarray(sol.x) if sol.status in (OPTIMAL, INEXACT) else None
 
 
 def friction_bound(plan, j: int, *, load: float = 1.0, push: float = 1.0) -> float:
@@ -92,20 +87,22 @@ def friction_bound(plan, j: int, *, load: float = 1.0, push: float = 1.0) -> flo
         return 0.0 if np.linalg.norm(rhs) <= 1e-9 * max(1.0, np.abs(b).max()) else float("inf")
     c = np.r_[np.zeros(k), 1.0]
     x = _socp(c, np.c_[A, np.zeros(6)], rhs, cones, fn, k, None, k + 1)
-    return float("inf") if x is None else max(float(x[k]), 0.0)  # s >= 0: never unbounded
+    return float("inf") if x is None else max(float(x[k]), 0.0)
 
 
 def load_bounds(plan, j: int, *, mu: float = 1.0, push: float = 1.0) -> tuple[float, float] | None:
     """``(lo, hi)``: the factors ``load`` of ``w_j`` that the normal forces of vertex ``j`` (times
     ``push``) can hold at friction ``mu`` times the plan's (module docstring): an interval, None when
     it is empty."""
+    if not np.any(plan.vertices[j]):  # no wrench to scale: any load, if the forces balance at all
+        return (-np.inf, np.inf) if friction_bound(plan, j, load=0.0, push=push) <= mu else None
     A, b, cones, fn = _balance(plan, j, push)
     k = A.shape[1]
-    A_eq = np.c_[A, plan.vertices[j]]  # [t; tau; load]
+    A_eq = np.c_[A, plan.vertices[j]]  # [t; tau; load]; the cones bound t and tau, so load is bounded
     out = []
     for sign in (1.0, -1.0):
         x = _socp(np.r_[np.zeros(k), sign], A_eq, b, cones, fn, None, mu, k + 1)
         if x is None:
             return None
-        out.append(-sign * float("inf") if isinstance(x, str) else float(x[k]))
+        out.append(float(x[k]))
     return out[0], out[1]
