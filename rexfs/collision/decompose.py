@@ -11,7 +11,11 @@ drill): the certificate is conservative by that much, never unsound. A convex me
 within ``CONVEX_TOL`` of its hull's) is one piece, its hull, without CoACD.
 
 The cache lives in ``$REXFS_CACHE/pieces`` (default ``~/.cache/rexfs``), one ``.npz`` per mesh
-content, threshold and CoACD version; a damaged file is recomputed.
+content, threshold and CoACD version; a damaged file is recomputed. The checkout carries the pieces of
+its own meshes (``data/pieces``, one ``.npz`` per mesh content and threshold, written by
+``scripts/bundle_pieces.py``): they come first, so the bundled configs and the tests give the same
+pieces on every machine whatever CoACD version is installed, and a fresh clone does not spend the
+~10-40 s per mesh that CoACD takes.
 """
 
 from __future__ import annotations
@@ -24,7 +28,7 @@ import numpy as np
 
 from .shapes import hull_vertices
 
-__all__ = ["THRESHOLD", "CONVEX_TOL", "convex_pieces", "mesh_digest"]
+__all__ = ["THRESHOLD", "CONVEX_TOL", "convex_pieces", "mesh_digest", "bundled_path", "save_pieces"]
 
 THRESHOLD = 0.05   # CoACD's concavity threshold (its default)
 CONVEX_TOL = 1e-3  # relative volume gap under which a mesh is its own single convex piece
@@ -63,20 +67,40 @@ def convex_pieces(mesh, threshold: float = THRESHOLD) -> tuple[np.ndarray, ...]:
         return (np.asarray(hull.vertices, float),)
     import coacd
 
+    digest = mesh_digest(V, F)
     version = getattr(coacd, "__version__", "") or _dist_version("coacd")
-    key = hashlib.sha256(f"{mesh_digest(V, F)}|{threshold!r}|{version}".encode()).hexdigest()[:24]
+    key = hashlib.sha256(f"{digest}|{threshold!r}|{version}".encode()).hexdigest()[:24]
     path = _cache_dir() / f"{key}.npz"
-    try:
-        with np.load(path) as z:
-            return tuple(z[f"piece{i}"] for i in range(int(z["count"])))
-    except (OSError, KeyError, ValueError):
-        pass
+    for known in (bundled_path(digest, threshold), path):
+        try:
+            with np.load(known) as z:
+                return tuple(z[f"piece{i}"] for i in range(int(z["count"])))
+        except (OSError, KeyError, ValueError, TypeError):
+            pass
     pieces = _coacd(V, F, threshold) or [np.asarray(hull.vertices, float)]
+    save_pieces(path, pieces)
+    return tuple(pieces)
+
+
+def bundled_path(digest: str, threshold: float) -> Path | None:
+    """Where the checkout keeps the pieces of the mesh with content ``digest`` (``data/pieces``;
+    None outside a checkout)."""
+    from ..data import data_dir
+    from ..errors import InputError
+
+    try:
+        folder = data_dir("pieces")
+    except InputError:
+        return None
+    return folder / f"{hashlib.sha256(f'{digest}|{threshold!r}'.encode()).hexdigest()[:24]}.npz"
+
+
+def save_pieces(path: Path, pieces) -> None:
+    """``pieces`` written to ``path`` atomically (a ``.npz``: ``count`` and ``piece0``, ...)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
     np.savez(tmp, count=len(pieces), **{f"piece{i}": p for i, p in enumerate(pieces)})
     os.replace(tmp, path)
-    return tuple(pieces)
 
 
 def _dist_version(name: str) -> str:
