@@ -97,3 +97,21 @@ def test_survival_stays_within_statics_limits_and_the_creep_test_catches_a_slow_
     assert st["smallest_mu_factor"] == pytest.approx(1.0, abs=1e-6)
     assert st["smallest_mu_factor"] - res <= sv["smallest_mu_factor"] <= st["smallest_mu_factor"] + 2 * res
     assert st["largest_load_factor"] - 2 * res <= sv["largest_load_factor"] <= st["largest_load_factor"] + res
+
+
+def test_a_soft_two_finger_grasp_survives_what_statics_allows_not_a_quarter_of_it():
+    """Two soft fingers: the object twisting about the line through them moves neither contact point,
+    so the slip counts the turn about each normal (once it "held" at mu x 0.23, load x 2.6)."""
+    box = [[1, 1, 1, 1, 1, 1], [-1, 1, -1, 1, -1, 1], [1, -1, -1, -1, 1, 1], [-1, -1, 1, 1, 1, -1]]
+    doc = {"name": "prism", "object": {"type": "paper_prism"}, "sampling": {"cells": [5, 1]},
+           "task": {"vertices": [[v * s for v, s in zip(r, [0.16] * 3 + [0.12] * 3)] for r in box]},
+           "grasp": {"fingers": 2, "mu": 0.3, "contact": "soft", "torsional_mu": 0.01}}
+    cfg = parse_config(doc, source="test", base_dir=".")
+    contacts = solve(cfg.problem).contacts
+    sv = check(cfg.problem, contacts, mesh=cfg.problem.geometry.to_trimesh(), scales=False, controls=False).survival
+    assert plan(cfg.problem, contacts)[0].condim == 4
+    st, res = sv["statics"], sv["resolution"]
+    assert st["smallest_mu_factor"] == pytest.approx(1.0, abs=1e-6)
+    assert st["largest_load_factor"] == pytest.approx(1.0, abs=1e-6)
+    assert abs(sv["smallest_mu_factor"] - st["smallest_mu_factor"]) <= res
+    assert abs(sv["largest_load_factor"] - st["largest_load_factor"]) <= res
