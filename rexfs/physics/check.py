@@ -156,8 +156,9 @@ def check(problem, contacts, *, nominal=None, margins: Margins = Margins(), mesh
         err = float(np.nanmax(np.linalg.norm(r.forces - push[j] * p.forces[j], axis=1)) / p.rho) \
             if not np.isnan(r.forces).all() else None
         entry = {"vertex": j, "held": r.held, "slip": r.slip, "creep": r.creep, "drift": r.drift,
-                 "displacement": r.displacement, "rotation": r.rotation, "force_error": err, "mujoco_forces": np.nan_to_num(r.forces).tolist(),
-                 "planned_forces": (push[j] * p.forces[j]).tolist(), "largest_scale": None}
+                 "displacement": r.displacement, "rotation": r.rotation, "force_error": err,
+                 "mujoco_forces": np.nan_to_num(r.forces).tolist(), "planned_forces": (push[j] * p.forces[j]).tolist(),
+                 "largest_scale": None}
         if scales:  # of the certified wrench; the committed forces hold an interval of scales around 1
             entry["largest_scale"] = largest_scale(
                 lambda x: sim.run(j, mu=mu_at, load=x * load_at, push=push[j]).held, lo=1.0 if r.held else 0.0,

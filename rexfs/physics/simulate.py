@@ -9,9 +9,10 @@ frame, at the body's centre of mass, so W_R's moment about its origin ``p_o`` is
 not applied). The grasp **holds** when no contact slips: the tangential part of the displacement of the
 object's material point at each contact stays below :data:`HOLD_SLIP` of the object's size ``L`` (the
 unit scaling's length) over the run, and has stopped growing: over the hold's last
-``Settings.creep_window`` it slipped at less than :data:`MAX_CREEP` L/s. The normal part -- the fingers sinking into MuJoCo's soft contacts,
-which grows with the force -- is no slip and is left out; the object's ``drift`` (largest displacement
-of its origin plus rotation angle times L) is reported beside it. A slipping object keeps accelerating; a run
+``Settings.creep_window`` it slipped at less than :data:`MAX_CREEP` L/s. The normal part -- the
+fingers sinking into MuJoCo's soft contacts, which grows with the force -- is no slip and is left out;
+the object's ``drift`` (largest displacement of its origin plus rotation angle times L) is reported
+beside it. A slipping object keeps accelerating; a run
 that is not recorded stops once it has slipped :data:`HOLD_SLIP`. Measured on the mustard bottle's
 certified grasp (3 fingers, mu = 0.5, every vertex friction-tight): held, its contacts slip ~5e-7 L
 and creep ~3e-7 L/s; with 1 % less friction they creep 1.2e-3 L/s after 0.3 s (8e-3 after 2 s) but

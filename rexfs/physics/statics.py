@@ -10,9 +10,10 @@ elliptic cones. The object is held at vertex ``w`` only if some choice balances 
 (``T_i`` a tangent basis at contact ``i``; a point contact has no ``tau``, a frictionless one no
 ``t``). :func:`friction_bound` is the smallest friction factor ``s`` with a solution,
 :func:`load_bounds` the interval of ``load`` with one at a given ``s``: second-order cone programs
-solved through the solver seam (:func:`rexfs.solvers.solve_conic`, Clarabel by default). Below that friction, or outside that interval, no force MuJoCo can pick holds the
-object, so a simulation that reports it held has missed a creeping slip: the independent reference the
-tests hold :func:`rexfs.physics.check.check`'s survival factors to.
+solved through the solver seam (:func:`rexfs.solvers.solve_conic`, Clarabel by default). Below
+that friction, or outside that interval, no force MuJoCo can pick holds the object, so a simulation
+that reports it held has missed a creeping slip: the independent reference the tests hold
+:func:`rexfs.physics.check.check`'s survival factors to.
 """
 
 from __future__ import annotations
