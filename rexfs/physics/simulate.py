@@ -9,7 +9,8 @@ frame, at the body's centre of mass, so W_R's moment about its origin ``p_o`` is
 not applied). The grasp **holds** when no contact slips: the tangential part of the displacement of the
 object's material point at each contact stays below :data:`HOLD_SLIP` of the object's size ``L`` (the
 unit scaling's length) over the run, and has stopped growing: over the hold's last
-``Settings.creep_window`` it slipped at less than :data:`MAX_CREEP` L/s. The normal part -- the
+``Settings.creep_window`` it slipped (or turned about a contact normal) at less than
+:data:`MAX_CREEP` L/s. The normal part -- the
 fingers sinking into MuJoCo's soft contacts, which grows with the force -- is no slip and is left out;
 the object's ``drift`` (largest displacement of its origin plus rotation angle times L) is reported
 beside it. A slipping object keeps accelerating; a run
@@ -21,10 +22,10 @@ statics (:mod:`.statics`) rules out. The creep test separates the two by four or
 so the bisections resolve ~1 % of the scale and agree with statics there (tests/physics). MuJoCo's soft
 contacts drift in proportion to the force they carry, whatever the friction: a random feasible grasp
 of the power drill pressing 335 times harder than its optimum creeps 1e-4 L/s at its plan and at twice
-its friction alike, 9e-7 L/s per unit of force, as the optimum's 6e-7. The slip and creep limits are
-therefore :data:`HOLD_SLIP` and :data:`MAX_CREEP` times the vertex's largest pushed normal force where
-that exceeds 1 (internal units; a 1 % friction deficit creeps 2.5e-3 L/s per unit of force). The slip
-counts the object's turn about each contact normal too (radians times the size, L = 1): a pair of
+its friction alike, 9e-7 L/s per unit of force, as the optimum's 6e-7. The creep limit is therefore
+:data:`MAX_CREEP` times the vertex's largest pushed normal force where that exceeds 1 (internal
+units; a 1 % friction deficit creeps 2.5e-3 L/s per unit of force). The creep counts the object's turn
+about each contact normal too, since the end of the ramp (radians times the size, L = 1): a pair of
 fingers twisting the object about the line through them moves neither contact point, and without it
 a two-finger soft grasp "held" at a quarter of the friction statics needs.
 
@@ -44,8 +45,8 @@ import numpy as np
 from .model import Settings, Spheres, require_mujoco
 
 HOLD_SLIP = 1e-3  # the object holds while no contact slips more than this fraction of its size ...
-MAX_CREEP = 1e-4  # ... and its slip grows slower than this (fractions of its size per second) at the end;
-# both per unit of the vertex's largest normal force where that exceeds 1
+MAX_CREEP = 1e-4  # ... and its slip grows slower than this (fractions of its size per second, per unit
+# of the vertex's largest normal force where that exceeds 1) at the end
 BISECTION_STEPS = 7  # each bisection's bracket shrinks 2^7 = 128 times (~1 %)
 SCALE_CAP = 8.0  # the largest wrench scale looked for
 
@@ -132,8 +133,8 @@ class Simulator:
         times, slips = [], []
         slip = drift = disp = rot = 0.0
         start, creep = None, None
-        scale = max(1.0, float(np.abs(fn).max(initial=0.0)))  # soft contacts give and drift with the force
-        qdiff = np.zeros(3)
+        scale = max(1.0, float(np.abs(fn).max(initial=0.0)))  # soft contacts drift with the force
+        qdiff, turn, q_held = np.zeros(3), np.zeros(3), None
         for k in range(steps):
             ramp = min(1.0, d.time / s.ramp)
             self.fingers_model.control(m, d, ramp * fn)
@@ -145,23 +146,28 @@ class Simulator:
             u = x + P @ d.xmat[self.body].reshape(3, 3).T - P  # the object's material contact points moved
             mj.mju_subQuat(qdiff, d.xquat[self.body], q0)
             dx, dr = float(np.linalg.norm(x - x0)), float(np.linalg.norm(qdiff))
-            # the contacts' tangential slip, and the turn about the normals (x the size L = 1): a pair of
-            # soft fingers twisting the object about the line through them moves neither contact point
-            twist = float(np.abs(N @ qdiff).max())
-            now = max(float(np.linalg.norm(u - np.einsum("md,md->m", u, N)[:, None] * N, axis=1).max()), twist)
+            # the contacts' tangential slip; for the creep also the turn about each normal (x the size L = 1)
+            # since the ramp ended: a pair of soft fingers twisting the object about the line through them
+            # moves neither contact point
+            if q_held is None and d.time >= s.ramp:
+                q_held = d.xquat[self.body].copy()
+            if q_held is not None:
+                mj.mju_subQuat(turn, d.xquat[self.body], q_held)
+            now = float(np.linalg.norm(u - np.einsum("md,md->m", u, N)[:, None] * N, axis=1).max())
+            moving = np.r_[now, N @ turn]  # the slip and the twists about the normals, watched for creep
             slip, disp, rot, drift = max(slip, now), max(disp, dx), max(rot, dr), max(drift, dx + dr)
             if k == watch:
-                start = (d.time, now)
+                start = (d.time, moving)
             elif k == steps - 1 and start is not None:
-                creep = abs(now - start[1]) / (d.time - start[0])
+                creep = float(np.abs(moving - start[1]).max()) / (d.time - start[0])
             if record and k % every == 0:
                 times.append(d.time)
                 slips.append(now)
-            if slip > HOLD_SLIP * scale and not record:  # the slip is decided
+            if slip > HOLD_SLIP and not record:  # the slip is decided
                 break
         self.runs += 1
         self.seconds += time.perf_counter() - t0
-        held = slip <= HOLD_SLIP * scale and creep is not None and creep < MAX_CREEP * scale
+        held = slip <= HOLD_SLIP and creep is not None and creep < MAX_CREEP * scale
         return VertexRun(held, slip, drift, disp, rot, self.contact_forces(), creep,
                          np.array(times) if record else None, np.array(slips) if record else None)
 
