@@ -101,7 +101,7 @@ def test_survival_stays_within_statics_limits_and_the_creep_test_catches_a_slow_
 
 def test_a_soft_two_finger_grasp_survives_what_statics_allows_not_a_quarter_of_it():
     """Two soft fingers: the object twisting about the line through them moves neither contact point,
-    so the slip counts the turn about each normal (once it "held" at mu x 0.23, load x 2.6)."""
+    so the creep test counts the turn about each normal (once it "held" at mu x 0.23, load x 2.6)."""
     box = [[1, 1, 1, 1, 1, 1], [-1, 1, -1, 1, -1, 1], [1, -1, -1, -1, 1, 1], [-1, -1, 1, 1, 1, -1]]
     doc = {"name": "prism", "object": {"type": "paper_prism"}, "sampling": {"cells": [5, 1]},
            "task": {"vertices": [[v * s for v, s in zip(r, [0.16] * 3 + [0.12] * 3)] for r in box]},
