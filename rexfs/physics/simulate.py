@@ -56,8 +56,9 @@ class VertexRun:
     """One simulation: ``held``, the largest tangential ``slip`` at a contact and the object's ``drift``
     (fractions of the size; module docstring), its largest ``displacement`` (fraction of the size) and
     ``rotation`` (rad), MuJoCo's contact ``forces`` on the object at the end (m, 3; internal units, NaN
-    for a lost contact), ``creep`` (the fastest growth, over the hold's last ``creep_window``, of the slip or
-    of the turn about a contact normal, size per s; None when the run stopped early), the trajectory (``times`` s, ``slips``) when recorded."""
+    for a lost contact), ``creep`` (the fastest growth, over the hold's last ``creep_window``, of
+    the slip or of the turn about a contact normal, size per s; None when the run stopped early), the
+    trajectory (``times`` s, ``slips``) when recorded."""
 
     held: bool
     slip: float
