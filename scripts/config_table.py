@@ -24,6 +24,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _outputs import ROOT, RESULTS, fail, output_dir  # noqa: E402
+from rexfs.io import write_text_atomic  # noqa: E402
 
 SCRIPT = "config_table.py"
 RHO_RTOL = 1e-9
@@ -174,7 +175,7 @@ def main(argv=None) -> int:
             print(f"{rel}: {len(keys)} result(s), before {res['before'][1]:.1f} s, after {res['after'][1]:.1f} s",
                   flush=True)
     commits = {side: _commit(tree) for side, tree in (("before", before), ("after", ROOT))}
-    lines = ["# Every bundled config, before and after the redesign", "",
+    lines = ["# Every bundled config, run by two versions side by side", "",
              f"Before: {commits['before']}; after: {commits['after']}.", "",
              f"`python scripts/config_table.py --before <checkout of the old version> --out results`; "
              f"rho compared to {RHO_RTOL:g} relative, closure contact points to {POINT_ATOL:g}, reachability "
@@ -186,10 +187,10 @@ def main(argv=None) -> int:
              "| config : run | job | status | rho | contacts | before vs after | `rexfs verify` (after) |",
              "|---|---|---|---|---|---|---|"]
     lines += [f"| {' | '.join(r)} |" for r in rows]
+    write_text_atomic(out / "config_table.md", "\n".join(lines) + "\n")  # the differing rows too: the record
     if bad:
-        fail(SCRIPT, f"{bad} of {len(rows)} results differ:\n" + "\n".join(
-            f"  {r[0]}: {r[5]}" for r in rows if r[5] != "same"))
-    (out / "config_table.md").write_text("\n".join(lines) + "\n")
+        fail(SCRIPT, f"{bad} of {len(rows)} results differ (table written to {out / 'config_table.md'}):\n"
+             + "\n".join(f"  {r[0]}: {r[5]}" for r in rows if r[5] != "same"))
     print(f"{len(rows)} results the same, every certificate verified; wrote {out / 'config_table.md'}")
     return 0
 
