@@ -63,3 +63,24 @@ def test_the_table_is_checked(finger, block_scene, rules):
     rep = verify_planes(finger, shapes, down, high, rules, [])
     assert not rep["ok"] and "table" in rep["message"]
     assert not check_collisions(finger.urdf, down, high, rules, finger)["ok"]
+
+
+def test_a_distal_link_pressed_in_beside_its_tip_passes_only_the_rigid_body_rule(finger, block_scene, rules):
+    """The distal link turned down until its corner is 1.4 mm inside the block (its tip sphere 1.6 mm above):
+    with ``tip_body`` (the tip's whole rigid body may press tip_depth in) the planes verify; under the
+    default rule the distal link keeps the clearance, so those planes, the best planes of the posture
+    and pinocchio + coal's check all refuse it."""
+    from dataclasses import replace
+
+    shapes = urdf_collision_shapes(finger.urdf)
+    pressed = {"j1": 0.04, "j2": 0.11}
+    body = replace(rules, tip_body=True)
+    planes = separating_planes(finger, shapes, pressed, block_scene, body)
+    assert verify_planes(finger, shapes, pressed, block_scene, body, planes)["ok"]
+    assert check_collisions(finger.urdf, pressed, block_scene, body, finger)["ok"]
+    rep = verify_planes(finger, shapes, pressed, block_scene, rules, planes)
+    assert not rep["ok"] and "distal" in rep["message"]
+    assert not verify_planes(finger, shapes, pressed, block_scene, rules,
+                             separating_planes(finger, shapes, pressed, block_scene, rules))["ok"]
+    check = check_collisions(finger.urdf, pressed, block_scene, rules, finger)
+    assert not check["ok"] and check["deepest_link"] == "distal" and 0.001 < check["deepest_penetration"] < 0.002
