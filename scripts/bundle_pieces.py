@@ -20,7 +20,8 @@ import numpy as np
 from _outputs import fail
 
 from rexfs import data
-from rexfs.collision.decompose import CONVEX_TOL, THRESHOLD, _coacd, bundled_path, convex_pieces, mesh_digest, save_pieces
+from rexfs.collision.decompose import (THRESHOLD, _coacd, bundled_path, convex_pieces, is_convex, mesh_digest,
+                                      save_pieces)
 from rexfs.errors import InputError
 from rexfs.geometry import build_object
 
@@ -39,8 +40,7 @@ def main(argv=None) -> int:
     for path in sorted(folder.glob("*.obj")):
         mesh = build_object({"type": "mesh", "file": str(path)}, base_dir=folder, source=SCRIPT).to_trimesh()
         V, F = np.asarray(mesh.vertices, float), np.asarray(mesh.faces)
-        hull = mesh.convex_hull
-        if mesh.is_watertight and hull.volume - abs(mesh.volume) <= CONVEX_TOL * hull.volume:
+        if is_convex(mesh, mesh.convex_hull):
             print(f"{path.name}: convex, its own hull (no CoACD, nothing to bundle)", file=sys.stderr)
             continue
         target = bundled_path(mesh_digest(V, F), THRESHOLD)

@@ -28,7 +28,7 @@ import numpy as np
 
 from .shapes import hull_vertices
 
-__all__ = ["THRESHOLD", "CONVEX_TOL", "convex_pieces", "mesh_digest", "bundled_path", "save_pieces"]
+__all__ = ["THRESHOLD", "CONVEX_TOL", "convex_pieces", "mesh_digest", "is_convex", "bundled_path", "save_pieces"]
 
 THRESHOLD = 0.05   # CoACD's concavity threshold (its default)
 CONVEX_TOL = 1e-3  # relative volume gap under which a mesh is its own single convex piece
@@ -62,24 +62,38 @@ def convex_pieces(mesh, threshold: float = THRESHOLD) -> tuple[np.ndarray, ...]:
 
     V, F = np.asarray(mesh.vertices, float), np.asarray(mesh.faces)
     hull = trimesh.Trimesh(V, F, process=False).convex_hull
-    volume = abs(mesh.volume) if mesh.is_watertight else 0.0
-    if volume > 0 and hull.volume - volume <= CONVEX_TOL * hull.volume:
+    if is_convex(mesh, hull):
         return (np.asarray(hull.vertices, float),)
+    digest = mesh_digest(V, F)
+    bundled = _load(bundled_path(digest, threshold))  # before CoACD is even imported
+    if bundled is not None:
+        return bundled
     import coacd
 
-    digest = mesh_digest(V, F)
     version = getattr(coacd, "__version__", "") or _dist_version("coacd")
     key = hashlib.sha256(f"{digest}|{threshold!r}|{version}".encode()).hexdigest()[:24]
     path = _cache_dir() / f"{key}.npz"
-    for known in (bundled_path(digest, threshold), path):
-        try:
-            with np.load(known) as z:
-                return tuple(z[f"piece{i}"] for i in range(int(z["count"])))
-        except (OSError, KeyError, ValueError, TypeError):
-            pass
+    cached = _load(path)
+    if cached is not None:
+        return cached
     pieces = _coacd(V, F, threshold) or [np.asarray(hull.vertices, float)]
     save_pieces(path, pieces)
     return tuple(pieces)
+
+
+def is_convex(mesh, hull) -> bool:
+    """Whether the watertight trimesh ``mesh`` fills its convex ``hull`` within :data:`CONVEX_TOL`."""
+    volume = abs(mesh.volume) if mesh.is_watertight else 0.0
+    return volume > 0 and hull.volume - volume <= CONVEX_TOL * hull.volume
+
+
+def _load(path) -> tuple | None:
+    """The pieces saved at ``path`` (:func:`save_pieces`); None when absent or damaged."""
+    try:
+        with np.load(path) as z:
+            return tuple(z[f"piece{i}"] for i in range(int(z["count"])))
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
 
 
 def bundled_path(digest: str, threshold: float) -> Path | None:
