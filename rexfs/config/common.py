@@ -124,6 +124,7 @@ Positive = Annotated[Number, Field(gt=0)]
 NonNegative = Annotated[Number, Field(ge=0)]
 PositiveInt = Annotated[Integer, Field(gt=0)]
 NonNegativeInt = Annotated[Integer, Field(ge=0)]
+Share = Annotated[Number, Field(ge=0, le=1)]
 Boolean = Annotated[bool, BeforeValidator(_typed(bool, "true or false"))]
 String = Annotated[str, BeforeValidator(_typed(str, "a string"))]
 

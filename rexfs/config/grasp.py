@@ -34,7 +34,7 @@ from pydantic import Field
 from ..errors import InputError
 
 from .common import (Boolean, Integer, NonNegative, NonNegativeInt, Number, Positive, PositiveInt, Problems, Section,
-                     String, choice, default_name, table, validate, vector, vectors)
+                     Share, String, choice, default_name, table, validate, vector, vectors)
 from .reach import ObstacleSection, RobotSection, load_robot
 from .search import RunConfig, SearchSections, build_problem, robust_problem, run_config
 
@@ -77,6 +77,10 @@ class PipelineSection(Section):
                                      "many random feasible ones the hand's reach test passes, tried lowest rho first "
                                      "(the result says fallback: the optimum's certificate does not cover them; 0: "
                                      "none)")
+    min_grip: Share = Field(0.05, description="a position-controlled hand holds by squeezing: a combination whose "
+                            "contacts admit no internal force (G f = 0, in the friction pyramids, every normal force "
+                            "at most rho) pressing every contact with at least this share of rho is skipped before "
+                            "the hand is asked (rexfs.robots.squeeze.grip_share; 0: none skipped)")
 
 
 class FingerSection(Section):
@@ -187,6 +191,7 @@ class GraspJob:
     order: str = "rank"
     seed: int = 0
     fallback: int = 0
+    min_grip: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -302,7 +307,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     return GraspJob(cfg, problem, chain, palm, path, position, _rpy_deg(rpy), K, hs, p.hand_attempts, faces,
                     {"max_iter": p.max_iter, "restarts": p.restarts, "clearance": p.finger_clearance,
                      "max_assignments": p.assignments},
-                    m.scene, m.collision, base_dir, p.order, p.seed, p.fallback)
+                    m.scene, m.collision, base_dir, p.order, p.seed, p.fallback, p.min_grip)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:

@@ -150,7 +150,8 @@ class CollisionGuard:
         self.floating = None if palm is None else FloatingHand(chain, palm, scene, rules, self_collision)
 
     def _inside(self, x, r) -> float:
-        """How deep a ball of radius ``r`` (m) at ``x`` lies inside the object's pieces (0: outside)."""
+        """How deep a ball of radius ``r`` (m) at ``x`` lies inside the object's pieces or below the
+        table top (0: clear of both)."""
         import coal
 
         from ..collision.shapes import coal_geometry
@@ -165,6 +166,9 @@ class CollisionGuard:
         ball, at = coal.Sphere(float(r)), coal.Transform3s(np.eye(3), x)
         d = min((coal.distance(ball, at, *self._pieces[k], coal.DistanceRequest(), coal.DistanceResult())
                  for k in near), default=np.inf)
+        table = self.scene.table
+        if table is not None:
+            d = min(d, float(x @ table.normal) - table.height - r)
         return max(0.0, -float(d))
 
     def hand_postures(self, contacts):
@@ -331,10 +335,14 @@ def reach_balls(chain, palm: str, faces) -> list[tuple[np.ndarray, float]]:
     return out
 
 
-def hand_compatible(points, balls) -> bool:
+def hand_compatible(points, balls, normals=None, radii=None, apart=None) -> bool:
     """Whether some assignment of the contact ``points`` (world) to the fingertips puts every pair
     within the largest distance their two reach balls allow (:func:`reach_balls`): a necessary
-    condition for the hand to touch them all, whatever its palm pose and posture."""
+    condition for the hand to touch them all, whatever its palm pose and posture. With the contacts'
+    outward ``normals``, the fingertips' sphere ``radii`` (0 for a face) and ``apart`` (which pairs of
+    fingertips the collision model keeps apart, :func:`tips_kept_apart`), also that no two of those
+    tip spheres overlap: a sphere of radius r touching ``x`` has its centre at ``x + r n`` in every
+    posture."""
     import itertools
 
     x = np.asarray(points, float)
@@ -343,8 +351,45 @@ def hand_compatible(points, balls) -> bool:
     R = np.array([r for _, r in balls])
     span = np.linalg.norm(C[:, None] - C[None], axis=2) + R[:, None] + R[None]
     m = len(x)
+    spheres = normals is not None and radii is not None and apart is not None and np.any(apart)
+    if spheres:
+        r = np.asarray(radii, float)
+        centres = x[:, None, :] + r[None, :, None] * np.asarray(normals, float)[:, None, :]  # contact, finger
     for perm in itertools.permutations(range(len(balls)), m):
         p = list(perm)
-        if np.all(dist <= span[np.ix_(p, p)] + 1e-12):
-            return True
+        if not np.all(dist <= span[np.ix_(p, p)] + 1e-12):
+            continue
+        if spheres:
+            c = centres[np.arange(m), p]
+            gap = np.linalg.norm(c[:, None] - c[None], axis=2) - r[p][:, None] - r[p][None]
+            if np.any((gap < 0) & apart[np.ix_(p, p)]):
+                continue
+        return True
     return False
+
+
+def tip_radii(faces) -> np.ndarray:
+    """Each fingertip's sphere radius (m; 0 for a face tip)."""
+    return np.array([float(f.radius) if hasattr(f, "radius") else 0.0 for f in faces])
+
+
+def tips_kept_apart(guard: CollisionGuard, faces) -> np.ndarray:
+    """``(F, F)`` booleans: whether the collision model keeps fingertips ``a`` and ``b`` apart --
+    self-collision on, their links on different rigid bodies that no moving joint joins, and no pair
+    of their elements excluded for overlapping at the zero posture (:func:`rexfs.collision.
+    certificate.self_pairs`). Pairs whose elements never meet in any posture count as kept: they
+    cannot overlap either."""
+    F = len(faces)
+    out = np.zeros((F, F), bool)
+    if not guard.self_collision:
+        return out
+    chain = guard.chain
+    body = chain.rigid_bodies()
+    adjacent = {frozenset((body[j.parent], body[j.child])) for j in chain.joints if j.kind != "fixed"}
+    excluded = {frozenset((a.split("#")[0], b.split("#")[0])) for a, b in guard.model.excluded}
+    for a in range(F):
+        for b in range(F):
+            la, lb = faces[a].link, faces[b].link
+            out[a, b] = (a != b and body[la] != body[lb] and frozenset((body[la], body[lb])) not in adjacent
+                         and frozenset((la, lb)) not in excluded)
+    return out

@@ -114,15 +114,45 @@ TOP_LIMIT = 256  # the most combinations the search ranks to find the top K the 
 RANDOM_DRAWS = 20000  # combinations drawn at most for the random order's K feasible ones
 
 
-def _random_top(problem, K: int, job, prep):
-    """``(evaluation, drawn, top)`` for ``[pipeline] order = "random"``: combinations drawn uniformly
-    (seed ``job.seed``), kept when their Subproblem 1 is feasible and the hand's reach test passes,
-    until K are kept (or :data:`RANDOM_DRAWS` drawn): the baseline that the certified ranking is
-    measured against. ``top`` entries as the ranking's, ``rank`` the order drawn."""
-    from ..search.common import evaluate
-    from .clearance import hand_compatible, reach_balls
+def _squeezes(job, points, normals, mu) -> float | None:
+    """The combination's grip share (:func:`~.squeeze.grip_share`, world ``points`` and outward
+    ``normals``) when it is below ``[pipeline] min_grip``, else None (it passes)."""
+    if job.min_grip <= 0:
+        return None
+    from .squeeze import grip_share
+
+    share = grip_share(points, normals, mu)
+    return share if share < job.min_grip else None
+
+
+def _reach_test(job, prep):
+    """``test(idx) -> bool``: the hand's reach test of the touchable candidates ``idx`` at the object's
+    pose (:func:`~.clearance.hand_compatible`), the tip spheres kept apart when the collision model
+    keeps them apart (:func:`~.clearance.tips_kept_apart`; collision avoidance on)."""
+    from .clearance import hand_compatible, reach_balls, tip_radii, tips_kept_apart
 
     balls = reach_balls(job.chain, job.palm, job.faces)
+    c = prep.problem.candidates
+    world, normals = c.points @ prep.rotation.T + prep.position, c.normals @ prep.rotation.T
+    guard = prep.guard if prep.guard is not None and prep.guard.shapes else None
+    apart = None if guard is None else tips_kept_apart(guard, job.faces)
+    radii = tip_radii(job.faces)
+
+    def test(idx) -> bool:
+        idx = list(idx)
+        return hand_compatible(world[idx], balls, normals[idx], radii, apart)
+    return test
+
+
+def _random_top(problem, K: int, job, prep):
+    """``(evaluation, drawn, top)`` for ``[pipeline] order = "random"``: combinations drawn uniformly
+    (seed ``job.seed``), kept when their Subproblem 1 is feasible and the hand's reach test and the
+    squeeze test (``min_grip``, :func:`_squeezes`) pass, until K are kept (or :data:`RANDOM_DRAWS`
+    drawn): the baseline that the certified ranking is measured against. ``top`` entries as the
+    ranking's, ``rank`` the order drawn."""
+    from ..search.common import evaluate
+
+    reaches = _reach_test(job, prep)
     c = problem.candidates
     world = c.points @ prep.rotation.T + prep.position
     rng = np.random.default_rng(job.seed)
@@ -130,9 +160,11 @@ def _random_top(problem, K: int, job, prep):
     while len(top) < K and drawn < RANDOM_DRAWS:
         idx = tuple(sorted(int(i) for i in rng.choice(c.n, problem.fingers, replace=False)))
         drawn += 1
-        if idx in seen or not hand_compatible(world[list(idx)], balls):
+        if idx in seen or not reaches(idx):
             continue
         seen.add(idx)
+        if _squeezes(job, world[list(idx)], c.normals[list(idx)] @ prep.rotation.T, c.mu[list(idx)]) is not None:
+            continue
         ev = evaluate(problem, idx, total=False)
         if ev.rho is not None and np.isfinite(ev.rho):
             top.append({"rank": len(top) + 1, "rho": float(ev.rho), "contacts": list(idx)})
@@ -145,17 +177,14 @@ def _compatible_top(problem, cfg, K: int, job, prep):
     deeper each time (up to ``TOP_LIMIT``) until K pass or none are left. Since the ranking is exact,
     the first that passes is the optimum among the combinations the hand can make."""
     from ..search import solve
-    from .clearance import hand_compatible, reach_balls
 
-    balls = reach_balls(job.chain, job.palm, job.faces)
-    c = problem.candidates
-    world = c.points @ prep.rotation.T + prep.position
+    reaches = _reach_test(job, prep)
     depth = K
     while True:
         res = solve(problem, cfg.method, tol=cfg.tol, progress=False, criterion=cfg.criterion, top=depth)
         ranked = res.extra.get("top") or ([{"rank": 1, "rho": res.rho, "contacts": list(res.contacts)}]
                                           if res.rho is not None and res.status in ("optimal",) else [])
-        top = [e for e in ranked if hand_compatible(world[list(e["contacts"])], balls)][:K]
+        top = [e for e in ranked if reaches(e["contacts"])][:K]
         if len(top) >= K or len(ranked) < depth or depth >= TOP_LIMIT or res.status not in ("optimal",):
             return res, len(ranked), top
         depth = min(4 * depth, TOP_LIMIT)
@@ -263,15 +292,22 @@ def _first_reachable(job: GraspJob, prep, res, top: list, progress, deadline) ->
                 pts, nrm, rho = pr.points[order], pr.normals[order], float(pr.rho)
                 polished = {"rho_discrete": float(entry["rho"]), "rho": rho, "moved": pr.moved.tolist()}
         world_p, world_n = pts @ R_o.T + pos, nrm @ R_o.T
-        try:
-            with time_limit(deadline):
-                ans, tries = reach.check(world_p, world_n)
-        except Stopped as e:
-            trial.stopped = e.status
-            break
+        share = _squeezes(job, world_p, world_n, c.mu[idx])
+        ans, tries = None, []
+        if share is None:
+            try:
+                with time_limit(deadline):
+                    ans, tries = reach.check(world_p, world_n)
+            except Stopped as e:
+                trial.stopped = e.status
+                break
         item = {"rank": int(entry.get("rank", len(trial.rejected) + 1)), "rho": rho, "contacts": orig,
                 "contact_points": world_p.tolist(), "contact_normals": world_n.tolist(), "polished": polished,
                 "tries": tries, **({"fallback": True} if entry.get("fallback") else {})}
+        if share is not None:
+            item["reason"] = (f"no squeeze: the contacts' internal forces press every contact by at most {share:.3g} "
+                              f"of the largest, below [pipeline] min_grip = {job.min_grip:g} (a position-controlled "
+                              "hand holds by squeezing)")
         if ans is not None:
             trial.check = _check(job, job.chain, faces, ans, world_p, world_n)
             if ans.get("collision") is not None:
@@ -319,7 +355,7 @@ def _chosen(job: GraspJob, prep, item: dict, ans: dict, world_p, world_n, mu, rh
 
 def _outcome(job: GraspJob, prep, res, ranked: int, top: list, trial: _Trial) -> tuple[str, str]:
     """The run's ``(status, message)``: reachable, infeasible (the search's proof, or no combination
-    within the fingertips' reach of each other), unreachable, or the stop's."""
+    within the fingertips' reach of each other with their tip spheres apart), unreachable, or the stop's."""
     from ..status import INFEASIBLE, UNREACHABLE
     from .ik import REACHABLE
 
@@ -335,7 +371,7 @@ def _outcome(job: GraspJob, prep, res, ranked: int, top: list, trial: _Trial) ->
                f"{stopped} after {len(rejected)} combinations rejected" if stopped else
                res.message if prep.problem is None else
                f"infeasible for the hand (proof): none of the {ranked} combinations that balance W_R has its contacts "
-               "within the fingertips' reach of each other" if out_of_reach else
+               "within the fingertips' reach of each other with their tip spheres apart" if out_of_reach else
                f"none of the {ranked} best combinations passes the hand's reach test" if not top else
                f"none of the top {len(top)} combinations is reachable")
     return status, message

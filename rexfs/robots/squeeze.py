@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["STIFFNESS", "SLIDE_STIFFNESS", "PREGRASP", "FACETS", "grip_force", "squeeze_postures"]
+__all__ = ["STIFFNESS", "SLIDE_STIFFNESS", "PREGRASP", "FACETS", "grip_force", "grip_share", "squeeze_postures"]
 
 STIFFNESS = 5.0   # N m / rad: every revolute hand joint's position gain (DexGraspBench's kp)
 SLIDE_STIFFNESS = 1000.0  # N / m: every prismatic one's (a parallel gripper's fingers)
@@ -124,6 +124,15 @@ def grip_force(points, normals, mu, rho: float, loads=None) -> tuple[np.ndarray 
     if res.status != OPTIMAL:
         return None, 0.0
     return res.x[:-1].reshape(m, 3), float(res.x[-1])
+
+
+def grip_share(points, normals, mu) -> float:
+    """The largest least normal force, as a share of the largest, of an internal force of contacts at
+    ``points`` with outward ``normals`` and friction ``mu`` (:func:`grip_force` without loads, which
+    is homogeneous: the share does not depend on rho): 0 when the contacts cannot squeeze the object
+    on their own, 1 when some internal force presses every contact equally. The pipeline's
+    ``[pipeline] min_grip`` test, before the hand is asked."""
+    return max(grip_force(points, normals, mu, 1.0)[1], 0.0)
 
 
 def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, wrenches=None, *, stiffness: float = STIFFNESS,

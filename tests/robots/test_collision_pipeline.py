@@ -149,6 +149,39 @@ def test_the_reach_balls_hold_every_fingertip_position():
             assert np.linalg.norm(centre - c) + f.radius <= r + 1e-12
 
 
+def test_the_reach_test_keeps_the_tip_spheres_apart():
+    """The reach test's tip rule (clearance.hand_compatible with tips_kept_apart): contacts touched by
+    random postures of the Allegro whose tip spheres do not overlap always pass it, whatever the
+    contacts' normals (a sphere's centre is ``x + r n``); two contacts whose spheres would overlap
+    fail it and pass without it; no rule without self-collision."""
+    from rexfs.robots.clearance import hand_compatible, prepare, reach_balls, tip_radii, tips_kept_apart
+
+    cfg = ROOT / "configs" / "robot" / "ur5_allegro_mustard.toml"
+    job = parse_grasp(resolve_paths(read_toml(cfg), cfg.parent), str(cfg))
+    guard = prepare(job).guard
+    balls, radii, apart = reach_balls(job.chain, job.palm, job.faces), tip_radii(job.faces), \
+        tips_kept_apart(guard, job.faces)
+    assert apart.sum() == 12 and not apart.diagonal().any()  # every pair of the four fingertips
+    rng, passed = np.random.default_rng(1), 0
+    for _ in range(200):
+        q = {j.name: rng.uniform(j.lower, j.upper) for j in job.chain.joints if j.kind != "fixed"}
+        poses = job.chain.fk(q)
+        centres = np.array([poses[f.link][0] @ f.centre + poses[f.link][1] for f in job.faces])
+        if np.linalg.norm(centres[:, None] - centres[None], axis=2)[np.triu_indices(4, 1)].min() < 2 * radii[0]:
+            continue  # overlapping tips: a posture the collision model refuses
+        n = rng.normal(size=(4, 3))
+        n /= np.linalg.norm(n, axis=1)[:, None]
+        assert hand_compatible(centres - radii[:, None] * n, balls, n, radii, apart)
+        passed += 1
+    assert passed > 50
+    x = np.array([[0.0, 0, 0], [0.018, 0, 0], [0.05, 0.06, 0], [0.0, 0.06, 0.03]])
+    n = np.tile([0.0, 0, 1.0], (4, 1))  # the first two spheres' centres 18 mm apart: radii 12 mm overlap
+    assert not hand_compatible(x, balls, n, radii, apart)
+    assert hand_compatible(x, balls) and hand_compatible(x, balls, n, radii, np.zeros_like(apart))
+    guard.self_collision = False
+    assert not tips_kept_apart(guard, job.faces).any()
+
+
 def test_collision_avoidance_off_says_so(tmp_path):
     _, result, _, _ = _run(tmp_path, "off", lambda doc: doc.setdefault("collision", {}).update(enabled=False))
     assert result["collision"]["enabled"] is False and "off" in result["collision"]["message"]
@@ -194,3 +227,27 @@ def test_the_fallback_tries_random_feasible_combinations_once_the_ranked_ones_fa
     assert [e.get("fallback") for e in result["rejected"][:2]] == [None, None]  # the ranked two, rejected
     assert chosen["rho"] >= search["rho"] * (1 - 1e-9) and chosen["rank"] > 2
     assert "fallback" in result["message"] and f"{search['rho']:.4g}" in result["message"]
+
+
+def test_a_combination_that_cannot_squeeze_is_skipped_before_the_hand(tmp_path, monkeypatch):
+    """``[pipeline] min_grip``: a combination whose contacts' internal forces press some contact by
+    less than that share of the largest (here the optimum, forced to 0) is rejected with that reason
+    before the hand is asked (no tries); the fallback's draw and the one chosen pass the real test;
+    ``min_grip = 0`` asks nothing of the kind."""
+    import rexfs.robots.squeeze as squeeze
+
+    real, calls = squeeze.grip_share, []
+
+    def first_cannot(*args):
+        calls.append(1)
+        return 0.0 if len(calls) == 1 else real(*args)
+
+    monkeypatch.setattr(squeeze, "grip_share", first_cannot)
+    _, result, _, _ = _run(tmp_path, "squeeze", lambda doc: doc["pipeline"].update(top=1, fallback=8))
+    first, chosen = result["rejected"][0], result["chosen"]
+    assert first["rank"] == 1 and first["tries"] == [] and first["reason"].startswith("no squeeze")
+    assert "min_grip = 0.05" in first["reason"] and chosen is not None and chosen["fallback"] is True
+    assert all(real(e["contact_points"], e["contact_normals"], 0.6) >= 0.05 for e in result["rejected"][1:] + [chosen])
+    calls.clear()
+    _, result, _, _ = _run(tmp_path, "no-squeeze-test", lambda doc: doc["pipeline"].update(top=1, min_grip=0.0))
+    assert calls == [] and result["chosen"]["rank"] == 1

@@ -90,3 +90,26 @@ def test_the_grip_that_holds_w_r_keeps_every_vertex_in_its_cone():
             assert t - 1e-9 <= normal <= CAP * 1.0 + 1e-9 and tangential <= 0.8 * normal + 1e-9
     heavy = 50 * W  # past what 2 rho of squeeze can hold: no margin
     assert grip_force(X, N, 0.8, rho=1.0, loads=(B, heavy))[1] <= 1e-9
+
+
+def test_the_grip_share_is_scale_free_frame_free_and_grows_with_friction():
+    """``grip_share`` (the pipeline's ``min_grip`` test): 1 for an antipodal pair, 0 for contacts on one
+    face; the same for the object scaled and moved (a share of forces: no length in it); turned, within
+    what the pyramids' own turn about each normal allows (each lies between the cones of mu cos(pi/F)
+    and mu); never smaller with more friction (every pyramid holds the smaller one)."""
+    from rexfs.robots.squeeze import grip_share
+    from rexfs.spatial import rpy_matrix
+
+    assert grip_share([[0.05, 0, 0], [-0.05, 0, 0]], [[1.0, 0, 0], [-1.0, 0, 0]], 0.5) == pytest.approx(1.0)
+    assert grip_share([[0.0, 0, 0.02], [0.03, 0, 0.02], [0.0, 0.03, 0.02]], np.tile([0.0, 0, 1], (3, 1)), 0.5) \
+        == pytest.approx(0.0, abs=1e-9)
+    X, N = _sphere_grasp(seed=11, m=3)
+    X[:, 2] += 0.03  # three contacts on a cap: some internal force, not an equal one
+    share = grip_share(X, N, 0.4)
+    assert 1e-3 < share < 1
+    assert grip_share(7.0 * X + [0.4, -0.2, 0.9], N, 0.4) == pytest.approx(share, rel=1e-6, abs=1e-9)
+    R, shrink = rpy_matrix(0.3, -1.1, 2.0), np.cos(np.pi / FACETS)
+    turned = grip_share(X @ R.T, N @ R.T, 0.4)
+    assert grip_share(X, N, 0.4 * shrink) - 1e-9 <= turned <= grip_share(X, N, 0.4 / shrink) + 1e-9
+    shares = [grip_share(X, N, mu) for mu in (0.2, 0.4, 0.8)]
+    assert shares[0] <= shares[1] + 1e-9 <= shares[2] + 2e-9
