@@ -166,7 +166,7 @@ def main(argv=None) -> int:
           "own); rho: the largest contact force the grasp needs for any wrench of W_R (N). Baseline: the same "
           "pipeline on random feasible combinations of the same candidates that pass the hand's reach test "
           "(`[pipeline] order = \"random\"`, seed 0), tried in the order drawn: what the certified ranking buys. "
-          "Fallback: the bundled configs' `[pipeline] fallback = 64` -- when none of the ranking's 128 best is "
+          "Fallback: the bundled configs' `[pipeline] fallback = 128` -- when none of the ranking's 128 best is "
           "reachable, random feasible combinations tried lowest rho first (not covered by the optimum's "
           "certificate; their rho says what they cost). "
           + ("`[collision] tip_body = true`: a fingertip's whole rigid body, its distal phalanx included, may press "
