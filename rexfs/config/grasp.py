@@ -81,6 +81,10 @@ class PipelineSection(Section):
                             "contacts admit no internal force (G f = 0, in the friction pyramids, every normal force "
                             "at most rho) pressing every contact with at least this share of rho is skipped before "
                             "the hand is asked (rexfs.robots.squeeze.grip_share; 0: none skipped)")
+    hold: Boolean = Field(True, description="with collision avoidance on, reject a posture whose joints' springs "
+                          "(the hand's stiffness model, rexfs.robots.squeeze) hold W_R from no grip force -- some "
+                          "vertex would leave a friction pyramid -- and try the next combination (false: keep it, "
+                          "squeezed by the internal force alone; a singular model rejects nothing)")
 
 
 class FingerSection(Section):
@@ -192,6 +196,7 @@ class GraspJob:
     seed: int = 0
     fallback: int = 0
     min_grip: float = 0.0
+    hold: bool = False
 
 
 @dataclass(frozen=True)
@@ -307,7 +312,7 @@ def parse_grasp(doc: dict, source: str, base_dir: Path | None = None, name: str 
     return GraspJob(cfg, problem, chain, palm, path, position, _rpy_deg(rpy), K, hs, p.hand_attempts, faces,
                     {"max_iter": p.max_iter, "restarts": p.restarts, "clearance": p.finger_clearance,
                      "max_assignments": p.assignments},
-                    m.scene, m.collision, base_dir, p.order, p.seed, p.fallback, p.min_grip)
+                    m.scene, m.collision, base_dir, p.order, p.seed, p.fallback, p.min_grip, p.hold)
 
 
 def parse(doc: dict, source: str, base_dir: Path, *, name: str | None = None) -> GraspSpec:

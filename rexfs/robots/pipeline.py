@@ -315,6 +315,13 @@ def _first_reachable(job: GraspJob, prep, res, top: list, progress, deadline) ->
             if trial.check["ok"] is False:
                 ans, item["reason"], item["check"] = None, f"pinocchio check failed: {trial.check['message']}", \
                     trial.check
+        chosen = None if ans is None else _chosen(job, prep, item, ans, world_p, world_n, c.mu[idx], rho,
+                                                  accept is not None)
+        grip = ((chosen or {}).get("postures") or {}).get("grip") or {}
+        if job.hold and grip.get("holds") is False:
+            ans, item["reason"] = None, ("the hand's stiffness model holds W_R from no grip force at this posture "
+                                         "(some vertex leaves a friction pyramid): [pipeline] hold")
+            item["postures"] = chosen["postures"]
         if ans is None:
             item.setdefault("reason", reason(tries, len(faces)))
             trial.rejected.append(item)
@@ -327,7 +334,7 @@ def _first_reachable(job: GraspJob, prep, res, top: list, progress, deadline) ->
                 queue = [{**e, "rank": len(top) + k + 1, "fallback": True,
                           "contacts": [int(kept[i]) for i in e["contacts"]]} for k, e in enumerate(drawn)]
             continue
-        trial.chosen = _chosen(job, prep, item, ans, world_p, world_n, c.mu[idx], rho, accept is not None)
+        trial.chosen = chosen
         break
     if progress:
         done = len(trial.rejected) + (trial.chosen is not None)

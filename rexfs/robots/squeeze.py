@@ -20,9 +20,10 @@ certified optimum, what the best force distribution needs; the springs' distribu
 best). An LP (HiGHS). When no such force keeps a positive margin (or the posture is singular), the
 grip falls back to the internal force with every normal force at most rho and the largest least
 normal force: it holds the object by itself, whatever the springs do with W_R. ``grip.rule`` says
-which. When no internal force presses every contact either (``min_normal <= 0``: the contacts cannot
-squeeze the object on their own, e.g. a grasp that leans on gravity), the squeeze is the grasp
-posture.
+which, and ``grip.holds`` whether the stiffness model held (None: singular, e.g. a parallel
+gripper's one motor; the pipeline's ``[pipeline] hold`` rejects a posture where it is False). When
+no internal force presses every contact either (``min_normal <= 0``: the contacts cannot squeeze the
+object on their own, e.g. a grasp that leans on gravity), the squeeze is the grasp posture.
 
 **The pregrasp** opens each fingertip back by ``distance`` (m) along its contact's outward normal
 (or by a half, a quarter of it, the first the hand can make: ``pregrasp_distance`` says which), the
@@ -140,7 +141,9 @@ def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, wrenches=Non
     """The ``postures`` block of a chosen grasp (module docstring): ``grasp``, ``squeeze`` and
     ``pregrasp`` (every actuated joint, rad or m; the pregrasp None when not found), ``stiffness``,
     ``pregrasp_distance``, ``grip`` (the forces, N, world frame, the margin and the rule that chose
-    them) and the hand's ``joints`` (the ones that move). ``guard``: the job's
+    them, and ``holds``: whether the hand's stiffness model holds every W_R vertex from some grip --
+    None when it is singular or no W_R is given) and the hand's ``joints`` (the ones that move).
+    ``guard``: the job's
     :class:`~.clearance.CollisionGuard` (its pinocchio model and floating hand); ``wrenches``: W_R in
     the world frame (a :class:`~rexfs.problem.wrench_set.WrenchSet`; None: the grip that holds the
     object by itself)."""
@@ -160,12 +163,12 @@ def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, wrenches=Non
     J = cm.point_jacobians(np.array(joints), X)  # (m, 3, free)
     index = {n: k for k, n in enumerate(cm.free)}
     K = np.array([slide_stiffness if chain.joint(n).kind == "prismatic" else stiffness for n in hand])
-    f, least, rule = None, 0.0, INTERNAL
+    f, least, rule, holds = None, 0.0, INTERNAL, None
     if wrenches is not None:
         B = response(J[:, :, [index[n] for n in hand]].reshape(-1, len(hand)), K, X, wrenches.origin)
         if B is not None:
             f, least = grip_force(X, N, mu, rho, loads=(B, wrenches.vertices))
-            rule = HOLDS
+            rule, holds = HOLDS, f is not None and least > 0
         if f is None or least <= 0:
             f, least, rule = None, 0.0, INTERNAL
     if f is None:
@@ -197,6 +200,6 @@ def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, wrenches=Non
     return {"stiffness": stiffness, "slide_stiffness": slide_stiffness, "pregrasp_distance": opened, "joints": hand,
             "grasp": dict(angles), "squeeze": squeeze, "pregrasp": pregrasp,
             "pregrasp_message": why if pregrasp is None else "collision-free",
-            "grip": {"forces": None if f is None else f.tolist(), "rule": rule, "margin": least,
+            "grip": {"forces": None if f is None else f.tolist(), "rule": rule, "margin": least, "holds": holds,
                      "min_normal": 0.0 if f is None else float(np.min(np.einsum("kd,kd->k", -f, N) /
                                                                       np.linalg.norm(N, axis=1)))}}

@@ -251,3 +251,30 @@ def test_a_combination_that_cannot_squeeze_is_skipped_before_the_hand(tmp_path, 
     calls.clear()
     _, result, _, _ = _run(tmp_path, "no-squeeze-test", lambda doc: doc["pipeline"].update(top=1, min_grip=0.0))
     assert calls == [] and result["chosen"]["rank"] == 1
+
+
+def test_a_posture_whose_springs_do_not_hold_w_r_is_rejected(tmp_path, monkeypatch):
+    """``[pipeline] hold``: a posture from which the hand's stiffness model holds W_R from no grip
+    force (here the first found, forced) is rejected with that reason and its postures, and the next
+    combination is tried; ``hold = false`` keeps it; a singular model (the Panda's one motor:
+    ``holds`` None) rejects nothing."""
+    import rexfs.robots.squeeze as squeeze
+
+    real, calls = squeeze.squeeze_postures, []
+
+    def first_does_not_hold(*args, **kwargs):
+        out = real(*args, **kwargs)
+        calls.append(out["grip"]["holds"])
+        if len(calls) == 1:
+            out["grip"]["holds"] = False
+        return out
+
+    monkeypatch.setattr(squeeze, "squeeze_postures", first_does_not_hold)
+    _, result, _, _ = _run(tmp_path, "hold", lambda doc: doc["pipeline"].update(top=1, fallback=8))
+    first, chosen = result["rejected"][0], result["chosen"]
+    assert first["rank"] == 1 and "[pipeline] hold" in first["reason"] and first["postures"]["grip"]["holds"] is False
+    assert chosen is not None and chosen["fallback"] is True and chosen["postures"]["grip"]["holds"] is None
+    assert calls[0] is None  # the Panda's real answer: singular, rejects nothing
+    calls.clear()
+    _, result, _, _ = _run(tmp_path, "keep", lambda doc: doc["pipeline"].update(top=1, hold=False))
+    assert result["chosen"]["rank"] == 1 and result["chosen"]["postures"]["grip"]["holds"] is False
