@@ -149,7 +149,7 @@ def _check_postures(res):
     X, N = np.array(ch["contact_points"]), np.array(ch["contact_normals"])
     assert np.abs(f.sum(0)).max() <= 1e-7 and (np.einsum("kd,kd->k", -f, N) >= P["grip"]["min_normal"] - 1e-9).all()
     assert P["grip"]["min_normal"] > 0
-    assert P["grip"]["holds"] is True and "stiffness response" in P["grip"]["rule"]  # [pipeline] hold: the springs hold W_R
+    assert P["grip"]["holds"] is True and "stiffness response" in P["grip"]["rule"]  # [pipeline] hold
     model = pin.buildModelFromUrdf(res["urdf"])
     data = model.createData()
 
