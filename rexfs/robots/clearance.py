@@ -373,23 +373,35 @@ def tip_radii(faces) -> np.ndarray:
     return np.array([float(f.radius) if hasattr(f, "radius") else 0.0 for f in faces])
 
 
-def tips_kept_apart(guard: CollisionGuard, faces) -> np.ndarray:
+def tips_kept_apart(chain, faces, excluded, self_collision: bool = True) -> np.ndarray:
     """``(F, F)`` booleans: whether the collision model keeps fingertips ``a`` and ``b`` apart --
     self-collision on, their links on different rigid bodies that no moving joint joins, and no pair
-    of their elements excluded for overlapping at the zero posture (:func:`rexfs.collision.
-    certificate.self_pairs`). Pairs whose elements never meet in any posture count as kept: they
-    cannot overlap either."""
+    of their elements among the ``excluded`` ones (element names, overlapping at the zero posture:
+    :func:`rexfs.collision.certificate.self_pairs`). Pairs whose elements never meet in any posture
+    count as kept: they cannot overlap either."""
     F = len(faces)
     out = np.zeros((F, F), bool)
-    if not guard.self_collision:
+    if not self_collision:
         return out
-    chain = guard.chain
     body = chain.rigid_bodies()
     adjacent = {frozenset((body[j.parent], body[j.child])) for j in chain.joints if j.kind != "fixed"}
-    excluded = {frozenset((a.split("#")[0], b.split("#")[0])) for a, b in guard.model.excluded}
+    excluded = {frozenset((a.split("#")[0], b.split("#")[0])) for a, b in excluded}
     for a in range(F):
         for b in range(F):
             la, lb = faces[a].link, faces[b].link
             out[a, b] = (a != b and body[la] != body[lb] and frozenset((body[la], body[lb])) not in adjacent
                          and frozenset((la, lb)) not in excluded)
     return out
+
+
+def reach_test(chain, palm: str, faces, excluded=None, self_collision: bool = True):
+    """``test(points, normals) -> bool``: the hand's reach test (:func:`hand_compatible`) of contacts
+    at world ``points`` with outward ``normals``, the tip spheres kept apart as the collision model
+    keeps them (``excluded``: its self-collision exclusions; None: collision avoidance off, no tip
+    rule). The pipeline's and ``rexfs verify``'s one rule."""
+    balls, radii = reach_balls(chain, palm, faces), tip_radii(faces)
+    apart = None if excluded is None else tips_kept_apart(chain, faces, excluded, self_collision)
+
+    def test(points, normals) -> bool:
+        return hand_compatible(points, balls, normals, radii, apart)
+    return test

@@ -127,21 +127,16 @@ def _squeezes(job, points, normals, mu) -> float | None:
 
 def _reach_test(job, prep):
     """``test(idx) -> bool``: the hand's reach test of the touchable candidates ``idx`` at the object's
-    pose (:func:`~.clearance.hand_compatible`), the tip spheres kept apart when the collision model
-    keeps them apart (:func:`~.clearance.tips_kept_apart`; collision avoidance on)."""
-    from .clearance import hand_compatible, reach_balls, tip_radii, tips_kept_apart
+    pose (:func:`~.clearance.reach_test`), the tip spheres kept apart as the collision model keeps
+    them (collision avoidance on)."""
+    from .clearance import reach_test
 
-    balls = reach_balls(job.chain, job.palm, job.faces)
     c = prep.problem.candidates
     world, normals = c.points @ prep.rotation.T + prep.position, c.normals @ prep.rotation.T
     guard = prep.guard if prep.guard is not None and prep.guard.shapes else None
-    apart = None if guard is None else tips_kept_apart(guard, job.faces)
-    radii = tip_radii(job.faces)
-
-    def test(idx) -> bool:
-        idx = list(idx)
-        return hand_compatible(world[idx], balls, normals[idx], radii, apart)
-    return test
+    test = reach_test(job.chain, job.palm, job.faces, None if guard is None else guard.model.excluded,
+                      guard is not None and guard.self_collision)
+    return lambda idx: test(world[list(idx)], normals[list(idx)])
 
 
 def _random_top(problem, K: int, job, prep):

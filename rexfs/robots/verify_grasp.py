@@ -11,7 +11,12 @@ elements read by :func:`rexfs.collision.urdf_collision_shapes`, it checks that
 * every separating plane of ``chosen.collision.planes`` separates its pair, every close pair has
   one (the links' pairs among them, unless ``[collision] self_collision = false``), every link
   clears the table (:func:`rexfs.collision.verify_planes`);
-* what ``result.json`` says about the scene (object pose, rules, pieces) is what was rebuilt.
+* what ``result.json`` says about the scene (object pose, rules, pieces) is what was rebuilt;
+* the search block's claims (:func:`_ranking`): every combination of ``search.top`` -- the K the
+  hand was asked about, "the best the hand can make" -- has contacts a fingertip can touch, passes
+  the hand's reach test re-derived from the URDF (:func:`~.clearance.reach_test`) and costs the rho
+  it says (Subproblem 1 solved again), in order of rho for the ranking; the chosen combination is
+  one of them, or says it is the fallback's and passes the same tests.
 
 It trusts no solver output: the planes are data, checked by support functions.
 """
@@ -93,6 +98,54 @@ def verify_grasp(result: dict, config: dict, source: str) -> list[str]:
                         job.collision.self_collision)
     if not rep["ok"]:
         problems.append(f"collision certificate: {rep['message']}")
+    return problems + _ranking(job, result, R, p, scene, rules, shapes)
+
+
+def _ranking(job, result: dict, R, p, scene, rules, shapes) -> list[str]:
+    """The problems with the search block's claims (module docstring), re-derived from the config,
+    the URDF and the scene."""
+    from ..collision.certificate import self_pairs
+    from ..search.common import evaluate
+    from .clearance import reach_test, task_in_object_frame, touchable
+
+    search, chosen = result.get("search") or {}, result["chosen"]
+    problem = task_in_object_frame(job, R)
+    c = problem.candidates
+    world_p, world_n = c.points @ R.T + p, c.normals @ R.T
+    try:
+        top = [([int(i) for i in e["contacts"]], float(e["rho"])) for e in search["top"]]
+        picked = [int(i) for i in chosen["contacts"]]
+    except (KeyError, TypeError, ValueError):
+        return ["result.json: search.top: each entry needs its contacts and rho"]
+    keep, _ = touchable(job.faces, world_p, world_n, scene, rules)
+    own = job.collision.self_collision
+    test = reach_test(job.chain, job.palm, job.faces, self_pairs(job.chain, shapes)[1] if own else (), own)
+    problems = []
+
+    def claim(where: str, idx: list, rho: float | None) -> None:
+        if len(idx) != problem.fingers or len(set(idx)) != len(idx) or not all(0 <= i < c.n for i in idx):
+            problems.append(f"result.json: {where}: not {problem.fingers} distinct candidates")
+        elif not keep[idx].all():
+            problems.append(f"result.json: {where}: a contact no fingertip can touch at the object's pose")
+        elif not test(world_p[idx], world_n[idx]):
+            problems.append(f"result.json: {where}: fails the hand's reach test re-derived from the URDF")
+        elif rho is not None and not np.isclose(evaluate(problem, tuple(sorted(idx)), total=False).rho, rho,
+                                                rtol=1e-6, atol=1e-9):
+            problems.append(f"result.json: {where}: rho {rho:.6g} is not what Subproblem 1 gives")
+
+    for k, (idx, rho) in enumerate(top):
+        claim(f"search.top[{k}]", idx, rho)
+    if search.get("hand_compatible") != len(top):
+        problems.append(f"result.json: search.hand_compatible: {search.get('hand_compatible')} for {len(top)} "
+                        "combinations in search.top")
+    rhos = [rho for _, rho in top]
+    slack = max(float(job.cfg.tol), 1e-9)  # the search ranks to its tolerance
+    if search.get("order") == "rank" and any(b < a * (1 - slack) for a, b in zip(rhos, rhos[1:])):
+        problems.append("result.json: search.top: the ranking's combinations are not in order of rho")
+    if chosen.get("fallback"):
+        claim("chosen.contacts (the fallback's)", picked, None)
+    elif sorted(picked) not in [sorted(idx) for idx, _ in top]:
+        problems.append("result.json: chosen.contacts: not one of search.top, and not the fallback's")
     return problems
 
 

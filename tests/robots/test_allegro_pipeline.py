@@ -69,6 +69,7 @@ def test_ur5_allegro_picks_the_banana_from_the_table_collision_free(tmp_path, mo
     assert all("floating" in t for t in floating)  # the hand's postures came from the floating hand
     assert main(["verify", str(out)]) == 0
     assert "collision certificate verified" in capsys.readouterr().out
+    _forge_the_ranking(out, res, tmp_path)
     _check_postures(res)
     import rexfs
     from rexfs.control import ForceController, grasp_of
@@ -133,6 +134,43 @@ def _check_export(out, res):
     record = json.loads((out / "grasp.export.json").read_text())
     assert record["format"] == "rexfs-grasp-export/1" and record["joint_angles"] == ch["joint_angles"]
     assert [c["finger_link"] for c in record["contacts"]] == ch["finger_faces"] and record["rho"] == ch["rho"]
+
+
+def _forge_the_ranking(out, res, tmp_path):
+    """``rexfs verify`` re-derives the search block's claims: a ranked combination whose rho is
+    lowered, or whose contacts are swapped for two whose tip spheres would overlap (the reach test,
+    re-derived from the URDF), or that is dropped from the top, fails it."""
+    from rexfs.config.grasp import parse_grasp
+    from rexfs.robots.verify_grasp import verify_grasp_dir
+
+    job = parse_grasp(read_toml(out / "config.toml"), str(out / "config.toml"))
+    R, p = np.array(res["object_pose"]["rotation"]), np.array(res["object_pose"]["position"])
+    c = job.problem.candidates
+    centres = c.points @ R.T + p + 0.012 * (c.normals @ R.T)
+    kept = sorted({i for e in res["search"]["top"] for i in e["contacts"]})  # touchable ones
+    d = np.linalg.norm(centres[kept][:, None] - centres[kept][None], axis=2) + np.eye(len(kept))
+    a, b = np.unravel_index(np.argmin(d), d.shape)
+    assert d[a, b] < 0.024  # two tip spheres (12 mm) there would overlap
+    first = res["search"]["top"][0]["contacts"]
+    others = [i for i in first if i not in (kept[a], kept[b])][:2]
+
+    def forged(name, change):
+        dst = tmp_path / name
+        dst.mkdir()
+        for f in out.iterdir():
+            if f.is_file():
+                (dst / f.name).write_bytes(f.read_bytes())
+        doc = json.loads((dst / "result.json").read_text())
+        change(doc)
+        (dst / "result.json").write_text(json.dumps(doc))
+        return verify_grasp_dir(dst)
+
+    rep = forged("rho", lambda d: d["search"]["top"][0].update(rho=0.9 * d["search"]["top"][0]["rho"]))
+    assert not rep.ok and any("not what Subproblem 1 gives" in m for m in rep.problems)
+    rep = forged("reach", lambda d: d["search"]["top"][0].update(contacts=[kept[a], kept[b], *others]))
+    assert not rep.ok and any("fails the hand's reach test" in m for m in rep.problems)
+    rep = forged("dropped", lambda d: d["search"]["top"].pop(0))
+    assert not rep.ok and any("search.hand_compatible" in m for m in rep.problems)
 
 
 def _check_postures(res):

@@ -160,7 +160,7 @@ def test_the_reach_test_keeps_the_tip_spheres_apart():
     job = parse_grasp(resolve_paths(read_toml(cfg), cfg.parent), str(cfg))
     guard = prepare(job).guard
     balls, radii, apart = reach_balls(job.chain, job.palm, job.faces), tip_radii(job.faces), \
-        tips_kept_apart(guard, job.faces)
+        tips_kept_apart(job.chain, job.faces, guard.model.excluded)
     assert apart.sum() == 12 and not apart.diagonal().any()  # every pair of the four fingertips
     rng, passed = np.random.default_rng(1), 0
     for _ in range(200):
@@ -178,8 +178,7 @@ def test_the_reach_test_keeps_the_tip_spheres_apart():
     n = np.tile([0.0, 0, 1.0], (4, 1))  # the first two spheres' centres 18 mm apart: radii 12 mm overlap
     assert not hand_compatible(x, balls, n, radii, apart)
     assert hand_compatible(x, balls) and hand_compatible(x, balls, n, radii, np.zeros_like(apart))
-    guard.self_collision = False
-    assert not tips_kept_apart(guard, job.faces).any()
+    assert not tips_kept_apart(job.chain, job.faces, guard.model.excluded, self_collision=False).any()
 
 
 def test_collision_avoidance_off_says_so(tmp_path):
