@@ -46,6 +46,21 @@ def _align(normal) -> np.ndarray:
     return np.eye(3) + K + K @ K * ((1 - c) / (v @ v))
 
 
+_STABLE = {}  # mesh digest -> trimesh's stable poses (seconds per mesh; a process asks again and again)
+
+
+def stable_poses(mesh) -> tuple[np.ndarray, np.ndarray]:
+    """``(transforms, probabilities)``: trimesh's ``compute_stable_poses`` of ``mesh`` (deterministic),
+    computed once per mesh content in a process (a run, its verification, a script's many runs)."""
+    from ..collision.decompose import mesh_digest
+
+    key = mesh_digest(mesh.vertices, mesh.faces)
+    if key not in _STABLE:
+        _STABLE[key] = tuple(np.asarray(a, float) for a in mesh.compute_stable_poses())
+    transforms, probs = _STABLE[key]
+    return transforms.copy(), probs.copy()
+
+
 def place_object(job) -> tuple[np.ndarray, np.ndarray, dict]:
     """``(R, p, info)``: the object frame in the robot base frame (``x_world = R x + p``) and what
     placed it (the stable pose's index and probability, with a table)."""
@@ -53,7 +68,7 @@ def place_object(job) -> tuple[np.ndarray, np.ndarray, dict]:
     if sc is None or sc.stable_pose is None:
         return job.rotation, job.position, {}
     mesh = job.problem.geometry.to_trimesh()
-    transforms, probs = mesh.compute_stable_poses()
+    transforms, probs = stable_poses(mesh)
     order = np.argsort(-np.asarray(probs), kind="stable")
     if sc.stable_pose >= len(order):
         raise InputError(f"scene.stable_pose: the object has {len(order)} stable poses (0 to {len(order) - 1})",
