@@ -158,10 +158,10 @@ def _random_top(problem, K: int, job, prep):
         if idx in seen or not reaches(idx):
             continue
         seen.add(idx)
-        if _squeezes(job, world[list(idx)], c.normals[list(idx)] @ prep.rotation.T, c.mu[list(idx)]) is not None:
-            continue
         ev = evaluate(problem, idx, total=False)
-        if ev.rho is not None and np.isfinite(ev.rho):
+        if ev.rho is None or not np.isfinite(ev.rho):
+            continue
+        if _squeezes(job, world[list(idx)], c.normals[list(idx)] @ prep.rotation.T, c.mu[list(idx)]) is None:
             top.append({"rank": len(top) + 1, "rho": float(ev.rho), "contacts": list(idx)})
     return drawn, top
 

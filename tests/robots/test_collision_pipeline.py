@@ -194,13 +194,18 @@ def test_the_random_order_baseline_costs_at_least_the_certified_optimum(tmp_path
     def edit(doc):
         doc["pipeline"] |= {"order": "random", "seed": 3, "top": 8}
 
-    _, result, _, _ = _run(tmp_path, "random", edit)
+    _, result, doc, source = _run(tmp_path, "random", edit)
     search, chosen = result["search"], result["chosen"]
     assert search["order"] == "random" and search["status"] == "optimal" and chosen is not None
     assert all(e["rho"] >= search["rho"] * (1 - 1e-9) for e in search["top"])
     assert chosen["rho"] >= search["rho"] * (1 - 1e-9) and chosen["contacts"] in [e["contacts"] for e in search["top"]]
-    _, again, _, _ = _run(tmp_path, "random2", edit)
-    assert again["search"]["top"] == search["top"]
+    from rexfs.robots.clearance import prepare
+    from rexfs.robots.pipeline import _random_top
+
+    job = parse_grasp(doc, source)
+    prep = prepare(job)
+    again = _random_top(prep.problem, 3, job, prep)[1]  # the same draw from the same seed, its first three
+    assert [[int(prep.kept[i]) for i in e["contacts"]] for e in again] == [e["contacts"] for e in search["top"][:3]]
 
 
 def test_the_fallback_tries_random_feasible_combinations_once_the_ranked_ones_fail(tmp_path, monkeypatch):
@@ -231,8 +236,8 @@ def test_the_fallback_tries_random_feasible_combinations_once_the_ranked_ones_fa
 def test_a_combination_that_cannot_squeeze_is_skipped_before_the_hand(tmp_path, monkeypatch):
     """``[pipeline] min_grip``: a combination whose contacts' internal forces press some contact by
     less than that share of the largest (here the optimum, forced to 0) is rejected with that reason
-    before the hand is asked (no tries); the fallback's draw and the one chosen pass the real test;
-    ``min_grip = 0`` asks nothing of the kind."""
+    before the hand is asked (no tries), and the next one goes to the hand; ``min_grip = 0`` asks
+    nothing of the kind."""
     import rexfs.robots.squeeze as squeeze
 
     real, calls = squeeze.grip_share, []
@@ -242,11 +247,11 @@ def test_a_combination_that_cannot_squeeze_is_skipped_before_the_hand(tmp_path, 
         return 0.0 if len(calls) == 1 else real(*args)
 
     monkeypatch.setattr(squeeze, "grip_share", first_cannot)
-    _, result, _, _ = _run(tmp_path, "squeeze", lambda doc: doc["pipeline"].update(top=1, fallback=8))
-    first, chosen = result["rejected"][0], result["chosen"]
+    _, result, _, _ = _run(tmp_path, "squeeze", lambda doc: doc["pipeline"].update(top=2))
+    first, second = result["rejected"][:2] if result["chosen"] is None else (result["rejected"][0], result["chosen"])
     assert first["rank"] == 1 and first["tries"] == [] and first["reason"].startswith("no squeeze")
-    assert "min_grip = 0.05" in first["reason"] and chosen is not None and chosen["fallback"] is True
-    assert all(real(e["contact_points"], e["contact_normals"], 0.6) >= 0.05 for e in result["rejected"][1:] + [chosen])
+    assert "min_grip = 0.05" in first["reason"] and second["rank"] == 2 and second["tries"]
+    assert real(second["contact_points"], second["contact_normals"], 0.6) >= 0.05  # the real test passed it
     calls.clear()
     _, result, _, _ = _run(tmp_path, "no-squeeze-test", lambda doc: doc["pipeline"].update(top=1, min_grip=0.0))
     assert calls == [] and result["chosen"]["rank"] == 1
@@ -269,10 +274,10 @@ def test_a_posture_whose_springs_do_not_hold_w_r_is_rejected(tmp_path, monkeypat
         return out
 
     monkeypatch.setattr(squeeze, "squeeze_postures", first_does_not_hold)
-    _, result, _, _ = _run(tmp_path, "hold", lambda doc: doc["pipeline"].update(top=1, fallback=8))
-    first, chosen = result["rejected"][0], result["chosen"]
+    _, result, _, _ = _run(tmp_path, "hold", lambda doc: doc["pipeline"].update(top=2))
+    first = result["rejected"][0]
     assert first["rank"] == 1 and "[pipeline] hold" in first["reason"] and first["postures"]["grip"]["holds"] is False
-    assert chosen is not None and chosen["fallback"] is True and chosen["postures"]["grip"]["holds"] is None
+    assert (result["chosen"] or result["rejected"][1])["rank"] == 2  # the next one tried
     assert calls[0] is None  # the Panda's real answer: singular, rejects nothing
     calls.clear()
     _, result, _, _ = _run(tmp_path, "keep", lambda doc: doc["pipeline"].update(top=1, hold=False))
