@@ -28,7 +28,7 @@ from rexfs.cli import main as rexfs
 from rexfs.config.common import read_toml
 from rexfs.experiments.runner import resolve_paths
 from rexfs.io import write_text_atomic
-from _outputs import RESULTS, ROOT, fail, output_dir
+from _outputs import BAD_INPUT, RESULTS, ROOT, fail, output_dir
 
 SCRIPT = "hand_physics.py"
 MESHES = ("mustard_bottle", "power_drill", "banana", "gelatin_box", "master_chef_can")
@@ -113,7 +113,7 @@ def _case(text: str) -> tuple[str, int | None]:
     mesh, _, pose = text.strip().partition(":")
     if mesh not in MESHES or (pose and (not pose.isdigit() or int(pose) not in POSES)):
         fail(SCRIPT, f"--only: {text!r} is not a mesh of {', '.join(MESHES)} with an optional :pose of "
-                     f"{', '.join(map(str, POSES))}")
+                     f"{', '.join(map(str, POSES))}", BAD_INPUT)
     return mesh, int(pose) if pose else None
 
 
@@ -127,12 +127,12 @@ def main(argv=None) -> int:
                     "banana,gelatin_box:0 (a check; the table is not committed)")
     args = ap.parse_args(argv)
     name = "hand_physics_tip_body.md" if args.tip_body else "hand_physics.md"
-    partial = args.quick or args.only
-    out = output_dir(SCRIPT, args.out, RESULTS, not partial, "--only" if args.only else "--quick")
     cases = [("banana", None), ("banana", 0)] if args.quick else \
         [(m, None) for m in MESHES] + [(m, p) for m in MESHES for p in POSES]
     if args.only:
         cases = [_case(c) for c in args.only.split(",")]
+    partial = args.quick or args.only
+    out = output_dir(SCRIPT, args.out, RESULTS, not partial, "--only" if args.only else "--quick")
     rows = []
     with tempfile.TemporaryDirectory() as work:
         for mesh, pose in cases:

@@ -14,6 +14,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 import _outputs  # noqa: E402
 import bench_search  # noqa: E402
+import hand_physics  # noqa: E402
 import table1  # noqa: E402
 
 
@@ -49,6 +50,15 @@ def test_table1_with_another_method_refuses_the_committed_table(monkeypatch):
     with pytest.raises(SystemExit) as e:
         table1.main(["--method", "fast", "--out", "results"])
     assert e.value.code == 2
+
+
+def test_hand_physics_rows_named_by_only_refuse_the_committed_table_and_unknown_rows(monkeypatch, capsys):
+    monkeypatch.setattr(hand_physics, "pipeline", lambda *a, **k: pytest.fail("ran before checking its arguments"))
+    for argv in (["--only", "banana:1", "--out", "results"], ["--only", "banana:7"], ["--only", "teapot"]):
+        with pytest.raises(SystemExit) as e:
+            hand_physics.main(argv)
+        assert e.value.code == 2
+    assert "teapot" in capsys.readouterr().err
 
 
 def _row(method, status, rho=1.0, contacts=(1, 2)):
