@@ -133,7 +133,7 @@ def grip_share(points, normals, mu) -> float:
     is homogeneous: the share does not depend on rho): 0 when the contacts cannot squeeze the object
     on their own, 1 when some internal force presses every contact equally. The pipeline's
     ``[pipeline] min_grip`` test, before the hand is asked."""
-    return max(grip_force(points, normals, mu, 1.0)[1], 0.0)
+    return max(0.0, grip_force(points, normals, mu, 1.0)[1])  # 0.0, never -0.0
 
 
 def squeeze_postures(guard, contacts, angles: dict, mu, rho: float, wrenches=None, *, stiffness: float = STIFFNESS,
