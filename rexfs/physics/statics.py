@@ -29,7 +29,7 @@ def _balance(plan, j: int, push: float):
     ``b`` the normal forces' wrench, negated) and per contact the column indices of its cone's
     entries, each scaled by ``1 / mu`` (tangential) or ``1 / mu_t`` (torsion)."""
     P, N = plan.points, plan.normals
-    fn = plan.normal_forces[j] * push
+    fn = np.maximum(plan.normal_forces[j] * push, 0.0)  # a solver's -1e-9 is no force (a cone s fn < 0: none)
     cols, cones, b = [], [], np.zeros(6)
     for i, (p, n) in enumerate(zip(P, N)):
         b -= fn[i] * np.r_[-n, np.cross(p, -n)]

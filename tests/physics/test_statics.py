@@ -7,6 +7,7 @@ there is a slip the check missed (a 0.3 s slip threshold alone passed the mustar
 3 % less friction than statics allows)."""
 
 import cvxpy as cp
+import numpy as np
 import pytest
 import trimesh
 
@@ -75,6 +76,27 @@ def test_statics_agrees_with_an_independent_cvxpy_formulation(grasp):
     assert min(load_bounds(p, j)[1] for j in range(len(p.vertices))) == pytest.approx(1.0, abs=1e-6)
     # more friction buys load, harder pushes buy friction
     assert load_bounds(p, 0, mu=1.2)[1] > 1.0 and friction_bound(p, 0, push=1.5) < 1.0
+
+
+def test_a_contact_the_plan_does_not_press_counts_as_no_force_not_a_negative_one(grasp):
+    """A contact the plan leaves unloaded, as a solver writes it (-1e-9 N), adds nothing: its cone is
+    ``|t| <= 0``, not ``|t| <= s x (-1e-9)`` (which only s = 0 satisfies: statics once found no
+    friction factor at all for the UR5 + Allegro mustard grasp that MuJoCo held)."""
+    from dataclasses import replace
+
+    _, _, p = grasp
+    n = np.array([0.0, 0.0, 1.0])
+
+    def extra(force):  # a fourth contact on top, pressing ``force`` (N, along -n) at every vertex
+        f = np.concatenate([p.forces, np.broadcast_to(-force * n, (len(p.vertices), 1, 3))], axis=1)
+        return replace(p, points=np.vstack([p.points, [0.0, 0.0, 0.5]]), normals=np.vstack([p.normals, n]),
+                       mu=np.append(p.mu, 0.5), forces=f)
+
+    nearly = extra(-1e-9)
+    assert (nearly.normal_forces[:, -1] < 0).all()
+    for j in range(len(p.vertices)):
+        assert friction_bound(nearly, j) == pytest.approx(friction_bound(p, j), abs=1e-6)
+        assert load_bounds(nearly, j) == pytest.approx(load_bounds(p, j), abs=1e-6)
 
 
 def test_statics_of_a_frictionless_contact_model_is_a_balance_check(grasp):
