@@ -175,7 +175,8 @@ class GraspConfig(SearchSections):
 class GraspJob:
     """A validated ``job = "grasp"`` config: the search config and problem (candidates filtered),
     the robot, the object pose ``(position, rotation)``, ``top`` K, palm half-spaces ``(k, 4)``,
-    hand attempts per assignment, the finger faces and the BMI options."""
+    hand attempts per assignment, the finger faces, the BMI options and the rest of ``[pipeline]``
+    (the order of the tries, its seed, the fallback, the squeeze test's ``min_grip`` and ``hold``)."""
 
     cfg: RunConfig
     problem: object
@@ -195,8 +196,8 @@ class GraspJob:
     order: str = "rank"
     seed: int = 0
     fallback: int = 0
-    min_grip: float = 0.0
-    hold: bool = False
+    min_grip: float = 0.05
+    hold: bool = True
 
 
 @dataclass(frozen=True)
